@@ -1,0 +1,115 @@
+//! The one error type of the crate.
+//!
+//! Each variant carries the name of the argument at fault and a sentence of
+//! what was expected, so that the message reads
+//! `"n_segments: expected an integer in [1, 307200], got 0"`.
+
+use std::fmt;
+
+/// Result alias used throughout trav-core.
+pub type Result<T> = std::result::Result<T, TravError>;
+
+/// Everything that can go wrong in a trav-core kernel.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TravError {
+    /// A scalar parameter is outside its valid range (Python: `ValueError`).
+    InvalidParameter {
+        name: &'static str,
+        expected: String,
+        got: String,
+    },
+    /// An array has the wrong shape or size (Python: `ValueError`).
+    InvalidShape {
+        name: &'static str,
+        expected: String,
+        got: String,
+    },
+    /// An input holds values the computation cannot use, such as NaN
+    /// (Python: `ValueError`).
+    InvalidData { name: &'static str, reason: String },
+    /// A numerical procedure could not produce a finite answer
+    /// (Python: `ArithmeticError`).
+    Numerical { what: String },
+}
+
+impl TravError {
+    /// Shorthand for [`TravError::InvalidParameter`].
+    pub fn param(name: &'static str, expected: impl Into<String>, got: impl fmt::Display) -> Self {
+        TravError::InvalidParameter {
+            name,
+            expected: expected.into(),
+            got: got.to_string(),
+        }
+    }
+
+    /// Shorthand for [`TravError::InvalidShape`].
+    pub fn shape(name: &'static str, expected: impl Into<String>, got: impl fmt::Display) -> Self {
+        TravError::InvalidShape {
+            name,
+            expected: expected.into(),
+            got: got.to_string(),
+        }
+    }
+
+    /// Shorthand for [`TravError::InvalidData`].
+    pub fn data(name: &'static str, reason: impl Into<String>) -> Self {
+        TravError::InvalidData {
+            name,
+            reason: reason.into(),
+        }
+    }
+}
+
+impl fmt::Display for TravError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            TravError::InvalidParameter { name, expected, got }
+            | TravError::InvalidShape { name, expected, got } => {
+                write!(f, "{name}: expected {expected}, got {got}")
+            }
+            TravError::InvalidData { name, reason } => write!(f, "{name}: {reason}"),
+            TravError::Numerical { what } => write!(f, "numerical failure: {what}"),
+        }
+    }
+}
+
+impl std::error::Error for TravError {}
+
+/// Checks that a floating-point parameter is finite and strictly positive.
+pub fn require_positive(name: &'static str, value: f64) -> Result<()> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(TravError::param(name, "a finite number > 0", value))
+    }
+}
+
+/// Checks that a floating-point parameter is finite and not negative.
+pub fn require_non_negative(name: &'static str, value: f64) -> Result<()> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(TravError::param(name, "a finite number >= 0", value))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn message_names_argument_and_expectation() {
+        let e = TravError::param("n_segments", "an integer in [1, 100]", 0);
+        assert_eq!(e.to_string(), "n_segments: expected an integer in [1, 100], got 0");
+    }
+
+    #[test]
+    fn positivity_checks() {
+        assert!(require_positive("k", 1.0).is_ok());
+        assert!(require_positive("k", 0.0).is_err());
+        assert!(require_positive("k", f64::NAN).is_err());
+        assert!(require_positive("k", f64::INFINITY).is_err());
+        assert!(require_non_negative("s", 0.0).is_ok());
+        assert!(require_non_negative("s", -1e-9).is_err());
+    }
+}

@@ -1,0 +1,131 @@
+//! Label maps: the common output of every superpixel method.
+//!
+//! A label map is a row-major `height × width` array of `i32`, with labels
+//! contiguous from 0. These helpers relabel, count and check connectivity.
+
+use crate::error::{Result, TravError};
+
+/// Pixel neighbourhood used when talking about connected regions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Connectivity {
+    /// Left, right, up, down.
+    Four,
+    /// The four above plus the diagonals.
+    Eight,
+}
+
+/// Renumbers `labels` in place so that labels are contiguous from 0 in order
+/// of first appearance in raster order. Returns the number of labels.
+///
+/// Negative labels are treated like any other value.
+pub fn relabel_sequential(labels: &mut [i32]) -> usize {
+    use std::collections::HashMap;
+    let mut map: HashMap<i32, i32> = HashMap::new();
+    for l in labels.iter_mut() {
+        let next = map.len() as i32;
+        *l = *map.entry(*l).or_insert(next);
+    }
+    map.len()
+}
+
+/// Number of distinct labels, assuming labels are contiguous from 0
+/// (the maximum plus one; 0 for an empty map).
+pub fn count_labels(labels: &[i32]) -> usize {
+    labels.iter().copied().max().map_or(0, |m| (m + 1).max(0) as usize)
+}
+
+/// Checks that `labels` (height × width) is contiguous from 0 and that every
+/// label forms a single connected region under `connectivity`.
+///
+/// Returns the number of labels on success.
+///
+/// # Errors
+/// [`TravError::InvalidData`] describing the first violation found.
+pub fn check_label_map(labels: &[i32], height: usize, width: usize, connectivity: Connectivity) -> Result<usize> {
+    if labels.len() != height * width {
+        return Err(TravError::shape(
+            "labels",
+            format!("{} values for {height}x{width}", height * width),
+            labels.len(),
+        ));
+    }
+    let n = count_labels(labels);
+    if labels.iter().any(|&l| l < 0) {
+        return Err(TravError::data("labels", "negative label found"));
+    }
+    let mut seen = vec![false; n];
+    let mut visited = vec![false; labels.len()];
+    let mut stack = Vec::new();
+    for start in 0..labels.len() {
+        if visited[start] {
+            continue;
+        }
+        let l = labels[start];
+        if seen[l as usize] {
+            return Err(TravError::data(
+                "labels",
+                format!("label {l} is split into more than one connected region"),
+            ));
+        }
+        seen[l as usize] = true;
+        visited[start] = true;
+        stack.push(start);
+        while let Some(i) = stack.pop() {
+            let (y, x) = ((i / width) as isize, (i % width) as isize);
+            for (dy, dx) in neighbour_offsets(connectivity) {
+                let (ny, nx) = (y + dy, x + dx);
+                if ny < 0 || nx < 0 || ny >= height as isize || nx >= width as isize {
+                    continue;
+                }
+                let j = ny as usize * width + nx as usize;
+                if !visited[j] && labels[j] == l {
+                    visited[j] = true;
+                    stack.push(j);
+                }
+            }
+        }
+    }
+    if let Some(missing) = seen.iter().position(|s| !s) {
+        return Err(TravError::data(
+            "labels",
+            format!("labels are not contiguous: {missing} is missing below the maximum {}", n - 1),
+        ));
+    }
+    Ok(n)
+}
+
+fn neighbour_offsets(c: Connectivity) -> &'static [(isize, isize)] {
+    const FOUR: [(isize, isize); 4] = [(-1, 0), (1, 0), (0, -1), (0, 1)];
+    const EIGHT: [(isize, isize); 8] = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)];
+    match c {
+        Connectivity::Four => &FOUR,
+        Connectivity::Eight => &EIGHT,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn relabels_in_raster_order() {
+        let mut l = vec![7, 7, 3, 3, 9, 7];
+        assert_eq!(relabel_sequential(&mut l), 3);
+        assert_eq!(l, vec![0, 0, 1, 1, 2, 0]);
+    }
+
+    #[test]
+    fn connectivity_depends_on_neighbourhood() {
+        // 0 1
+        // 1 0   -> label 0 is diagonal-only connected
+        let l = vec![0, 1, 1, 0];
+        assert!(check_label_map(&l, 2, 2, Connectivity::Four).is_err());
+        assert_eq!(check_label_map(&l, 2, 2, Connectivity::Eight).unwrap(), 2);
+    }
+
+    #[test]
+    fn detects_gaps() {
+        let l = vec![0, 0, 2, 2];
+        assert!(check_label_map(&l, 2, 2, Connectivity::Four).is_err());
+    }
+}

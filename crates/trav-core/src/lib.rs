@@ -1,0 +1,22 @@
+//! # trav-core
+//!
+//! Pure-Rust kernels for monocular traversability segmentation. Nothing here
+//! knows about Python; `crates/trav-py` wraps these functions for NumPy.
+//!
+//! Data flows one way, and the modules follow that flow:
+//!
+//! image ([`image`]) → superpixels ([`superpixels`]) → per-region features →
+//! scores → mask.
+//!
+//! Every fallible function returns [`error::TravError`], whose variants name
+//! the offending argument and what was expected, so that bindings can turn
+//! them into precise Python exceptions instead of panicking.
+
+pub mod color;
+pub mod error;
+pub mod image;
+pub mod labels;
+pub mod superpixels;
+
+pub use error::{Result, TravError};
+pub use image::ImageU8;

@@ -1,0 +1,4 @@
+//! Over-segmentation of an image into superpixels.
+//!
+//! Both methods return a row-major `height × width` label map, contiguous
+//! from 0 (see [`crate::labels`]).

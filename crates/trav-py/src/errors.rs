@@ -1,0 +1,28 @@
+//! Mapping of [`trav_core::TravError`] onto Python exceptions.
+//!
+//! Shape and parameter errors become `ValueError`; numerical failures
+//! `ArithmeticError`. Dtype problems are caught before the core is called
+//! and raised as `TypeError` (see `arrays.rs`).
+
+use pyo3::exceptions::{PyArithmeticError, PyValueError};
+use pyo3::PyErr;
+use trav_core::TravError;
+
+/// Converts a core error into the Python exception users should catch.
+pub fn to_py(e: TravError) -> PyErr {
+    match e {
+        TravError::Numerical { .. } => PyArithmeticError::new_err(e.to_string()),
+        _ => PyValueError::new_err(e.to_string()),
+    }
+}
+
+/// `Result` extension: `.py()?` turns a core error into a `PyErr`.
+pub trait IntoPyResult<T> {
+    fn py(self) -> pyo3::PyResult<T>;
+}
+
+impl<T> IntoPyResult<T> for Result<T, TravError> {
+    fn py(self) -> pyo3::PyResult<T> {
+        self.map_err(to_py)
+    }
+}

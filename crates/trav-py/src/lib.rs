@@ -1,0 +1,21 @@
+//! Python bindings of trav-core: NumPy in, NumPy out, the GIL released
+//! around every kernel, every `TravError` mapped to a Python exception.
+//!
+//! The module is imported as `travrs._core`; the Python package `travrs`
+//! re-exports it. Keep this crate thin: argument checks and conversions only.
+
+use pyo3::prelude::*;
+
+#[allow(dead_code)] // helpers used by the kernel modules as they land
+mod arrays;
+#[allow(dead_code)]
+mod errors;
+mod pool;
+
+/// The compiled core of travrs.
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    pool::register(m)?;
+    Ok(())
+}

@@ -1,0 +1,57 @@
+//! The thread pool every kernel runs on.
+//!
+//! By default kernels use rayon's global pool (one thread per core, or
+//! `RAYON_NUM_THREADS`). `travrs.set_num_threads(n)` swaps in a dedicated
+//! pool so that a robot can leave cores to the rest of its stack.
+
+use std::sync::{Arc, RwLock};
+
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+
+static POOL: RwLock<Option<Arc<rayon::ThreadPool>>> = RwLock::new(None);
+
+/// Runs `f` on the configured pool. Call it inside `py.detach`.
+pub fn install<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    let pool = POOL.read().ok().and_then(|p| p.clone());
+    match pool {
+        Some(p) => p.install(f),
+        None => f(),
+    }
+}
+
+/// Sets the number of worker threads used by every travrs kernel.
+///
+/// ``n = 0`` restores the default (rayon's global pool: one thread per core,
+/// or the ``RAYON_NUM_THREADS`` environment variable). Results do not depend
+/// on the number of threads.
+#[pyfunction]
+fn set_num_threads(n: usize) -> PyResult<()> {
+    let new = if n == 0 {
+        None
+    } else {
+        if n > 1024 {
+            return Err(PyValueError::new_err(format!("n: expected 0..=1024 threads, got {n}")));
+        }
+        let p = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .thread_name(|i| format!("travrs-{i}"))
+            .build()
+            .map_err(|e| PyRuntimeError::new_err(format!("could not start {n} threads: {e}")))?;
+        Some(Arc::new(p))
+    };
+    *POOL.write().map_err(|_| PyRuntimeError::new_err("thread pool lock poisoned"))? = new;
+    Ok(())
+}
+
+/// Number of worker threads travrs kernels currently use.
+#[pyfunction]
+fn get_num_threads() -> usize {
+    install(rayon::current_num_threads)
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(get_num_threads, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Runs every test of the project from a clean state:
+#   1. the Rust core's unit tests (cargo test);
+#   2. builds the abi3 wheel with maturin;
+#   3. installs that wheel, with the test extras, into a fresh virtual
+#      environment whose PATH has no Rust toolchain, and runs pytest there.
+# Usage: scripts/test.sh [extra pytest arguments]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root=$(pwd)
+py=${PYTHON:-python3}
+
+echo "== cargo test (trav-core)"
+cargo test --quiet
+
+echo "== building the wheel"
+rm -rf dist .venv-test
+"$py" -m venv .venv-test
+.venv-test/bin/python -m pip install --quiet --upgrade pip "maturin>=1.7,<2"
+.venv-test/bin/maturin build --release --quiet --out dist
+wheel=$(ls dist/travrs-*.whl)
+case "$wheel" in
+  *abi3*) echo "   $wheel" ;;
+  *) echo "expected an abi3 wheel, got $wheel" >&2; exit 1 ;;
+esac
+
+echo "== installing the wheel into a fresh venv without Rust on PATH"
+rm -rf .venv-test
+"$py" -m venv .venv-test
+env PATH="$root/.venv-test/bin:/usr/local/bin:/usr/bin:/bin" CARGO=/nonexistent \
+  .venv-test/bin/python -m pip install --quiet "${wheel}[test]"
+
+echo "== pytest"
+cd "$root"
+TRAVRS_WHEEL="$wheel" .venv-test/bin/python -m pytest -q "$@"
