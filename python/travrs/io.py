@@ -1,0 +1,137 @@
+"""Reading and writing images, RGB uint8 in and out.
+
+OpenCV reads BGR; everything in travrs is RGB (the NumPy/PIL convention), so
+these helpers convert at the boundary. Writes are atomic: the file is written
+under a temporary name in the same folder and renamed, so an interrupted run
+never leaves a half-written file.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Union
+
+import numpy as np
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".ppm", ".pgm", ".webp")
+
+
+def _cv2():
+    import cv2
+
+    return cv2
+
+
+def read_image(path: PathLike) -> np.ndarray:
+    """Reads an image file as an ``H×W×3`` uint8 RGB array.
+
+    Grey images are expanded to three equal channels; an alpha channel is
+    dropped; 16-bit images are scaled to 8 bits.
+
+    Raises:
+        FileNotFoundError: the file does not exist.
+        ValueError: the file exists but is not an image OpenCV can decode.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"image file not found: {p}")
+    cv2 = _cv2()
+    buf = np.fromfile(str(p), dtype=np.uint8)
+    img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED) if buf.size else None
+    if img is None:
+        raise ValueError(f"{p}: not an image file that OpenCV can decode")
+    if img.dtype == np.uint16:
+        img = (img >> 8).astype(np.uint8)
+    elif img.dtype != np.uint8:
+        raise ValueError(f"{p}: unsupported pixel type {img.dtype}")
+    if img.ndim == 2:
+        return np.repeat(img[:, :, None], 3, axis=2)
+    if img.shape[2] == 4:
+        img = img[:, :, :3]
+    return np.ascontiguousarray(img[:, :, ::-1])
+
+
+def read_label_image(path: PathLike) -> np.ndarray:
+    """Reads a label or mask image as an ``H×W`` integer array, values untouched.
+
+    Palette PNGs give their palette indices; grey images their grey values.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"label file not found: {p}")
+    try:
+        from PIL import Image  # palette indices need PIL; OpenCV expands palettes to colour
+    except ImportError:  # pragma: no cover - PIL ships with matplotlib
+        Image = None
+    if Image is not None:
+        with Image.open(p) as im:
+            if im.mode in ("P", "L", "I", "I;16"):
+                return np.asarray(im).astype(np.int32)
+            arr = np.asarray(im.convert("L"))
+            return arr.astype(np.int32)
+    cv2 = _cv2()
+    img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
+    if img is None:
+        raise ValueError(f"{p}: not an image file that OpenCV can decode")
+    return img.astype(np.int32)
+
+
+def _atomic_target(path: Path) -> tuple[int, str]:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=str(path.parent))
+
+
+def write_bytes_atomic(path: PathLike, data: bytes) -> Path:
+    """Writes ``data`` to ``path`` through a temporary file and a rename."""
+    p = Path(path)
+    fd, tmp = _atomic_target(p)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, p)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return p
+
+
+def write_text_atomic(path: PathLike, text: str) -> Path:
+    """Writes ``text`` (UTF-8) to ``path`` atomically."""
+    return write_bytes_atomic(path, text.encode("utf-8"))
+
+
+def write_image(path: PathLike, image: np.ndarray) -> Path:
+    """Writes an RGB (``H×W×3``), grey or boolean (``H×W``) image atomically.
+
+    The format follows the suffix (PNG, JPEG, ...). Boolean masks are written
+    as 0/255.
+    """
+    p = Path(path)
+    a = np.asarray(image)
+    if a.dtype == bool:
+        a = a.astype(np.uint8) * 255
+    if a.dtype != np.uint8:
+        raise TypeError(f"image: expected uint8 or bool, got {a.dtype}")
+    if a.ndim == 3 and a.shape[2] == 3:
+        a = a[:, :, ::-1]
+    elif a.ndim != 2:
+        raise ValueError(f"image: expected shape (H, W, 3) or (H, W), got {a.shape}")
+    cv2 = _cv2()
+    suffix = p.suffix.lower() or ".png"
+    ok, enc = cv2.imencode(suffix, np.ascontiguousarray(a))
+    if not ok:
+        raise ValueError(f"{p}: OpenCV cannot encode images as {suffix}")
+    return write_bytes_atomic(p, enc.tobytes())
+
+
+def list_images(folder: PathLike) -> list[Path]:
+    """The image files directly inside ``folder``, sorted by name."""
+    d = Path(folder)
+    if not d.is_dir():
+        raise NotADirectoryError(f"not a folder: {d}")
+    return sorted(p for p in d.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES and p.is_file())
