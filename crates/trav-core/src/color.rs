@@ -53,6 +53,134 @@ pub fn rgb_to_lab(r: u8, g: u8, b: u8) -> [f32; 3] {
     [l, 500.0 * (fx - fy), 200.0 * (fy - fz)]
 }
 
+/// A CIELAB image stored as three planes (row-major `height × width` each).
+///
+/// Produced by [`lab_planes`]; planar storage lets per-pixel kernels (SLIC's
+/// distance, histograms) read one channel as a contiguous `f32` slice.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LabPlanes {
+    /// Lightness L, in [0, 100].
+    pub l: Vec<f32>,
+    /// Green–red axis a.
+    pub a: Vec<f32>,
+    /// Blue–yellow axis b.
+    pub b: Vec<f32>,
+    /// Image width in pixels.
+    pub width: usize,
+    /// Image height in pixels.
+    pub height: usize,
+}
+
+impl LabPlanes {
+    /// Row `y` of the three planes.
+    #[inline]
+    pub fn row(&self, y: usize) -> (&[f32], &[f32], &[f32]) {
+        let r = y * self.width..(y + 1) * self.width;
+        (&self.l[r.clone()], &self.a[r.clone()], &self.b[r])
+    }
+}
+
+/// Converts a whole 8-bit image to planar CIELAB, rows in parallel (rayon).
+///
+/// RGB pixels get the formula of [`rgb_to_lab`] (scikit-image's `rgb2lab`,
+/// D65, 2°) evaluated with a vectorisable cube root (three Newton steps, so
+/// values agree with [`rgb_to_lab`] to about 1e-3); a grey image is treated
+/// as `R = G = B`. Pixels with `R = G = B` get `a = b = 0` exactly (the
+/// formula leaves a residue of about 0.005 from the rounding of the sRGB
+/// matrix), so a grey image and its three-channel copy convert to identical
+/// planes.
+pub fn lab_planes(image: &crate::ImageU8<'_>) -> LabPlanes {
+    use rayon::prelude::*;
+    let (w, h) = (image.width(), image.height());
+    let n = w * h;
+    let mut l = vec![0f32; n];
+    let mut a = vec![0f32; n];
+    let mut b = vec![0f32; n];
+    let channels = image.channels();
+    let data = image.data();
+    // Rows in blocks, so that each task amortises its scratch buffers.
+    const ROWS: usize = 8;
+    l.par_chunks_mut(ROWS * w)
+        .zip(a.par_chunks_mut(ROWS * w))
+        .zip(b.par_chunks_mut(ROWS * w))
+        .enumerate()
+        .for_each(|(blk, ((lo, ao), bo))| {
+            let mut lin = vec![0f32; 3 * w];
+            let rows = lo.len() / w;
+            for r in 0..rows {
+                let y = blk * ROWS + r;
+                let src = &data[y * w * channels..(y + 1) * w * channels];
+                let o = r * w..(r + 1) * w;
+                lab_row(src, channels, &mut lin, &mut lo[o.clone()], &mut ao[o.clone()], &mut bo[o]);
+            }
+        });
+    LabPlanes { l, a, b, width: w, height: h }
+}
+
+/// One row: bytes → linear RGB planes (table look-up) → Lab (vector code).
+fn lab_row(src: &[u8], channels: usize, lin: &mut [f32], l: &mut [f32], a: &mut [f32], b: &mut [f32]) {
+    let lut = srgb_to_linear_lut();
+    let w = l.len();
+    let (lr, rest) = lin.split_at_mut(w);
+    let (lg, lb) = rest.split_at_mut(w);
+    if channels == 3 {
+        for (((p, r), g), bb) in src.chunks_exact(3).zip(lr.iter_mut()).zip(lg.iter_mut()).zip(lb.iter_mut()) {
+            *r = lut[p[0] as usize];
+            *g = lut[p[1] as usize];
+            *bb = lut[p[2] as usize];
+        }
+    } else {
+        for (((&p, r), g), bb) in src.iter().zip(lr.iter_mut()).zip(lg.iter_mut()).zip(lb.iter_mut()) {
+            let v = lut[p as usize];
+            *r = v;
+            *g = v;
+            *bb = v;
+        }
+    }
+    linear_to_lab_row(lr, lg, lb, l, a, b);
+}
+
+/// Cube root of `t >= 0` without a libm call, so that loops vectorise: an
+/// exponent-bit first guess, then three Newton steps (relative error below
+/// 1e-6 for `t` in [0.008, 2]).
+#[inline(always)]
+fn cbrt_fast(t: f32) -> f32 {
+    let guess = f32::from_bits((((t.to_bits() as i32) as f32 * (1.0 / 3.0)) as i32 + 709_921_077) as u32);
+    let mut y = guess;
+    for _ in 0..3 {
+        y = (2.0 / 3.0) * y + (1.0 / 3.0) * t / (y * y);
+    }
+    y
+}
+
+#[inline(always)]
+fn lab_f_fast(t: f32) -> f32 {
+    let c = cbrt_fast(t);
+    if t > 0.008_856 {
+        c
+    } else {
+        7.787 * t + 16.0 / 116.0
+    }
+}
+
+crate::simd::multiversion! {
+/// Linear RGB planes → Lab planes (baseline and AVX2 copies).
+fn linear_to_lab_row(lr: &[f32], lg: &[f32], lb: &[f32], l: &mut [f32], a: &mut [f32], b: &mut [f32]) {
+    let m = RGB_TO_XYZ;
+    let it = lr.iter().zip(lg).zip(lb).zip(l.iter_mut().zip(a.iter_mut()).zip(b.iter_mut()));
+    for (((&r, &g), &bl), ((lo, ao), bo)) in it {
+        let x = (m[0][0] * r + m[0][1] * g + m[0][2] * bl) / WHITE_D65[0];
+        let y = (m[1][0] * r + m[1][1] * g + m[1][2] * bl) / WHITE_D65[1];
+        let z = (m[2][0] * r + m[2][1] * g + m[2][2] * bl) / WHITE_D65[2];
+        let (fx, fy, fz) = (lab_f_fast(x), lab_f_fast(y), lab_f_fast(z));
+        *lo = if y > 0.008_856 { 116.0 * fy - 16.0 } else { 903.3 * y };
+        let grey = r == g && g == bl;
+        *ao = if grey { 0.0 } else { 500.0 * (fx - fy) };
+        *bo = if grey { 0.0 } else { 200.0 * (fy - fz) };
+    }
+}
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -69,5 +197,48 @@ mod tests {
         assert!(close(rgb_to_lab(255, 0, 0), [53.2406, 80.0923, 67.2028], 1e-2));
         assert!(close(rgb_to_lab(0, 255, 0), [87.7351, -86.1830, 83.1797], 1e-2));
         assert!(close(rgb_to_lab(0, 0, 255), [32.2957, 79.1856, -107.8573], 1e-2));
+    }
+
+    /// Every pixel of a pseudo-random image, and every grey level, against
+    /// the scalar reference formula.
+    #[test]
+    fn bulk_conversion_matches_scalar_formula() {
+        let (w, h) = (37, 29);
+        let mut state = 0x1234_5678u32;
+        let mut data: Vec<u8> = (0..w * h * 3)
+            .map(|_| {
+                state ^= state << 13;
+                state ^= state >> 17;
+                state ^= state << 5;
+                (state >> 24) as u8
+            })
+            .collect();
+        // The first 256 pixels: every grey level (a and b must be exactly 0).
+        for g in 0..256 {
+            data[3 * g..3 * g + 3].copy_from_slice(&[g as u8; 3]);
+        }
+        let img = crate::ImageU8::new(&data, h, w, 3).unwrap();
+        let lab = lab_planes(&img);
+        for i in 0..w * h {
+            let p = &data[3 * i..3 * i + 3];
+            let want = rgb_to_lab(p[0], p[1], p[2]);
+            let got = [lab.l[i], lab.a[i], lab.b[i]];
+            assert!(close(got, want, 2e-3) || (p[0] == p[1] && p[1] == p[2]), "pixel {p:?}: {got:?} vs {want:?}");
+            if p[0] == p[1] && p[1] == p[2] {
+                assert_eq!((got[1], got[2]), (0.0, 0.0));
+                assert!((got[0] - want[0]).abs() < 2e-3, "grey {p:?}: {got:?} vs {want:?}");
+                assert!(want[1].abs() < 0.01 && want[2].abs() < 0.01, "grey residue {want:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn grey_image_converts_like_its_rgb_copy() {
+        let grey: Vec<u8> = (0..=255u8).chain((0..=255u8).rev()).collect();
+        let rgb: Vec<u8> = grey.iter().flat_map(|&g| [g, g, g]).collect();
+        let a = lab_planes(&crate::ImageU8::new(&grey, 2, 256, 1).unwrap());
+        let b = lab_planes(&crate::ImageU8::new(&rgb, 2, 256, 3).unwrap());
+        assert_eq!(a, b);
+        assert!(a.a.iter().chain(a.b.iter()).all(|&v| v == 0.0));
     }
 }

@@ -16,6 +16,7 @@ pub mod color;
 pub mod error;
 pub mod image;
 pub mod labels;
+pub mod simd;
 pub mod superpixels;
 
 pub use error::{Result, TravError};
