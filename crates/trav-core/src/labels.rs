@@ -28,6 +28,30 @@ pub fn relabel_sequential(labels: &mut [i32]) -> usize {
     map.len()
 }
 
+/// Renumbers labels known to lie in `[0, bound)` so that they are contiguous
+/// from 0 in raster order of first appearance, leaving negative labels (masked
+/// pixels) unchanged. Returns the number of labels. A table of `bound`
+/// entries replaces the hash map of [`relabel_sequential`].
+///
+/// # Panics
+/// If a label is `>= bound` (callers guarantee the bound).
+pub fn compact_labels(labels: &mut [i32], bound: usize) -> usize {
+    let mut map = vec![-1i32; bound];
+    let mut next = 0i32;
+    for l in labels.iter_mut() {
+        if *l < 0 {
+            continue;
+        }
+        let m = &mut map[*l as usize];
+        if *m < 0 {
+            *m = next;
+            next += 1;
+        }
+        *l = *m;
+    }
+    next as usize
+}
+
 /// Number of distinct labels, assuming labels are contiguous from 0
 /// (the maximum plus one; 0 for an empty map).
 pub fn count_labels(labels: &[i32]) -> usize {
@@ -112,6 +136,13 @@ mod tests {
         let mut l = vec![7, 7, 3, 3, 9, 7];
         assert_eq!(relabel_sequential(&mut l), 3);
         assert_eq!(l, vec![0, 0, 1, 1, 2, 0]);
+    }
+
+    #[test]
+    fn compacts_bounded_labels_keeping_masked() {
+        let mut l = vec![5, 5, -1, 2, 9, 2, -1];
+        assert_eq!(compact_labels(&mut l, 10), 3);
+        assert_eq!(l, vec![0, 0, -1, 1, 2, 1, -1]);
     }
 
     #[test]

@@ -1,0 +1,420 @@
+//! Connectivity enforcement: every label of a superpixel map becomes one
+//! 4-connected region, and fragments that are too small join a neighbour.
+//!
+//! This is the post-processing step of SLIC (Achanta et al., 2012, §IV-B:
+//! "enforce connectivity by relabeling disjoint segments with the labels of
+//! the largest neighboring cluster"; their code, like scikit-image's, gives
+//! a small fragment the label of a neighbour met earlier in raster order).
+//!
+//! The pass works on horizontal runs of equal labels rather than on pixels:
+//! runs are found row by row in parallel, joined with a union–find over
+//! vertically overlapping runs of the same label (4-connectivity), and the
+//! output is painted run by run. Every decision is taken in raster order, so
+//! the result does not depend on the number of threads.
+
+use rayon::prelude::*;
+
+/// A horizontal run `[x0, x1)` of one label in one row.
+#[derive(Debug, Clone, Copy)]
+struct Run {
+    x0: u32,
+    x1: u32,
+    label: i32,
+}
+
+const NONE: u32 = u32::MAX;
+
+/// Relabels `labels` (`height × width`, row-major) so that each label is one
+/// 4-connected region, merging small fragments, and returns the number of
+/// labels.
+///
+/// Each 4-connected region of equal input label is a *component*.
+/// Components are visited in raster order of their first pixel. A component
+/// of at least `min_size` pixels gets the next new label (0, 1, 2, …); a
+/// smaller one takes the final label of the first neighbouring component
+/// that starts earlier in raster order (left of or above one of its runs,
+/// looked for from its first run on). A small component without such a
+/// neighbour — only possible for the first component of the image, or
+/// beside pixels left out by a mask — keeps a label of its own.
+///
+/// Negative labels mark pixels outside a mask: they are left unchanged and
+/// belong to no component. The output labels are contiguous from 0, in
+/// raster order of first appearance.
+pub fn enforce_connectivity(labels: &mut [i32], height: usize, width: usize, min_size: usize) -> usize {
+    debug_assert_eq!(labels.len(), height * width);
+    if labels.is_empty() {
+        return 0;
+    }
+    let (runs, row_start) = find_runs(labels, height, width);
+    let root = join_runs(&runs, &row_start);
+    let n_runs = runs.len();
+
+    let mut size = vec![0usize; n_runs];
+    for (r, run) in runs.iter().enumerate() {
+        size[root[r] as usize] += (run.x1 - run.x0) as usize;
+    }
+    let adjacent = earlier_neighbours(&runs, &row_start, &root);
+
+    // Final labels, decided in order of each component's first run.
+    let mut final_label = vec![-1i32; n_runs];
+    let mut next = 0i32;
+    for r in 0..n_runs {
+        if root[r] as usize != r {
+            continue;
+        }
+        let adj = adjacent[r];
+        final_label[r] = if size[r] >= min_size || adj == NONE {
+            next += 1;
+            next - 1
+        } else {
+            // `adj` starts earlier, so its final label is known.
+            final_label[adj as usize]
+        };
+    }
+
+    // Paint, row by row.
+    labels.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
+        for r in row_start[y]..row_start[y + 1] {
+            let run = runs[r];
+            let l = final_label[root[r] as usize];
+            row[run.x0 as usize..run.x1 as usize].fill(l);
+        }
+    });
+    next as usize
+}
+
+/// Runs of every row (masked pixels, label < 0, skipped), flattened in
+/// raster order, with the index of each row's first run (`height + 1`
+/// entries).
+fn find_runs(labels: &[i32], height: usize, width: usize) -> (Vec<Run>, Vec<usize>) {
+    let per_row: Vec<Vec<Run>> = labels
+        .par_chunks(width)
+        .map(|row| {
+            let mut out = Vec::with_capacity(32);
+            let mut x0 = 0;
+            while x0 < width {
+                let l = row[x0];
+                let mut x1 = x0 + 1;
+                while x1 < width && row[x1] == l {
+                    x1 += 1;
+                }
+                if l >= 0 {
+                    out.push(Run { x0: x0 as u32, x1: x1 as u32, label: l });
+                }
+                x0 = x1;
+            }
+            out
+        })
+        .collect();
+    let mut row_start = Vec::with_capacity(height + 1);
+    let mut runs = Vec::with_capacity(per_row.iter().map(Vec::len).sum());
+    for r in &per_row {
+        row_start.push(runs.len());
+        runs.extend_from_slice(r);
+    }
+    row_start.push(runs.len());
+    (runs, row_start)
+}
+
+/// Calls `f(i, j)` for every run `i` of the previous row that overlaps run
+/// `j` of the current row (sharing at least one column), in order.
+#[inline]
+fn for_each_overlap(
+    runs: &[Run],
+    above: std::ops::Range<usize>,
+    here: std::ops::Range<usize>,
+    mut f: impl FnMut(usize, usize),
+) {
+    let mut i = above.start;
+    for j in here {
+        let b = runs[j];
+        while i < above.end && runs[i].x1 <= b.x0 {
+            i += 1;
+        }
+        let mut k = i;
+        while k < above.end && runs[k].x0 < b.x1 {
+            f(k, j);
+            k += 1;
+        }
+    }
+}
+
+/// Union–find over runs: vertically overlapping runs of one label are one
+/// component. Returns each run's root, the first run (in raster order) of
+/// its component.
+fn join_runs(runs: &[Run], row_start: &[usize]) -> Vec<u32> {
+    let mut parent: Vec<u32> = (0..runs.len() as u32).collect();
+    fn find(parent: &mut [u32], mut x: u32) -> u32 {
+        while parent[x as usize] != x {
+            let p = parent[x as usize];
+            parent[x as usize] = parent[p as usize];
+            x = parent[x as usize];
+        }
+        x
+    }
+    for y in 1..row_start.len() - 1 {
+        for_each_overlap(runs, row_start[y - 1]..row_start[y], row_start[y]..row_start[y + 1], |i, j| {
+            if runs[i].label == runs[j].label {
+                let (a, b) = (find(&mut parent, i as u32), find(&mut parent, j as u32));
+                // Union by smaller index keeps parent[x] <= x, so that the
+                // root is the component's first run.
+                if a < b {
+                    parent[b as usize] = a;
+                } else if b < a {
+                    parent[a as usize] = b;
+                }
+            }
+        });
+    }
+    // parent[r] <= r: one forward pass resolves every root.
+    let mut root = parent;
+    for r in 0..root.len() {
+        let p = root[r] as usize;
+        root[r] = root[p];
+    }
+    root
+}
+
+/// For each component (indexed by its root), the root of the first
+/// component met left of or above one of its runs that starts earlier in
+/// raster order; `NONE` if there is none.
+fn earlier_neighbours(runs: &[Run], row_start: &[usize], root: &[u32]) -> Vec<u32> {
+    let mut adjacent = vec![NONE; runs.len()];
+    for y in 0..row_start.len() - 1 {
+        let here = row_start[y]..row_start[y + 1];
+        // Left neighbours.
+        for j in here.clone() {
+            let c = root[j];
+            if adjacent[c as usize] != NONE || j == here.start {
+                continue;
+            }
+            if runs[j - 1].x1 == runs[j].x0 && root[j - 1] < c {
+                adjacent[c as usize] = root[j - 1];
+            }
+        }
+        if y == 0 {
+            continue;
+        }
+        for_each_overlap(runs, row_start[y - 1]..row_start[y], here, |i, j| {
+            let c = root[j];
+            if adjacent[c as usize] == NONE && root[i] < c {
+                adjacent[c as usize] = root[i];
+            }
+        });
+    }
+    adjacent
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::labels::{check_label_map, Connectivity};
+
+    fn run(labels: &[i32], h: usize, w: usize, min_size: usize) -> (Vec<i32>, usize) {
+        let mut l = labels.to_vec();
+        let n = enforce_connectivity(&mut l, h, w, min_size);
+        (l, n)
+    }
+
+    #[test]
+    fn splits_disconnected_label_into_components() {
+        // Label 0 appears in two separate places.
+        #[rustfmt::skip]
+        let l = [
+            0, 0, 1, 0,
+            0, 0, 1, 0,
+            1, 1, 1, 0,
+        ];
+        let (out, n) = run(&l, 3, 4, 0);
+        #[rustfmt::skip]
+        let want = [
+            0, 0, 1, 2,
+            0, 0, 1, 2,
+            1, 1, 1, 2,
+        ];
+        assert_eq!(out, want);
+        assert_eq!(n, 3);
+        check_label_map(&out, 3, 4, Connectivity::Four).unwrap();
+    }
+
+    #[test]
+    fn diagonal_contact_is_not_connected() {
+        // 0 1
+        // 1 0   -> four single-pixel components
+        let l = [0, 1, 1, 0];
+        let (out, n) = run(&l, 2, 2, 0);
+        assert_eq!(out, [0, 1, 2, 3]);
+        assert_eq!(n, 4);
+    }
+
+    #[test]
+    fn small_fragment_joins_earlier_neighbour() {
+        // The lone 2 (size 1) starts after the 0-region on its left: it
+        // becomes 0. The 3-region (size 2) below-right is kept at min 2.
+        #[rustfmt::skip]
+        let l = [
+            0, 0, 0, 1, 1,
+            0, 2, 0, 1, 1,
+            0, 0, 0, 3, 3,
+        ];
+        let (out, n) = run(&l, 3, 5, 2);
+        #[rustfmt::skip]
+        let want = [
+            0, 0, 0, 1, 1,
+            0, 0, 0, 1, 1,
+            0, 0, 0, 2, 2,
+        ];
+        assert_eq!(out, want);
+        assert_eq!(n, 3);
+    }
+
+    #[test]
+    fn fragment_starting_at_left_edge_joins_region_above() {
+        #[rustfmt::skip]
+        let l = [
+            0, 0, 0,
+            5, 0, 0,
+            0, 0, 0,
+        ];
+        let (out, n) = run(&l, 3, 3, 2);
+        assert_eq!(out, [0; 9]);
+        assert_eq!(n, 1);
+    }
+
+    #[test]
+    fn cascade_of_small_fragments_ends_in_a_kept_label() {
+        // 1 (size 1) joins 0; 2 (size 1) is left of nothing earlier except 1,
+        // which is already 0.
+        let l = [0, 0, 0, 1, 2];
+        let (out, n) = run(&l, 1, 5, 2);
+        assert_eq!(out, [0; 5]);
+        assert_eq!(n, 1);
+    }
+
+    #[test]
+    fn small_first_component_without_earlier_neighbour_is_kept() {
+        let l = [7, 3, 3, 3];
+        let (out, n) = run(&l, 1, 4, 2);
+        assert_eq!(out, [0, 1, 1, 1]);
+        assert_eq!(n, 2);
+    }
+
+    #[test]
+    fn masked_pixels_are_left_alone() {
+        #[rustfmt::skip]
+        let l = [
+            -1, 4, 4,
+            -1, -1, 4,
+            9, 9, -1,
+        ];
+        let (out, n) = run(&l, 3, 3, 0);
+        #[rustfmt::skip]
+        let want = [
+            -1, 0, 0,
+            -1, -1, 0,
+            1, 1, -1,
+        ];
+        assert_eq!(out, want);
+        assert_eq!(n, 2);
+    }
+
+    #[test]
+    fn u_shape_is_one_component() {
+        // The two arms of the 0-label meet only in the bottom row: the union
+        // must merge runs that were separate components further up.
+        #[rustfmt::skip]
+        let l = [
+            0, 1, 0,
+            0, 1, 0,
+            0, 0, 0,
+        ];
+        let (out, n) = run(&l, 3, 3, 0);
+        assert_eq!(out, [0, 1, 0, 0, 1, 0, 0, 0, 0]);
+        assert_eq!(n, 2);
+    }
+
+    /// Random label maps: the output is always a valid 4-connected map with
+    /// every label (but possibly the first) of at least `min_size` pixels,
+    /// and is a coarsening of the input's components.
+    #[test]
+    fn random_maps_become_valid() {
+        let (h, w) = (23, 31);
+        let mut state = 99u32;
+        for trial in 0..50 {
+            let labels: Vec<i32> = (0..h * w)
+                .map(|_| {
+                    state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                    ((state >> 28) % 4) as i32 - if trial % 5 == 0 { 1 } else { 0 }
+                })
+                .collect();
+            let min_size = trial % 7;
+            let (out, n) = run(&labels, h, w, min_size);
+            // Masked pixels are where they were.
+            for (a, b) in labels.iter().zip(&out) {
+                assert_eq!(*a < 0, *b < 0);
+            }
+            // A coarsening: 4-neighbours with one input label keep one label.
+            for i in 0..h * w {
+                let (y, x) = (i / w, i % w);
+                if x + 1 < w && labels[i] == labels[i + 1] {
+                    assert_eq!(out[i], out[i + 1]);
+                }
+                if y + 1 < h && labels[i] == labels[i + w] {
+                    assert_eq!(out[i], out[i + w]);
+                }
+            }
+            if labels.iter().all(|&v| v >= 0) {
+                assert_eq!(check_label_map(&out, h, w, Connectivity::Four).unwrap(), n);
+                let mut sizes = vec![0usize; n];
+                for &v in &out {
+                    sizes[v as usize] += 1;
+                }
+                assert!(sizes.iter().skip(1).all(|&s| s >= min_size), "trial {trial}: {sizes:?}");
+            } else {
+                // Each label must be one 4-connected region, and all of
+                // 0..n must occur.
+                for l in 0..n as i32 {
+                    let one: Vec<i32> = out.iter().map(|&v| if v == l { 0 } else { 1 }).collect();
+                    assert_eq!(components_of(&one, h, w, 0), 1, "trial {trial}: label {l} split or missing");
+                }
+                assert!(out.iter().all(|&v| v < n as i32));
+            }
+        }
+    }
+
+    /// Number of 4-connected regions of value `v` (plain flood fill).
+    fn components_of(l: &[i32], h: usize, w: usize, v: i32) -> usize {
+        let mut seen = vec![false; l.len()];
+        let mut count = 0;
+        for s in 0..l.len() {
+            if seen[s] || l[s] != v {
+                continue;
+            }
+            count += 1;
+            let mut stack = vec![s];
+            seen[s] = true;
+            while let Some(i) = stack.pop() {
+                let (y, x) = (i / w, i % w);
+                let mut push = |j: usize| {
+                    if !seen[j] && l[j] == v {
+                        seen[j] = true;
+                        stack.push(j);
+                    }
+                };
+                if x > 0 {
+                    push(i - 1);
+                }
+                if x + 1 < w {
+                    push(i + 1);
+                }
+                if y > 0 {
+                    push(i - w);
+                }
+                if y + 1 < h {
+                    push(i + w);
+                }
+            }
+        }
+        count
+    }
+}
