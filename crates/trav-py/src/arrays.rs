@@ -108,3 +108,51 @@ pub fn array2_from_vec<'py, T: numpy::Element>(
         .map(|a| a.into_pyarray(py))
         .map_err(|_| PyValueError::new_err(format!("internal error: {n} values do not fill shape {shape:?}")))
 }
+
+/// A borrowed (or, for non-contiguous input, copied) bool mask.
+pub struct MaskArg<'py> {
+    array: PyReadonlyArrayDyn<'py, bool>,
+    owned: Option<Vec<bool>>,
+}
+
+impl MaskArg<'_> {
+    /// The mask, row-major; valid while `self` lives.
+    pub fn as_slice(&self) -> PyResult<&[bool]> {
+        match &self.owned {
+            Some(v) => Ok(v.as_slice()),
+            None => self
+                .array
+                .as_slice()
+                .map_err(|_| PyValueError::new_err("mask: internal error, lost contiguity")),
+        }
+    }
+}
+
+/// Extracts a bool mask of shape `shape` (zero-copy when C-contiguous, one
+/// copy otherwise).
+///
+/// # Errors
+/// `TypeError` for a non-array or a dtype other than bool; `ValueError` for
+/// another shape.
+pub fn mask_bool<'py>(obj: &Bound<'py, PyAny>, name: &'static str, shape: (usize, usize)) -> PyResult<MaskArg<'py>> {
+    let (h, w) = shape;
+    let expected = format!("a bool array of shape ({h}, {w}) (the image's height and width)");
+    let typed = obj
+        .cast::<PyUntypedArray>()
+        .ok()
+        .and_then(|a| a.cast::<PyArrayDyn<bool>>().ok())
+        .ok_or_else(|| PyTypeError::new_err(format!("{name}: expected {expected}, got {}", describe(obj))))?;
+    if typed.shape() != [h, w] {
+        return Err(PyValueError::new_err(format!(
+            "{name}: expected {expected}, got shape {:?}",
+            typed.shape()
+        )));
+    }
+    let array = typed.readonly();
+    let owned = if array.as_slice().is_ok() {
+        None
+    } else {
+        Some(array.as_array().iter().copied().collect())
+    };
+    Ok(MaskArg { array, owned })
+}

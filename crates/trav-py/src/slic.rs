@@ -1,0 +1,102 @@
+//! Binding of `trav_core::superpixels::slic`.
+
+use numpy::PyArray2;
+use pyo3::prelude::*;
+use trav_core::superpixels::slic::{slic as slic_core, SlicParams};
+use trav_core::TravError;
+
+use crate::arrays;
+use crate::errors::IntoPyResult;
+use crate::pool;
+
+/// SLIC superpixels (Achanta et al., "SLIC Superpixels Compared to
+/// State-of-the-Art Superpixel Methods", TPAMI 2012) in CIELAB.
+///
+/// Pixels are clustered by k-means in (L, a, b, x, y) with the paper's
+/// distance (eq. 1) ``D = sqrt(d_lab² + (d_xy / S)² · m²)``, ``S =
+/// sqrt(N / K)`` for ``N`` pixels, ``K = n_segments``, ``m = compactness``,
+/// each centre searching a 2S × 2S window. Seeds start on a regular grid and
+/// are moved to the lowest Lab gradient of their 3×3 neighbourhood, as in
+/// the paper. TARTS (Shi & Zeng) uses K = 400 and compactness 30, the
+/// defaults here.
+///
+/// Args:
+///     image: ``H×W×3`` uint8 RGB, or ``H×W`` uint8 grey (treated as L with
+///         a = b = 0, so it gives the same labels as its 3-channel copy).
+///         A C-contiguous array is read in place; any other layout is copied
+///         once.
+///     n_segments: number of seeds ``K``, in ``[1, H·W]``; the number of
+///         superpixels returned is close to it.
+///     compactness: ``m`` > 0, the weight of spatial against colour
+///         distance (the scale of scikit-image's ``slic``: Lab units per
+///         ``S`` pixels).
+///     max_iter: number of k-means iterations (>= 1); stops earlier when an
+///         iteration changes no label (a fixed point, so the result is the
+///         same).
+///     enforce_connectivity: make every superpixel one 4-connected region:
+///         disconnected pieces become superpixels of their own, and pieces
+///         smaller than ``min_size_factor · N / K`` pixels join the
+///         neighbouring superpixel met earlier in raster order. When False,
+///         the raw k-means labels are returned (renumbered from 0), and a
+///         label may consist of several disconnected pieces.
+///     mask: optional ``H×W`` bool array; only pixels where it is True are
+///         segmented (``N`` and the seed grid are those of the mask) and the
+///         others get label -1. An all-True mask gives the same labels as no
+///         mask; an all-False mask gives all -1. ``n_segments`` above the
+///         mask's pixel count is lowered to it.
+///     min_size_factor: in [0, 1], see ``enforce_connectivity``
+///         (scikit-image's default 0.5; fast-slic uses 0.25).
+///
+/// Returns:
+///     ``H×W`` int32 labels, contiguous from 0 in raster order of first
+///     appearance (-1 outside the mask).
+///
+/// Raises:
+///     TypeError: ``image`` is not a uint8 array, or ``mask`` not a bool array.
+///     ValueError: wrong shape or channel count, an empty image, or a
+///         parameter out of range (the message names it).
+///
+/// The GIL is released for the whole computation, which runs on the thread
+/// pool set by ``travrs.set_num_threads``; results do not depend on the
+/// number of threads.
+#[pyfunction]
+#[pyo3(signature = (image, n_segments=400, compactness=30.0, max_iter=10, enforce_connectivity=true, *, mask=None, min_size_factor=0.5))]
+#[allow(clippy::too_many_arguments)]
+fn slic<'py>(
+    py: Python<'py>,
+    image: &Bound<'py, PyAny>,
+    n_segments: i64,
+    compactness: f64,
+    max_iter: i64,
+    enforce_connectivity: bool,
+    mask: Option<&Bound<'py, PyAny>>,
+    min_size_factor: f64,
+) -> PyResult<Bound<'py, PyArray2<i32>>> {
+    let img = arrays::image_u8(image, "image", true)?;
+    let view = img.view()?;
+    let (h, w) = (img.height(), img.width());
+    let pixels = h * w;
+    let n_segments = usize::try_from(n_segments)
+        .map_err(|_| {
+            TravError::param("n_segments", format!("an integer in [1, {pixels}] (the number of pixels)"), n_segments)
+        })
+        .py()?;
+    let max_iter =
+        usize::try_from(max_iter).map_err(|_| TravError::param("max_iter", "an integer >= 1", max_iter)).py()?;
+    let mask = match mask {
+        Some(m) if !m.is_none() => Some(arrays::mask_bool(m, "mask", (h, w))?),
+        _ => None,
+    };
+    let mask_slice = match &mask {
+        Some(m) => Some(m.as_slice()?),
+        None => None,
+    };
+    let params = SlicParams { n_segments, compactness, max_iter, enforce_connectivity, min_size_factor };
+    let labels = py.detach(|| pool::install(|| slic_core(view, mask_slice, &params))).py()?;
+    arrays::array2_from_vec(py, (h, w), labels)
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(slic, m)?)?;
+    Ok(())
+}
