@@ -83,8 +83,8 @@ impl LabPlanes {
 /// Converts a whole 8-bit image to planar CIELAB, rows in parallel (rayon).
 ///
 /// RGB pixels get the formula of [`rgb_to_lab`] (scikit-image's `rgb2lab`,
-/// D65, 2°) evaluated with a vectorisable cube root (three Newton steps, so
-/// values agree with [`rgb_to_lab`] to about 1e-3); a grey image is treated
+/// D65, 2°) evaluated with a vectorisable cube root (values agree with
+/// [`rgb_to_lab`] to about 1e-3); a grey image is treated
 /// as `R = G = B`. Pixels with `R = G = B` get `a = b = 0` exactly (the
 /// formula leaves a residue of about 0.005 from the rounding of the sRGB
 /// matrix), so a grey image and its three-channel copy convert to identical
@@ -140,22 +140,28 @@ fn lab_row(src: &[u8], channels: usize, lin: &mut [f32], l: &mut [f32], a: &mut 
     linear_to_lab_row(lr, lg, lb, l, a, b);
 }
 
-/// Cube root of `t >= 0` without a libm call, so that loops vectorise: an
-/// exponent-bit first guess, then three Newton steps (relative error below
-/// 1e-6 for `t` in [0.008, 2]).
+/// Cube root of `t` in about [0.008, 2] without a libm call or a division,
+/// so that loops vectorise: an exponent-bit first guess of `t^(-1/3)` (3.5%
+/// off at worst), three Newton steps `y ← y (4/3 − t y³ / 3)` (relative
+/// error below 5e-7, the rounding of f32), then `t^(1/3) = t y²`.
 #[inline(always)]
 fn cbrt_fast(t: f32) -> f32 {
-    let guess = f32::from_bits((((t.to_bits() as i32) as f32 * (1.0 / 3.0)) as i32 + 709_921_077) as u32);
-    let mut y = guess;
+    // Integer arithmetic on the bits (a float-to-int `as` would saturate,
+    // which compilers do not vectorise).
+    const MAGIC: u32 = 0x54a2_3400;
+    let mut y = f32::from_bits(MAGIC - t.to_bits() / 3);
+    let t3 = t * (1.0 / 3.0);
     for _ in 0..3 {
-        y = (2.0 / 3.0) * y + (1.0 / 3.0) * t / (y * y);
+        y *= 4.0 / 3.0 - t3 * (y * y * y);
     }
-    y
+    t * (y * y)
 }
 
 #[inline(always)]
 fn lab_f_fast(t: f32) -> f32 {
-    let c = cbrt_fast(t);
+    // Both branches are computed, so that the loop has no branch; below the
+    // threshold the cube root's value is unused.
+    let c = cbrt_fast(t.max(0.008));
     if t > 0.008_856 {
         c
     } else {
@@ -166,12 +172,18 @@ fn lab_f_fast(t: f32) -> f32 {
 crate::simd::multiversion! {
 /// Linear RGB planes → Lab planes (baseline and AVX2 copies).
 fn linear_to_lab_row(lr: &[f32], lg: &[f32], lb: &[f32], l: &mut [f32], a: &mut [f32], b: &mut [f32]) {
-    let m = RGB_TO_XYZ;
+    // The matrix with the white point divided out, so the loop multiplies.
+    let mut m = RGB_TO_XYZ;
+    for (row, white) in m.iter_mut().zip(WHITE_D65) {
+        for v in row.iter_mut() {
+            *v /= white;
+        }
+    }
     let it = lr.iter().zip(lg).zip(lb).zip(l.iter_mut().zip(a.iter_mut()).zip(b.iter_mut()));
     for (((&r, &g), &bl), ((lo, ao), bo)) in it {
-        let x = (m[0][0] * r + m[0][1] * g + m[0][2] * bl) / WHITE_D65[0];
-        let y = (m[1][0] * r + m[1][1] * g + m[1][2] * bl) / WHITE_D65[1];
-        let z = (m[2][0] * r + m[2][1] * g + m[2][2] * bl) / WHITE_D65[2];
+        let x = m[0][0] * r + m[0][1] * g + m[0][2] * bl;
+        let y = m[1][0] * r + m[1][1] * g + m[1][2] * bl;
+        let z = m[2][0] * r + m[2][1] * g + m[2][2] * bl;
         let (fx, fy, fz) = (lab_f_fast(x), lab_f_fast(y), lab_f_fast(z));
         *lo = if y > 0.008_856 { 116.0 * fy - 16.0 } else { 903.3 * y };
         let grey = r == g && g == bl;
@@ -229,6 +241,26 @@ mod tests {
                 assert!((got[0] - want[0]).abs() < 2e-3, "grey {p:?}: {got:?} vs {want:?}");
                 assert!(want[1].abs() < 0.01 && want[2].abs() < 0.01, "grey residue {want:?}");
             }
+        }
+    }
+
+    #[test]
+    fn baseline_and_avx2_conversions_agree() {
+        let data: Vec<u8> = (0..97 * 13 * 3).map(|i| ((i * 7919) % 256) as u8).collect();
+        let img = crate::ImageU8::new(&data, 13, 97, 3).unwrap();
+        crate::simd::force_portable(true);
+        let portable = lab_planes(&img);
+        crate::simd::force_portable(false);
+        assert_eq!(portable, lab_planes(&img));
+    }
+
+    #[test]
+    fn fast_cube_root_is_accurate() {
+        let mut t = 0.008f32;
+        while t < 2.0 {
+            let e = (cbrt_fast(t) as f64 / (t as f64).cbrt() - 1.0).abs();
+            assert!(e < 1e-6, "cbrt({t}): relative error {e}");
+            t *= 1.0001;
         }
     }
 

@@ -2,7 +2,7 @@
 
 use numpy::PyArray2;
 use pyo3::prelude::*;
-use trav_core::superpixels::slic::{slic as slic_core, SlicParams};
+use trav_core::superpixels::slic::{slic as slic_core, Distance, FragmentMerge, SlicParams};
 use trav_core::TravError;
 
 use crate::arrays;
@@ -60,7 +60,19 @@ use crate::pool;
 /// pool set by ``travrs.set_num_threads``; results do not depend on the
 /// number of threads.
 #[pyfunction]
-#[pyo3(signature = (image, n_segments=400, compactness=30.0, max_iter=10, enforce_connectivity=true, *, mask=None, min_size_factor=0.5))]
+#[pyo3(signature = (
+    image,
+    n_segments=400,
+    compactness=30.0,
+    max_iter=10,
+    enforce_connectivity=true,
+    *,
+    mask=None,
+    min_size_factor=0.5,
+    distance="euclidean",
+    subsample=3,
+    merge="largest",
+))]
 #[allow(clippy::too_many_arguments)]
 fn slic<'py>(
     py: Python<'py>,
@@ -71,6 +83,9 @@ fn slic<'py>(
     enforce_connectivity: bool,
     mask: Option<&Bound<'py, PyAny>>,
     min_size_factor: f64,
+    distance: &str,
+    subsample: i64,
+    merge: &str,
 ) -> PyResult<Bound<'py, PyArray2<i32>>> {
     let img = arrays::image_u8(image, "image", true)?;
     let view = img.view()?;
@@ -91,7 +106,28 @@ fn slic<'py>(
         Some(m) => Some(m.as_slice()?),
         None => None,
     };
-    let params = SlicParams { n_segments, compactness, max_iter, enforce_connectivity, min_size_factor };
+    let subsample =
+        usize::try_from(subsample).map_err(|_| TravError::param("subsample", "an integer >= 1", subsample)).py()?;
+    let distance = match distance {
+        "euclidean" => Distance::Euclidean,
+        "manhattan" => Distance::Manhattan,
+        other => return Err(TravError::param("distance", "'euclidean' or 'manhattan'", format!("{other:?}"))).py(),
+    };
+    let merge = match merge {
+        "largest" => FragmentMerge::Largest,
+        "earlier" => FragmentMerge::Earlier,
+        other => return Err(TravError::param("merge", "'largest' or 'earlier'", format!("{other:?}"))).py(),
+    };
+    let params = SlicParams {
+        n_segments,
+        compactness,
+        max_iter,
+        enforce_connectivity,
+        min_size_factor,
+        merge,
+        distance,
+        subsample,
+    };
     let labels = py.detach(|| pool::install(|| slic_core(view, mask_slice, &params))).py()?;
     arrays::array2_from_vec(py, (h, w), labels)
 }

@@ -24,6 +24,20 @@ struct Run {
 
 const NONE: u32 = u32::MAX;
 
+/// Where a fragment smaller than the minimum size goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FragmentMerge {
+    /// Into the largest adjacent component, as the SLIC paper states
+    /// (§IV-B: "relabeling disjoint segments with the labels of the largest
+    /// neighboring cluster"). Ties go to the component starting earlier in
+    /// raster order. A fragment larger than all its neighbours stays.
+    #[default]
+    Largest,
+    /// Into the first adjacent component that starts earlier in raster
+    /// order, as the authors' reference code and scikit-image do.
+    Earlier,
+}
+
 /// Relabels `labels` (`height × width`, row-major) so that each label is one
 /// 4-connected region, merging small fragments, and returns the number of
 /// labels.
@@ -40,7 +54,13 @@ const NONE: u32 = u32::MAX;
 /// Negative labels mark pixels outside a mask: they are left unchanged and
 /// belong to no component. The output labels are contiguous from 0, in
 /// raster order of first appearance.
-pub fn enforce_connectivity(labels: &mut [i32], height: usize, width: usize, min_size: usize) -> usize {
+pub fn enforce_connectivity(
+    labels: &mut [i32],
+    height: usize,
+    width: usize,
+    min_size: usize,
+    rule: FragmentMerge,
+) -> usize {
     debug_assert_eq!(labels.len(), height * width);
     if labels.is_empty() {
         return 0;
@@ -53,24 +73,11 @@ pub fn enforce_connectivity(labels: &mut [i32], height: usize, width: usize, min
     for (r, run) in runs.iter().enumerate() {
         size[root[r] as usize] += (run.x1 - run.x0) as usize;
     }
-    let adjacent = earlier_neighbours(&runs, &row_start, &root);
-
-    // Final labels, decided in order of each component's first run.
-    let mut final_label = vec![-1i32; n_runs];
-    let mut next = 0i32;
-    for r in 0..n_runs {
-        if root[r] as usize != r {
-            continue;
-        }
-        let adj = adjacent[r];
-        final_label[r] = if size[r] >= min_size || adj == NONE {
-            next += 1;
-            next - 1
-        } else {
-            // `adj` starts earlier, so its final label is known.
-            final_label[adj as usize]
-        };
-    }
+    let final_label = match rule {
+        FragmentMerge::Earlier => merge_into_earlier(&runs, &row_start, &root, &size, min_size),
+        FragmentMerge::Largest => merge_into_largest(&runs, &row_start, &root, &size, min_size),
+    };
+    let next = final_label.iter().copied().max().map_or(0, |m| m + 1);
 
     // Paint, row by row.
     labels.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
@@ -205,14 +212,94 @@ fn earlier_neighbours(runs: &[Run], row_start: &[usize], root: &[u32]) -> Vec<u3
     adjacent
 }
 
+/// [`FragmentMerge::Earlier`]: final label of each component (indexed by
+/// root; other entries unused), decided in order of first runs.
+fn merge_into_earlier(runs: &[Run], row_start: &[usize], root: &[u32], size: &[usize], min_size: usize) -> Vec<i32> {
+    let adjacent = earlier_neighbours(runs, row_start, root);
+    let mut final_label = vec![-1i32; runs.len()];
+    let mut next = 0i32;
+    for r in 0..runs.len() {
+        if root[r] as usize != r {
+            continue;
+        }
+        let adj = adjacent[r];
+        final_label[r] = if size[r] >= min_size || adj == NONE {
+            next += 1;
+            next - 1
+        } else {
+            // `adj` starts earlier, so its final label is known.
+            final_label[adj as usize]
+        };
+    }
+    final_label
+}
+
+/// [`FragmentMerge::Largest`]: each small component points to its largest
+/// neighbour (ties: the earlier one) if that one ranks above it; chains of
+/// pointers rise strictly in (size, earliness), so they end. Labels are
+/// numbered in raster order of each merged group's first pixel.
+fn merge_into_largest(runs: &[Run], row_start: &[usize], root: &[u32], size: &[usize], min_size: usize) -> Vec<i32> {
+    let n = runs.len();
+    // Rank: larger first, then earlier (smaller root index).
+    let above = |c: u32, d: u32| (size[c as usize], std::cmp::Reverse(c)) > (size[d as usize], std::cmp::Reverse(d));
+    let mut best = vec![NONE; n];
+    let mut offer = |c: u32, d: u32| {
+        if c != d && size[c as usize] < min_size && (best[c as usize] == NONE || above(d, best[c as usize])) {
+            best[c as usize] = d;
+        }
+    };
+    for y in 0..row_start.len() - 1 {
+        for j in row_start[y] + 1..row_start[y + 1] {
+            if runs[j - 1].x1 == runs[j].x0 {
+                offer(root[j], root[j - 1]);
+                offer(root[j - 1], root[j]);
+            }
+        }
+        if y > 0 {
+            for_each_overlap(runs, row_start[y - 1]..row_start[y], row_start[y]..row_start[y + 1], |i, j| {
+                offer(root[j], root[i]);
+                offer(root[i], root[j]);
+            });
+        }
+    }
+    let mut target: Vec<u32> = (0..n as u32).collect();
+    for c in 0..n {
+        let b = best[c];
+        if root[c] as usize == c && b != NONE && above(b, c as u32) {
+            target[c] = b;
+        }
+    }
+    let resolve = |mut c: u32| {
+        while target[c as usize] != c {
+            c = target[c as usize];
+        }
+        c
+    };
+    let mut group_label = vec![-1i32; n];
+    let mut final_label = vec![-1i32; n];
+    let mut next = 0i32;
+    for c in 0..n {
+        if root[c] as usize != c {
+            continue;
+        }
+        let t = resolve(c as u32) as usize;
+        if group_label[t] < 0 {
+            group_label[t] = next;
+            next += 1;
+        }
+        final_label[c] = group_label[t];
+    }
+    final_label
+}
+
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::labels::{check_label_map, Connectivity};
 
     fn run(labels: &[i32], h: usize, w: usize, min_size: usize) -> (Vec<i32>, usize) {
         let mut l = labels.to_vec();
-        let n = enforce_connectivity(&mut l, h, w, min_size);
+        let n = enforce_connectivity(&mut l, h, w, min_size, FragmentMerge::Earlier);
         (l, n)
     }
 
@@ -383,7 +470,7 @@ mod tests {
     }
 
     /// Number of 4-connected regions of value `v` (plain flood fill).
-    fn components_of(l: &[i32], h: usize, w: usize, v: i32) -> usize {
+    pub(crate) fn components_of(l: &[i32], h: usize, w: usize, v: i32) -> usize {
         let mut seen = vec![false; l.len()];
         let mut count = 0;
         for s in 0..l.len() {

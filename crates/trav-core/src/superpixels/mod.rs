@@ -5,4 +5,3 @@
 
 pub mod connectivity;
 pub mod slic;
-mod slic_kernel;
