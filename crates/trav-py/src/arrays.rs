@@ -88,7 +88,9 @@ pub fn image_u8<'py>(obj: &Bound<'py, PyAny>, name: &'static str, allow_grey: bo
         )));
     }
     let array = typed.readonly();
-    let owned = if array.as_slice().is_ok() {
+    // `as_slice` also succeeds on Fortran-ordered arrays, whose memory is
+    // not row-major: only a C-contiguous array is read in place.
+    let owned = if typed.is_c_contiguous() && array.as_slice().is_ok() {
         None
     } else {
         Some(array.as_array().iter().copied().collect())
@@ -149,7 +151,7 @@ pub fn mask_bool<'py>(obj: &Bound<'py, PyAny>, name: &'static str, shape: (usize
         )));
     }
     let array = typed.readonly();
-    let owned = if array.as_slice().is_ok() {
+    let owned = if typed.is_c_contiguous() && array.as_slice().is_ok() {
         None
     } else {
         Some(array.as_array().iter().copied().collect())

@@ -71,7 +71,7 @@ use crate::pool;
     min_size_factor=0.5,
     distance="euclidean",
     subsample=3,
-    merge="largest",
+    merge="earlier",
 ))]
 #[allow(clippy::too_many_arguments)]
 fn slic<'py>(

@@ -1,10 +1,12 @@
 //! Connectivity enforcement: every label of a superpixel map becomes one
 //! 4-connected region, and fragments that are too small join a neighbour.
 //!
-//! This is the post-processing step of SLIC (Achanta et al., 2012, §IV-B:
-//! "enforce connectivity by relabeling disjoint segments with the labels of
-//! the largest neighboring cluster"; their code, like scikit-image's, gives
-//! a small fragment the label of a neighbour met earlier in raster order).
+//! This is the post-processing step of SLIC (Achanta et al., 2012: "enforce
+//! connectivity by relabeling disjoint segments with the labels of the
+//! largest neighboring cluster"; their code, like scikit-image's and
+//! fast-slic's, gives a small fragment the label of a neighbour met earlier
+//! in raster order). Unlike scikit-image, the main body of a superpixel is
+//! never merged away, however small: only disjoint fragments are.
 //!
 //! The pass works on horizontal runs of equal labels rather than on pixels:
 //! runs are found row by row in parallel, joined with a union–find over
@@ -27,29 +29,37 @@ const NONE: u32 = u32::MAX;
 /// Where a fragment smaller than the minimum size goes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum FragmentMerge {
-    /// Into the largest adjacent component, as the SLIC paper states
-    /// (§IV-B: "relabeling disjoint segments with the labels of the largest
-    /// neighboring cluster"). Ties go to the component starting earlier in
-    /// raster order. A fragment larger than all its neighbours stays.
-    #[default]
-    Largest,
     /// Into the first adjacent component that starts earlier in raster
-    /// order, as the authors' reference code and scikit-image do.
+    /// order: the rule of the SLIC authors' reference code, scikit-image
+    /// and fast-slic. The default: on the project's labelled images it gives
+    /// equal or better boundary recall and undersegmentation error than
+    /// [`FragmentMerge::Largest`] (see `docs/slic.md`).
+    #[default]
     Earlier,
+    /// Into the largest adjacent component, as the SLIC paper's text states
+    /// ("relabeling disjoint segments with the labels of the largest
+    /// neighboring cluster"). Ties go to the component starting earlier in
+    /// raster order; a fragment at least as large as all its neighbours
+    /// stays.
+    Largest,
 }
 
 /// Relabels `labels` (`height × width`, row-major) so that each label is one
 /// 4-connected region, merging small fragments, and returns the number of
 /// labels.
 ///
-/// Each 4-connected region of equal input label is a *component*.
-/// Components are visited in raster order of their first pixel. A component
-/// of at least `min_size` pixels gets the next new label (0, 1, 2, …); a
-/// smaller one takes the final label of the first neighbouring component
-/// that starts earlier in raster order (left of or above one of its runs,
-/// looked for from its first run on). A small component without such a
-/// neighbour — only possible for the first component of the image, or
-/// beside pixels left out by a mask — keeps a label of its own.
+/// Each 4-connected region of equal input label is a *component*. The
+/// largest component of each input label (the body of its superpixel; ties:
+/// the earliest in raster order) and every component of at least `min_size`
+/// pixels keep a label of their own; the other components, the small
+/// disjoint fragments, join a neighbour chosen by `rule` ([`FragmentMerge`]). With
+/// [`FragmentMerge::Earlier`], components are visited in raster order of
+/// their first pixel and a small one takes the final label of the first
+/// neighbouring component that starts earlier in raster order (left of or
+/// above one of its runs, looked for from its first run on); a small
+/// component without such a neighbour — only possible for the first
+/// component of the image, or beside pixels left out by a mask — keeps a
+/// label of its own.
 ///
 /// Negative labels mark pixels outside a mask: they are left unchanged and
 /// belong to no component. The output labels are contiguous from 0, in
@@ -73,9 +83,10 @@ pub fn enforce_connectivity(
     for (r, run) in runs.iter().enumerate() {
         size[root[r] as usize] += (run.x1 - run.x0) as usize;
     }
+    let keep = kept_components(&runs, &root, &size, min_size);
     let final_label = match rule {
-        FragmentMerge::Earlier => merge_into_earlier(&runs, &row_start, &root, &size, min_size),
-        FragmentMerge::Largest => merge_into_largest(&runs, &row_start, &root, &size, min_size),
+        FragmentMerge::Earlier => merge_into_earlier(&runs, &row_start, &root, &keep),
+        FragmentMerge::Largest => merge_into_largest(&runs, &row_start, &root, &size, &keep),
     };
     let next = final_label.iter().copied().max().map_or(0, |m| m + 1);
 
@@ -212,9 +223,30 @@ fn earlier_neighbours(runs: &[Run], row_start: &[usize], root: &[u32]) -> Vec<u3
     adjacent
 }
 
+/// Which components keep a label of their own (indexed by root): those of
+/// at least `min_size` pixels, and the largest component of each input label
+/// (ties: the earliest), the body of its superpixel.
+fn kept_components(runs: &[Run], root: &[u32], size: &[usize], min_size: usize) -> Vec<bool> {
+    let mut keep = vec![false; runs.len()];
+    let mut roots: Vec<u32> = (0..runs.len() as u32).filter(|&r| root[r as usize] == r).collect();
+    for &r in &roots {
+        keep[r as usize] = size[r as usize] >= min_size;
+    }
+    roots.sort_unstable_by_key(|&r| (runs[r as usize].label, std::cmp::Reverse(size[r as usize]), r));
+    let mut previous = None;
+    for &r in &roots {
+        let label = runs[r as usize].label;
+        if previous != Some(label) {
+            keep[r as usize] = true;
+            previous = Some(label);
+        }
+    }
+    keep
+}
+
 /// [`FragmentMerge::Earlier`]: final label of each component (indexed by
 /// root; other entries unused), decided in order of first runs.
-fn merge_into_earlier(runs: &[Run], row_start: &[usize], root: &[u32], size: &[usize], min_size: usize) -> Vec<i32> {
+fn merge_into_earlier(runs: &[Run], row_start: &[usize], root: &[u32], keep: &[bool]) -> Vec<i32> {
     let adjacent = earlier_neighbours(runs, row_start, root);
     let mut final_label = vec![-1i32; runs.len()];
     let mut next = 0i32;
@@ -223,7 +255,7 @@ fn merge_into_earlier(runs: &[Run], row_start: &[usize], root: &[u32], size: &[u
             continue;
         }
         let adj = adjacent[r];
-        final_label[r] = if size[r] >= min_size || adj == NONE {
+        final_label[r] = if keep[r] || adj == NONE {
             next += 1;
             next - 1
         } else {
@@ -238,13 +270,13 @@ fn merge_into_earlier(runs: &[Run], row_start: &[usize], root: &[u32], size: &[u
 /// neighbour (ties: the earlier one) if that one ranks above it; chains of
 /// pointers rise strictly in (size, earliness), so they end. Labels are
 /// numbered in raster order of each merged group's first pixel.
-fn merge_into_largest(runs: &[Run], row_start: &[usize], root: &[u32], size: &[usize], min_size: usize) -> Vec<i32> {
+fn merge_into_largest(runs: &[Run], row_start: &[usize], root: &[u32], size: &[usize], keep: &[bool]) -> Vec<i32> {
     let n = runs.len();
     // Rank: larger first, then earlier (smaller root index).
     let above = |c: u32, d: u32| (size[c as usize], std::cmp::Reverse(c)) > (size[d as usize], std::cmp::Reverse(d));
     let mut best = vec![NONE; n];
     let mut offer = |c: u32, d: u32| {
-        if c != d && size[c as usize] < min_size && (best[c as usize] == NONE || above(d, best[c as usize])) {
+        if c != d && !keep[c as usize] && (best[c as usize] == NONE || above(d, best[c as usize])) {
             best[c as usize] = d;
         }
     };
@@ -336,15 +368,16 @@ pub(crate) mod tests {
 
     #[test]
     fn small_fragment_joins_earlier_neighbour() {
-        // The lone 2 (size 1) starts after the 0-region on its left: it
-        // becomes 0. The 3-region (size 2) below-right is kept at min 2.
+        // The lone 1 is a fragment of label 1 (its body, size 4, is on the
+        // right): it joins the 0-region on its left. The 3-region (size 2)
+        // is the body of label 3 and stays.
         #[rustfmt::skip]
         let l = [
             0, 0, 0, 1, 1,
-            0, 2, 0, 1, 1,
+            0, 1, 0, 1, 1,
             0, 0, 0, 3, 3,
         ];
-        let (out, n) = run(&l, 3, 5, 2);
+        let (out, n) = run(&l, 3, 5, 3);
         #[rustfmt::skip]
         let want = [
             0, 0, 0, 1, 1,
@@ -359,23 +392,90 @@ pub(crate) mod tests {
     fn fragment_starting_at_left_edge_joins_region_above() {
         #[rustfmt::skip]
         let l = [
-            0, 0, 0,
-            5, 0, 0,
-            0, 0, 0,
+            0, 0, 0, 5,
+            5, 0, 0, 5,
+            0, 0, 0, 5,
         ];
-        let (out, n) = run(&l, 3, 3, 2);
-        assert_eq!(out, [0; 9]);
-        assert_eq!(n, 1);
+        let (out, n) = run(&l, 3, 4, 2);
+        assert_eq!(out, [0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1]);
+        assert_eq!(n, 2);
+    }
+
+    #[test]
+    fn body_of_a_superpixel_is_kept_however_small() {
+        let (out, n) = run(&[0, 0, 0, 0, 1], 1, 5, 3);
+        assert_eq!((out, n), (vec![0, 0, 0, 0, 1], 2));
     }
 
     #[test]
     fn cascade_of_small_fragments_ends_in_a_kept_label() {
-        // 1 (size 1) joins 0; 2 (size 1) is left of nothing earlier except 1,
-        // which is already 0.
-        let l = [0, 0, 0, 1, 2];
-        let (out, n) = run(&l, 1, 5, 2);
-        assert_eq!(out, [0; 5]);
-        assert_eq!(n, 1);
+        // Fragments of 1 (index 3) and 2 (index 4): the first joins the
+        // 0-region on its left, the second the first, hence 0 too.
+        let l = [0, 0, 0, 1, 2, 3, 3, 1, 1, 1, 2, 2, 2];
+        let (out, n) = run(&l, 1, 13, 2);
+        assert_eq!(out, [0, 0, 0, 0, 0, 1, 1, 2, 2, 2, 3, 3, 3]);
+        assert_eq!(n, 4);
+    }
+
+    #[test]
+    fn largest_rule_joins_the_largest_neighbour() {
+        // The lone 2 (a fragment: label 2's body is the bottom row) touches
+        // the 0-region (size 5, earlier), the 1-region (size 6) and the
+        // 3-region (size 3): it joins 1 under Largest, 0 under Earlier.
+        #[rustfmt::skip]
+        let l = [
+            0, 0, 0, 1, 1,
+            0, 0, 2, 1, 1,
+            3, 3, 3, 1, 1,
+            2, 2, 2, 2, 2,
+        ];
+        let mut a = l.to_vec();
+        let n = enforce_connectivity(&mut a, 4, 5, 2, FragmentMerge::Largest);
+        #[rustfmt::skip]
+        let want = [
+            0, 0, 0, 1, 1,
+            0, 0, 1, 1, 1,
+            2, 2, 2, 1, 1,
+            3, 3, 3, 3, 3,
+        ];
+        assert_eq!((a, n), (want.to_vec(), 4));
+        let (b, _) = run(&l, 4, 5, 2);
+        assert_eq!(b[7], 0);
+    }
+
+    #[test]
+    fn largest_rule_follows_chains_and_keeps_local_maxima() {
+        // Masked pixels (-1) isolate the top row. There, the fragment of 3
+        // (size 1) only touches the fragment of 2 (size 2), whose largest
+        // neighbour is the body of 1 (size 4): both end in 1.
+        #[rustfmt::skip]
+        let l = [
+             1,  1,  1,  1,  2,  2,  3,
+            -1, -1, -1, -1, -1, -1, -1,
+             2,  2,  2,  3,  3,  3,  3,
+        ];
+        let mut a = l.to_vec();
+        let n = enforce_connectivity(&mut a, 3, 7, 3, FragmentMerge::Largest);
+        #[rustfmt::skip]
+        let want = [
+             0,  0,  0,  0,  0,  0,  0,
+            -1, -1, -1, -1, -1, -1, -1,
+             1,  1,  1,  2,  2,  2,  2,
+        ];
+        assert_eq!((a, n), (want.to_vec(), 3));
+        // Two fragments that only touch each other: the larger one ranks
+        // above its neighbour, stays, and takes the smaller one.
+        #[rustfmt::skip]
+        let l = [
+             4,  7,  7, -1, -1, -1,
+            -1, -1, -1, -1, -1, -1,
+             4,  4,  4,  7,  7,  7,
+        ];
+        for rule in [FragmentMerge::Largest, FragmentMerge::Earlier] {
+            let mut b = l.to_vec();
+            assert_eq!(enforce_connectivity(&mut b, 3, 6, 5, rule), 3);
+            assert_eq!(b, vec![0, 0, 0, -1, -1, -1, -1, -1, -1, -1, -1, -1, 1, 1, 1, 2, 2, 2]);
+        }
     }
 
     #[test]
@@ -456,7 +556,25 @@ pub(crate) mod tests {
                 for &v in &out {
                     sizes[v as usize] += 1;
                 }
-                assert!(sizes.iter().skip(1).all(|&s| s >= min_size), "trial {trial}: {sizes:?}");
+                // A label below min_size must hold the body (largest
+                // component) of an input label: fragments never stay alone,
+                // but for the image's first component.
+                let (ids, comp_size) = component_ids(&labels, h, w);
+                let mut body_of_label = std::collections::HashMap::new();
+                for (i, &c) in ids.iter().enumerate() {
+                    let e = body_of_label.entry(labels[i]).or_insert(c);
+                    let cur = *e;
+                    if comp_size[c] > comp_size[cur] || (comp_size[c] == comp_size[cur] && c < cur) {
+                        *e = c;
+                    }
+                }
+                let bodies: std::collections::HashSet<usize> = body_of_label.values().copied().collect();
+                for (l, &sz) in sizes.iter().enumerate().skip(1) {
+                    if sz < min_size {
+                        let holds_body = (0..h * w).any(|i| out[i] == l as i32 && bodies.contains(&ids[i]));
+                        assert!(holds_body, "trial {trial}: label {l} of size {sz} is a lone fragment");
+                    }
+                }
             } else {
                 // Each label must be one 4-connected region, and all of
                 // 0..n must occur.
@@ -467,6 +585,34 @@ pub(crate) mod tests {
                 assert!(out.iter().all(|&v| v < n as i32));
             }
         }
+    }
+
+    /// 4-connected components of equal value (flood fill, numbered in raster
+    /// order) and their sizes.
+    fn component_ids(l: &[i32], h: usize, w: usize) -> (Vec<usize>, Vec<usize>) {
+        let mut ids = vec![usize::MAX; l.len()];
+        let mut sizes = Vec::new();
+        for s in 0..l.len() {
+            if ids[s] != usize::MAX {
+                continue;
+            }
+            let c = sizes.len();
+            sizes.push(0);
+            ids[s] = c;
+            let mut stack = vec![s];
+            while let Some(i) = stack.pop() {
+                sizes[c] += 1;
+                let (y, x) = (i / w, i % w);
+                let nb = [(x > 0, i.wrapping_sub(1)), (x + 1 < w, i + 1), (y > 0, i.wrapping_sub(w)), (y + 1 < h, i + w)];
+                for (ok, j) in nb {
+                    if ok && ids[j] == usize::MAX && l[j] == l[i] {
+                        ids[j] = c;
+                        stack.push(j);
+                    }
+                }
+            }
+        }
+        (ids, sizes)
     }
 
     /// Number of 4-connected regions of value `v` (plain flood fill).

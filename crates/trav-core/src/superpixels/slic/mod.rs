@@ -110,7 +110,7 @@ impl Default for SlicParams {
             max_iter: 10,
             enforce_connectivity: true,
             min_size_factor: 0.5,
-            merge: FragmentMerge::Largest,
+            merge: FragmentMerge::Earlier,
             distance: Distance::Euclidean,
             subsample: 3,
         }
@@ -525,7 +525,7 @@ mod tests {
         let mask: Vec<bool> = (0..h * w).map(|i| (i / w + i % w) % 50 != 0 && i % w > 5).collect();
         let configs = [
             SlicParams { n_segments: 150, ..Default::default() },
-            SlicParams { n_segments: 150, distance: Distance::Manhattan, merge: FragmentMerge::Earlier, ..Default::default() },
+            SlicParams { n_segments: 150, distance: Distance::Manhattan, merge: FragmentMerge::Largest, ..Default::default() },
             SlicParams { n_segments: 60, subsample: 1, max_iter: 20, ..Default::default() },
             SlicParams { n_segments: 150, enforce_connectivity: false, ..Default::default() },
         ];
