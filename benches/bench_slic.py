@@ -1,0 +1,138 @@
+"""SLIC: travrs.slic against fast-slic (AVX2) and scikit-image, in one process.
+
+For each image size, the labelled images of the evaluation data (ycor,
+camvid, static-traversability) are resized with area interpolation, and each
+method segments the same images with K = 400, compactness 30, 10 iterations.
+Times are medians over images and repeats, run round-robin so that load
+drifts on a shared machine affect every method alike; the ratio is each
+method's median over travrs.slic's. Quality is the mean boundary recall
+within 2 px and the undersegmentation error against the ground-truth
+segments (connected regions of each class map), with the mean number of
+superpixels.
+
+Compactness scales: travrs (distance="euclidean") and scikit-image use the
+SLIC paper's D = sqrt(d_lab² + (d_xy/S)² m²) on CIELAB; fast-slic uses
+Manhattan distances, |ΔL|+|Δa|+|Δb| + (m/S)(|Δx|+|Δy|), so the same
+compactness 30 gives it less compact superpixels (higher recall, different
+shapes). It is fed RGB uint8 as the TARTS authors do (it converts to Lab
+itself) with its defaults (min_size_factor 0.25, subsample_stride 3).
+travrs(distance="manhattan", min_size_factor=0.25) is the like-for-like row.
+
+Usage: python benches/bench_slic.py [--sizes 320x240,640x480,1280x720]
+       [--images 10] [--repeat 11] [--sk-repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Callable, Dict, List, Sequence, Tuple
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import data_dir, print_table  # noqa: E402
+
+import travrs  # noqa: E402
+from travrs import metrics  # noqa: E402
+from travrs.datasets import load_labelled  # noqa: E402
+
+K, COMPACTNESS, MAX_ITER = 400, 30.0, 10
+DATASETS = [("ycor", "ycor-trail"), ("camvid", "camvid-road"), ("static-traversability", "static")]
+
+
+def methods() -> Dict[str, Callable[[np.ndarray], np.ndarray]]:
+    out: Dict[str, Callable[[np.ndarray], np.ndarray]] = {
+        "travrs.slic": lambda img: travrs.slic(img, K, COMPACTNESS, MAX_ITER),
+        "travrs.slic manhattan, msf 0.25": lambda img: travrs.slic(
+            img, K, COMPACTNESS, MAX_ITER, distance="manhattan", min_size_factor=0.25
+        ),
+        "travrs.slic subsample=1": lambda img: travrs.slic(img, K, COMPACTNESS, MAX_ITER, subsample=1),
+    }
+    try:
+        from fast_slic.avx2 import SlicAvx2
+
+        # A new model per call: iterate() on a used model starts from the
+        # previous image's centres.
+        out["fast-slic SlicAvx2"] = lambda img: SlicAvx2(num_components=K, compactness=COMPACTNESS).iterate(
+            img, max_iter=MAX_ITER
+        )
+    except ImportError:
+        print("fast_slic not importable: skipped", file=sys.stderr)
+    try:
+        from skimage.segmentation import slic as sk_slic
+
+        out["skimage.segmentation.slic"] = lambda img: sk_slic(
+            img, n_segments=K, compactness=COMPACTNESS, max_num_iter=MAX_ITER, start_label=0
+        )
+    except ImportError:
+        print("scikit-image not importable: skipped", file=sys.stderr)
+    return out
+
+
+def load(size: Tuple[int, int], per_dataset: int) -> List[Tuple[np.ndarray, np.ndarray]]:
+    root = data_dir()
+    if root is None:
+        raise SystemExit("evaluation data not found: set TRAVRS_DATA or place it at ../shared/data")
+    items = []
+    for folder, protocol in DATASETS:
+        for i, item in enumerate(load_labelled(root / folder, protocol, size=size)):
+            if i >= per_dataset:
+                break
+            items.append((np.ascontiguousarray(item.image), metrics.connected_segments(item.labels)))
+    return items
+
+
+def run(sizes: Sequence[Tuple[int, int]], per_dataset: int, repeat: int, sk_repeat: int) -> None:
+    fns = methods()
+    names = list(fns)
+    print(f"travrs {travrs.__version__}, {travrs.get_num_threads()} threads; K = {K}, compactness {COMPACTNESS:g}, "
+          f"max_iter {MAX_ITER}; {per_dataset} images per dataset ({', '.join(d for d, _ in DATASETS)})")
+    for size in sizes:
+        images = load(size, per_dataset)
+        quality: Dict[str, List[Tuple[float, float, int]]] = {n: [] for n in names}
+        for img, gt in images:
+            for n in names:
+                lab = fns[n](img)
+                quality[n].append(
+                    (metrics.boundary_recall(lab, gt, 2), metrics.undersegmentation_error(lab, gt), int(lab.max()) + 1)
+                )
+        # Round-robin timing: every repeat visits every image with every
+        # method (scikit-image, much slower, only on its first repeats).
+        samples: Dict[str, List[float]] = {n: [] for n in names}
+        for n in names:  # warm-up
+            fns[n](images[0][0])
+        for r in range(repeat):
+            for img, _ in images:
+                for n in names:
+                    if n.startswith("skimage") and r >= sk_repeat:
+                        continue
+                    t = time.perf_counter()
+                    fns[n](img)
+                    samples[n].append(time.perf_counter() - t)
+        med = {n: statistics.median(samples[n]) * 1e3 for n in names}
+        base = med["travrs.slic"]
+        rows = []
+        for n in names:
+            q = np.array(quality[n], dtype=float)
+            rows.append([n, med[n], med[n] / base, float(q[:, 0].mean()), float(q[:, 1].mean()), float(q[:, 2].mean())])
+        print(f"\n{size[0]}x{size[1]} ({len(images)} images; times: median ms)\n")
+        print_table(["method", "median ms", "x travrs.slic", "boundary recall @2", "underseg. error", "superpixels"], rows)
+
+
+def main(argv: Sequence[str] = ()) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="320x240,640x480,1280x720")
+    ap.add_argument("--images", type=int, default=10, help="images per dataset")
+    ap.add_argument("--repeat", type=int, default=11)
+    ap.add_argument("--sk-repeat", type=int, default=2, help="repeats for scikit-image (slow)")
+    a = ap.parse_args(list(argv) or None)
+    sizes = [tuple(int(v) for v in s.split("x")) for s in a.sizes.split(",")]
+    run(sizes, a.images, a.repeat, a.sk_repeat)  # type: ignore[arg-type]
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
