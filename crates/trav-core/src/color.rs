@@ -93,27 +93,42 @@ pub fn lab_planes(image: &crate::ImageU8<'_>) -> LabPlanes {
     use rayon::prelude::*;
     let (w, h) = (image.width(), image.height());
     let n = w * h;
-    let mut l = vec![0f32; n];
-    let mut a = vec![0f32; n];
-    let mut b = vec![0f32; n];
     let channels = image.channels();
     let data = image.data();
+    // The planes are written exactly once, so they are not zeroed first.
+    let (mut l, mut a, mut b) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
     // Rows in blocks, so that each task amortises its scratch buffers.
     const ROWS: usize = 8;
-    l.par_chunks_mut(ROWS * w)
-        .zip(a.par_chunks_mut(ROWS * w))
-        .zip(b.par_chunks_mut(ROWS * w))
+    l.spare_capacity_mut()[..n]
+        .par_chunks_mut(ROWS * w)
+        .zip(a.spare_capacity_mut()[..n].par_chunks_mut(ROWS * w))
+        .zip(b.spare_capacity_mut()[..n].par_chunks_mut(ROWS * w))
         .enumerate()
         .for_each(|(blk, ((lo, ao), bo))| {
-            let mut lin = vec![0f32; 3 * w];
+            let mut lin = vec![0f32; 6 * w];
+            let (lin, out) = lin.split_at_mut(3 * w);
             let rows = lo.len() / w;
             for r in 0..rows {
                 let y = blk * ROWS + r;
                 let src = &data[y * w * channels..(y + 1) * w * channels];
+                let (ol, rest) = out.split_at_mut(w);
+                let (oa, ob) = rest.split_at_mut(w);
+                lab_row(src, channels, lin, ol, oa, ob);
                 let o = r * w..(r + 1) * w;
-                lab_row(src, channels, &mut lin, &mut lo[o.clone()], &mut ao[o.clone()], &mut bo[o]);
+                for (dst, src) in [(&mut lo[o.clone()], &*ol), (&mut ao[o.clone()], &*oa), (&mut bo[o.clone()], &*ob)] {
+                    for (d, &v) in dst.iter_mut().zip(src) {
+                        d.write(v);
+                    }
+                }
             }
         });
+    // SAFETY: the loop above wrote all n elements of each plane (every row
+    // of every block, every column of every row).
+    unsafe {
+        l.set_len(n);
+        a.set_len(n);
+        b.set_len(n);
+    }
     LabPlanes { l, a, b, width: w, height: h }
 }
 

@@ -1,7 +1,7 @@
 //! Runtime selection of vector instruction sets.
 //!
 //! Wheels are built for the x86-64 baseline (SSE2), so kernels that gain
-//! from AVX2 are compiled twice by [`multiversion!`]: once for the baseline
+//! from AVX2 are compiled twice by `multiversion!`: once for the baseline
 //! and once with AVX2 enabled, chosen at run time by CPU detection. Both
 //! copies come from one body and use only IEEE operations without fused
 //! multiply-add, so they return bit-identical results. Other architectures

@@ -15,37 +15,46 @@ use crate::pool;
 /// Pixels are clustered by k-means in (L, a, b, x, y) with the paper's
 /// distance (eq. 1) ``D = sqrt(d_lab² + (d_xy / S)² · m²)``, ``S =
 /// sqrt(N / K)`` for ``N`` pixels, ``K = n_segments``, ``m = compactness``,
-/// each centre searching a 2S × 2S window. Seeds start on a regular grid and
-/// are moved to the lowest Lab gradient of their 3×3 neighbourhood, as in
-/// the paper. TARTS (Shi & Zeng) uses K = 400 and compactness 30, the
-/// defaults here.
+/// each centre searching a 2S × 2S window around itself. Seeds start on a
+/// regular grid and are moved to the lowest Lab gradient of their 3×3
+/// neighbourhood, as in the paper. TARTS (Shi & Zeng) uses K = 400 and
+/// compactness 30, the defaults here. See ``docs/slic.md``.
 ///
 /// Args:
-///     image: ``H×W×3`` uint8 RGB, or ``H×W`` uint8 grey (treated as L with
-///         a = b = 0, so it gives the same labels as its 3-channel copy).
-///         A C-contiguous array is read in place; any other layout is copied
-///         once.
+///     image: ``H×W×3`` uint8 RGB, or ``H×W`` (or ``H×W×1``) uint8 grey,
+///         treated as L with a = b = 0, so that it gives the labels of its
+///         3-channel copy. A C-contiguous array is read in place; any other
+///         layout (a strided view, Fortran order) is copied once.
 ///     n_segments: number of seeds ``K``, in ``[1, H·W]``; the number of
 ///         superpixels returned is close to it.
 ///     compactness: ``m`` > 0, the weight of spatial against colour
-///         distance (the scale of scikit-image's ``slic``: Lab units per
-///         ``S`` pixels).
-///     max_iter: number of k-means iterations (>= 1); stops earlier when an
-///         iteration changes no label (a fixed point, so the result is the
-///         same).
+///         distance, on scikit-image's scale (Lab units per ``S`` pixels).
+///     max_iter: k-means iterations (>= 1), the paper's 10 by default.
 ///     enforce_connectivity: make every superpixel one 4-connected region:
-///         disconnected pieces become superpixels of their own, and pieces
-///         smaller than ``min_size_factor · N / K`` pixels join the
-///         neighbouring superpixel met earlier in raster order. When False,
-///         the raw k-means labels are returned (renumbered from 0), and a
-///         label may consist of several disconnected pieces.
+///         the largest piece of each label is its superpixel, other pieces
+///         of at least ``min_size_factor · N / K`` pixels become superpixels
+///         of their own, and smaller ones join a neighbour (see ``merge``).
+///         When False, the raw k-means labels are returned, renumbered from
+///         0, and a label may consist of several disconnected pieces.
 ///     mask: optional ``H×W`` bool array; only pixels where it is True are
 ///         segmented (``N`` and the seed grid are those of the mask) and the
-///         others get label -1. An all-True mask gives the same labels as no
-///         mask; an all-False mask gives all -1. ``n_segments`` above the
+///         others get label -1. An all-True mask gives the labels of no
+///         mask; an all-False mask gives all -1; ``n_segments`` above the
 ///         mask's pixel count is lowered to it.
 ///     min_size_factor: in [0, 1], see ``enforce_connectivity``
 ///         (scikit-image's default 0.5; fast-slic uses 0.25).
+///     distance: ``"euclidean"`` (the paper's eq. 1, scikit-image's scale) or
+///         ``"manhattan"``: ``|ΔL| + |Δa| + |Δb| + (m / S)(|Δx| + |Δy|)``,
+///         the metric of fast-slic (used by the TARTS authors), with the
+///         meaning of its ``compactness``.
+///     subsample: the iterations before the last assign and average one row
+///         in ``subsample`` (as fast-slic's ``subsample_stride``); the last
+///         assigns every row. 1 is the paper's full k-means, which also stops
+///         early at a fixed point (no label changed).
+///     merge: where small fragments go: ``"earlier"`` (the neighbour met
+///         first in raster order: the authors' code, scikit-image,
+///         fast-slic) or ``"largest"`` (the largest neighbour, as the
+///         paper's text says).
 ///
 /// Returns:
 ///     ``H×W`` int32 labels, contiguous from 0 in raster order of first
@@ -58,7 +67,8 @@ use crate::pool;
 ///
 /// The GIL is released for the whole computation, which runs on the thread
 /// pool set by ``travrs.set_num_threads``; results do not depend on the
-/// number of threads.
+/// number of threads. The output array is allocated once and handed to
+/// NumPy without a copy.
 #[pyfunction]
 #[pyo3(signature = (
     image,

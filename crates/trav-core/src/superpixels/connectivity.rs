@@ -16,6 +16,8 @@
 
 use rayon::prelude::*;
 
+use super::runs::for_each_run;
+
 /// A horizontal run `[x0, x1)` of one label in one row.
 #[derive(Debug, Clone, Copy)]
 struct Run {
@@ -109,18 +111,11 @@ fn find_runs(labels: &[i32], height: usize, width: usize) -> (Vec<Run>, Vec<usiz
         .par_chunks(width)
         .map(|row| {
             let mut out = Vec::with_capacity(32);
-            let mut x0 = 0;
-            while x0 < width {
-                let l = row[x0];
-                let mut x1 = x0 + 1;
-                while x1 < width && row[x1] == l {
-                    x1 += 1;
+            for_each_run(row, |x0, x1| {
+                if row[x0] >= 0 {
+                    out.push(Run { x0: x0 as u32, x1: x1 as u32, label: row[x0] });
                 }
-                if l >= 0 {
-                    out.push(Run { x0: x0 as u32, x1: x1 as u32, label: l });
-                }
-                x0 = x1;
-            }
+            });
             out
         })
         .collect();
@@ -603,7 +598,8 @@ pub(crate) mod tests {
             while let Some(i) = stack.pop() {
                 sizes[c] += 1;
                 let (y, x) = (i / w, i % w);
-                let nb = [(x > 0, i.wrapping_sub(1)), (x + 1 < w, i + 1), (y > 0, i.wrapping_sub(w)), (y + 1 < h, i + w)];
+                let nb =
+                    [(x > 0, i.wrapping_sub(1)), (x + 1 < w, i + 1), (y > 0, i.wrapping_sub(w)), (y + 1 < h, i + w)];
                 for (ok, j) in nb {
                     if ok && ids[j] == usize::MAX && l[j] == l[i] {
                         ids[j] = c;

@@ -4,4 +4,5 @@
 //! from 0 (see [`crate::labels`]).
 
 pub mod connectivity;
+pub mod runs;
 pub mod slic;

@@ -29,6 +29,7 @@
 //! a and b over each run in a fixed order (eight lanes, then a fixed tree),
 //! so that the SSE2 and portable versions agree bit for bit.
 
+use super::super::runs::for_each_run;
 use crate::simd::use_avx2;
 
 /// Block length: every slice passed to a kernel is a multiple of it.
@@ -115,7 +116,8 @@ pub fn best(manhattan: bool) -> Kernel {
 fn extent(row: &Row<'_>, dist: &[f32], labels: &[i32], p: &Probe) -> (usize, usize) {
     let len = row.l.len().min(row.a.len()).min(row.b.len()).min(row.x.len()).min(dist.len()).min(labels.len());
     let n = p.n.min(len);
-    let blocks = (n.div_ceil(LANES) * LANES).min(len - len % LANES);
+    const _: () = assert!(LANES.is_power_of_two());
+    let blocks = ((n + LANES - 1) & !(LANES - 1)).min(len & !(LANES - 1));
     (blocks, n)
 }
 
@@ -160,56 +162,12 @@ pub use x86::{avx2, sse2};
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
-    use super::{extent, scalar_tail, tails, Probe, Row, RunSum, LANES};
+    use super::{extent, scalar_tail, tails, Probe, Row, LANES};
     use core::arch::x86_64::*;
 
-    /// [`super::row_sums`] with SSE2 (x86-64 baseline): label changes found
-    /// four at a time, sums in two 4-lane halves of the fixed 8-lane order.
-    pub fn row_sums_sse2(labels: &[i32], (l, a, b): (&[f32], &[f32], &[f32]), out: &mut Vec<RunSum>) {
-        let w = labels.len().min(l.len()).min(a.len()).min(b.len());
-        if w == 0 {
-            return;
-        }
-        let mut x0 = 0;
-        let mut x = 1;
-        while x < w {
-            if x + 4 <= w {
-                // SAFETY: x - 1 >= 0 and x + 4 <= w bound both loads; SSE2
-                // is part of x86-64.
-                let same = unsafe {
-                    let now = _mm_loadu_si128(labels.as_ptr().add(x) as *const __m128i);
-                    let before = _mm_loadu_si128(labels.as_ptr().add(x - 1) as *const __m128i);
-                    _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(now, before)))
-                };
-                if same == 0xF {
-                    x += 4;
-                    continue;
-                }
-                x += (!same & 0xF).trailing_zeros() as usize;
-            } else if labels[x] == labels[x - 1] {
-                x += 1;
-                continue;
-            }
-            push(labels, (l, a, b), x0, x, out);
-            x0 = x;
-            x += 1;
-        }
-        push(labels, (l, a, b), x0, w, out);
-    }
-
+    /// Three fixed-order sums (see `sum_fixed`) in one pass, SSE2.
     #[inline(always)]
-    fn push(labels: &[i32], (l, a, b): (&[f32], &[f32], &[f32]), x0: usize, x1: usize, out: &mut Vec<RunSum>) {
-        let k = labels[x0];
-        if k < 0 {
-            return;
-        }
-        let (sl, sa, sb) = sums3(&l[x0..x1], &a[x0..x1], &b[x0..x1]);
-        out.push(RunSum { label: k, x0: x0 as u32, x1: x1 as u32, l: sl, a: sa, b: sb });
-    }
-
-    /// Three fixed-order sums (see `sum_fixed`) in one pass.
-    #[inline(always)]
-    fn sums3(l: &[f32], a: &[f32], b: &[f32]) -> (f32, f32, f32) {
+    pub fn sums3(l: &[f32], a: &[f32], b: &[f32]) -> (f32, f32, f32) {
         let n = l.len().min(a.len()).min(b.len());
         let full = n - n % 8;
         // SAFETY: every load reads [i, i + 8) with i + 8 <= full <= n.
@@ -272,7 +230,8 @@ mod x86 {
                 let x = _mm_loadu_ps(xp.add(i));
                 let dx = _mm_sub_ps(x, cx);
                 let d = if L1 {
-                    let (dl, da, db, dx) = (_mm_and_ps(dl, abs), _mm_and_ps(da, abs), _mm_and_ps(db, abs), _mm_and_ps(dx, abs));
+                    let (dl, da, db, dx) =
+                        (_mm_and_ps(dl, abs), _mm_and_ps(da, abs), _mm_and_ps(db, abs), _mm_and_ps(dx, abs));
                     let col = _mm_add_ps(_mm_add_ps(dl, da), db);
                     _mm_add_ps(col, _mm_add_ps(_mm_mul_ps(w, dx), wy))
                 } else {
@@ -363,20 +322,23 @@ pub struct RunSum {
 
 /// Appends the runs of one assigned row with their colour sums to `out`
 /// (runs of label −1, outside a mask, skipped).
-pub fn row_sums(labels: &[i32], lab: (&[f32], &[f32], &[f32]), out: &mut Vec<RunSum>) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        x86::row_sums_sse2(labels, lab, out)
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        row_sums_portable(labels, lab, out)
-    }
+pub fn row_sums(labels: &[i32], (l, a, b): (&[f32], &[f32], &[f32]), out: &mut Vec<RunSum>) {
+    for_each_run(labels, |x0, x1| {
+        let k = labels[x0];
+        if k >= 0 {
+            #[cfg(target_arch = "x86_64")]
+            let (sl, sa, sb) = x86::sums3(&l[x0..x1], &a[x0..x1], &b[x0..x1]);
+            #[cfg(not(target_arch = "x86_64"))]
+            let (sl, sa, sb) = (sum_fixed(&l[x0..x1]), sum_fixed(&a[x0..x1]), sum_fixed(&b[x0..x1]));
+            out.push(RunSum { label: k, x0: x0 as u32, x1: x1 as u32, l: sl, a: sa, b: sb });
+        }
+    });
 }
 
 /// `Σ v` in the fixed order: eight lane sums, then
 /// `((s0 + s4) + (s1 + s5)) + ((s2 + s6) + (s3 + s7))`, then the remainder.
 #[inline(always)]
+#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
 fn sum_fixed(v: &[f32]) -> f32 {
     let mut acc = [0f32; 8];
     let chunks = v.chunks_exact(8);
@@ -393,9 +355,9 @@ fn sum_fixed(v: &[f32]) -> f32 {
     s
 }
 
-/// The reference [`row_sums`].
-#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
-pub fn row_sums_portable(labels: &[i32], (l, a, b): (&[f32], &[f32], &[f32]), out: &mut Vec<RunSum>) {
+/// The reference [`row_sums`]: a plain scan and [`sum_fixed`].
+#[cfg(test)]
+fn row_sums_portable(labels: &[i32], (l, a, b): (&[f32], &[f32], &[f32]), out: &mut Vec<RunSum>) {
     let w = labels.len();
     let mut x0 = 0;
     for x in 1..=w {
@@ -460,7 +422,9 @@ mod tests {
                 labels.extend(std::iter::repeat(cur).take(len.min(w - labels.len())));
             }
             let _ = cur;
-            let plane = |r: &mut dyn FnMut() -> u32| -> Vec<f32> { (0..w).map(|_| (r() >> 8) as f32 / 7777.7 - 500.0).collect() };
+            let plane = |r: &mut dyn FnMut() -> u32| -> Vec<f32> {
+                (0..w).map(|_| (r() >> 8) as f32 / 7777.7 - 500.0).collect()
+            };
             let (l, a, b) = (plane(&mut rnd), plane(&mut rnd), plane(&mut rnd));
             let (mut p, mut f) = (Vec::new(), Vec::new());
             row_sums_portable(&labels, (&l, &a, &b), &mut p);
@@ -468,7 +432,10 @@ mod tests {
             assert_eq!(p.len(), f.len());
             for (u, v) in p.iter().zip(&f) {
                 assert_eq!((u.label, u.x0, u.x1), (v.label, v.x0, v.x1));
-                assert_eq!((u.l.to_bits(), u.a.to_bits(), u.b.to_bits()), (v.l.to_bits(), v.a.to_bits(), v.b.to_bits()));
+                assert_eq!(
+                    (u.l.to_bits(), u.a.to_bits(), u.b.to_bits()),
+                    (v.l.to_bits(), v.a.to_bits(), v.b.to_bits())
+                );
             }
         }
     }

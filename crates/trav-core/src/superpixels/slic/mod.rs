@@ -4,31 +4,39 @@
 //! # Algorithm as implemented
 //!
 //! 1. **Colour.** The image is converted to planar CIELAB
-//!    ([`crate::color::lab_planes`]; a grey image is L with a = b = 0).
-//! 2. **Seeds.** `n_segments = K` seeds on a regular grid of `ny × nx` cells
-//!    (`nx·ny ≈ K`, cells as square as the image allows; the nominal spacing
-//!    is `S = sqrt(N / K)` for `N` pixels), one at the centre pixel of each
-//!    cell. As in the paper (§III), each seed is then moved to the
-//!    lowest-gradient position of its 3×3 neighbourhood, the gradient being
-//!    `‖I(x+1,y) − I(x−1,y)‖² + ‖I(x,y+1) − I(x,y−1)‖²` in Lab (skipped when
-//!    cells are narrower than 3 pixels). Every pixel starts with the label of
-//!    its grid cell.
+//!    ([`crate::color::lab_planes`], scikit-image's `rgb2lab` formula; a grey
+//!    image is L with a = b = 0).
+//! 2. **Seeds** (module `seeds`). `n_segments = K` seeds on a regular grid of
+//!    `ny × nx` cells (`nx·ny ≈ K`, cells as square as the image allows), one
+//!    at the centre pixel of each cell. As in the paper (§3.1), each seed is
+//!    then moved to the lowest-gradient position of its 3×3 neighbourhood,
+//!    the gradient being `‖I(x+1,y) − I(x−1,y)‖² + ‖I(x,y+1) − I(x,y−1)‖²` in
+//!    Lab (skipped when cells are narrower than 3 pixels). Every pixel starts
+//!    with the label of its grid cell.
 //! 3. **Assignment.** Each pixel takes the label of the centre minimising
 //!    the paper's distance (eq. 1 with `N_s = S`, `N_c = m`):
-//!    `D² = d_lab² + (d_xy / S)² · m²`, `m = compactness`, over the centres
-//!    whose `2S × 2S` search window (± one cell step around the centre)
-//!    contains the pixel. Ties go to the lower centre index. A pixel that no
-//!    window reaches keeps its previous label (as in the authors' reference
-//!    implementation, which resets the distances but not the labels).
+//!    `D² = d_lab² + (d_xy / S)² · m²`, `S = sqrt(N / K)` for `N` pixels,
+//!    `m = compactness`, among the centres whose `2S × 2S` search window (±
+//!    one cell step around the centre, as in the paper; scikit-image
+//!    searches ± 2 steps) contains the pixel. Ties go to the lower centre
+//!    index. A pixel that no window reaches keeps its previous label (as in
+//!    the authors' reference code, which resets the distances but not the
+//!    labels). [`Distance::Manhattan`] replaces `D` by fast-slic's metric.
 //! 4. **Update.** Each centre moves to the mean (L, a, b, x, y) of its
 //!    pixels; a centre left without pixels stays where it is.
-//! 5. Steps 3–4 repeat `max_iter` times (the paper: 10), or stop early when
-//!    an assignment changes no pixel, which is a fixed point: further
-//!    iterations would return the same labels.
-//! 6. **Connectivity** ([`super::connectivity`]): each 4-connected fragment
-//!    becomes its own superpixel, and fragments smaller than
-//!    `min_size_factor · N / (number of seeds)` pixels join the neighbouring
-//!    superpixel met earlier in raster order.
+//! 5. Steps 3–4 repeat `max_iter` times (the paper: 10). With
+//!    [`SlicParams::subsample`] `= s > 1` (default 3, as fast-slic), the
+//!    iterations before the last assign and average only one row in `s`
+//!    (rows `y ≡ i mod s` in iteration `i`); the last assigns every row.
+//!    With `s = 1` (the paper's k-means) the loop stops early when an
+//!    assignment changes no label: a fixed point, so the result is the one
+//!    of all iterations.
+//! 6. **Connectivity** ([`super::connectivity`]): each 4-connected piece of
+//!    a label is a component; the largest component of each label (the
+//!    superpixel's body) and every component of at least `min_size_factor ·
+//!    N / seeds` pixels keep a label of their own, and the smaller disjoint
+//!    fragments join a neighbouring superpixel ([`FragmentMerge`]: by default
+//!    the one met earlier in raster order, as in the authors' code).
 //!
 //! # Parallel schedule and determinism
 //!
@@ -36,11 +44,10 @@
 //! task, which visits, for each of its rows, the centres whose window meets
 //! the row in increasing index order. No two tasks write the same pixel, and
 //! the visiting order does not depend on the schedule. Centre means are
-//! summed per row (runs of equal labels) and then added row by row in one
-//! fixed order, so the result is bit-identical whatever the number of
-//! threads. The per-pixel distance loop is compiled for the x86-64 baseline
-//! and for AVX2 (chosen at run time, [`crate::simd`]); both give the same
-//! bits.
+//! summed per row (runs of equal labels, in a fixed order) and then added
+//! row by row in one fixed order, so the result is bit-identical whatever
+//! the number of threads. The distance loop (module `kernel`) exists for AVX2
+//! (chosen at run time), SSE2 and portable code, all giving the same bits.
 //!
 //! # Mask
 //!
@@ -49,12 +56,15 @@
 //! covers the mask's bounding box with spacing `sqrt(N / K)`, and a cell
 //! whose centre pixel lies outside the mask is seeded at the in-mask pixel
 //! of the cell nearest its centre (cells without in-mask pixels get no
-//! seed). An all-true mask gives exactly the result without a mask.
+//! seed). An all-true mask gives exactly the result without a mask; an
+//! all-false mask gives −1 everywhere; `K` above the mask's pixel count is
+//! lowered to it. Pixels outside the mask cost nothing in the distance loop
+//! (their best distance starts at −∞).
 
 use rayon::prelude::*;
 
-pub use super::connectivity::FragmentMerge;
 use super::connectivity::enforce_connectivity;
+pub use super::connectivity::FragmentMerge;
 use kernel::{row_sums, Kernel, Probe, Row, RunSum};
 use seeds::{seed, Seeding};
 
@@ -80,14 +90,15 @@ pub struct SlicParams {
     pub compactness: f64,
     /// Maximum number of assignment/update iterations (≥ 1).
     pub max_iter: usize,
-    /// Make every superpixel one 4-connected region (see module docs).
-    /// When false, the raw k-means labels are returned (renumbered from 0),
-    /// and a label may consist of several disconnected pieces.
+    /// Make every superpixel one 4-connected region (see module docs, step
+    /// 6). When false, the raw k-means labels are returned (renumbered from
+    /// 0 in raster order), and a label may consist of several disconnected
+    /// pieces.
     pub enforce_connectivity: bool,
-    /// Fragments smaller than this fraction of the nominal superpixel size
-    /// `N / seeds` are merged into a neighbour (scikit-image's default 0.5;
-    /// fast-slic uses 0.25). In [0, 1]; only used with connectivity
-    /// enforcement.
+    /// Disjoint fragments smaller than this fraction of the nominal
+    /// superpixel size `N / seeds` are merged into a neighbour
+    /// (scikit-image's default 0.5; fast-slic uses 0.25). In [0, 1]; only
+    /// used with connectivity enforcement.
     pub min_size_factor: f64,
     /// Where fragments below the minimum size go (only used with
     /// connectivity enforcement).
@@ -318,22 +329,25 @@ impl Pass<'_> {
             .zip(row_runs.par_chunks_mut(BAND))
             .zip(self.band_lists.par_iter())
             .enumerate()
-            .map(|(band, ((lab_band, runs_band), list))| {
-                let mut scratch = RowScratch::new(w);
-                let mut changes = 0;
-                for (r, (row_labels, runs)) in lab_band.chunks_mut(w).zip(runs_band.iter_mut()).enumerate() {
-                    let y = band * BAND + r;
-                    runs.clear();
-                    if y % step != phase {
-                        continue;
+            // One scratch per rayon job (a run of bands), not per band.
+            .map_init(
+                || RowScratch::new(w),
+                |scratch, (band, ((lab_band, runs_band), list))| {
+                    let mut changes = 0;
+                    for (r, (row_labels, runs)) in lab_band.chunks_mut(w).zip(runs_band.iter_mut()).enumerate() {
+                        let y = band * BAND + r;
+                        runs.clear();
+                        if y % step != phase {
+                            continue;
+                        }
+                        changes += self.assign_row(y, list, centers, row_labels, scratch);
+                        if accumulate {
+                            row_sums(row_labels, self.lab.row(y), runs);
+                        }
                     }
-                    changes += self.assign_row(y, list, centers, row_labels, &mut scratch);
-                    if accumulate {
-                        row_sums(row_labels, self.lab.row(y), runs);
-                    }
-                }
-                changes
-            })
+                    changes
+                },
+            )
             .sum()
     }
 
@@ -353,7 +367,9 @@ impl Pass<'_> {
                 }
             }
         }
-        s.labels[..w].copy_from_slice(labels);
+        if self.count_changes {
+            s.labels[..w].copy_from_slice(labels);
+        }
         let yf = y as f32;
         s.probes.clear();
         for &k in list {
@@ -378,14 +394,14 @@ impl Pass<'_> {
             });
         }
         let row = Row { l, a, b, x: self.xs };
-        (self.kernel)(&row, &mut s.dist, &mut s.labels, &s.probes);
-        let changes = if self.count_changes {
-            labels.iter().zip(s.labels.iter()).map(|(&o, &n)| (o != n) as u32).sum::<u32>() as usize
+        // The kernel writes a label only where a centre wins, so pixels that
+        // no window reaches keep their previous label.
+        (self.kernel)(&row, &mut s.dist, labels, &s.probes);
+        if self.count_changes {
+            labels.iter().zip(s.labels.iter()).map(|(&n, &o)| (o != n) as u32).sum::<u32>() as usize
         } else {
             0
-        };
-        labels.copy_from_slice(&s.labels[..w]);
-        changes
+        }
     }
 }
 
@@ -401,8 +417,8 @@ fn window(c: &Center, rx: f64, ry: f64, w: usize, h: usize) -> Window {
 
 // ------------------------------------------------------------ assignment
 
-/// Per-task scratch: one row's best distances and labels, and the probes
-/// (centres) of the row being assigned.
+/// Per-task scratch: one row's best distances, its previous labels (to count
+/// changes) and the probes (centres) of the row being assigned.
 struct RowScratch {
     dist: Vec<f32>,
     labels: Vec<i32>,
@@ -525,7 +541,12 @@ mod tests {
         let mask: Vec<bool> = (0..h * w).map(|i| (i / w + i % w) % 50 != 0 && i % w > 5).collect();
         let configs = [
             SlicParams { n_segments: 150, ..Default::default() },
-            SlicParams { n_segments: 150, distance: Distance::Manhattan, merge: FragmentMerge::Largest, ..Default::default() },
+            SlicParams {
+                n_segments: 150,
+                distance: Distance::Manhattan,
+                merge: FragmentMerge::Largest,
+                ..Default::default()
+            },
             SlicParams { n_segments: 60, subsample: 1, max_iter: 20, ..Default::default() },
             SlicParams { n_segments: 150, enforce_connectivity: false, ..Default::default() },
         ];
@@ -611,7 +632,8 @@ mod tests {
         let mut few = vec![false; h * w];
         few[3] = true;
         few[4] = true;
-        let labels = run_on(&data, h, w, 3, Some(&few), &SlicParams { n_segments: 25, enforce_connectivity: false, ..p });
+        let labels =
+            run_on(&data, h, w, 3, Some(&few), &SlicParams { n_segments: 25, enforce_connectivity: false, ..p });
         assert_eq!((labels[3], labels[4]), (0, 1));
         assert_eq!(labels.iter().filter(|&&l| l >= 0).count(), 2);
     }

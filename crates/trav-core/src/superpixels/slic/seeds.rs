@@ -84,15 +84,34 @@ pub(super) fn seed(lab: &LabPlanes, mask: Option<&[bool]>, n_segments: usize) ->
         centers.push(Center { l: lab.l[s], a: lab.a[s], b: lab.b[s], x: (s % w) as f32, y: (s / w) as f32 });
     }
 
+    // Image columns of each cell column.
+    let mut col_ranges = vec![bx1..bx1; nx];
+    for (x, &j) in cell_col.iter().enumerate() {
+        let r = &mut col_ranges[j];
+        if r.start == bx1 {
+            r.start = bx0 + x;
+        }
+        r.end = bx0 + x + 1;
+    }
     let mut labels = vec![-1i32; h * w];
     labels.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         if y < by0 || y >= by1 {
             return;
         }
         let base = cell_row[y - by0] * nx;
-        for x in bx0..bx1 {
-            if mask.map_or(true, |m| m[y * w + x]) {
-                row[x] = seed_of_cell[base + cell_col[x - bx0]];
+        let m = mask.map(|m| &m[y * w..(y + 1) * w]);
+        // Cell columns are runs of `cell_col`: fill them whole.
+        for (j, cols) in col_ranges.iter().enumerate() {
+            let v = seed_of_cell[base + j];
+            match m {
+                None => row[cols.clone()].fill(v),
+                Some(m) => {
+                    for (l, &inside) in row[cols.clone()].iter_mut().zip(&m[cols.clone()]) {
+                        if inside {
+                            *l = v;
+                        }
+                    }
+                }
             }
         }
     });
@@ -145,4 +164,3 @@ fn lowest_gradient(lab: &LabPlanes, mask: Option<&[bool]>, s: usize) -> usize {
     }
     best.1
 }
-
