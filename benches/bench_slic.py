@@ -3,9 +3,10 @@
 For each image size, the labelled images of the evaluation data (ycor,
 camvid, static-traversability) are resized with area interpolation, and each
 method segments the same images with K = 400, compactness 30, 10 iterations.
-Times are medians over images and repeats, run round-robin so that load
-drifts on a shared machine affect every method alike; the ratio is each
-method's median over travrs.slic's. Quality is the mean boundary recall
+Times are medians over images and repeats, run round-robin (each repeat
+runs every method over all images, method after method) so that load drifts
+on a shared machine affect every method alike; the ratio is each method's
+median over travrs.slic's. Quality is the mean boundary recall
 within 2 px and the undersegmentation error against the ground-truth
 segments (connected regions of each class map), with the mean number of
 superpixels.
@@ -100,16 +101,19 @@ def run(sizes: Sequence[Tuple[int, int]], per_dataset: int, repeat: int, sk_repe
                 quality[n].append(
                     (metrics.boundary_recall(lab, gt, 2), metrics.undersegmentation_error(lab, gt), int(lab.max()) + 1)
                 )
-        # Round-robin timing: every repeat visits every image with every
-        # method (scikit-image, much slower, only on its first repeats).
+        # Round-robin timing: every repeat runs every method over all the
+        # images (scikit-image, much slower, only on its first repeats).
+        # Methods alternate by blocks of images rather than call by call, so
+        # that one library's idle worker threads (rayon's, OpenMP's) spinning
+        # after its call do not land in the other's timings.
         samples: Dict[str, List[float]] = {n: [] for n in names}
         for n in names:  # warm-up
             fns[n](images[0][0])
         for r in range(repeat):
-            for img, _ in images:
-                for n in names:
-                    if n.startswith("skimage") and r >= sk_repeat:
-                        continue
+            for n in names:
+                if n.startswith("skimage") and r >= sk_repeat:
+                    continue
+                for img, _ in images:
                     t = time.perf_counter()
                     fns[n](img)
                     samples[n].append(time.perf_counter() - t)
