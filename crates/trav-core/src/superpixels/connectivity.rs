@@ -31,9 +31,10 @@ const NONE: u32 = u32::MAX;
 /// Where a fragment smaller than the minimum size goes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum FragmentMerge {
-    /// Into the first adjacent component that starts earlier in raster
-    /// order: the rule of the SLIC authors' reference code, scikit-image
-    /// and fast-slic. The default: on the project's labelled images it gives
+    /// Into the component of the pixel left of (else above) the fragment's
+    /// first pixel, which starts earlier in raster order: the rule of the
+    /// SLIC authors' reference code and fast-slic (scikit-image takes an
+    /// earlier neighbour met during its flood fill). The default: on the project's labelled images it gives
     /// equal or better boundary recall and undersegmentation error than
     /// [`FragmentMerge::Largest`] (see `docs/slic.md`).
     #[default]
@@ -56,12 +57,13 @@ pub enum FragmentMerge {
 /// pixels keep a label of their own; the other components, the small
 /// disjoint fragments, join a neighbour chosen by `rule` ([`FragmentMerge`]). With
 /// [`FragmentMerge::Earlier`], components are visited in raster order of
-/// their first pixel and a small one takes the final label of the first
-/// neighbouring component that starts earlier in raster order (left of or
-/// above one of its runs, looked for from its first run on); a small
-/// component without such a neighbour — only possible for the first
-/// component of the image, or beside pixels left out by a mask — keeps a
-/// label of its own.
+/// their first pixel and a fragment takes the final label of the component
+/// holding the pixel left of its first pixel or, if that one is outside the
+/// image or masked, the pixel above it. When both are, it takes the first
+/// neighbouring component starting earlier in raster order that is left of
+/// or above one of its runs; with none at all — only possible for the
+/// image's first component or beside masked pixels — it keeps a label of
+/// its own.
 ///
 /// Negative labels mark pixels outside a mask: they are left unchanged and
 /// belong to no component. The output labels are contiguous from 0, in
@@ -188,6 +190,25 @@ fn join_runs(runs: &[Run], row_start: &[usize]) -> Vec<u32> {
     root
 }
 
+/// The component of the pixel left of run `r`'s first pixel, or else of the
+/// pixel above it (both start earlier in raster order); `None` if both are
+/// outside the image or masked.
+fn first_pixel_neighbour(runs: &[Run], row_start: &[usize], root: &[u32], r: usize) -> Option<u32> {
+    let y = row_start.partition_point(|&s| s <= r) - 1;
+    let run = runs[r];
+    if r > row_start[y] && runs[r - 1].x1 == run.x0 {
+        return Some(root[r - 1]);
+    }
+    if y > 0 {
+        let above = &runs[row_start[y - 1]..row_start[y]];
+        let i = above.partition_point(|a| a.x1 <= run.x0);
+        if i < above.len() && above[i].x0 <= run.x0 {
+            return Some(root[row_start[y - 1] + i]);
+        }
+    }
+    None
+}
+
 /// For each component (indexed by its root), the root of the first
 /// component met left of or above one of its runs that starts earlier in
 /// raster order; `NONE` if there is none.
@@ -242,14 +263,21 @@ fn kept_components(runs: &[Run], root: &[u32], size: &[usize], min_size: usize) 
 /// [`FragmentMerge::Earlier`]: final label of each component (indexed by
 /// root; other entries unused), decided in order of first runs.
 fn merge_into_earlier(runs: &[Run], row_start: &[usize], root: &[u32], keep: &[bool]) -> Vec<i32> {
-    let adjacent = earlier_neighbours(runs, row_start, root);
+    // The full scan is needed only for fragments whose first pixel has no
+    // neighbour on its left or above (the image's first pixel, mask edges).
+    let mut scanned: Option<Vec<u32>> = None;
     let mut final_label = vec![-1i32; runs.len()];
     let mut next = 0i32;
     for r in 0..runs.len() {
         if root[r] as usize != r {
             continue;
         }
-        let adj = adjacent[r];
+        let adj = if keep[r] {
+            NONE
+        } else {
+            first_pixel_neighbour(runs, row_start, root, r)
+                .unwrap_or_else(|| scanned.get_or_insert_with(|| earlier_neighbours(runs, row_start, root))[r])
+        };
         final_label[r] = if keep[r] || adj == NONE {
             next += 1;
             next - 1
@@ -394,6 +422,28 @@ pub(crate) mod tests {
         let (out, n) = run(&l, 3, 4, 2);
         assert_eq!(out, [0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1]);
         assert_eq!(n, 2);
+    }
+
+    #[test]
+    fn fragment_beside_the_mask_without_earlier_neighbour_keeps_a_label() {
+        // The fragment of 2 at (1, 1) has masked pixels on its left and
+        // above; its other neighbours start later: it stays on its own.
+        #[rustfmt::skip]
+        let l = [
+            -1, -1, 0, 0,
+            -1,  2, 0, 0,
+             1,  1, 1, 0,
+             2,  2, 2, 2,
+        ];
+        let (out, n) = run(&l, 4, 4, 3);
+        #[rustfmt::skip]
+        let want = [
+            -1, -1, 0, 0,
+            -1,  1, 0, 0,
+             2,  2, 2, 0,
+             3,  3, 3, 3,
+        ];
+        assert_eq!((out, n), (want.to_vec(), 4));
     }
 
     #[test]

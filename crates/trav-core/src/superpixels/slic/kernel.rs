@@ -1,7 +1,5 @@
-//! The inner loops of SLIC: the assignment step's distance loop (one centre
-//! against one row of its search window) and the update step's run sums.
-//!
-//! # Distance loop
+//! The inner loop of SLIC's assignment step: the distance of the pixels of
+//! one row to each centre whose search window meets the row.
 //!
 //! For each pixel `i` of the row, the distance to the centre is
 //!
@@ -22,14 +20,7 @@
 //! without fused multiply-add, so they return identical bits: AVX2 (8 lanes,
 //! chosen at run time), SSE2 (the x86-64 baseline) and a portable loop
 //! (other architectures; the compiler vectorises it for NEON).
-//!
-//! # Run sums
-//!
-//! [`row_sums`] cuts an assigned row into runs of equal labels and sums L,
-//! a and b over each run in a fixed order (eight lanes, then a fixed tree),
-//! so that the SSE2 and portable versions agree bit for bit.
 
-use super::super::runs::for_each_run;
 use crate::simd::use_avx2;
 
 /// Block length: every slice passed to a kernel is a multiple of it.
@@ -165,42 +156,6 @@ mod x86 {
     use super::{extent, scalar_tail, tails, Probe, Row, LANES};
     use core::arch::x86_64::*;
 
-    /// Three fixed-order sums (see `sum_fixed`) in one pass, SSE2.
-    #[inline(always)]
-    pub fn sums3(l: &[f32], a: &[f32], b: &[f32]) -> (f32, f32, f32) {
-        let n = l.len().min(a.len()).min(b.len());
-        let full = n - n % 8;
-        // SAFETY: every load reads [i, i + 8) with i + 8 <= full <= n.
-        let (vl, va, vb) = unsafe {
-            let z = _mm_setzero_ps();
-            let (mut l0, mut l1, mut a0, mut a1, mut b0, mut b1) = (z, z, z, z, z, z);
-            let mut i = 0;
-            while i < full {
-                l0 = _mm_add_ps(l0, _mm_loadu_ps(l.as_ptr().add(i)));
-                l1 = _mm_add_ps(l1, _mm_loadu_ps(l.as_ptr().add(i + 4)));
-                a0 = _mm_add_ps(a0, _mm_loadu_ps(a.as_ptr().add(i)));
-                a1 = _mm_add_ps(a1, _mm_loadu_ps(a.as_ptr().add(i + 4)));
-                b0 = _mm_add_ps(b0, _mm_loadu_ps(b.as_ptr().add(i)));
-                b1 = _mm_add_ps(b1, _mm_loadu_ps(b.as_ptr().add(i + 4)));
-                i += 8;
-            }
-            // Lane j + lane j+4: the inner pairs of the fixed tree.
-            let (mut ol, mut oa, mut ob) = ([0f32; 4], [0f32; 4], [0f32; 4]);
-            _mm_storeu_ps(ol.as_mut_ptr(), _mm_add_ps(l0, l1));
-            _mm_storeu_ps(oa.as_mut_ptr(), _mm_add_ps(a0, a1));
-            _mm_storeu_ps(ob.as_mut_ptr(), _mm_add_ps(b0, b1));
-            (ol, oa, ob)
-        };
-        let tree = |v: [f32; 4]| (v[0] + v[1]) + (v[2] + v[3]);
-        let (mut sl, mut sa, mut sb) = (tree(vl), tree(va), tree(vb));
-        for i in full..n {
-            sl += l[i];
-            sa += a[i];
-            sb += b[i];
-        }
-        (sl, sa, sb)
-    }
-
     /// SSE2 kernel (x86-64 baseline): two 4-lane halves per block.
     pub fn sse2<const L1: bool>(row: &Row<'_>, dist: &mut [f32], labels: &mut [i32], probes: &[Probe]) {
         for p in probes {
@@ -276,6 +231,9 @@ mod x86 {
         let abs = _mm256_castsi256_ps(_mm256_set1_epi32(i32::MAX));
         let (lp, ap, bp, xp) = (row.l.as_ptr(), row.a.as_ptr(), row.b.as_ptr(), row.x.as_ptr());
         let (dp, kp) = (dist.as_mut_ptr(), labels.as_mut_ptr() as *mut f32);
+        // Blocks wholly inside the window need no column test; only a last
+        // block running past the window's end does.
+        let unmasked = if blocks > n { blocks - LANES } else { blocks };
         let mut i = 0;
         while i < blocks {
             // SAFETY: i + 8 <= blocks, which bounds all six slices.
@@ -298,7 +256,10 @@ mod x86 {
                     _mm256_add_ps(col, _mm256_add_ps(_mm256_mul_ps(w, _mm256_mul_ps(dx, dx)), wy))
                 };
                 let old = _mm256_loadu_ps(dp.add(i));
-                let m = _mm256_and_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(d, old), _mm256_cmp_ps::<_CMP_LT_OQ>(x, x1));
+                let mut m = _mm256_cmp_ps::<_CMP_LT_OQ>(d, old);
+                if i >= unmasked {
+                    m = _mm256_and_ps(m, _mm256_cmp_ps::<_CMP_LT_OQ>(x, x1));
+                }
                 _mm256_storeu_ps(dp.add(i), _mm256_blendv_ps(old, d, m));
                 let ol = _mm256_loadu_ps(kp.add(i));
                 _mm256_storeu_ps(kp.add(i), _mm256_blendv_ps(ol, k, m));
@@ -309,136 +270,9 @@ mod x86 {
     }
 }
 
-/// Sums of one run `[x0, x1)` of equal labels in one row.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RunSum {
-    pub label: i32,
-    pub x0: u32,
-    pub x1: u32,
-    pub l: f32,
-    pub a: f32,
-    pub b: f32,
-}
-
-/// Appends the runs of one assigned row with their colour sums to `out`
-/// (runs of label −1, outside a mask, skipped).
-pub fn row_sums(labels: &[i32], (l, a, b): (&[f32], &[f32], &[f32]), out: &mut Vec<RunSum>) {
-    for_each_run(labels, |x0, x1| {
-        let k = labels[x0];
-        if k >= 0 {
-            #[cfg(target_arch = "x86_64")]
-            let (sl, sa, sb) = x86::sums3(&l[x0..x1], &a[x0..x1], &b[x0..x1]);
-            #[cfg(not(target_arch = "x86_64"))]
-            let (sl, sa, sb) = (sum_fixed(&l[x0..x1]), sum_fixed(&a[x0..x1]), sum_fixed(&b[x0..x1]));
-            out.push(RunSum { label: k, x0: x0 as u32, x1: x1 as u32, l: sl, a: sa, b: sb });
-        }
-    });
-}
-
-/// `Σ v` in the fixed order: eight lane sums, then
-/// `((s0 + s4) + (s1 + s5)) + ((s2 + s6) + (s3 + s7))`, then the remainder.
-#[inline(always)]
-#[cfg_attr(target_arch = "x86_64", allow(dead_code))]
-fn sum_fixed(v: &[f32]) -> f32 {
-    let mut acc = [0f32; 8];
-    let chunks = v.chunks_exact(8);
-    let rest = chunks.remainder();
-    for c in chunks {
-        for (s, &x) in acc.iter_mut().zip(c) {
-            *s += x;
-        }
-    }
-    let mut s = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
-    for &x in rest {
-        s += x;
-    }
-    s
-}
-
-/// The reference [`row_sums`]: a plain scan and [`sum_fixed`].
-#[cfg(test)]
-fn row_sums_portable(labels: &[i32], (l, a, b): (&[f32], &[f32], &[f32]), out: &mut Vec<RunSum>) {
-    let w = labels.len();
-    let mut x0 = 0;
-    for x in 1..=w {
-        if x == w || labels[x] != labels[x0] {
-            if labels[x0] >= 0 {
-                out.push(RunSum {
-                    label: labels[x0],
-                    x0: x0 as u32,
-                    x1: x as u32,
-                    l: sum_fixed(&l[x0..x]),
-                    a: sum_fixed(&a[x0..x]),
-                    b: sum_fixed(&b[x0..x]),
-                });
-            }
-            x0 = x;
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn run_sums_hand_worked_and_sse2_identical() {
-        let labels = [3, 3, 3, -1, -1, 5, 3, 3];
-        let l: Vec<f32> = (0..8).map(|i| i as f32).collect();
-        let a = vec![1.0f32; 8];
-        let b = vec![-2.0f32; 8];
-        let mut out = Vec::new();
-        row_sums_portable(&labels, (&l, &a, &b), &mut out);
-        let want = vec![
-            RunSum { label: 3, x0: 0, x1: 3, l: 3.0, a: 3.0, b: -6.0 },
-            RunSum { label: 5, x0: 5, x1: 6, l: 5.0, a: 1.0, b: -2.0 },
-            RunSum { label: 3, x0: 6, x1: 8, l: 13.0, a: 2.0, b: -4.0 },
-        ];
-        assert_eq!(out, want);
-        let mut fast = Vec::new();
-        row_sums(&labels, (&l, &a, &b), &mut fast);
-        assert_eq!(fast, want);
-    }
-
-    /// Long random rows (runs of every length, values that round
-    /// differently in other orders): the dispatched version equals the
-    /// portable one bit for bit.
-    #[test]
-    fn run_sums_agree_bit_for_bit() {
-        let mut s = 11u32;
-        let mut rnd = || {
-            s ^= s << 13;
-            s ^= s >> 17;
-            s ^= s << 5;
-            s
-        };
-        for _ in 0..100 {
-            let w = 1 + (rnd() % 300) as usize;
-            let mut labels = Vec::with_capacity(w);
-            let mut cur = 0i32;
-            while labels.len() < w {
-                let len = 1 + (rnd() % 40) as usize;
-                cur = (rnd() % 5) as i32 - 1;
-                labels.extend(std::iter::repeat(cur).take(len.min(w - labels.len())));
-            }
-            let _ = cur;
-            let plane = |r: &mut dyn FnMut() -> u32| -> Vec<f32> {
-                (0..w).map(|_| (r() >> 8) as f32 / 7777.7 - 500.0).collect()
-            };
-            let (l, a, b) = (plane(&mut rnd), plane(&mut rnd), plane(&mut rnd));
-            let (mut p, mut f) = (Vec::new(), Vec::new());
-            row_sums_portable(&labels, (&l, &a, &b), &mut p);
-            row_sums(&labels, (&l, &a, &b), &mut f);
-            assert_eq!(p.len(), f.len());
-            for (u, v) in p.iter().zip(&f) {
-                assert_eq!((u.label, u.x0, u.x1), (v.label, v.x0, v.x1));
-                assert_eq!(
-                    (u.l.to_bits(), u.a.to_bits(), u.b.to_bits()),
-                    (v.l.to_bits(), v.a.to_bits(), v.b.to_bits())
-                );
-            }
-        }
-    }
 
     /// Hand-worked Manhattan case: D = |ΔL| + w·|Δx| + w·|Δy|, w = 1, wy = 2.
     #[test]

@@ -65,11 +65,13 @@ use rayon::prelude::*;
 
 use super::connectivity::enforce_connectivity;
 pub use super::connectivity::FragmentMerge;
-use kernel::{row_sums, Kernel, Probe, Row, RunSum};
+use kernel::{Kernel, Probe, Row};
 use seeds::{seed, Seeding};
+use sums::{row_sums, update_centers, RowPrefix, RunSum};
 
 mod kernel;
 mod seeds;
+mod sums;
 use crate::color::{lab_planes, LabPlanes};
 use crate::error::{require_positive, Result, TravError};
 use crate::image::ImageU8;
@@ -238,8 +240,10 @@ fn run(lab: &LabPlanes, mask: Option<&[bool]>, p: &SlicParams) -> Vec<i32> {
     let manhattan = p.distance == Distance::Manhattan;
     let weight = if manhattan { p.compactness / spacing } else { (p.compactness / spacing).powi(2) };
     let xs: Vec<f32> = (0..w).map(|x| x as f32).collect();
+    let prefix = RowPrefix::new(lab);
     let mut pass = Pass {
         lab,
+        prefix: &prefix,
         mask,
         xs: &xs,
         windows: vec![Window::default(); centers.len()],
@@ -280,6 +284,8 @@ fn run(lab: &LabPlanes, mask: Option<&[bool]>, p: &SlicParams) -> Vec<i32> {
 /// each band of rows, the centres whose window meets it.
 struct Pass<'a> {
     lab: &'a LabPlanes,
+    /// Running sums of the Lab rows, for the update's run sums.
+    prefix: &'a RowPrefix,
     mask: Option<&'a [bool]>,
     /// Column coordinates `0, 1, …, w − 1` as floats.
     xs: &'a [f32],
@@ -342,7 +348,7 @@ impl Pass<'_> {
                         }
                         changes += self.assign_row(y, list, centers, row_labels, scratch);
                         if accumulate {
-                            row_sums(row_labels, self.lab.row(y), runs);
+                            row_sums(row_labels, self.prefix.row(y), runs);
                         }
                     }
                     changes
@@ -432,37 +438,6 @@ impl RowScratch {
 }
 
 // ---------------------------------------------------------------- update
-
-/// Moves each centre to the mean of its pixels, adding the row sums in row
-/// order (one fixed order: deterministic).
-fn update_centers(centers: &mut [Center], row_runs: &[Vec<RunSum>]) {
-    // n, Σx, Σy, ΣL, Σa, Σb
-    let mut acc = vec![[0f64; 6]; centers.len()];
-    for (y, runs) in row_runs.iter().enumerate() {
-        for r in runs {
-            let e = &mut acc[r.label as usize];
-            let n = (r.x1 - r.x0) as f64;
-            e[0] += n;
-            e[1] += (r.x0 + r.x1 - 1) as f64 * n * 0.5; // Σ x over the run, exact
-            e[2] += y as f64 * n;
-            e[3] += r.l as f64;
-            e[4] += r.a as f64;
-            e[5] += r.b as f64;
-        }
-    }
-    for (c, e) in centers.iter_mut().zip(&acc) {
-        if e[0] > 0.0 {
-            let inv = 1.0 / e[0];
-            *c = Center {
-                l: (e[3] * inv) as f32,
-                a: (e[4] * inv) as f32,
-                b: (e[5] * inv) as f32,
-                x: (e[1] * inv) as f32,
-                y: (e[2] * inv) as f32,
-            };
-        }
-    }
-}
 
 #[cfg(test)]
 mod tests {

@@ -1,0 +1,240 @@
+//! SLIC's update step: each centre moves to the mean (L, a, b, x, y) of its
+//! pixels.
+//!
+//! An assigned row is cut into runs of equal labels; each run's colour sums
+//! come from running sums along the row ([`RowPrefix`], computed once per
+//! image), so a run costs three subtractions whatever its length. The run
+//! sums of all rows are then added row by row in one fixed order, which makes
+//! the means independent of how rows were shared among threads.
+
+use rayon::prelude::*;
+
+use super::super::runs::for_each_run;
+use super::Center;
+use crate::color::LabPlanes;
+
+/// Running sums of L, a and b along each row: entry `y·(w+1) + x` holds the
+/// sum of the row's first `x` values, in f32.
+///
+/// Rows are scanned four values at a time: within a block, the in-register
+/// scan `[v0, v0+v1, (v1+v2)+v0, (v2+v3)+(v0+v1)]`, plus the running total
+/// carried from the previous block. The SSE2 and portable versions use that
+/// same order, so they give the same bits.
+pub(super) struct RowPrefix {
+    l: Vec<f32>,
+    a: Vec<f32>,
+    b: Vec<f32>,
+    stride: usize,
+}
+
+impl RowPrefix {
+    /// The running sums of every row of `lab`, rows in parallel.
+    pub fn new(lab: &LabPlanes) -> Self {
+        let (w, h) = (lab.width, lab.height);
+        let stride = w + 1;
+        let plane = || vec![0f32; stride * h];
+        let (mut l, mut a, mut b) = (plane(), plane(), plane());
+        l.par_chunks_mut(stride).zip(a.par_chunks_mut(stride)).zip(b.par_chunks_mut(stride)).enumerate().for_each(
+            |(y, ((pl, pa), pb))| {
+                let (vl, va, vb) = lab.row(y);
+                scan(vl, pl);
+                scan(va, pa);
+                scan(vb, pb);
+            },
+        );
+        Self { l, a, b, stride }
+    }
+
+    /// Row `y`'s running sums of L, a and b (`w + 1` entries each).
+    pub fn row(&self, y: usize) -> (&[f32], &[f32], &[f32]) {
+        let r = y * self.stride..(y + 1) * self.stride;
+        (&self.l[r.clone()], &self.a[r.clone()], &self.b[r])
+    }
+}
+
+/// `out[0] = 0`, `out[x + 1] = v[0] + … + v[x]` in the block order described
+/// at [`RowPrefix`]; `out` has one more entry than `v`.
+fn scan(v: &[f32], out: &mut [f32]) {
+    let n = v.len().min(out.len().saturating_sub(1));
+    let blocks = n - n % 4;
+    out[0] = 0.0;
+    let mut carry: f32;
+    #[cfg(target_arch = "x86_64")]
+    {
+        use core::arch::x86_64::*;
+        // SAFETY: SSE2 is part of x86-64; loads read v[x..x + 4] and stores
+        // write out[x + 1..x + 5] with x + 4 <= blocks <= n < out.len().
+        unsafe {
+            let mut c = _mm_setzero_ps();
+            let mut x = 0;
+            while x < blocks {
+                let mut s = _mm_loadu_ps(v.as_ptr().add(x));
+                s = _mm_add_ps(s, _mm_castsi128_ps(_mm_slli_si128::<4>(_mm_castps_si128(s))));
+                s = _mm_add_ps(s, _mm_castsi128_ps(_mm_slli_si128::<8>(_mm_castps_si128(s))));
+                s = _mm_add_ps(c, s);
+                _mm_storeu_ps(out.as_mut_ptr().add(x + 1), s);
+                c = _mm_shuffle_ps::<0xFF>(s, s);
+                x += 4;
+            }
+            carry = _mm_cvtss_f32(c);
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        carry = 0.0;
+        for x in (0..blocks).step_by(4) {
+            let (v0, v1, v2, v3) = (v[x], v[x + 1], v[x + 2], v[x + 3]);
+            let (s1, s3) = (v0 + v1, v2 + v3);
+            let s2 = v1 + v2;
+            out[x + 1] = carry + v0;
+            out[x + 2] = carry + s1;
+            out[x + 3] = carry + (s2 + v0);
+            carry += s3 + s1;
+            out[x + 4] = carry;
+        }
+    }
+    for x in blocks..n {
+        carry += v[x];
+        out[x + 1] = carry;
+    }
+}
+
+/// Sums of one run `[x0, x1)` of equal labels in one row.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct RunSum {
+    pub label: i32,
+    pub x0: u32,
+    pub x1: u32,
+    pub l: f32,
+    pub a: f32,
+    pub b: f32,
+}
+
+/// Appends the runs of one assigned row with their colour sums to `out`
+/// (runs of label −1, outside a mask, skipped); `prefix` is the row's
+/// running sums.
+pub(super) fn row_sums(labels: &[i32], (pl, pa, pb): (&[f32], &[f32], &[f32]), out: &mut Vec<RunSum>) {
+    for_each_run(labels, |x0, x1| {
+        let k = labels[x0];
+        if k >= 0 {
+            out.push(RunSum {
+                label: k,
+                x0: x0 as u32,
+                x1: x1 as u32,
+                l: pl[x1] - pl[x0],
+                a: pa[x1] - pa[x0],
+                b: pb[x1] - pb[x0],
+            });
+        }
+    });
+}
+
+/// Moves each centre to the mean of its pixels, adding the row sums in row
+/// order (one fixed order: deterministic).
+pub(super) fn update_centers(centers: &mut [Center], row_runs: &[Vec<RunSum>]) {
+    // n, Σx, Σy, ΣL, Σa, Σb
+    let mut acc = vec![[0f64; 6]; centers.len()];
+    for (y, runs) in row_runs.iter().enumerate() {
+        for r in runs {
+            let e = &mut acc[r.label as usize];
+            let n = (r.x1 - r.x0) as f64;
+            e[0] += n;
+            e[1] += (r.x0 + r.x1 - 1) as f64 * n * 0.5; // Σ x over the run, exact
+            e[2] += y as f64 * n;
+            e[3] += r.l as f64;
+            e[4] += r.a as f64;
+            e[5] += r.b as f64;
+        }
+    }
+    for (c, e) in centers.iter_mut().zip(&acc) {
+        if e[0] > 0.0 {
+            let inv = 1.0 / e[0];
+            *c = Center {
+                l: (e[3] * inv) as f32,
+                a: (e[4] * inv) as f32,
+                b: (e[5] * inv) as f32,
+                x: (e[1] * inv) as f32,
+                y: (e[2] * inv) as f32,
+            };
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The scan against a plain one, and the portable block order against
+    /// the SSE2 one.
+    #[test]
+    fn scan_matches_block_order_and_plain_sums() {
+        let v: Vec<f32> = (0..23).map(|i| (i as f32 * 0.37).sin() * 50.0).collect();
+        let mut out = vec![f32::NAN; 24];
+        scan(&v, &mut out);
+        let mut plain = 0f64;
+        assert_eq!(out[0], 0.0);
+        for (x, &val) in v.iter().enumerate() {
+            plain += val as f64;
+            assert!((out[x + 1] as f64 - plain).abs() < 1e-3, "{x}");
+        }
+        // The documented order, written out for the first block.
+        let (v0, v1, v2, v3) = (v[0], v[1], v[2], v[3]);
+        assert_eq!(out[1..5], [v0, v0 + v1, (v1 + v2) + v0, (v2 + v3) + (v0 + v1)]);
+        let c = out[4];
+        let (u0, u1, u2, u3) = (v[4], v[5], v[6], v[7]);
+        assert_eq!(out[5..9], [c + u0, c + (u0 + u1), c + ((u1 + u2) + u0), c + ((u2 + u3) + (u0 + u1))]);
+    }
+
+    #[test]
+    fn run_sums_hand_worked() {
+        let (w, h) = (8, 2);
+        let lab = LabPlanes {
+            l: (0..16).map(|i| (i % 8) as f32).collect(),
+            a: vec![1.0; 16],
+            b: vec![-2.0; 16],
+            width: w,
+            height: h,
+        };
+        let prefix = RowPrefix::new(&lab);
+        let labels = [3, 3, 3, -1, -1, 5, 3, 3];
+        let mut out = Vec::new();
+        row_sums(&labels, prefix.row(1), &mut out);
+        let want = vec![
+            RunSum { label: 3, x0: 0, x1: 3, l: 3.0, a: 3.0, b: -6.0 },
+            RunSum { label: 5, x0: 5, x1: 6, l: 5.0, a: 1.0, b: -2.0 },
+            RunSum { label: 3, x0: 6, x1: 8, l: 13.0, a: 2.0, b: -4.0 },
+        ];
+        assert_eq!(out, want);
+    }
+
+    /// Long rows of Lab-like values: run sums from the running sums agree
+    /// with direct f64 sums to well below a Lab unit per pixel.
+    #[test]
+    fn run_sums_are_accurate() {
+        let (w, h) = (1500, 3);
+        let mut s = 11u32;
+        let mut rnd = || {
+            s ^= s << 13;
+            s ^= s >> 17;
+            s ^= s << 5;
+            s
+        };
+        let mut plane = |lo: f32, hi: f32| -> Vec<f32> {
+            (0..w * h).map(|_| lo + (hi - lo) * ((rnd() >> 8) as f32 / (1 << 24) as f32)).collect()
+        };
+        let lab =
+            LabPlanes { l: plane(0.0, 100.0), a: plane(-90.0, 100.0), b: plane(-110.0, 95.0), width: w, height: h };
+        let prefix = RowPrefix::new(&lab);
+        let labels: Vec<i32> = (0..w).map(|x| ((x / 37) % 5) as i32).collect();
+        let mut out = Vec::new();
+        row_sums(&labels, prefix.row(2), &mut out);
+        assert_eq!(out.len(), w.div_ceil(37));
+        for r in &out {
+            let direct =
+                |p: &[f32]| p[2 * w + r.x0 as usize..2 * w + r.x1 as usize].iter().map(|&v| v as f64).sum::<f64>();
+            for (got, want) in [(r.l, direct(&lab.l)), (r.a, direct(&lab.a)), (r.b, direct(&lab.b))] {
+                assert!((got as f64 - want).abs() < 0.05, "{got} vs {want}");
+            }
+        }
+    }
+}
