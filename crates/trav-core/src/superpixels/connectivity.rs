@@ -244,17 +244,40 @@ fn earlier_neighbours(runs: &[Run], row_start: &[usize], root: &[u32]) -> Vec<u3
 /// (ties: the earliest), the body of its superpixel.
 fn kept_components(runs: &[Run], root: &[u32], size: &[usize], min_size: usize) -> Vec<bool> {
     let mut keep = vec![false; runs.len()];
-    let mut roots: Vec<u32> = (0..runs.len() as u32).filter(|&r| root[r as usize] == r).collect();
-    for &r in &roots {
-        keep[r as usize] = size[r as usize] >= min_size;
-    }
-    roots.sort_unstable_by_key(|&r| (runs[r as usize].label, std::cmp::Reverse(size[r as usize]), r));
-    let mut previous = None;
-    for &r in &roots {
-        let label = runs[r as usize].label;
-        if previous != Some(label) {
-            keep[r as usize] = true;
-            previous = Some(label);
+    // Largest component per label, by a table when labels are dense (SLIC's
+    // are below the number of seeds), else by sorting.
+    let bound = runs.iter().map(|r| r.label as usize + 1).max().unwrap_or(0);
+    let better = |r: usize, b: usize| size[r] > size[b] || (size[r] == size[b] && r < b);
+    if bound <= 4 * runs.len() + 64 {
+        let mut best = vec![u32::MAX; bound];
+        for r in 0..runs.len() {
+            if root[r] as usize != r {
+                continue;
+            }
+            keep[r] = size[r] >= min_size;
+            let b = &mut best[runs[r].label as usize];
+            if *b == u32::MAX || better(r, *b as usize) {
+                *b = r as u32;
+            }
+        }
+        for &b in &best {
+            if b != u32::MAX {
+                keep[b as usize] = true;
+            }
+        }
+    } else {
+        let mut roots: Vec<u32> = (0..runs.len() as u32).filter(|&r| root[r as usize] == r).collect();
+        for &r in &roots {
+            keep[r as usize] = size[r as usize] >= min_size;
+        }
+        roots.sort_unstable_by_key(|&r| (runs[r as usize].label, std::cmp::Reverse(size[r as usize]), r));
+        let mut previous = None;
+        for &r in &roots {
+            let label = runs[r as usize].label;
+            if previous != Some(label) {
+                keep[r as usize] = true;
+                previous = Some(label);
+            }
         }
     }
     keep
@@ -444,6 +467,15 @@ pub(crate) mod tests {
              3,  3, 3, 3,
         ];
         assert_eq!((out, n), (want.to_vec(), 4));
+    }
+
+    #[test]
+    fn sparse_label_values_are_handled_like_dense_ones() {
+        // Huge label values take the sorting path; the result must be the
+        // same as with small ones.
+        let dense = [0, 0, 1, 0, 2, 2, 1, 1];
+        let sparse: Vec<i32> = dense.iter().map(|&v| v * 100_000_000).collect();
+        assert_eq!(run(&dense, 2, 4, 2), run(&sparse, 2, 4, 2));
     }
 
     #[test]
