@@ -105,21 +105,13 @@ pub fn lab_planes(image: &crate::ImageU8<'_>) -> LabPlanes {
         .zip(b.spare_capacity_mut()[..n].par_chunks_mut(ROWS * w))
         .enumerate()
         .for_each(|(blk, ((lo, ao), bo))| {
-            let mut lin = vec![0f32; 6 * w];
-            let (lin, out) = lin.split_at_mut(3 * w);
+            let mut lin = vec![0f32; 3 * w];
             let rows = lo.len() / w;
             for r in 0..rows {
                 let y = blk * ROWS + r;
                 let src = &data[y * w * channels..(y + 1) * w * channels];
-                let (ol, rest) = out.split_at_mut(w);
-                let (oa, ob) = rest.split_at_mut(w);
-                lab_row(src, channels, lin, ol, oa, ob);
                 let o = r * w..(r + 1) * w;
-                for (dst, src) in [(&mut lo[o.clone()], &*ol), (&mut ao[o.clone()], &*oa), (&mut bo[o.clone()], &*ob)] {
-                    for (d, &v) in dst.iter_mut().zip(src) {
-                        d.write(v);
-                    }
-                }
+                lab_row(src, channels, &mut lin, &mut lo[o.clone()], &mut ao[o.clone()], &mut bo[o]);
             }
         });
     // SAFETY: the loop above wrote all n elements of each plane (every row
@@ -132,8 +124,12 @@ pub fn lab_planes(image: &crate::ImageU8<'_>) -> LabPlanes {
     LabPlanes { l, a, b, width: w, height: h }
 }
 
-/// One row: bytes → linear RGB planes (table look-up) → Lab (vector code).
-fn lab_row(src: &[u8], channels: usize, lin: &mut [f32], l: &mut [f32], a: &mut [f32], b: &mut [f32]) {
+/// An output value not written yet.
+type Uninit = std::mem::MaybeUninit<f32>;
+
+/// One row: bytes → linear RGB planes (table look-up) → Lab (vector code),
+/// written once into every output element.
+fn lab_row(src: &[u8], channels: usize, lin: &mut [f32], l: &mut [Uninit], a: &mut [Uninit], b: &mut [Uninit]) {
     let lut = srgb_to_linear_lut();
     let w = l.len();
     let (lr, rest) = lin.split_at_mut(w);
@@ -186,7 +182,7 @@ fn lab_f_fast(t: f32) -> f32 {
 
 crate::simd::multiversion! {
 /// Linear RGB planes → Lab planes (baseline and AVX2 copies).
-fn linear_to_lab_row(lr: &[f32], lg: &[f32], lb: &[f32], l: &mut [f32], a: &mut [f32], b: &mut [f32]) {
+fn linear_to_lab_row(lr: &[f32], lg: &[f32], lb: &[f32], l: &mut [Uninit], a: &mut [Uninit], b: &mut [Uninit]) {
     // The matrix with the white point divided out, so the loop multiplies.
     let mut m = RGB_TO_XYZ;
     for (row, white) in m.iter_mut().zip(WHITE_D65) {
@@ -200,10 +196,10 @@ fn linear_to_lab_row(lr: &[f32], lg: &[f32], lb: &[f32], l: &mut [f32], a: &mut 
         let y = m[1][0] * r + m[1][1] * g + m[1][2] * bl;
         let z = m[2][0] * r + m[2][1] * g + m[2][2] * bl;
         let (fx, fy, fz) = (lab_f_fast(x), lab_f_fast(y), lab_f_fast(z));
-        *lo = if y > 0.008_856 { 116.0 * fy - 16.0 } else { 903.3 * y };
+        lo.write(if y > 0.008_856 { 116.0 * fy - 16.0 } else { 903.3 * y });
         let grey = r == g && g == bl;
-        *ao = if grey { 0.0 } else { 500.0 * (fx - fy) };
-        *bo = if grey { 0.0 } else { 200.0 * (fy - fz) };
+        ao.write(if grey { 0.0 } else { 500.0 * (fx - fy) });
+        bo.write(if grey { 0.0 } else { 200.0 * (fy - fz) });
     }
 }
 }

@@ -7,6 +7,8 @@
 //! sums of all rows are then added row by row in one fixed order, which makes
 //! the means independent of how rows were shared among threads.
 
+use std::mem::MaybeUninit;
+
 use rayon::prelude::*;
 
 use super::super::runs::for_each_run;
@@ -32,16 +34,26 @@ impl RowPrefix {
     pub fn new(lab: &LabPlanes) -> Self {
         let (w, h) = (lab.width, lab.height);
         let stride = w + 1;
-        let plane = || vec![0f32; stride * h];
-        let (mut l, mut a, mut b) = (plane(), plane(), plane());
-        l.par_chunks_mut(stride).zip(a.par_chunks_mut(stride)).zip(b.par_chunks_mut(stride)).enumerate().for_each(
-            |(y, ((pl, pa), pb))| {
+        // Every entry is written by `scan`, so the planes are not zeroed.
+        let n = stride * h;
+        let (mut l, mut a, mut b) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+        l.spare_capacity_mut()[..n]
+            .par_chunks_mut(stride)
+            .zip(a.spare_capacity_mut()[..n].par_chunks_mut(stride))
+            .zip(b.spare_capacity_mut()[..n].par_chunks_mut(stride))
+            .enumerate()
+            .for_each(|(y, ((pl, pa), pb))| {
                 let (vl, va, vb) = lab.row(y);
                 scan(vl, pl);
                 scan(va, pa);
                 scan(vb, pb);
-            },
-        );
+            });
+        // SAFETY: `scan` wrote all `stride` entries of every row.
+        unsafe {
+            l.set_len(n);
+            a.set_len(n);
+            b.set_len(n);
+        }
         Self { l, a, b, stride }
     }
 
@@ -54,10 +66,11 @@ impl RowPrefix {
 
 /// `out[0] = 0`, `out[x + 1] = v[0] + … + v[x]` in the block order described
 /// at [`RowPrefix`]; `out` has one more entry than `v`.
-fn scan(v: &[f32], out: &mut [f32]) {
-    let n = v.len().min(out.len().saturating_sub(1));
+fn scan(v: &[f32], out: &mut [MaybeUninit<f32>]) {
+    assert_eq!(out.len(), v.len() + 1, "scan: output must have one more entry than the input");
+    let n = v.len();
     let blocks = n - n % 4;
-    out[0] = 0.0;
+    out[0].write(0.0);
     let mut carry: f32;
     #[cfg(target_arch = "x86_64")]
     {
@@ -72,7 +85,7 @@ fn scan(v: &[f32], out: &mut [f32]) {
                 s = _mm_add_ps(s, _mm_castsi128_ps(_mm_slli_si128::<4>(_mm_castps_si128(s))));
                 s = _mm_add_ps(s, _mm_castsi128_ps(_mm_slli_si128::<8>(_mm_castps_si128(s))));
                 s = _mm_add_ps(c, s);
-                _mm_storeu_ps(out.as_mut_ptr().add(x + 1), s);
+                _mm_storeu_ps(out.as_mut_ptr().add(x + 1) as *mut f32, s);
                 c = _mm_shuffle_ps::<0xFF>(s, s);
                 x += 4;
             }
@@ -86,16 +99,16 @@ fn scan(v: &[f32], out: &mut [f32]) {
             let (v0, v1, v2, v3) = (v[x], v[x + 1], v[x + 2], v[x + 3]);
             let (s1, s3) = (v0 + v1, v2 + v3);
             let s2 = v1 + v2;
-            out[x + 1] = carry + v0;
-            out[x + 2] = carry + s1;
-            out[x + 3] = carry + (s2 + v0);
+            out[x + 1].write(carry + v0);
+            out[x + 2].write(carry + s1);
+            out[x + 3].write(carry + (s2 + v0));
             carry += s3 + s1;
-            out[x + 4] = carry;
+            out[x + 4].write(carry);
         }
     }
     for x in blocks..n {
         carry += v[x];
-        out[x + 1] = carry;
+        out[x + 1].write(carry);
     }
 }
 
@@ -169,8 +182,10 @@ mod tests {
     #[test]
     fn scan_matches_block_order_and_plain_sums() {
         let v: Vec<f32> = (0..23).map(|i| (i as f32 * 0.37).sin() * 50.0).collect();
-        let mut out = vec![f32::NAN; 24];
-        scan(&v, &mut out);
+        let mut raw = vec![MaybeUninit::new(f32::NAN); 24];
+        scan(&v, &mut raw);
+        // SAFETY: `scan` wrote all 24 entries (and they were initialised).
+        let out: Vec<f32> = raw.iter().map(|u| unsafe { u.assume_init() }).collect();
         let mut plain = 0f64;
         assert_eq!(out[0], 0.0);
         for (x, &val) in v.iter().enumerate() {
