@@ -72,6 +72,14 @@ pub struct LabPlanes {
 }
 
 impl LabPlanes {
+    /// Hands the planes' memory back to [`crate::buffers`] for the next
+    /// image.
+    pub fn recycle(self) {
+        crate::buffers::give(self.l);
+        crate::buffers::give(self.a);
+        crate::buffers::give(self.b);
+    }
+
     /// Row `y` of the three planes.
     #[inline]
     pub fn row(&self, y: usize) -> (&[f32], &[f32], &[f32]) {
@@ -96,7 +104,7 @@ pub fn lab_planes(image: &crate::ImageU8<'_>) -> LabPlanes {
     let channels = image.channels();
     let data = image.data();
     // The planes are written exactly once, so they are not zeroed first.
-    let (mut l, mut a, mut b) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+    let (mut l, mut a, mut b) = (crate::buffers::take(n), crate::buffers::take(n), crate::buffers::take(n));
     // Rows in blocks, so that each task amortises its scratch buffers.
     const ROWS: usize = 8;
     l.spare_capacity_mut()[..n]

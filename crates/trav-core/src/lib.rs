@@ -12,6 +12,7 @@
 //! the offending argument and what was expected, so that bindings can turn
 //! them into precise Python exceptions instead of panicking.
 
+pub mod buffers;
 pub mod color;
 pub mod error;
 pub mod image;

@@ -167,7 +167,9 @@ pub enum Distance {
 pub fn slic(image: ImageU8<'_>, mask: Option<&[bool]>, params: &SlicParams) -> Result<Vec<i32>> {
     validate(image.height(), image.width(), mask, params)?;
     let lab = lab_planes(&image);
-    Ok(run(&lab, mask, params))
+    let labels = run(&lab, mask, params);
+    lab.recycle();
+    Ok(labels)
 }
 
 /// [`slic`] on an image already converted to Lab planes.
@@ -271,6 +273,7 @@ fn run(lab: &LabPlanes, mask: Option<&[bool]>, p: &SlicParams) -> Vec<i32> {
         }
     }
 
+    prefix.recycle();
     if p.enforce_connectivity {
         let min_size = (p.min_size_factor * pixels as f64 / centers.len() as f64) as usize;
         enforce_connectivity(&mut labels, h, w, min_size, p.merge);

@@ -36,7 +36,8 @@ impl RowPrefix {
         let stride = w + 1;
         // Every entry is written by `scan`, so the planes are not zeroed.
         let n = stride * h;
-        let (mut l, mut a, mut b) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+        let take = crate::buffers::take;
+        let (mut l, mut a, mut b) = (take(n), take(n), take(n));
         l.spare_capacity_mut()[..n]
             .par_chunks_mut(stride)
             .zip(a.spare_capacity_mut()[..n].par_chunks_mut(stride))
@@ -55,6 +56,13 @@ impl RowPrefix {
             b.set_len(n);
         }
         Self { l, a, b, stride }
+    }
+
+    /// Hands the sums' memory back to [`crate::buffers`].
+    pub fn recycle(self) {
+        crate::buffers::give(self.l);
+        crate::buffers::give(self.a);
+        crate::buffers::give(self.b);
     }
 
     /// Row `y`'s running sums of L, a and b (`w + 1` entries each).
