@@ -20,6 +20,6 @@ def slic(
     mask: Optional[NDArray[np.bool_]] = None,
     min_size_factor: float = 0.5,
     distance: str = "euclidean",
-    subsample: int = 3,
+    subsample: int = 4,
     merge: str = "earlier",
 ) -> NDArray[np.int32]: ...

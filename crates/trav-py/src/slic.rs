@@ -48,13 +48,14 @@ use crate::pool;
 ///         the metric of fast-slic (used by the TARTS authors), with the
 ///         meaning of its ``compactness``.
 ///     subsample: the iterations before the last assign and average one row
-///         in ``subsample`` (as fast-slic's ``subsample_stride``); the last
-///         assigns every row. 1 is the paper's full k-means, which also stops
-///         early at a fixed point (no label changed).
-///     merge: where small fragments go: ``"earlier"`` (the neighbour met
-///         first in raster order: the authors' code, scikit-image,
-///         fast-slic) or ``"largest"`` (the largest neighbour, as the
-///         paper's text says).
+///         in ``subsample`` (as fast-slic's ``subsample_stride``, 3 there);
+///         the last assigns every row. 1 is the paper's full k-means, which
+///         also stops early at a fixed point (no label changed); boundary
+///         quality is the same from 1 to 5 on the labelled images.
+///     merge: where small fragments go: ``"earlier"`` (the superpixel of the
+///         pixel left of, else above, the fragment's first pixel: the
+///         authors' code, fast-slic) or ``"largest"`` (the largest
+///         neighbour, as the paper's text says).
 ///
 /// Returns:
 ///     ``H×W`` int32 labels, contiguous from 0 in raster order of first
@@ -80,7 +81,7 @@ use crate::pool;
     mask=None,
     min_size_factor=0.5,
     distance="euclidean",
-    subsample=3,
+    subsample=4,
     merge="earlier",
 ))]
 #[allow(clippy::too_many_arguments)]

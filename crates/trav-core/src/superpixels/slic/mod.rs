@@ -25,7 +25,7 @@
 //! 4. **Update.** Each centre moves to the mean (L, a, b, x, y) of its
 //!    pixels; a centre left without pixels stays where it is.
 //! 5. Steps 3–4 repeat `max_iter` times (the paper: 10). With
-//!    [`SlicParams::subsample`] `= s > 1` (default 3, as fast-slic), the
+//!    [`SlicParams::subsample`] `= s > 1` (default 4; fast-slic uses 3), the
 //!    iterations before the last assign and average only one row in `s`
 //!    (rows `y ≡ i mod s` in iteration `i`); the last assigns every row.
 //!    With `s = 1` (the paper's k-means) the loop stops early when an
@@ -110,8 +110,10 @@ pub struct SlicParams {
     /// Row subsampling of the iterations before the last: iteration `i`
     /// assigns and averages only the rows `y ≡ i (mod subsample)`; the last
     /// iteration assigns every row. 1 is the paper's full k-means; larger
-    /// values trade accuracy of the intermediate centres for speed (fast-slic
-    /// uses 3). At least 1.
+    /// values trade accuracy of the intermediate centres for speed. At
+    /// least 1; default 4 (fast-slic uses 3): on the labelled images,
+    /// boundary recall and undersegmentation error do not change between 1
+    /// and 5 (`docs/slic.md`).
     pub subsample: usize,
 }
 
@@ -125,7 +127,7 @@ impl Default for SlicParams {
             min_size_factor: 0.5,
             merge: FragmentMerge::Earlier,
             distance: Distance::Euclidean,
-            subsample: 3,
+            subsample: 4,
         }
     }
 }
