@@ -333,6 +333,11 @@ def test_extreme_but_valid_parameters(img):
         assert_valid(travrs.slic(img, k), (20, 30))
     assert_valid(travrs.slic(img, 10, compactness=1e-6), (20, 30))
     assert_valid(travrs.slic(img, 10, compactness=1e6, max_iter=1), (20, 30))
+    # Space alone decides once compactness dwarfs colour distances: a huge
+    # value (whose squared weight would overflow f32) gives what 1e12 gives.
+    huge = travrs.slic(img, 10, compactness=1e300, enforce_connectivity=False)
+    np.testing.assert_array_equal(huge, travrs.slic(img, 10, compactness=1e12, enforce_connectivity=False))
+    assert_valid(huge, (20, 30))
     assert_valid(travrs.slic(np.zeros((1, 1, 3), np.uint8), 1), (1, 1))
 
 

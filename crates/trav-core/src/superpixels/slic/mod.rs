@@ -61,21 +61,21 @@
 //! lowered to it. Pixels outside the mask cost nothing in the distance loop
 //! (their best distance starts at −∞).
 
+mod kernel;
+mod seeds;
+mod sums;
+
 use rayon::prelude::*;
 
 use super::connectivity::enforce_connectivity;
 pub use super::connectivity::FragmentMerge;
-use kernel::{Kernel, Probe, Row};
-use seeds::{seed, Seeding};
-use sums::{row_sums, update_centers, RowPrefix, RunSum};
-
-mod kernel;
-mod seeds;
-mod sums;
 use crate::color::{lab_planes, LabPlanes};
 use crate::error::{require_positive, Result, TravError};
 use crate::image::ImageU8;
 use crate::labels::compact_labels;
+use kernel::{Kernel, Probe, Row};
+use seeds::{seed, Seeding};
+use sums::{row_sums, update_centers, RowPrefix, RunSum};
 
 /// Rows per parallel task.
 pub const BAND: usize = 8;
@@ -154,7 +154,7 @@ pub enum Distance {
 /// # Errors
 /// [`TravError::InvalidParameter`] when `n_segments` is outside
 /// `[1, height·width]`, `compactness` is not finite and positive,
-/// `max_iter` is 0 or `min_size_factor` is outside [0, 1];
+/// `max_iter` or `subsample` is 0, or `min_size_factor` is outside [0, 1];
 /// [`TravError::InvalidShape`] when the mask's length is not `height·width`.
 ///
 /// # Example
@@ -243,6 +243,9 @@ fn run(lab: &LabPlanes, mask: Option<&[bool]>, p: &SlicParams) -> Vec<i32> {
     let spacing = (pixels as f64 / k_eff as f64).sqrt();
     let manhattan = p.distance == Distance::Manhattan;
     let weight = if manhattan { p.compactness / spacing } else { (p.compactness / spacing).powi(2) };
+    // A huge compactness must not overflow f32 (inf · 0 would be NaN): capped
+    // far above any colour distance, it still makes space decide alone.
+    let weight = weight.min(1e30);
     let xs: Vec<f32> = (0..w).map(|x| x as f32).collect();
     let prefix = RowPrefix::new(lab);
     let mut pass = Pass {
