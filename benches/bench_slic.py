@@ -20,7 +20,10 @@ itself) with its defaults (min_size_factor 0.25, subsample_stride 3).
 travrs(distance="manhattan", min_size_factor=0.25) is the like-for-like row.
 
 Usage: python benches/bench_slic.py [--sizes 320x240,640x480,1280x720]
-       [--images 10] [--repeat 11] [--sk-repeat 3]
+       [--images 10] [--repeat 11] [--sk-repeat 2]
+       python benches/bench_slic.py --ablation [--images 40] [--sizes 640x480]
+         (quality only: travrs.slic's subsample, merge, distance and
+         min_size_factor options)
 """
 
 from __future__ import annotations
@@ -127,15 +130,47 @@ def run(sizes: Sequence[Tuple[int, int]], per_dataset: int, repeat: int, sk_repe
         print_table(["method", "median ms", "x travrs.slic", "boundary recall @2", "underseg. error", "superpixels"], rows)
 
 
+def ablation(sizes: Sequence[Tuple[int, int]], per_dataset: int) -> None:
+    """Boundary recall / undersegmentation error of travrs.slic's options."""
+    variants: List[Tuple[str, Dict[str, object]]] = [
+        (f"subsample={s}", {"subsample": s}) for s in (1, 2, 3, 4, 5)
+    ]
+    variants += [
+        ("merge='largest'", {"merge": "largest"}),
+        ("min_size_factor=0.25", {"min_size_factor": 0.25}),
+        ("distance='manhattan'", {"distance": "manhattan"}),
+        ("distance='manhattan', min_size_factor=0.25", {"distance": "manhattan", "min_size_factor": 0.25}),
+        ("distance='manhattan', subsample=1", {"distance": "manhattan", "subsample": 1}),
+    ]
+    for size in sizes:
+        images = load(size, per_dataset)
+        rows = []
+        for name, kw in [("defaults", {})] + variants:
+            q = np.array(
+                [
+                    (metrics.boundary_recall(lab, gt, 2), metrics.undersegmentation_error(lab, gt), int(lab.max()) + 1)
+                    for lab, gt in ((travrs.slic(img, K, COMPACTNESS, MAX_ITER, **kw), gt) for img, gt in images)
+                ],
+                dtype=float,
+            )
+            rows.append([name, float(q[:, 0].mean()), float(q[:, 1].mean()), float(q[:, 2].mean())])
+        print(f"\n{size[0]}x{size[1]} ({len(images)} images), travrs.slic(K={K}, compactness={COMPACTNESS:g}, **options)\n")
+        print_table(["options", "boundary recall @2", "underseg. error", "superpixels"], rows)
+
+
 def main(argv: Sequence[str] = ()) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="320x240,640x480,1280x720")
     ap.add_argument("--images", type=int, default=10, help="images per dataset")
     ap.add_argument("--repeat", type=int, default=11)
     ap.add_argument("--sk-repeat", type=int, default=2, help="repeats for scikit-image (slow)")
+    ap.add_argument("--ablation", action="store_true", help="quality of travrs.slic's options only")
     a = ap.parse_args(list(argv) or None)
     sizes = [tuple(int(v) for v in s.split("x")) for s in a.sizes.split(",")]
-    run(sizes, a.images, a.repeat, a.sk_repeat)  # type: ignore[arg-type]
+    if a.ablation:
+        ablation(sizes, a.images)  # type: ignore[arg-type]
+    else:
+        run(sizes, a.images, a.repeat, a.sk_repeat)  # type: ignore[arg-type]
 
 
 if __name__ == "__main__":
