@@ -9,12 +9,12 @@
 //!   w·|Δy|)` with `w = m / S`;
 //!
 //! the `Δy` term being constant along the row. Where the distance beats the
-//! best so far, the pixel takes the centre's label. The slices start at the
-//! window's first column and may run past its end (to the end of the image
-//! row): the loop runs over whole blocks of [`LANES`] pixels as long as they
-//! fit in the slices, masking the lanes at or past the window's end `x1`,
-//! and finishes the last few pixels of a window that reaches the row's end
-//! one by one.
+//! best so far, the pixel takes the centre's label. A kernel call handles one
+//! row and all its centres (probes), in the order given. For each probe, the
+//! window `[x0, x0 + n)` is covered by whole blocks of [`LANES`] pixels from
+//! `x0` as long as they fit in the row, the lanes at or past the window's
+//! end masked; a window that reaches the row's end finishes one pixel at a
+//! time.
 //!
 //! Three implementations with one arithmetic, evaluated in the same order
 //! without fused multiply-add, so they return identical bits: AVX2 (8 lanes,
@@ -23,7 +23,7 @@
 
 use crate::simd::use_avx2;
 
-/// Block length: every slice passed to a kernel is a multiple of it.
+/// Pixels per block of the vector loops (one AVX2 register, two SSE2 ones).
 pub const LANES: usize = 8;
 
 /// One centre, as the kernel needs it.
