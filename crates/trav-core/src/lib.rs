@@ -6,7 +6,7 @@
 //! Data flows one way, and the modules follow that flow:
 //!
 //! image ([`image`]) → superpixels ([`superpixels`]) → per-region features →
-//! scores → mask.
+//! scores → mask; [`footprint`] feeds the robot's own path back as supervision.
 //!
 //! Every fallible function returns [`error::TravError`], whose variants name
 //! the offending argument and what was expected, so that bindings can turn
@@ -14,6 +14,7 @@
 
 pub mod color;
 pub mod error;
+pub mod footprint;
 pub mod image;
 pub mod labels;
 pub mod superpixels;
