@@ -14,9 +14,42 @@ Images are NumPy arrays, ``H×W×3`` uint8 RGB (the NumPy/PIL convention).
 from __future__ import annotations
 
 from ._core import __version__, get_num_threads, set_num_threads
+from ._core import (
+    check_rigid_transform,
+    footprint_polygons,
+    footprint_sample_points,
+    masked_mean,
+    patch_coverage,
+    patch_mask,
+    project_footprint,
+    visible_fraction,
+)
+from .camera import Camera
+from .trajectory import (
+    TrajectoryMemory,
+    TrajectoryNode,
+    Viewpoint,
+    forward_camera_mount,
+    world_from_base,
+)
 
 __all__ = [
     "__version__",
     "get_num_threads",
     "set_num_threads",
+    # footprint supervision (TARTS §3.5)
+    "Camera",
+    "TrajectoryMemory",
+    "TrajectoryNode",
+    "Viewpoint",
+    "check_rigid_transform",
+    "footprint_polygons",
+    "footprint_sample_points",
+    "forward_camera_mount",
+    "masked_mean",
+    "patch_coverage",
+    "patch_mask",
+    "project_footprint",
+    "visible_fraction",
+    "world_from_base",
 ]

@@ -5,3 +5,77 @@ __version__: str
 
 def set_num_threads(n: int) -> None: ...
 def get_num_threads() -> int: ...
+
+# --- footprint supervision (crates/trav-py/src/camera.rs, footprint.rs) ---
+
+from typing import Any, Optional, Sequence, Tuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+class Camera:
+    def __new__(
+        cls,
+        K: ArrayLike,
+        width: int,
+        height: int,
+        distortion: Optional[ArrayLike] = None,
+        model: str = "pinhole",
+    ) -> Camera: ...
+    @property
+    def K(self) -> NDArray[np.float64]: ...
+    @property
+    def width(self) -> int: ...
+    @property
+    def height(self) -> int: ...
+    @property
+    def distortion(self) -> NDArray[np.float64]: ...
+    @property
+    def model(self) -> str: ...
+    @property
+    def max_angle(self) -> float: ...
+    def project(self, points_camera: ArrayLike) -> NDArray[np.float64]: ...
+    def unproject(self, pixels: ArrayLike) -> NDArray[np.float64]: ...
+    def rescaled(self, width: int, height: int) -> Any: ...
+    def __reduce__(self) -> Tuple[Any, Tuple[Any, ...]]: ...
+    def __eq__(self, other: object) -> bool: ...
+
+def project_footprint(
+    camera: Camera,
+    T_world_camera: ArrayLike,
+    path: ArrayLike,
+    width: float,
+    length: float = 0.0,
+    *,
+    sample_spacing: Optional[float] = None,
+) -> Tuple[NDArray[np.bool_], float]: ...
+def visible_fraction(
+    camera: Camera,
+    T_world_camera: ArrayLike,
+    path: ArrayLike,
+    width: float,
+    length: float = 0.0,
+    *,
+    sample_spacing: Optional[float] = None,
+) -> float: ...
+def footprint_polygons(path: ArrayLike, width: float, length: float = 0.0) -> NDArray[np.float64]: ...
+def footprint_sample_points(
+    path: ArrayLike, width: float, length: float = 0.0, *, sample_spacing: Optional[float] = None
+) -> NDArray[np.float64]: ...
+def select_viewpoint(
+    cameras: Sequence[Camera],
+    T_world_cameras: ArrayLike,
+    indices: Sequence[int],
+    path: ArrayLike,
+    width: float,
+    length: float = 0.0,
+    *,
+    older_than: int,
+    rho: float = 0.95,
+    min_distance: float = 0.0,
+    sample_spacing: Optional[float] = None,
+) -> Optional[Tuple[int, float, float]]: ...
+def patch_coverage(mask: NDArray[Any], grid_shape: Tuple[int, int]) -> NDArray[np.float64]: ...
+def patch_mask(mask: NDArray[Any], grid_shape: Tuple[int, int], threshold: float = 0.5) -> NDArray[np.bool_]: ...
+def masked_mean(features: NDArray[Any], mask: NDArray[Any]) -> Optional[NDArray[np.float32]]: ...
+def check_rigid_transform(T: ArrayLike, name: str = "T") -> NDArray[np.float64]: ...

@@ -4,7 +4,7 @@
 //! step, a transposed or Fortran-ordered array) is copied once into a
 //! C-contiguous buffer before the GIL is released; results are the same.
 
-use numpy::{PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods};
+use numpy::{PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use trav_core::ImageU8;
@@ -107,4 +107,52 @@ pub fn array2_from_vec<'py, T: numpy::Element>(
     numpy::ndarray::Array2::from_shape_vec(shape, data)
         .map(|a| a.into_pyarray(py))
         .map_err(|_| PyValueError::new_err(format!("internal error: {n} values do not fill shape {shape:?}")))
+}
+
+/// Reads a real-valued array argument (an array of any real dtype, a list
+/// or a tuple; converted by `numpy.asarray(obj, dtype=float64)`) as its
+/// shape and its values in row-major order.
+///
+/// # Errors
+/// `TypeError` naming `name` and `expected` when `obj` is not numeric.
+pub fn f64_values(obj: &Bound<'_, PyAny>, name: &str, expected: &str) -> PyResult<(Vec<usize>, Vec<f64>)> {
+    let py = obj.py();
+    let type_error = || PyTypeError::new_err(format!("{name}: expected {expected}, got {}", describe(obj)));
+    if let Ok(a) = obj.cast::<PyUntypedArray>() {
+        let kind = a.dtype().kind();
+        if !matches!(kind, b'f' | b'i' | b'u') {
+            return Err(type_error());
+        }
+    }
+    let np = py.import("numpy")?;
+    let arr = np
+        .call_method1("asarray", (obj, "float64"))
+        .map_err(|_| type_error())?;
+    let arr = arr.cast::<PyArrayDyn<f64>>().map_err(|_| type_error())?;
+    let ro = arr.readonly();
+    let view = ro.as_array();
+    Ok((view.shape().to_vec(), view.iter().copied().collect()))
+}
+
+/// Reads a 2-D mask argument: a bool array, or a uint8 array read as
+/// `!= 0`. Returns `(height, width, values)` row-major.
+///
+/// # Errors
+/// `TypeError` for anything else; `ValueError` for a wrong number of dimensions.
+pub fn bool_mask(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(usize, usize, Vec<bool>)> {
+    let expected = "a 2-D bool (or uint8 0/1) array";
+    let err = || PyTypeError::new_err(format!("{name}: expected {expected}, got {}", describe(obj)));
+    let untyped = obj.cast::<PyUntypedArray>().map_err(|_| err())?;
+    let shape = untyped.shape().to_vec();
+    if shape.len() != 2 {
+        return Err(PyValueError::new_err(format!("{name}: expected {expected}, got shape {shape:?}")));
+    }
+    let values: Vec<bool> = if let Ok(b) = untyped.cast::<PyArrayDyn<bool>>() {
+        b.readonly().as_array().iter().copied().collect()
+    } else if let Ok(u) = untyped.cast::<PyArrayDyn<u8>>() {
+        u.readonly().as_array().iter().map(|&v| v != 0).collect()
+    } else {
+        return Err(err());
+    };
+    Ok((shape[0], shape[1], values))
 }

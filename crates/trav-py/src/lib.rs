@@ -10,6 +10,8 @@ use pyo3::prelude::*;
 mod arrays;
 #[allow(dead_code)]
 mod errors;
+mod camera;
+mod footprint;
 mod pool;
 
 /// The compiled core of travrs.
@@ -17,5 +19,7 @@ mod pool;
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     pool::register(m)?;
+    camera::register(m)?;
+    footprint::register(m)?;
     Ok(())
 }

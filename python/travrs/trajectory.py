@@ -1,0 +1,316 @@
+"""Trajectory memory and the choice of a past view (TARTS §3.5.1).
+
+The robot keeps the last ``L`` views it passed, one every ``d`` metres: a
+FIFO of nodes, each holding the base pose, the camera pose and intrinsics,
+and the patch feature grid of the image taken there. When an update is due,
+the footprint of the recently driven path is projected into the best past
+view (:meth:`TrajectoryMemory.select_viewpoint`), whose features then feed
+the prototype (``patch_mask`` + ``masked_mean``).
+
+Geometry conventions (``docs/footprint.md``): world frame z up, ground
+z = 0; base pose ``(x, y, yaw)``, yaw about +z, 0 = facing +x; camera
+optical frame x right, y down, z forward; ``T_world_camera`` maps camera to
+world coordinates, ``T_world_camera = world_from_base(pose) @ T_base_camera``.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+from dataclasses import dataclass
+from typing import Deque, Iterator, NamedTuple, Optional, Tuple, Union
+
+import numpy as np
+
+from . import _core
+
+DTypeLike = Union[str, type, np.dtype]
+
+#: The paper's visibility threshold ρ_proj.
+DEFAULT_RHO = 0.95
+#: The authors' code: candidate views at least this far (m) from the footprint centre.
+AUTHORS_MIN_DISTANCE = 1.0
+RULES = ("nearest", "authors")
+
+
+def world_from_base(pose) -> np.ndarray:
+    """``T_world_base`` of a base pose ``(x, y, yaw)``: 4×4, base x forward,
+    y left, z up, origin on the ground (z = 0)."""
+    x, y, yaw = _pose(pose)
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0, x], [s, c, 0.0, y], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+
+
+def forward_camera_mount(height: float, pitch: float = 0.0, x: float = 0.0, y: float = 0.0, yaw: float = 0.0) -> np.ndarray:
+    """``T_base_camera`` of a camera looking forward: optical axis along base
+    +x, tilted down by ``pitch`` radians (positive = towards the ground), then
+    turned by ``yaw`` about base +z, its centre at ``(x, y, height)`` in the
+    base frame. At ``pitch = yaw = 0`` the rotation's columns (camera x, y, z
+    in base coordinates) are ``(0, −1, 0), (0, 0, −1), (1, 0, 0)``."""
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    level = np.array([[0.0, -sp, cp], [-1.0, 0.0, 0.0], [0.0, -cp, -sp]])
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+    T = np.eye(4)
+    T[:3, :3] = rz @ level
+    T[:3, 3] = (x, y, height)
+    return T
+
+
+@dataclass(frozen=True)
+class TrajectoryNode:
+    """One node N_i of the trajectory memory (TARTS §3.5.1).
+
+    Attributes:
+        index: position in the sequence of all nodes ever added (0, 1, 2, …;
+            never reused), the paper's timestep i.
+        timestamp: the caller's time stamp, or None.
+        pose: base pose ``(x, y, yaw)``, float64 (3,).
+        T_world_camera: camera → world, float64 4×4.
+        camera: the intrinsics of the image.
+        features: the image's patch feature grid, h×w×D, read-only, in the
+            memory's dtype.
+    """
+
+    index: int
+    timestamp: Optional[float]
+    pose: np.ndarray
+    T_world_camera: np.ndarray
+    camera: _core.Camera
+    features: np.ndarray
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the node's arrays."""
+        return int(self.features.nbytes + self.pose.nbytes + self.T_world_camera.nbytes)
+
+
+class Viewpoint(NamedTuple):
+    """The view chosen by :meth:`TrajectoryMemory.select_viewpoint`."""
+
+    node: TrajectoryNode
+    visible_fraction: float
+    distance: float
+
+
+class TrajectoryMemory:
+    """FIFO of the last ``max_nodes`` views, one every ``spacing`` metres
+    (TARTS §3.5.1: L = 30 nodes, d = 0.1 m).
+
+    Args:
+        max_nodes: L, ≥ 1; the oldest node is dropped when a new one exceeds it.
+        spacing: d, metres ≥ 0: a node is added when the base has moved at
+            least this far (straight-line distance on the ground) from the
+            last node's position.
+        dtype: storage type of the feature grids, ``"float16"`` (half the
+            memory; features are unit-scale, float16 keeps ~3 significant
+            digits) or ``"float32"``.
+
+    Memory: a 40×30×384 grid takes 0.92 MB in float16 and 1.84 MB in float32
+    (the paper's figure), so L = 30 nodes hold 27.6 MB or 55.3 MB; ``nbytes``
+    reports the exact total.
+    """
+
+    def __init__(self, max_nodes: int = 30, spacing: float = 0.1, dtype: DTypeLike = "float16") -> None:
+        if isinstance(max_nodes, bool) or not isinstance(max_nodes, (int, np.integer)) or max_nodes < 1:
+            raise ValueError(f"max_nodes: expected an integer ≥ 1, got {max_nodes!r}")
+        if not (isinstance(spacing, (int, float, np.floating, np.integer)) and math.isfinite(spacing) and spacing >= 0):
+            raise ValueError(f"spacing: expected a finite number ≥ 0 (metres), got {spacing!r}")
+        try:
+            dt = np.dtype(dtype)
+        except TypeError:
+            raise ValueError(f"dtype: expected 'float16' or 'float32', got {dtype!r}") from None
+        if dt not in (np.dtype(np.float16), np.dtype(np.float32)):
+            raise ValueError(f"dtype: expected 'float16' or 'float32', got {dtype!r}")
+        self.max_nodes = int(max_nodes)
+        self.spacing = float(spacing)
+        self.dtype = dt
+        self._nodes: Deque[TrajectoryNode] = collections.deque(maxlen=self.max_nodes)
+        self._next_index = 0
+        # (nodes, cameras, stacked T_world_camera, indices), rebuilt after a change.
+        self._stack: Optional[Tuple[list, list, np.ndarray, list]] = None
+
+    # ------------------------------------------------------------ contents
+
+    def __len__(self) -> int:
+        return len(self._nodes)
+
+    def __iter__(self) -> Iterator[TrajectoryNode]:
+        """Nodes from the oldest to the newest."""
+        return iter(tuple(self._nodes))
+
+    def __getitem__(self, i: int) -> TrajectoryNode:
+        """Node ``i``, oldest first (``-1`` is the newest)."""
+        return self._nodes[i]
+
+    @property
+    def nodes(self) -> Tuple[TrajectoryNode, ...]:
+        """The nodes, oldest first."""
+        return tuple(self._nodes)
+
+    @property
+    def latest(self) -> Optional[TrajectoryNode]:
+        """The newest node, or None when empty."""
+        return self._nodes[-1] if self._nodes else None
+
+    @property
+    def next_index(self) -> int:
+        """The index the next added node will get. Record it where a
+        footprint's path begins and pass it as ``older_than``."""
+        return self._next_index
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the nodes' arrays (feature grids, poses, transforms)."""
+        return sum(n.nbytes for n in self._nodes)
+
+    def clear(self) -> None:
+        """Drops every node (indices keep counting)."""
+        self._nodes.clear()
+        self._stack = None
+
+    # -------------------------------------------------------------- adding
+
+    def should_add(self, pose) -> bool:
+        """Whether a node at ``pose`` would be added: the memory is empty, or
+        the base is at least ``spacing`` from the last node's position."""
+        x, y, _ = _pose(pose)
+        if not self._nodes:
+            return True
+        last = self._nodes[-1].pose
+        return math.hypot(x - last[0], y - last[1]) >= self.spacing
+
+    def add(self, pose, T_world_camera, camera: _core.Camera, features, timestamp: Optional[float] = None, *, force: bool = False) -> bool:
+        """Adds a node when the robot has moved ``spacing`` since the last one
+        (or ``force``); returns whether it was added.
+
+        Args:
+            pose: base pose ``(x, y, yaw)``, world frame.
+            T_world_camera: 4×4 camera → world rigid transform (checked,
+                tolerance 1e-6).
+            camera: the image's ``Camera``.
+            features: h×w×D patch feature grid (copied in the memory's dtype).
+            timestamp: kept with the node.
+
+        Raises:
+            ValueError: a non-finite pose, a non-rigid transform, features not
+                3-D or not finite (also after conversion: values beyond
+                float16's range, 65504, need ``dtype="float32"``).
+            TypeError: camera not a ``Camera``.
+        """
+        p = np.array(_pose(pose), dtype=np.float64)
+        if not force and not self.should_add(p):
+            return False
+        T = _core.check_rigid_transform(T_world_camera, "T_world_camera")
+        if not isinstance(camera, _core.Camera):
+            raise TypeError(f"camera: expected a travrs.Camera, got {type(camera).__name__}")
+        f = np.asarray(features)
+        if f.ndim != 3 or f.size == 0:
+            raise ValueError(f"features: expected a non-empty h×w×D array, got shape {f.shape}")
+        if not np.issubdtype(f.dtype, np.floating):
+            raise TypeError(f"features: expected a float array, got dtype {f.dtype}")
+        with np.errstate(over="ignore"):
+            stored = np.ascontiguousarray(f, dtype=self.dtype).copy()
+        if not np.isfinite(stored).all():
+            hint = " (beyond float16's range? use dtype='float32')" if np.isfinite(f).all() else ""
+            raise ValueError(f"features: expected finite values{hint}")
+        stored.setflags(write=False)
+        T.setflags(write=False)
+        p.setflags(write=False)
+        ts = None if timestamp is None else float(timestamp)
+        self._nodes.append(TrajectoryNode(self._next_index, ts, p, T, camera, stored))
+        self._next_index += 1
+        self._stack = None
+        return True
+
+    # ----------------------------------------------------------- footprint
+
+    def recent_path(self, distance: float) -> Tuple[np.ndarray, int]:
+        """The newest stretch of the nodes' path: the poses from the newest
+        node back to the first node at least ``distance`` metres (summed
+        along the path) behind it, oldest first.
+
+        Returns:
+            ``(path, first_index)``: k×3 poses, and the index of the first
+            node of that stretch — pass it as ``older_than``. Empty memory:
+            a 0×3 path and ``next_index``.
+        """
+        if not (math.isfinite(distance) and distance >= 0):
+            raise ValueError(f"distance: expected a finite number ≥ 0, got {distance!r}")
+        nodes = self.nodes
+        if not nodes:
+            return np.zeros((0, 3)), self._next_index
+        k = len(nodes) - 1
+        travelled = 0.0
+        while k > 0 and travelled < distance:
+            a, b = nodes[k - 1].pose, nodes[k].pose
+            travelled += math.hypot(b[0] - a[0], b[1] - a[1])
+            k -= 1
+        return np.stack([n.pose for n in nodes[k:]]), nodes[k].index
+
+    def select_viewpoint(
+        self,
+        path,
+        width: float,
+        length: float = 0.0,
+        *,
+        older_than: int,
+        rho: float = DEFAULT_RHO,
+        rule: str = "nearest",
+        min_distance: Optional[float] = None,
+        sample_spacing: Optional[float] = None,
+    ) -> Optional[Viewpoint]:
+        """The past view to project the footprint of ``path`` into (TARTS
+        §3.5.1: a view is acceptable when at least ρ_proj of the footprint's
+        points project into its image).
+
+        * **older than the footprint**: node index < ``older_than`` (the index
+          of the node where the footprint's path begins, e.g. from
+          ``recent_path`` or ``next_index`` recorded when it began);
+        * **distance**: from the node's camera centre to the footprint centre
+          (mean of its sample points), on the ground plane;
+        * **nearest**: smallest distance, ties to the newer node;
+        * **sees**: ``visible_fraction ≥ rho`` (see ``project_footprint``).
+
+        ``rule="nearest"`` (default) returns the nearest older node that sees
+        the footprint — the closest, most detailed view. ``rule="authors"``
+        follows the authors' code: only candidates at least 1 m from the
+        footprint centre, nearest first. ``min_distance`` overrides the rule's
+        distance. The per-node test runs in Rust and stops at the first node
+        that passes.
+
+        Returns:
+            ``Viewpoint(node, visible_fraction, distance)``, or None when no
+            node qualifies.
+        """
+        if rule not in RULES:
+            raise ValueError(f"rule: expected one of {RULES}, got {rule!r}")
+        if min_distance is None:
+            min_distance = AUTHORS_MIN_DISTANCE if rule == "authors" else 0.0
+        if isinstance(older_than, bool) or not isinstance(older_than, (int, np.integer)):
+            raise TypeError(f"older_than: expected a node index (int), got {older_than!r}")
+        if self._stack is None:
+            nodes = list(self._nodes)
+            T = np.stack([n.T_world_camera for n in nodes]) if nodes else np.zeros((0, 4, 4))
+            self._stack = (nodes, [n.camera for n in nodes], T, [n.index for n in nodes])
+        nodes, cams, T, idx = self._stack
+        sel = _core.select_viewpoint(
+            cams, T, idx, path, width, length,
+            older_than=int(older_than), rho=rho, min_distance=min_distance, sample_spacing=sample_spacing,
+        )
+        if sel is None:
+            return None
+        pos, frac, dist = sel
+        return Viewpoint(nodes[pos], frac, dist)
+
+
+def _pose(pose) -> Tuple[float, float, float]:
+    try:
+        p = np.asarray(pose, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"pose: expected (x, y, yaw), got {pose!r}") from None
+    if p.shape != (3,):
+        raise ValueError(f"pose: expected (x, y, yaw), shape (3,), got shape {p.shape}")
+    if not np.isfinite(p).all():
+        raise ValueError(f"pose: expected finite (x, y, yaw), got {p.tolist()}")
+    return float(p[0]), float(p[1]), float(p[2])
