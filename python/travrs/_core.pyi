@@ -12,7 +12,9 @@ from typing import Any, Optional, Sequence, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from typing_extensions import disjoint_base
 
+@disjoint_base
 class Camera:
     def __new__(
         cls,
@@ -38,7 +40,7 @@ class Camera:
     def unproject(self, pixels: ArrayLike) -> NDArray[np.float64]: ...
     def rescaled(self, width: int, height: int) -> Any: ...
     def __reduce__(self) -> Tuple[Any, Tuple[Any, ...]]: ...
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, value: object, /) -> bool: ...
 
 def project_footprint(
     camera: Camera,

@@ -72,8 +72,9 @@ class Camera(_core.Camera):
             raise FileNotFoundError(f"camera calibration file not found: {p}")
         try:
             fs = cv2.FileStorage(str(p), cv2.FILE_STORAGE_READ)
-        except cv2.error as e:
-            raise ValueError(f"{p}: not a YAML/XML file OpenCV can read ({str(e).strip()})") from None
+        except (cv2.error, SystemError) as e:  # OpenCV's parser raises either
+            reason = str(e.__cause__ or e).strip().splitlines()[-1]
+            raise ValueError(f"{p}: not a YAML/XML file OpenCV can read ({reason})") from None
         if not fs.isOpened():
             raise ValueError(f"{p}: not a YAML/XML file OpenCV can read")
         try:

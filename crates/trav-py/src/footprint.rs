@@ -194,7 +194,7 @@ fn footprint_sample_points<'py>(
 ///     footprint's centre; or ``None`` when no node qualifies (or the
 ///     footprint has no sample points).
 #[pyfunction]
-#[pyo3(signature = (cameras, T_world_cameras, indices, path, width, length=0.0, *, older_than, rho=viewpoint::DEFAULT_RHO, min_distance=0.0, sample_spacing=None))]
+#[pyo3(signature = (cameras, T_world_cameras, indices, path, width, length=0.0, *, older_than, rho=0.95, min_distance=0.0, sample_spacing=None))]
 #[allow(non_snake_case, clippy::too_many_arguments)]
 fn select_viewpoint<'py>(
     py: Python<'py>,
@@ -231,6 +231,7 @@ fn select_viewpoint<'py>(
         .zip(&indices)
         .map(|((c, t), &index)| viewpoint::ViewCandidate { camera: &c.get().inner, t_world_camera: *t, index })
         .collect();
+    debug_assert_eq!(viewpoint::DEFAULT_RHO, 0.95); // the signature's default
     let sel = py.detach(|| viewpoint::select_viewpoint(&cands, &pts, older_than, rho, min_distance)).py()?;
     Ok(sel.map(|s| (s.position, s.visible_fraction, s.distance)))
 }

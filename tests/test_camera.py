@@ -1,0 +1,377 @@
+"""travrs.Camera against OpenCV: projection, unprojection, calibration files."""
+
+from __future__ import annotations
+
+import pickle
+import types
+
+import cv2
+import numpy as np
+import pytest
+
+import travrs
+from _footprint_reference import CRITERIA
+
+K0 = np.array([[520.0, 0.0, 318.2], [0.0, 515.0, 241.7], [0.0, 0.0, 1.0]])
+
+
+def points_in_view(rng, n, max_tan):
+    """Camera-frame points in front of the camera within a cone of half-angle atan(max_tan)."""
+    z = rng.uniform(0.2, 20.0, n)
+    r = max_tan * np.sqrt(rng.uniform(0, 1, n))
+    a = rng.uniform(0, 2 * np.pi, n)
+    return np.column_stack([r * np.cos(a) * z, r * np.sin(a) * z, z])
+
+
+PINHOLE_DISTORTIONS = [
+    [-0.28, 0.07, 0.0012, -0.0008],
+    [-0.28, 0.07, 0.0012, -0.0008, -0.01],
+    [0.1, -0.05, 0.0, 0.0, 0.01],
+    [-0.3, 0.08, 0.001, 0.0005, 0.0, 0.05, 0.01, 0.002],  # rational
+]
+
+
+@pytest.mark.parametrize("D", PINHOLE_DISTORTIONS + [None])
+def test_project_matches_cv2(rng, D):
+    cam = travrs.Camera(K0, 640, 480, D)
+    pts = points_in_view(rng, 2000, 0.75)
+    ours = cam.project(pts)
+    d = np.zeros(5) if D is None else np.array(D)
+    ref, _ = cv2.projectPoints(pts.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), K0, d)
+    np.testing.assert_allclose(ours, ref.reshape(-1, 2), atol=1e-9, rtol=0)
+
+
+def test_fisheye_project_matches_cv2_with_skew(rng):
+    D = np.array([0.04, -0.012, 0.003, -0.0008])
+    K = np.array([[280.0, 280.0 * 0.002, 322.0], [0.0, 279.0, 238.0], [0.0, 0.0, 1.0]])
+    cam = travrs.Camera(K, 640, 480, D, model="fisheye")
+    pts = points_in_view(rng, 2000, 3.0)  # up to 71.6° off-axis
+    ours = cam.project(pts)
+    K_noskew = K.copy()
+    K_noskew[0, 1] = 0.0
+    ref, _ = cv2.fisheye.projectPoints(pts.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), K_noskew, D, alpha=0.002)
+    np.testing.assert_allclose(ours, ref.reshape(-1, 2), atol=1e-9, rtol=0)
+
+
+@pytest.mark.parametrize("model, D", [("pinhole", d) for d in PINHOLE_DISTORTIONS] + [("fisheye", [0.04, -0.012, 0.003, -0.0008])])
+def test_unproject_matches_cv2_and_round_trips(rng, model, D):
+    K = K0 if model == "pinhole" else np.array([[300.0, 0, 320.0], [0, 300.0, 240.0], [0, 0, 1.0]])
+    cam = travrs.Camera(K, 640, 480, D, model)
+    pix = rng.uniform([-0.5, -0.5], [639.5, 479.5], (3000, 2))
+    rays = cam.unproject(pix)
+    assert rays.shape == (3000, 3) and np.isfinite(rays).all() and (rays[:, 2] == 1).all()
+    src = pix.reshape(-1, 1, 2)
+    if model == "fisheye":
+        ref = cv2.fisheye.undistortPoints(src, K, np.array(D), criteria=CRITERIA)
+    else:
+        ref = cv2.undistortPoints(src, K, np.array(D), criteria=CRITERIA)
+    np.testing.assert_allclose(rays[:, :2], ref.reshape(-1, 2), atol=1e-7)
+    # Round trip: pixel -> ray -> pixel.
+    np.testing.assert_allclose(cam.project(rays), pix, atol=1e-8)
+
+
+def test_single_point_shapes():
+    cam = travrs.Camera(K0, 640, 480)
+    assert cam.project([0.0, 0.0, 1.0]).shape == (2,)
+    assert cam.unproject([318.2, 241.7]).shape == (3,)
+    np.testing.assert_allclose(cam.unproject([318.2, 241.7]), [0, 0, 1], atol=1e-15)
+
+
+def test_points_behind_or_outside_the_valid_view_are_nan():
+    cam = travrs.Camera(K0, 640, 480, [-0.4, 0.0, 0.0, 0.0])
+    # g(r) = r(1 - 0.4 r^2) folds at r = 1/sqrt(1.2): 42.4 degrees.
+    assert cam.max_angle == pytest.approx(np.arctan(1 / np.sqrt(1.2)), abs=1e-6)
+    out = cam.project([[0.0, 0.0, -1.0], [0.1, 0.1, 0.0], [1.5, 0.0, 1.0], [np.nan, 0, 1], [0.5, 0.0, 1.0]])
+    assert np.isnan(out[:4]).all() and np.isfinite(out[4]).all()
+    # cv2 folds the r = 1.5 point back into the image; we refuse it.
+    ref, _ = cv2.projectPoints(np.array([[[1.5, 0.0, 1.0]]]), np.zeros(3), np.zeros(3), K0, np.array([-0.4, 0, 0, 0.0]))
+    assert 0 <= ref[0, 0, 0] < 640
+    # The image corners lie beyond the largest distorted radius: no ray.
+    assert np.isnan(cam.unproject([[0.0, 0.0], [639.0, 479.0]])).all()
+    assert np.isnan(cam.unproject([np.inf, 0.0])).all()
+
+
+def test_fisheye_valid_view_is_capped_below_90_degrees():
+    cam = travrs.Camera(np.array([[200.0, 0, 320], [0, 200.0, 240], [0, 0, 1]]), 640, 480, [0.0] * 4, "fisheye")
+    assert cam.max_angle == pytest.approx(np.radians(89.0))
+    # theta_d' = 1 - 0.9 theta^2 + ... : folds at 1/sqrt(0.9) rad.
+    c2 = travrs.Camera(np.array([[200.0, 0, 320], [0, 200.0, 240], [0, 0, 1]]), 640, 480, [-0.3, 0, 0, 0], "fisheye")
+    assert c2.max_angle == pytest.approx(1 / np.sqrt(0.9), abs=1e-6)
+
+
+def test_rescaled_maps_pixel_centres(rng):
+    cam = travrs.Camera(K0, 640, 480, [-0.2, 0.05, 0.0, 0.0, 0.0])
+    half = cam.rescaled(320, 240)
+    assert type(half) is travrs.Camera and (half.width, half.height) == (320, 240)
+    pts = points_in_view(rng, 100, 0.5)
+    # A pixel (u, v) of the full image lies at ((u + 0.5)/2 - 0.5, (v + 0.5)/2 - 0.5) in the half image.
+    np.testing.assert_allclose(half.project(pts), (cam.project(pts) + 0.5) / 2 - 0.5, atol=1e-9)
+    np.testing.assert_array_equal(half.distortion, cam.distortion)
+    # Against cv2.resize: a white dot at a full-resolution pixel lands where the rescaled camera says.
+    img = np.zeros((480, 640), np.float32)
+    img[200:204, 300:304] = 1.0  # centre at (301.5, 201.5)
+    small = cv2.resize(img, (320, 240), interpolation=cv2.INTER_AREA)
+    v, u = np.mgrid[0:240, 0:320]
+    centroid = np.array([(u * small).sum(), (v * small).sum()]) / small.sum()
+    ray = cam.unproject([301.5, 201.5])
+    np.testing.assert_allclose(half.project(ray), centroid, atol=1e-6)
+    with pytest.raises(ValueError, match="width"):
+        cam.rescaled(0, 240)
+
+
+def test_pickle_equality_repr():
+    cam = travrs.Camera(K0, 640, 480, [-0.2, 0.05, 0.0, 0.0, 0.0])
+    back = pickle.loads(pickle.dumps(cam))
+    assert type(back) is travrs.Camera and back == cam
+    assert cam != travrs.Camera(K0, 640, 480)
+    assert "pinhole" in repr(cam) and repr(cam).startswith("Camera(")
+    np.testing.assert_array_equal(cam.K, K0)
+    assert cam.model == "pinhole" and cam.width == 640 and cam.height == 480
+
+
+# ------------------------------------------------------------------ bad input
+
+
+@pytest.mark.parametrize(
+    "K, match",
+    [
+        (np.diag([0.0, 500.0, 1.0]), r"^K: expected positive focal lengths"),
+        (np.diag([500.0, -500.0, 1.0]), r"^K: expected positive focal lengths"),
+        (np.array([[500.0, 0, 1], [0, 500, 1], [0, 0, 2]]), r"^K: expected an upper-triangular"),
+        (np.array([[500.0, 0, 1], [3, 500, 1], [0, 0, 1]]), r"^K: expected an upper-triangular"),
+        (np.array([[np.nan, 0, 1], [0, 500, 1], [0, 0, 1]]), r"^K: entry \(0, 0\) is NaN"),
+        (np.eye(4), r"^K: expected a 3×3"),
+    ],
+)
+def test_bad_K(K, match):
+    with pytest.raises(ValueError, match=match):
+        travrs.Camera(K, 640, 480)
+
+
+def test_bad_K_type():
+    with pytest.raises(TypeError, match="^K: expected"):
+        travrs.Camera([["a", "b", "c"]] * 3, 640, 480)
+    with pytest.raises(TypeError, match="^K: expected"):
+        travrs.Camera(np.full((3, 3), True), 640, 480)
+
+
+@pytest.mark.parametrize(
+    "D, model, match",
+    [
+        ([0.1, 0.2, 0.3], "pinhole", r"^distortion: expected 4, 5 or 8"),
+        ([0.0] * 6, "pinhole", r"^distortion: expected 4, 5 or 8"),
+        ([0.0] * 12, "pinhole", r"thin-prism"),
+        ([0.0] * 5, "fisheye", r"^distortion: expected 4 fisheye"),
+        ([0.1, np.nan, 0.0, 0.0], "pinhole", r"^distortion: coefficient 1 is NaN"),
+        (np.zeros((2, 4)), "pinhole", r"^distortion: expected a 1-D"),
+        ([0.0] * 4, "kannala", r"^model: expected \"pinhole\" or \"fisheye\""),
+    ],
+)
+def test_bad_distortion(D, model, match):
+    with pytest.raises(ValueError, match=match):
+        travrs.Camera(K0, 640, 480, D, model)
+
+
+def test_opencv_shaped_distortion_is_accepted():
+    d = np.array([[-0.2, 0.05, 0.0, 0.0, 0.0]])  # cv2.calibrateCamera returns 1×5
+    assert travrs.Camera(K0, 640, 480, d) == travrs.Camera(K0, 640, 480, d.ravel())
+    assert travrs.Camera(K0, 640, 480, d.T).distortion.shape == (5,)
+
+
+@pytest.mark.parametrize("w, h", [(0, 480), (640, -1), (70000, 480)])
+def test_bad_size(w, h):
+    with pytest.raises(ValueError, match="width|height"):
+        travrs.Camera(K0, w, h)
+
+
+def test_bad_points():
+    cam = travrs.Camera(K0, 640, 480)
+    with pytest.raises(ValueError, match=r"^points_camera: expected an N×3"):
+        cam.project(np.zeros((4, 2)))
+    with pytest.raises(ValueError, match=r"^pixels: expected an N×2"):
+        cam.unproject(np.zeros((4, 3)))
+    with pytest.raises(TypeError, match=r"^pixels"):
+        cam.unproject("abc")
+
+
+# --------------------------------------------------------- calibration files
+
+ROS_YAML = """image_width: 640
+image_height: 480
+camera_name: narrow_stereo
+camera_matrix:
+  rows: 3
+  cols: 3
+  data: [520.0, 0.0, 318.2, 0.0, 515.0, 241.7, 0.0, 0.0, 1.0]
+distortion_model: {model}
+distortion_coefficients:
+  rows: 1
+  cols: {n}
+  data: [{d}]
+rectification_matrix:
+  rows: 3
+  cols: 3
+  data: [1, 0, 0, 0, 1, 0, 0, 0, 1]
+projection_matrix:
+  rows: 3
+  cols: 4
+  data: [500, 0, 320, 0, 0, 500, 240, 0, 0, 0, 1, 0]
+"""
+
+
+def ros_yaml(tmp_path, model="plumb_bob", d=(-0.28, 0.07, 0.0012, -0.0008, 0.0), drop=None):
+    text = ROS_YAML.format(model=model, n=len(d), d=", ".join(str(v) for v in d))
+    if drop:
+        lines = text.splitlines()
+        i = next(k for k, l in enumerate(lines) if l.startswith(drop))
+        j = i + 1
+        while j < len(lines) and lines[j].startswith("  "):
+            j += 1
+        text = "\n".join(lines[:i] + lines[j:]) + "\n"
+    p = tmp_path / "cam.yaml"
+    p.write_text(text)
+    return p
+
+
+def test_ros_camera_calibration_yaml(tmp_path):
+    cam = travrs.Camera.from_opencv_yaml(ros_yaml(tmp_path))
+    assert type(cam) is travrs.Camera
+    assert cam == travrs.Camera(K0, 640, 480, [-0.28, 0.07, 0.0012, -0.0008, 0.0])
+    fish = travrs.Camera.from_opencv_yaml(ros_yaml(tmp_path, "equidistant", (0.04, -0.01, 0.003, -0.001)))
+    assert fish.model == "fisheye" and fish.distortion.tolist() == [0.04, -0.01, 0.003, -0.001]
+    rat = travrs.Camera.from_opencv_yaml(ros_yaml(tmp_path, "rational_polynomial", (-0.3, 0.08, 0, 0, 0, 0.05, 0.01, 0.002)))
+    assert rat.distortion.shape == (8,)
+
+
+def test_opencv_filestorage_yaml(tmp_path):
+    """The layout written by OpenCV's calibration sample: !!opencv-matrix nodes."""
+    D = np.array([[-0.28], [0.07], [0.0012], [-0.0008], [0.0]])
+    p = tmp_path / "opencv.yml"
+    fs = cv2.FileStorage(str(p), cv2.FILE_STORAGE_WRITE)
+    fs.write("image_width", 640)
+    fs.write("image_height", 480)
+    fs.write("camera_matrix", K0)
+    fs.write("distortion_coefficients", D)
+    fs.release()
+    assert "!!opencv-matrix" in p.read_text()
+    cam = travrs.Camera.from_opencv_yaml(p)
+    assert cam == travrs.Camera(K0, 640, 480, D.ravel())
+    # The fisheye flag of OpenCV's calibration tutorial.
+    fs = cv2.FileStorage(str(p), cv2.FILE_STORAGE_WRITE)
+    for k, v in [("image_width", 640), ("image_height", 480), ("fisheye_model", 1), ("camera_matrix", K0), ("distortion_coefficients", D[:4])]:
+        fs.write(k, v)
+    fs.release()
+    assert travrs.Camera.from_opencv_yaml(p).model == "fisheye"
+
+
+@pytest.mark.parametrize("drop", ["image_width", "image_height", "camera_matrix", "distortion_coefficients"])
+def test_yaml_missing_field(tmp_path, drop):
+    with pytest.raises(ValueError, match=f"missing field '{drop}'"):
+        travrs.Camera.from_opencv_yaml(ros_yaml(tmp_path, drop=drop))
+
+
+def test_yaml_errors(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        travrs.Camera.from_opencv_yaml(tmp_path / "nope.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("camera_matrix: [1, 2\n  ]]] : :\n")
+    with pytest.raises(ValueError, match="bad.yaml"):
+        travrs.Camera.from_opencv_yaml(bad)
+    with pytest.raises(ValueError, match="'inverse_brown_conrady' is not supported"):
+        travrs.Camera.from_opencv_yaml(ros_yaml(tmp_path, "inverse_brown_conrady"))
+    with pytest.raises(ValueError, match="plumb_bob' takes 4 or 5"):
+        travrs.Camera.from_opencv_yaml(ros_yaml(tmp_path, "plumb_bob", (0.1, 0.2, 0.3)))
+    p = ros_yaml(tmp_path)
+    p.write_text(p.read_text().replace("data: [520.0, 0.0, 318.2, 0.0, 515.0, 241.7, 0.0, 0.0, 1.0]", "data: [520.0, 0.0, 318.2]"))
+    with pytest.raises(ValueError, match="'camera_matrix': expected 9 values, got 3"):
+        travrs.Camera.from_opencv_yaml(p)
+    p.write_text(ros_yaml(tmp_path).read_text().replace("520.0", "-520.0"))
+    with pytest.raises(ValueError, match="cam.yaml: K: expected positive focal"):
+        travrs.Camera.from_opencv_yaml(p)
+
+
+# ---------------------------------------------------------------- CameraInfo
+
+INFO = {
+    "width": 640,
+    "height": 480,
+    "distortion_model": "plumb_bob",
+    "d": [-0.28, 0.07, 0.0012, -0.0008, 0.0],
+    "k": K0.ravel().tolist(),
+    "binning_x": 0,
+    "binning_y": 0,
+    "roi": {"x_offset": 0, "y_offset": 0, "width": 0, "height": 0, "do_rectify": False},
+}
+
+
+def test_camera_info_ros2_dict_and_ros1_object():
+    want = travrs.Camera(K0, 640, 480, INFO["d"])
+    assert travrs.Camera.from_camera_info(INFO) == want
+    ros1 = types.SimpleNamespace(width=640, height=480, distortion_model="plumb_bob", D=tuple(INFO["d"]), K=tuple(INFO["k"]))
+    assert travrs.Camera.from_camera_info(ros1) == want
+
+
+def test_camera_info_from_rosbags_messages():
+    typesys = pytest.importorskip("rosbags.typesys")
+    for store, upper in [(typesys.Stores.ROS2_HUMBLE, False), (typesys.Stores.ROS1_NOETIC, True)]:
+        ts = typesys.get_typestore(store)
+        Info = ts.types["sensor_msgs/msg/CameraInfo"]
+        Header = ts.types["std_msgs/msg/Header"]
+        Roi = ts.types["sensor_msgs/msg/RegionOfInterest"]
+        Time = ts.types["builtin_interfaces/msg/Time"]
+        hdr = Header(seq=0, stamp=Time(sec=0, nanosec=0), frame_id="cam") if upper else Header(stamp=Time(sec=0, nanosec=0), frame_id="cam")
+        arrays = dict(
+            D=np.array([0.04, -0.01, 0.003, -0.001]), K=K0.ravel(), R=np.eye(3).ravel(), P=np.zeros(12),
+        )
+        if not upper:
+            arrays = {k.lower(): v for k, v in arrays.items()}
+        msg = Info(header=hdr, height=480, width=640, distortion_model="equidistant", binning_x=0, binning_y=0,
+                   roi=Roi(x_offset=0, y_offset=0, height=0, width=0, do_rectify=False), **arrays)
+        cam = travrs.Camera.from_camera_info(msg)
+        assert cam == travrs.Camera(K0, 640, 480, [0.04, -0.01, 0.003, -0.001], "fisheye")
+
+
+def test_camera_info_binning_and_roi():
+    info = dict(INFO, binning_x=2, binning_y=2)
+    cam = travrs.Camera.from_camera_info(info)
+    assert (cam.width, cam.height) == (320, 240)
+    full = travrs.Camera(K0, 640, 480, INFO["d"])
+    np.testing.assert_allclose(cam.K, full.rescaled(320, 240).K)
+    roi = dict(INFO, roi={"x_offset": 100, "y_offset": 50, "width": 320, "height": 240, "do_rectify": False})
+    cam = travrs.Camera.from_camera_info(roi)
+    assert (cam.width, cam.height) == (320, 240)
+    # A point at full-image pixel (u, v) is at (u - 100, v - 50) in the ROI image.
+    p = np.array([0.1, -0.05, 2.0])
+    np.testing.assert_allclose(cam.project(p), full.project(p) - [100, 50], atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        ({"k": None}, r"missing field 'k' / 'K'"),
+        ({"d": None}, r"missing field 'd' / 'D'"),
+        ({"distortion_model": None}, r"missing field 'distortion_model'"),
+        ({"width": None}, r"missing field 'width'"),
+        ({"width": 0, "height": 0}, r"uncalibrated"),
+        ({"distortion_model": "inverse_brown_conrady"}, r"'inverse_brown_conrady' is not supported"),
+        ({"distortion_model": "rational_polynomial"}, r"rational_polynomial' takes 8"),
+        ({"distortion_model": "equidistant"}, r"takes 4 coefficients"),
+        ({"distortion_model": ""}, r"without a distortion_model"),
+        ({"k": [1.0] * 6}, r"k/K: expected 9 values"),
+        ({"k": [0.0] * 9}, r"camera_info: K: expected positive focal"),
+    ],
+)
+def test_camera_info_errors(change, match):
+    info = {k: v for k, v in INFO.items()}
+    for k, v in change.items():
+        if v is None:
+            del info[k]
+        else:
+            info[k] = v
+    with pytest.raises(ValueError, match=match):
+        travrs.Camera.from_camera_info(info)
+
+
+def test_camera_info_without_distortion():
+    info = dict(INFO, distortion_model="", d=[])
+    assert travrs.Camera.from_camera_info(info) == travrs.Camera(K0, 640, 480)
