@@ -134,12 +134,31 @@ pub fn f64_values(obj: &Bound<'_, PyAny>, name: &str, expected: &str) -> PyResul
     Ok((view.shape().to_vec(), view.iter().copied().collect()))
 }
 
-/// Reads a 2-D mask argument: a bool array, or a uint8 array read as
-/// `!= 0`. Returns `(height, width, values)` row-major.
+/// A 2-D mask argument: a bool array read in place when C-contiguous,
+/// otherwise (or for uint8 input, read as `!= 0`) copied once.
+pub struct MaskArg<'py> {
+    array: Option<numpy::PyReadonlyArray2<'py, bool>>,
+    owned: Option<Vec<bool>>,
+    pub height: usize,
+    pub width: usize,
+}
+
+impl MaskArg<'_> {
+    /// The values, row-major.
+    pub fn values(&self) -> &[bool] {
+        match (&self.owned, &self.array) {
+            (Some(v), _) => v,
+            (None, Some(a)) => a.as_slice().unwrap_or(&[]),
+            (None, None) => &[],
+        }
+    }
+}
+
+/// Reads a 2-D mask argument: a bool array, or a uint8 array read as `!= 0`.
 ///
 /// # Errors
 /// `TypeError` for anything else; `ValueError` for a wrong number of dimensions.
-pub fn bool_mask(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(usize, usize, Vec<bool>)> {
+pub fn bool_mask<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<MaskArg<'py>> {
     let expected = "a 2-D bool (or uint8 0/1) array";
     let err = || PyTypeError::new_err(format!("{name}: expected {expected}, got {}", describe(obj)));
     let untyped = obj.cast::<PyUntypedArray>().map_err(|_| err())?;
@@ -147,12 +166,18 @@ pub fn bool_mask(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(usize, usize, 
     if shape.len() != 2 {
         return Err(PyValueError::new_err(format!("{name}: expected {expected}, got shape {shape:?}")));
     }
-    let values: Vec<bool> = if let Ok(b) = untyped.cast::<PyArrayDyn<bool>>() {
-        b.readonly().as_array().iter().copied().collect()
-    } else if let Ok(u) = untyped.cast::<PyArrayDyn<u8>>() {
-        u.readonly().as_array().iter().map(|&v| v != 0).collect()
+    let (height, width) = (shape[0], shape[1]);
+    if let Ok(b) = untyped.cast::<numpy::PyArray2<bool>>() {
+        let ro = b.readonly();
+        if ro.as_slice().is_ok() {
+            return Ok(MaskArg { array: Some(ro), owned: None, height, width });
+        }
+        let owned = ro.as_array().iter().copied().collect();
+        Ok(MaskArg { array: None, owned: Some(owned), height, width })
+    } else if let Ok(u) = untyped.cast::<numpy::PyArray2<u8>>() {
+        let owned = u.readonly().as_array().iter().map(|&v| v != 0).collect();
+        Ok(MaskArg { array: None, owned: Some(owned), height, width })
     } else {
-        return Err(err());
-    };
-    Ok((shape[0], shape[1], values))
+        Err(err())
+    }
 }

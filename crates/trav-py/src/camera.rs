@@ -70,11 +70,7 @@ fn read_distortion(d: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<f64>> {
             let expected = "a 1-D sequence of distortion coefficients";
             let (shape, v) = f64_values(d, "distortion", expected)?;
             // Accept (n,), (1, n) and (n, 1), as OpenCV returns them.
-            let ok = match shape.as_slice() {
-                [_] => true,
-                [1, _] | [_, 1] => true,
-                _ => false,
-            };
+            let ok = matches!(shape.as_slice(), [_] | [1, _] | [_, 1]);
             if !ok {
                 return Err(PyValueError::new_err(format!("distortion: expected {expected}, got shape {shape:?}")));
             }

@@ -260,9 +260,10 @@ fn read_grid(grid_shape: (i64, i64)) -> PyResult<(usize, usize)> {
 ///     h×w float64 in [0, 1].
 #[pyfunction]
 fn patch_coverage<'py>(py: Python<'py>, mask: &Bound<'py, PyAny>, grid_shape: (i64, i64)) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let (h, w, m) = bool_mask(mask, "mask")?;
+    let m = bool_mask(mask, "mask")?;
     let grid = read_grid(grid_shape)?;
-    let cov = py.detach(|| pool::install(|| patch_grid::patch_coverage(&m, h, w, grid))).py()?;
+    let (h, w, v) = (m.height, m.width, m.values());
+    let cov = py.detach(|| pool::install(|| patch_grid::patch_coverage(v, h, w, grid))).py()?;
     arrays::array2_from_vec(py, grid, cov)
 }
 
@@ -275,9 +276,10 @@ fn patch_coverage<'py>(py: Python<'py>, mask: &Bound<'py, PyAny>, grid_shape: (i
 #[pyfunction]
 #[pyo3(signature = (mask, grid_shape, threshold=0.5))]
 fn patch_mask<'py>(py: Python<'py>, mask: &Bound<'py, PyAny>, grid_shape: (i64, i64), threshold: f64) -> PyResult<Bound<'py, PyArray2<bool>>> {
-    let (h, w, m) = bool_mask(mask, "mask")?;
+    let m = bool_mask(mask, "mask")?;
     let grid = read_grid(grid_shape)?;
-    let out = py.detach(|| pool::install(|| patch_grid::patch_mask(&m, h, w, grid, threshold))).py()?;
+    let (h, w, v) = (m.height, m.width, m.values());
+    let out = py.detach(|| pool::install(|| patch_grid::patch_mask(v, h, w, grid, threshold))).py()?;
     arrays::array2_from_vec(py, grid, out)
 }
 
@@ -322,18 +324,20 @@ fn masked_mean<'py>(py: Python<'py>, features: &Bound<'py, PyAny>, mask: &Bound<
         return Err(PyValueError::new_err(format!("features: expected {expected}, got shape {:?}", arr.shape())));
     }
     let (h, w) = (arr.shape()[0], arr.shape()[1]);
-    let (mh, mw, m) = bool_mask(mask, "mask")?;
+    let mask = bool_mask(mask, "mask")?;
+    let (mh, mw) = (mask.height, mask.width);
+    let m = mask.values();
     if (mh, mw) != (h, w) {
         return Err(PyValueError::new_err(format!(
             "mask: expected the feature grid's shape ({h}, {w}), got ({mh}, {mw}); downsample a pixel mask with patch_mask first"
         )));
     }
     let out = if let Ok(a) = features.extract::<PyReadonlyArray3<f32>>() {
-        mean_of(py, a, &m)?
+        mean_of(py, a, m)?
     } else if let Ok(a) = features.extract::<PyReadonlyArray3<half::f16>>() {
-        mean_of(py, a, &m)?
+        mean_of(py, a, m)?
     } else if let Ok(a) = features.extract::<PyReadonlyArray3<f64>>() {
-        mean_of(py, a, &m)?
+        mean_of(py, a, m)?
     } else {
         return Err(PyTypeError::new_err(format!("features: expected {expected}, got {}", describe(features))));
     };

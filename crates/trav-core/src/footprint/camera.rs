@@ -395,14 +395,17 @@ impl Camera {
         if !self.distorted {
             return cap.tan();
         }
-        const STEPS: usize = 890; // 0.1° steps up to 89°
+        // 0.25° steps up to 89°, then bisection to machine precision. The lens
+        // maps are low-order polynomials in r: a sign change of their
+        // derivative narrower than 0.25° does not occur for real lenses.
+        const STEPS: usize = 356;
         let first_bad = |ok: &dyn Fn(f64) -> bool| -> f64 {
             let mut prev = 0.0;
             for s in 1..=STEPS {
                 let t = cap * s as f64 / STEPS as f64;
                 if !ok(t) {
                     let (mut lo, mut hi) = (prev, t);
-                    for _ in 0..60 {
+                    for _ in 0..50 {
                         let mid = 0.5 * (lo + hi);
                         if ok(mid) {
                             lo = mid;
