@@ -215,6 +215,17 @@ def test_nan_pose_is_rejected(setup):
         travrs.project_footprint(cam, T, bad, 0.5)
 
 
+def test_far_or_degenerate_footprints(setup):
+    cam, T, path = setup
+    with pytest.raises(ValueError, match=r"path: pose 1 .* ≤ 1e9 m"):
+        travrs.project_footprint(cam, T, [[0, 0, 0], [1e12, 0, 0]], 0.5)
+    with pytest.raises(ValueError, match=r"^sample_spacing: .*default: width / 8"):
+        travrs.project_footprint(cam, T, path, 1e-9)
+    # Two identical poses: a quadrilateral of no area.
+    mask, frac = travrs.project_footprint(cam, T, [[1, 0, 0], [1, 0, 0]], 0.5)
+    assert not mask.any() and frac == 0.0
+
+
 @pytest.mark.parametrize("width", [0.0, -0.5, float("nan"), float("inf")])
 def test_bad_width(setup, width):
     cam, T, path = setup

@@ -34,17 +34,27 @@ pub const DEFAULT_SAMPLES_ACROSS: f64 = 8.0;
 /// long path or a tiny spacing from exhausting memory.
 pub const MAX_LATTICE_POINTS: usize = 4_000_000;
 
+/// Largest accepted |x|, |y| of a pose, metres: beyond it, f64 can no
+/// longer resolve a robot's width.
+pub const MAX_COORDINATE: f64 = 1e9;
+
 /// Checks a path given as `n` rows of `(x, y, yaw)`.
 ///
 /// # Errors
 /// `InvalidShape` for an empty path; `InvalidData` naming the first pose
-/// with a non-finite value.
+/// with a non-finite value or a coordinate beyond [`MAX_COORDINATE`].
 pub fn check_path(path: &[[f64; 3]]) -> Result<()> {
     if path.is_empty() {
         return Err(TravError::shape("path", "at least one pose (an N×3 array of x, y, yaw)", "0 poses"));
     }
     if let Some(i) = path.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
         return Err(TravError::data("path", format!("pose {i} is {:?}, expected finite x, y, yaw", path[i])));
+    }
+    if let Some(i) = path.iter().position(|p| p[0].abs() > MAX_COORDINATE || p[1].abs() > MAX_COORDINATE) {
+        return Err(TravError::data(
+            "path",
+            format!("pose {i} is {:?}, expected |x|, |y| ≤ {MAX_COORDINATE:e} m (odometry in metres)", path[i]),
+        ));
     }
     Ok(())
 }
@@ -133,7 +143,7 @@ pub fn sample_points(polys: &[GroundQuad], spacing: f64) -> Result<Vec<[f64; 2]>
         if !(count.is_finite()) || examined as f64 + count > MAX_LATTICE_POINTS as f64 || i0.abs() > 1e15 || j0.abs() > 1e15 {
             return Err(TravError::param(
                 "sample_spacing",
-                format!("a spacing that puts at most {MAX_LATTICE_POINTS} lattice points over the footprint"),
+                format!("a spacing that puts at most {MAX_LATTICE_POINTS} lattice points over the footprint (default: width / {DEFAULT_SAMPLES_ACROSS})"),
                 spacing,
             ));
         }
@@ -198,6 +208,7 @@ mod tests {
     fn bad_input() {
         assert!(footprint_polygons(&[], 1.0, 0.0).is_err());
         assert!(footprint_polygons(&[[0.0, f64::NAN, 0.0]], 1.0, 0.0).unwrap_err().to_string().contains("pose 0"));
+        assert!(footprint_polygons(&[[0.0; 3], [2e9, 0.0, 0.0]], 1.0, 0.0).unwrap_err().to_string().contains("pose 1"));
         assert!(footprint_polygons(&[[0.0; 3]], 0.0, 0.0).unwrap_err().to_string().starts_with("width"));
         assert!(footprint_polygons(&[[0.0; 3]], -1.0, 0.0).is_err());
         assert!(footprint_polygons(&[[0.0; 3]], 1.0, -0.1).unwrap_err().to_string().starts_with("length"));
