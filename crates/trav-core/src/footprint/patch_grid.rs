@@ -199,6 +199,14 @@ mod tests {
     }
 
     #[test]
+    fn same_coverage_on_any_thread_count() {
+        let m: Vec<bool> = (0..97 * 131).map(|i| (i * 7919) % 11 < 5).collect();
+        let run = |n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| patch_coverage(&m, 97, 131, (13, 17)).unwrap());
+        let one = run(1);
+        assert_eq!(one, run(4));
+    }
+
+    #[test]
     fn bad_dims() {
         assert!(patch_coverage(&[], 0, 4, (1, 1)).is_err());
         assert!(patch_coverage(&[true; 4], 2, 2, (0, 1)).unwrap_err().to_string().starts_with("grid_shape"));
