@@ -3,6 +3,97 @@
 //! Conventions follow scikit-image (`skimage.color`) so that results can be
 //! compared with it directly: sRGB with the IEC 61966-2-1 transfer curve,
 //! CIE XYZ with the D65 white point and the 2° observer.
+//!
+//! The 8-bit HSV, luma and YCbCr helpers below serve the generative model's
+//! descriptors (Table 1); they use OpenCV's 8-bit conventions (0–255 scales),
+//! computed exactly in integers so that bins never depend on rounding.
+
+/// Value of HSV on the 0–255 scale: `max(R, G, B)`.
+#[inline]
+pub fn hsv_value(r: u8, g: u8, b: u8) -> u8 {
+    r.max(g).max(b)
+}
+
+/// Saturation of HSV on the 0–255 scale: `round(255 · (max − min) / max)`
+/// (halves rounded up), 0 for black. OpenCV's 8-bit `COLOR_RGB2HSV` gives
+/// the same up to its fixed-point rounding (at most 1 apart).
+#[inline]
+pub fn hsv_saturation_u8(r: u8, g: u8, b: u8) -> u8 {
+    let v = r.max(g).max(b) as u32;
+    let d = v - r.min(g).min(b) as u32;
+    if v == 0 {
+        0
+    } else {
+        ((255 * d + v / 2) / v) as u8
+    }
+}
+
+/// Hue of HSV quantised to `bins` equal bins over [0°, 360°):
+/// `floor(bins · H / 360°)`, computed exactly in integers (H from the usual
+/// hexcone formula, red at 0°, green at 120°, blue at 240°). `None` for grey
+/// pixels (`max == min`), whose hue is undefined.
+///
+/// `bins` must be in 1..=256.
+#[inline]
+pub fn hue_bin(r: u8, g: u8, b: u8, bins: u32) -> Option<u32> {
+    let (ri, gi, bi) = (r as i32, g as i32, b as i32);
+    let v = ri.max(gi).max(bi);
+    let d = v - ri.min(gi).min(bi);
+    if d == 0 {
+        return None;
+    }
+    // Hue in units of 60°, times d, in [0, 6d).
+    let num = if v == ri {
+        let t = gi - bi;
+        if t < 0 {
+            t + 6 * d
+        } else {
+            t
+        }
+    } else if v == gi {
+        2 * d + (bi - ri)
+    } else {
+        4 * d + (ri - gi)
+    };
+    Some(((bins as i64 * num as i64) / (6 * d as i64)) as u32)
+}
+
+/// Hue of HSV in degrees, in [0, 360); `None` for grey pixels.
+pub fn rgb_to_hue_degrees(r: u8, g: u8, b: u8) -> Option<f64> {
+    let (ri, gi, bi) = (r as f64, g as f64, b as f64);
+    let v = ri.max(gi).max(bi);
+    let d = v - ri.min(gi).min(bi);
+    if d == 0.0 {
+        return None;
+    }
+    let sixths = if v == ri {
+        ((gi - bi) / d).rem_euclid(6.0)
+    } else if v == gi {
+        2.0 + (bi - ri) / d
+    } else {
+        4.0 + (ri - gi) / d
+    };
+    Some(60.0 * sixths)
+}
+
+/// Luma `Y = 0.299 R + 0.587 G + 0.114 B` rounded to 8 bits, with OpenCV's
+/// fixed-point coefficients (`COLOR_RGB2GRAY` gives the same value).
+#[inline]
+pub fn luma_u8(r: u8, g: u8, b: u8) -> u8 {
+    ((r as u32 * 4899 + g as u32 * 9617 + b as u32 * 1868 + (1 << 13)) >> 14) as u8
+}
+
+/// Full-range YCbCr of ITU-R BT.601 (the JPEG convention) on the 0–255
+/// scale: `[Y, Cb, Cr]`, chroma centred on 128.
+#[inline]
+pub fn rgb_to_ycbcr(r: u8, g: u8, b: u8) -> [f32; 3] {
+    let (r, g, b) = (r as f32, g as f32, b as f32);
+    [
+        0.299 * r + 0.587 * g + 0.114 * b,
+        128.0 - 0.168_736 * r - 0.331_264 * g + 0.5 * b,
+        128.0 + 0.5 * r - 0.418_688 * g - 0.081_312 * b,
+    ]
+}
 
 /// sRGB 8-bit value → linear RGB in [0, 1], for every possible byte.
 fn srgb_to_linear_lut() -> &'static [f32; 256] {
@@ -53,12 +144,62 @@ pub fn rgb_to_lab(r: u8, g: u8, b: u8) -> [f32; 3] {
     [l, 500.0 * (fx - fy), 200.0 * (fy - fz)]
 }
 
+/// The a* coordinate of CIELAB alone (the formula of [`rgb_to_lab`], two cube
+/// roots instead of three); exactly 0 for grey pixels (`R = G = B`), where
+/// the rounded sRGB matrix would leave a residue of about 0.005.
+#[inline]
+pub fn lab_a(r: u8, g: u8, b: u8) -> f32 {
+    if r == g && g == b {
+        return 0.0;
+    }
+    let lut = srgb_to_linear_lut();
+    let (r, g, b) = (lut[r as usize], lut[g as usize], lut[b as usize]);
+    let x = (RGB_TO_XYZ[0][0] * r + RGB_TO_XYZ[0][1] * g + RGB_TO_XYZ[0][2] * b) / WHITE_D65[0];
+    let y = (RGB_TO_XYZ[1][0] * r + RGB_TO_XYZ[1][1] * g + RGB_TO_XYZ[1][2] * b) / WHITE_D65[1];
+    500.0 * (lab_f(x) - lab_f(y))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn close(a: [f32; 3], b: [f32; 3], tol: f32) -> bool {
         a.iter().zip(b.iter()).all(|(x, y)| (x - y).abs() < tol)
+    }
+
+    #[test]
+    fn hsv_helpers_match_the_float_formulas() {
+        for &(r, g, b) in &[(255u8, 0u8, 0u8), (0, 255, 0), (0, 0, 255), (10, 200, 30), (200, 200, 10), (7, 7, 7), (0, 0, 0), (255, 128, 129)] {
+            let v = hsv_value(r, g, b) as f64;
+            let m = r.min(g).min(b) as f64;
+            let s = if v > 0.0 { 255.0 * (v - m) / v } else { 0.0 };
+            assert_eq!(hsv_saturation_u8(r, g, b) as f64, (s + 0.5).floor());
+            match rgb_to_hue_degrees(r, g, b) {
+                None => assert_eq!(hue_bin(r, g, b, 32), None),
+                Some(h) => assert_eq!(hue_bin(r, g, b, 32), Some((h * 32.0 / 360.0).floor() as u32)),
+            }
+        }
+        assert_eq!(rgb_to_hue_degrees(0, 255, 0), Some(120.0));
+        assert_eq!(rgb_to_hue_degrees(255, 0, 1).map(|h| h > 359.0), Some(true));
+        assert_eq!(hue_bin(255, 0, 1, 32), Some(31));
+    }
+
+    #[test]
+    fn luma_and_ycbcr() {
+        assert_eq!(luma_u8(255, 255, 255), 255);
+        assert_eq!(luma_u8(0, 0, 0), 0);
+        // 0.299*100 + 0.587*150 + 0.114*200 = 140.75
+        assert_eq!(luma_u8(100, 150, 200), 141);
+        let [y, cb, cr] = rgb_to_ycbcr(128, 128, 128);
+        assert!((y - 128.0).abs() < 1e-3 && (cb - 128.0).abs() < 1e-3 && (cr - 128.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn lab_a_is_rgb_to_lab_a() {
+        for &(r, g, b) in &[(255u8, 0u8, 0u8), (0, 255, 0), (3, 99, 201), (250, 10, 128), (1, 2, 3)] {
+            assert_eq!(lab_a(r, g, b), rgb_to_lab(r, g, b)[1]);
+        }
+        assert_eq!(lab_a(77, 77, 77), 0.0);
     }
 
     #[test]

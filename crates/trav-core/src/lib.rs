@@ -13,10 +13,12 @@
 //! them into precise Python exceptions instead of panicking.
 
 pub mod color;
+pub mod descriptors;
 pub mod error;
 pub mod footprint;
 pub mod image;
 pub mod labels;
+pub mod safe_window;
 pub mod superpixels;
 
 pub use error::{Result, TravError};

@@ -1,0 +1,647 @@
+//! The six descriptive features of the generative traversability model
+//! (Sapienza & Camilleri, Table 1): histograms of hue, saturation, an
+//! illumination-invariant colour channel, gradient magnitude, gradient
+//! orientation and local binary patterns, for every superpixel and for the
+//! safe window, computed in one sweep over the image.
+//!
+//! # Definitions
+//!
+//! Every channel is first quantised per pixel ([`PixelBins`]); a histogram
+//! counts the bins of its pixels and is L1-normalised by its user
+//! ([`normalize`]). Scales are OpenCV's 8-bit ones (0–255).
+//!
+//! | cue | bins | per-pixel bin |
+//! |---|---|---|
+//! | hue | 32 | `floor(32 H / 360°)`, counted only where `S ≥ 5` and `V ≥ 10` (hue is undefined on grey pixels; the authors' rule) |
+//! | saturation | 32 | `S >> 3`, `S = round(255 (max − min) / max)` |
+//! | illumination | 32 | `I = (Cb + Cr + 2 (a* + 128)) / 4` (BT.601 full-range Cb, Cr; CIELAB a* as 8-bit OpenCV stores it), min–max scaled over the image: `min(floor(32 (I − I_min) / (I_max − I_min)), 31)`, 0 for a constant image |
+//! | gradient magnitude | 32 | `M = |Gx| + |Gy|` of the 3×3 Scharr filter on `S` (edge pixels replicated), min–max scaled over the image like `I` (in exact integers) |
+//! | gradient orientation | 9 | `floor(θ / 40°)`, `θ = atan2(Gy, Gx)` in [0°, 360°) (x to the right, y down the rows), counted only where `M > 0` |
+//! | LBP | 32 | `code >> 3`: 8 neighbours of the luma (edge pixels replicated), bit `k` set when centre ≥ neighbour `k` (the authors' convention), `k` = 0…7 from the top-left neighbour clockwise (top-left, top, top-right, right, bottom-right, bottom, bottom-left, left); the 256 codes folded into 32 bins of 8 consecutive codes |
+//!
+//! The authors normalise and invert the magnitude; inverting only reverses
+//! the order of the bins, which leaves every histogram comparison unchanged,
+//! so it is left out. A histogram with no counted pixel (a grey superpixel's
+//! hue, a flat superpixel's orientation) is defined as the uniform
+//! distribution: it carries no information about the surface.
+//!
+//! Pixels whose label is negative belong to no superpixel: they are counted
+//! in no superpixel histogram (but in the safe window's, if inside it).
+
+use rayon::prelude::*;
+
+use crate::color::{hsv_saturation_u8, hsv_value, hue_bin, lab_a, luma_u8};
+use crate::error::{Result, TravError};
+use crate::image::ImageU8;
+use crate::safe_window::Rect;
+
+/// Number of descriptive features (Table 1).
+pub const N_CUES: usize = 6;
+/// Bins of all six histograms together.
+pub const TOTAL_BINS: usize = 169;
+/// Per-pixel bin value of a pixel that a histogram does not count.
+pub const NOT_COUNTED: u8 = u8::MAX;
+/// Hue is counted only where the 8-bit saturation is at least this…
+pub const HUE_MIN_SATURATION: u8 = 5;
+/// …and the 8-bit value at least this.
+pub const HUE_MIN_VALUE: u8 = 10;
+
+/// The descriptive features of Table 1, in the paper's order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Cue {
+    /// Hue of HSV (32 bins).
+    Hue = 0,
+    /// Saturation of HSV (32 bins).
+    Saturation = 1,
+    /// The illumination-invariant channel (Cb + Cr + 2a)/4 (32 bins).
+    Illumination = 2,
+    /// Scharr gradient magnitude of the saturation (32 bins).
+    GradientMagnitude = 3,
+    /// Scharr gradient orientation over the full circle (9 bins).
+    GradientOrientation = 4,
+    /// Local binary patterns of the luma (32 bins).
+    Lbp = 5,
+}
+
+impl Cue {
+    /// All six, in the paper's order (the columns of the cue matrix).
+    pub const ALL: [Cue; N_CUES] =
+        [Cue::Hue, Cue::Saturation, Cue::Illumination, Cue::GradientMagnitude, Cue::GradientOrientation, Cue::Lbp];
+
+    /// Position in [`Cue::ALL`].
+    #[inline]
+    pub const fn index(self) -> usize {
+        self as usize
+    }
+
+    /// Number of histogram bins.
+    #[inline]
+    pub const fn bins(self) -> usize {
+        match self {
+            Cue::GradientOrientation => 9,
+            _ => 32,
+        }
+    }
+
+    /// First bin of this cue in the concatenated [`TOTAL_BINS`] layout.
+    #[inline]
+    pub const fn offset(self) -> usize {
+        [0, 32, 64, 96, 128, 137][self as usize]
+    }
+
+    /// The name used by the Python API.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Cue::Hue => "hue",
+            Cue::Saturation => "saturation",
+            Cue::Illumination => "illumination",
+            Cue::GradientMagnitude => "gradient_magnitude",
+            Cue::GradientOrientation => "gradient_orientation",
+            Cue::Lbp => "lbp",
+        }
+    }
+
+    /// The cue called `name` (see [`Cue::name`]).
+    pub fn from_name(name: &str) -> Option<Cue> {
+        Cue::ALL.into_iter().find(|c| c.name() == name)
+    }
+}
+
+/// Rows per parallel task.
+const ROW_BLOCK: usize = 16;
+
+/// Per-pixel bins of the six channels of an image, with the working planes
+/// they are computed from. Keep one per video stream: after the first frame
+/// of a size, [`PixelBins::compute`] allocates nothing.
+#[derive(Debug, Clone, Default)]
+pub struct PixelBins {
+    width: usize,
+    height: usize,
+    bins: [Vec<u8>; N_CUES],
+    saturation: Vec<u8>,
+    luma: Vec<u8>,
+    illumination: Vec<f32>,
+    magnitude: Vec<u16>,
+    illumination_range: (f32, f32),
+    magnitude_range: (u16, u16),
+}
+
+impl PixelBins {
+    /// An empty workspace.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Image width of the last [`PixelBins::compute`].
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Image height of the last [`PixelBins::compute`].
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// The row-major per-pixel bins of `cue` ([`NOT_COUNTED`] where the
+    /// histogram skips the pixel).
+    pub fn plane(&self, cue: Cue) -> &[u8] {
+        &self.bins[cue.index()]
+    }
+
+    /// `(I_min, I_max)` of the illumination-invariant channel.
+    pub fn illumination_range(&self) -> (f32, f32) {
+        self.illumination_range
+    }
+
+    /// `(M_min, M_max)` of the gradient magnitude `|Gx| + |Gy|`.
+    pub fn magnitude_range(&self) -> (u16, u16) {
+        self.magnitude_range
+    }
+
+    /// Quantises every channel of `image` (RGB, or grey read as R = G = B).
+    pub fn compute(&mut self, image: ImageU8<'_>) {
+        let (w, h) = (image.width(), image.height());
+        let n = w * h;
+        self.width = w;
+        self.height = h;
+        for b in self.bins.iter_mut() {
+            b.resize(n, 0);
+        }
+        self.saturation.resize(n, 0);
+        self.luma.resize(n, 0);
+        self.illumination.resize(n, 0.0);
+        self.magnitude.resize(n, 0);
+        self.colour_pass(image);
+        self.illumination_range = min_max_f32(&self.illumination);
+        self.texture_pass();
+        self.magnitude_range = min_max_u16(&self.magnitude);
+        self.scale_pass();
+    }
+
+    /// Hue, saturation, luma and the raw illumination channel.
+    fn colour_pass(&mut self, image: ImageU8<'_>) {
+        let w = self.width;
+        let data = image.data();
+        let ch = image.channels();
+        let [hue, sat_bins, ..] = &mut self.bins;
+        hue.par_chunks_mut(ROW_BLOCK * w)
+            .zip(sat_bins.par_chunks_mut(ROW_BLOCK * w))
+            .zip(self.saturation.par_chunks_mut(ROW_BLOCK * w))
+            .zip(self.luma.par_chunks_mut(ROW_BLOCK * w))
+            .zip(self.illumination.par_chunks_mut(ROW_BLOCK * w))
+            .enumerate()
+            .for_each(|(blk, ((((hue, sb), sat), luma), ill))| {
+                let start = blk * ROW_BLOCK * w;
+                for i in 0..hue.len() {
+                    let p = (start + i) * ch;
+                    let (r, g, b) = if ch == 3 { (data[p], data[p + 1], data[p + 2]) } else { (data[p], data[p], data[p]) };
+                    let s = hsv_saturation_u8(r, g, b);
+                    sat[i] = s;
+                    sb[i] = s >> 3;
+                    hue[i] = if s >= HUE_MIN_SATURATION && hsv_value(r, g, b) >= HUE_MIN_VALUE {
+                        hue_bin(r, g, b, 32).map_or(NOT_COUNTED, |v| v as u8)
+                    } else {
+                        NOT_COUNTED
+                    };
+                    luma[i] = luma_u8(r, g, b);
+                    ill[i] = illumination_invariant(r, g, b);
+                }
+            });
+    }
+
+    /// Scharr gradient of the saturation (magnitude, orientation bin) and
+    /// LBP of the luma, edge pixels replicated.
+    fn texture_pass(&mut self) {
+        let (w, h) = (self.width, self.height);
+        let sat = &self.saturation;
+        let luma = &self.luma;
+        let [_, _, _, _, ori, lbp] = &mut self.bins;
+        self.magnitude
+            .par_chunks_mut(w)
+            .zip(ori.par_chunks_mut(w))
+            .zip(lbp.par_chunks_mut(w))
+            .enumerate()
+            .for_each(|(y, ((mag, ori), lbp))| {
+                let ya = y.saturating_sub(1);
+                let yb = (y + 1).min(h - 1);
+                let (s0, s1, s2) = (&sat[ya * w..][..w], &sat[y * w..][..w], &sat[yb * w..][..w]);
+                let (l0, l1, l2) = (&luma[ya * w..][..w], &luma[y * w..][..w], &luma[yb * w..][..w]);
+                for x in 0..w {
+                    let xa = x.saturating_sub(1);
+                    let xb = (x + 1).min(w - 1);
+                    let v = |row: &[u8], i: usize| row[i] as i32;
+                    let gx = 3 * (v(s0, xb) - v(s0, xa)) + 10 * (v(s1, xb) - v(s1, xa)) + 3 * (v(s2, xb) - v(s2, xa));
+                    let gy = 3 * (v(s2, xa) - v(s0, xa)) + 10 * (v(s2, x) - v(s0, x)) + 3 * (v(s2, xb) - v(s0, xb));
+                    mag[x] = (gx.abs() + gy.abs()) as u16;
+                    ori[x] = orientation_bin(gx, gy);
+                    let c = l1[x];
+                    let neighbours = [l0[xa], l0[x], l0[xb], l1[xb], l2[xb], l2[x], l2[xa], l1[xa]];
+                    let mut code = 0u8;
+                    for (k, &nb) in neighbours.iter().enumerate() {
+                        code |= ((c >= nb) as u8) << k;
+                    }
+                    lbp[x] = code >> 3;
+                }
+            });
+    }
+
+    /// Min–max scaling of the illumination channel and the magnitude.
+    fn scale_pass(&mut self) {
+        let w = self.width;
+        let (ilo, ihi) = self.illumination_range;
+        let iscale = if ihi > ilo { 32.0 / (ihi - ilo) as f64 } else { 0.0 };
+        let (mlo, mhi) = (self.magnitude_range.0 as u32, self.magnitude_range.1 as u32);
+        let [_, _, ill_bins, mag_bins, ..] = &mut self.bins;
+        ill_bins
+            .par_chunks_mut(ROW_BLOCK * w)
+            .zip(mag_bins.par_chunks_mut(ROW_BLOCK * w))
+            .zip(self.illumination.par_chunks(ROW_BLOCK * w))
+            .zip(self.magnitude.par_chunks(ROW_BLOCK * w))
+            .for_each(|(((ib, mb), ill), mag)| {
+                for i in 0..ib.len() {
+                    ib[i] = (((ill[i] - ilo) as f64 * iscale) as u32).min(31) as u8;
+                    mb[i] = if mhi > mlo { ((32 * (mag[i] as u32 - mlo)) / (mhi - mlo)).min(31) as u8 } else { 0 };
+                }
+            });
+    }
+}
+
+/// The illumination-invariant channel `(Cb + Cr + 2 (a* + 128)) / 4`
+/// (Katramados et al.'s weighting, as the authors combine it): BT.601
+/// full-range Cb and Cr on the 0–255 scale and CIELAB a* offset by 128 as in
+/// OpenCV's 8-bit Lab. Exactly 128 for grey pixels.
+#[inline]
+pub fn illumination_invariant(r: u8, g: u8, b: u8) -> f32 {
+    // Cb + Cr = 256 + 0.331264 R − 0.749952 G + 0.418688 B; the integer
+    // numerator keeps grey pixels (whose coefficients cancel) exact.
+    let chroma = (331_264 * r as i64 - 749_952 * g as i64 + 418_688 * b as i64) as f32 * 1e-6;
+    128.0 + 0.25 * chroma + 0.5 * lab_a(r, g, b)
+}
+
+/// Unit vectors of the sector boundaries 40°, 80°, 120°, 160° (cos, sin).
+const UPPER: [(f64, f64); 4] = [
+    (0.766_044_443_118_978_1, 0.642_787_609_686_539_3),
+    (0.173_648_177_666_930_4, 0.984_807_753_012_208),
+    (-0.5, 0.866_025_403_784_438_7),
+    (-0.939_692_620_785_908_4, 0.342_020_143_325_668_7),
+];
+
+/// Bin `floor(θ / 40°)` of the direction `θ = atan2(gy, gx)` in [0°, 360°),
+/// or [`NOT_COUNTED`] for a zero gradient.
+///
+/// Decided by the signs of cross products with the sector boundaries, which
+/// is exact for integer gradients: no lattice point lies on a boundary
+/// other than 0° and 180°, which are inside bins 0 and 4.
+#[inline]
+pub fn orientation_bin(gx: i32, gy: i32) -> u8 {
+    if gx == 0 && gy == 0 {
+        return NOT_COUNTED;
+    }
+    let (x, y) = (gx as f64, gy as f64);
+    // θ in [0°, 180°]: gy > 0, or gy = 0 (0° or 180°).
+    let (x, y, base) = if gy >= 0 { (x, y, 0u8) } else { (-x, -y, 4u8) };
+    // For the lower half, rotating by 180° maps boundaries 200…320° onto
+    // 20…140°; bin 4 spans 160°–200°, so count boundaries 200, 240, 280,
+    // 320 as 20, 60, 100, 140 after rotation.
+    if base == 0 {
+        let mut k = 0u8;
+        for &(c, s) in UPPER.iter() {
+            if c * y - s * x >= 0.0 {
+                k += 1;
+            }
+        }
+        k
+    } else {
+        let mut k = 0u8;
+        for &(c, s) in LOWER_ROTATED.iter() {
+            if c * y - s * x >= 0.0 {
+                k += 1;
+            }
+        }
+        // θ − 180° in (0°, 180°); θ ≥ 200° etc.
+        base + k
+    }
+}
+
+/// Boundaries 200°, 240°, 280°, 320° rotated by −180°: 20°, 60°, 100°, 140°.
+const LOWER_ROTATED: [(f64, f64); 4] = [
+    (0.939_692_620_785_908_4, 0.342_020_143_325_668_7),
+    (0.5, 0.866_025_403_784_438_7),
+    (-0.173_648_177_666_930_4, 0.984_807_753_012_208),
+    (-0.766_044_443_118_978_1, 0.642_787_609_686_539_3),
+];
+
+fn min_max_f32(v: &[f32]) -> (f32, f32) {
+    v.par_chunks(1 << 14)
+        .map(|c| c.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &x| (lo.min(x), hi.max(x))))
+        .reduce(|| (f32::INFINITY, f32::NEG_INFINITY), |a, b| (a.0.min(b.0), a.1.max(b.1)))
+}
+
+fn min_max_u16(v: &[u16]) -> (u16, u16) {
+    v.par_chunks(1 << 14)
+        .map(|c| c.iter().fold((u16::MAX, 0), |(lo, hi), &x| (lo.min(x), hi.max(x))))
+        .reduce(|| (u16::MAX, 0), |a, b| (a.0.min(b.0), a.1.max(b.1)))
+}
+
+/// L1-normalises `counts` into `out`; an empty histogram becomes uniform.
+pub fn normalize(counts: &[u32], out: &mut [f64]) {
+    let total: u64 = counts.iter().map(|&c| c as u64).sum();
+    if total == 0 {
+        out.fill(1.0 / out.len() as f64);
+    } else {
+        let inv = 1.0 / total as f64;
+        for (o, &c) in out.iter_mut().zip(counts) {
+            *o = c as f64 * inv;
+        }
+    }
+}
+
+/// The six histograms (as counts) of every superpixel and of the safe
+/// window, with each superpixel's size and row statistics. Reusable.
+#[derive(Debug, Clone, Default)]
+pub struct Histograms {
+    n_regions: usize,
+    height: usize,
+    window: Vec<u32>,
+    window_inside: Vec<u32>,
+    total: Partial,
+    partial: Vec<Partial>,
+}
+
+/// Counts of a band of rows.
+#[derive(Debug, Clone, Default)]
+struct Partial {
+    /// `n · TOTAL_BINS` bin counts.
+    bins: Vec<u32>,
+    /// Pixels per region.
+    sizes: Vec<u32>,
+    /// Sum over each region's pixels of the row measured from the bottom.
+    row_sums: Vec<u64>,
+}
+
+impl Partial {
+    fn reset(&mut self, n: usize) {
+        self.bins.clear();
+        self.bins.resize(n * TOTAL_BINS, 0);
+        self.sizes.clear();
+        self.sizes.resize(n, 0);
+        self.row_sums.clear();
+        self.row_sums.resize(n, 0);
+    }
+
+    /// Counts rows `rows`; returns the first label `>= n`, if any.
+    fn count_rows(&mut self, planes: &[&[u8]; N_CUES], labels: &[i32], w: usize, h: usize, rows: std::ops::Range<usize>) -> Option<i32> {
+        let n = self.sizes.len();
+        for y in rows {
+            let from_bottom = (h - 1 - y) as u64;
+            for i in y * w..(y + 1) * w {
+                let l = labels[i];
+                if l < 0 {
+                    continue;
+                }
+                let k = l as usize;
+                if k >= n {
+                    return Some(l);
+                }
+                let base = k * TOTAL_BINS;
+                for (j, cue) in Cue::ALL.iter().enumerate() {
+                    let b = planes[j][i];
+                    if b != NOT_COUNTED {
+                        self.bins[base + cue.offset() + b as usize] += 1;
+                    }
+                }
+                self.sizes[k] += 1;
+                self.row_sums[k] += from_bottom;
+            }
+        }
+        None
+    }
+
+    fn add(&mut self, other: &Partial) {
+        for (a, b) in self.bins.iter_mut().zip(&other.bins) {
+            *a += b;
+        }
+        for (a, b) in self.sizes.iter_mut().zip(&other.sizes) {
+            *a += b;
+        }
+        for (a, b) in self.row_sums.iter_mut().zip(&other.row_sums) {
+            *a += b;
+        }
+    }
+}
+
+/// Pixels from which accumulation runs in parallel.
+const PARALLEL_PIXELS: usize = 1 << 16;
+
+impl Histograms {
+    /// An empty accumulator.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Counts the bins of `bins` per superpixel of `labels` (row-major, one
+    /// label per pixel: a negative label means "no superpixel", any other
+    /// must be `< n_regions`) and inside `window`.
+    ///
+    /// # Errors
+    /// [`TravError::InvalidShape`] when `labels` does not match the image;
+    /// [`TravError::InvalidData`] for a label `>= n_regions`;
+    /// [`TravError::InvalidParameter`] for a window outside the image.
+    pub fn accumulate(&mut self, bins: &PixelBins, labels: &[i32], n_regions: usize, window: &Rect) -> Result<()> {
+        let (w, h) = (bins.width(), bins.height());
+        if labels.len() != w * h || w * h == 0 {
+            return Err(TravError::shape("labels", format!("{h}x{w} labels, one per pixel"), format!("{} values", labels.len())));
+        }
+        window.validate(h, w)?;
+        self.n_regions = n_regions;
+        self.height = h;
+        let planes: [&[u8]; N_CUES] = std::array::from_fn(|j| bins.plane(Cue::ALL[j]));
+
+        let bands = if w * h >= PARALLEL_PIXELS { rayon::current_num_threads().clamp(1, h) } else { 1 };
+        let rows_per = h.div_ceil(bands);
+        let bad = if bands == 1 {
+            self.total.reset(n_regions);
+            self.total.count_rows(&planes, labels, w, h, 0..h)
+        } else {
+            self.partial.resize_with(bands, Partial::default);
+            let bad = self
+                .partial
+                .par_iter_mut()
+                .enumerate()
+                .map(|(t, acc)| {
+                    acc.reset(n_regions);
+                    acc.count_rows(&planes, labels, w, h, (t * rows_per).min(h)..((t + 1) * rows_per).min(h))
+                })
+                .reduce(|| None, |a, b| a.or(b));
+            // Integer sums in band order: exact whatever the thread count.
+            self.total.reset(n_regions);
+            for p in &self.partial {
+                self.total.add(p);
+            }
+            bad
+        };
+        if let Some(l) = bad {
+            return Err(TravError::data("labels", format!("label {l} is not below the number of regions {n_regions}")));
+        }
+        self.window.clear();
+        self.window.resize(TOTAL_BINS, 0);
+        self.window_inside.clear();
+        self.window_inside.resize(n_regions, 0);
+        for y in window.y..window.y + window.height {
+            for i in y * w + window.x..y * w + window.x + window.width {
+                for (j, cue) in Cue::ALL.iter().enumerate() {
+                    let b = planes[j][i];
+                    if b != NOT_COUNTED {
+                        self.window[cue.offset() + b as usize] += 1;
+                    }
+                }
+                if labels[i] >= 0 {
+                    self.window_inside[labels[i] as usize] += 1;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Number of regions of the last accumulation.
+    pub fn n_regions(&self) -> usize {
+        self.n_regions
+    }
+
+    /// The counts of `cue` in region `k`.
+    pub fn region(&self, k: usize, cue: Cue) -> &[u32] {
+        &self.total.bins[k * TOTAL_BINS + cue.offset()..][..cue.bins()]
+    }
+
+    /// The counts of `cue` in the safe window.
+    pub fn window(&self, cue: Cue) -> &[u32] {
+        &self.window[cue.offset()..][..cue.bins()]
+    }
+
+    /// Pixels of each region.
+    pub fn sizes(&self) -> &[u32] {
+        &self.total.sizes
+    }
+
+    /// Pixels of each region inside the safe window.
+    pub fn window_overlap(&self) -> &[u32] {
+        &self.window_inside
+    }
+
+    /// Mean row of region `k` measured from the bottom of the image (`C` of
+    /// eq. 3–4: 0 for the bottom row); 0 for an empty region.
+    pub fn mean_row_from_bottom(&self, k: usize) -> f64 {
+        match self.total.sizes[k] {
+            0 => 0.0,
+            s => self.total.row_sums[k] as f64 / s as f64,
+        }
+    }
+
+    /// Image height of the last accumulation.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn atan2_bin(gx: i32, gy: i32) -> u8 {
+        if gx == 0 && gy == 0 {
+            return NOT_COUNTED;
+        }
+        let d = (gy as f64).atan2(gx as f64).to_degrees().rem_euclid(360.0);
+        ((d / 40.0).floor() as u8).min(8)
+    }
+
+    #[test]
+    fn orientation_bins_match_atan2() {
+        for gx in -300..=300 {
+            for gy in -300..=300 {
+                assert_eq!(orientation_bin(gx, gy), atan2_bin(gx, gy), "({gx}, {gy})");
+            }
+        }
+        for &(gx, gy) in &[(4080, 1), (-4080, 0), (4080, 0), (0, -4080), (-4080, -3423), (4080, 3423)] {
+            assert_eq!(orientation_bin(gx, gy), atan2_bin(gx, gy), "({gx}, {gy})");
+        }
+    }
+
+    #[test]
+    fn cue_layout() {
+        let mut off = 0;
+        for c in Cue::ALL {
+            assert_eq!(c.offset(), off);
+            assert_eq!(Cue::from_name(c.name()), Some(c));
+            off += c.bins();
+        }
+        assert_eq!(off, TOTAL_BINS);
+    }
+
+    fn image(w: usize, h: usize, seed: u64) -> Vec<u8> {
+        let mut s = seed;
+        (0..w * h * 3)
+            .map(|_| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                (s >> 56) as u8
+            })
+            .collect()
+    }
+
+    #[test]
+    fn uniform_image_bins() {
+        let data = vec![90u8; 12 * 10 * 3];
+        let img = ImageU8::new(&data, 10, 12, 3).unwrap();
+        let mut pb = PixelBins::new();
+        pb.compute(img);
+        assert!(pb.plane(Cue::Hue).iter().all(|&b| b == NOT_COUNTED));
+        assert!(pb.plane(Cue::GradientOrientation).iter().all(|&b| b == NOT_COUNTED));
+        assert!(pb.plane(Cue::Lbp).iter().all(|&b| b == 31));
+        assert!(pb.plane(Cue::Illumination).iter().all(|&b| b == 0));
+        assert_eq!(pb.illumination_range(), (128.0, 128.0));
+    }
+
+    #[test]
+    fn histograms_count_every_labelled_pixel() {
+        let (w, h) = (37, 29);
+        let data = image(w, h, 7);
+        let img = ImageU8::new(&data, h, w, 3).unwrap();
+        let mut pb = PixelBins::new();
+        pb.compute(img);
+        let labels: Vec<i32> = (0..w * h).map(|i| ((i % w) / 10 + 4 * ((i / w) / 10)) as i32 - ((i % 17 == 0) as i32) * 100).collect();
+        let n = 12;
+        let labels: Vec<i32> = labels.into_iter().map(|l| if l < 0 { -1 } else { l }).collect();
+        let win = Rect { x: 5, y: 20, width: 10, height: 6 };
+        let mut hs = Histograms::new();
+        hs.accumulate(&pb, &labels, n, &win).unwrap();
+        for k in 0..n {
+            let size = labels.iter().filter(|&&l| l == k as i32).count() as u32;
+            assert_eq!(hs.sizes()[k], size);
+            assert_eq!(hs.region(k, Cue::Saturation).iter().sum::<u32>(), size);
+            assert_eq!(hs.region(k, Cue::Lbp).iter().sum::<u32>(), size);
+        }
+        assert_eq!(hs.window(Cue::Lbp).iter().sum::<u32>(), 60);
+        assert!(hs.accumulate(&pb, &labels, 3, &win).is_err());
+        assert!(hs.accumulate(&pb, &labels[1..], n, &win).is_err());
+    }
+
+    #[test]
+    fn accumulation_is_thread_independent() {
+        let (w, h) = (320, 240);
+        let data = image(w, h, 11);
+        let img = ImageU8::new(&data, h, w, 3).unwrap();
+        let labels: Vec<i32> = (0..w * h).map(|i| (((i % w) / 32) + 10 * ((i / w) / 24)) as i32).collect();
+        let win = Rect::paper_default(h, w).unwrap();
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let mut pb = PixelBins::new();
+                pb.compute(img);
+                let mut hs = Histograms::new();
+                hs.accumulate(&pb, &labels, 100, &win).unwrap();
+                (pb.plane(Cue::Illumination).to_vec(), hs.total.bins.clone(), hs.total.row_sums.clone(), hs.window.clone())
+            })
+        };
+        assert_eq!(run(1), run(3));
+    }
+}
