@@ -21,11 +21,7 @@ pub fn hsv_value(r: u8, g: u8, b: u8) -> u8 {
 pub fn hsv_saturation_u8(r: u8, g: u8, b: u8) -> u8 {
     let v = r.max(g).max(b) as u32;
     let d = v - r.min(g).min(b) as u32;
-    if v == 0 {
-        0
-    } else {
-        ((255 * d + v / 2) / v) as u8
-    }
+    (255 * d + v / 2).checked_div(v).unwrap_or(0) as u8
 }
 
 /// Hue of HSV quantised to `bins` equal bins over [0°, 360°):

@@ -14,8 +14,10 @@
 
 pub mod color;
 pub mod descriptors;
+pub mod dissimilarity;
 pub mod error;
 pub mod footprint;
+pub mod generative;
 pub mod image;
 pub mod labels;
 pub mod safe_window;
