@@ -445,7 +445,8 @@ impl Histograms {
     ///
     /// # Errors
     /// [`TravError::InvalidShape`] when `labels` does not match the image;
-    /// [`TravError::InvalidData`] for a label `>= n_regions`;
+    /// [`TravError::InvalidData`] for a label `>= n_regions` or more regions
+    /// than pixels;
     /// [`TravError::InvalidParameter`] for a window outside the image.
     pub fn accumulate(&mut self, bins: &PixelBins, labels: &[i32], n_regions: usize, window: &Rect) -> Result<()> {
         let (w, h) = (bins.width(), bins.height());
@@ -453,6 +454,9 @@ impl Histograms {
             return Err(TravError::shape("labels", format!("{h}x{w} labels, one per pixel"), format!("{} values", labels.len())));
         }
         window.validate(h, w)?;
+        if n_regions > w * h {
+            return Err(TravError::data("labels", format!("expected labels below the number of pixels ({}), got {} regions", w * h, n_regions)));
+        }
         self.n_regions = n_regions;
         self.height = h;
         let planes: [&[u8]; N_CUES] = std::array::from_fn(|j| bins.plane(Cue::ALL[j]));

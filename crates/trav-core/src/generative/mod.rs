@@ -12,7 +12,7 @@
 //!   → cues → EM → posterior), single-image and video (temporal) modes.
 
 pub mod em;
-// pub mod pipeline;
+pub mod pipeline;
 pub mod posterior;
 pub mod prior;
 pub mod truncexp;

@@ -1,0 +1,536 @@
+//! The fused per-frame pipeline of the generative model: superpixels →
+//! descriptors (Table 1) → cues (G-statistic) → EM → posterior → painted
+//! maps, every buffer kept between frames.
+//!
+//! # Modes
+//!
+//! * **Single image** (the default): every frame is fitted from the
+//!   configured initialisation, up to `max_iter` M-steps (§3.1).
+//! * **Temporal** (§3.2, the paper's video mode): the first frame (after
+//!   construction or [`GenerativePipeline::reset`]) is fitted like a single
+//!   image; every later frame starts from the previous frame's rates and λ
+//!   and takes `temporal_steps` M-steps (default 1), so that EM converges
+//!   across frames. `g_max` is re-estimated on every frame (it is the
+//!   frame's largest cue). A frame on which nothing can be fitted leaves the
+//!   carried parameters untouched.
+//!
+//! # Defined results on degenerate frames
+//!
+//! * No cue varies over the superpixels (one superpixel, a uniform image,
+//!   every superpixel equally dissimilar to the safe window): nothing
+//!   separates any superpixel from the safe window's own, which is
+//!   traversable by assumption, so **every superpixel is traversable**:
+//!   probability 1, log ratio [`CERTAIN`], with the reason reported
+//!   ([`Outcome::AllTraversable`]).
+//! * No superpixel at all (every label negative): every pixel gets
+//!   probability 0, log ratio −[`CERTAIN`], not traversable
+//!   ([`Outcome::NoSuperpixels`]).
+//!
+//! # Why the non-traversable rate is free by default
+//!
+//! Eq. 6 with `α₂ > 0` makes the non-traversable likelihood increase
+//! towards `g_max`. When the non-traversable superpixels' mean cue is below
+//! `g_max/2` — as for the texture cues of most images, where obstacles are
+//! only mildly dissimilar — the constrained maximum-likelihood fit is the
+//! uniform density, which puts too little mass on low dissimilarities; every
+//! weakly informative cue then votes "traversable" for most superpixels and
+//! their product overrides the row prior (mean accuracy 83% instead of 91%
+//! on the static set, see `docs/generative.md`). The truncated exponential
+//! family on `[0, g]` contains decreasing members too; fitting `α₂` without
+//! the sign constraint is the maximum-likelihood estimate within that family
+//! and needs no new parameter. [`super::em::ObstacleRate::Increasing`]
+//! restores the printed constraint.
+
+use std::time::Instant;
+
+use super::em::{fit, initial_model, EmOptions, EmWorkspace, FitReport, Init, Note, SplitMix64};
+use super::posterior::{paint, probability, CueData, Prior};
+use super::prior::MAX_LOG_ODDS;
+use super::Model;
+use crate::descriptors::{Cue, Histograms, PixelBins, N_CUES};
+use crate::dissimilarity::{check_floor, cue_matrix, DEFAULT_FLOOR};
+use crate::error::{Result, TravError};
+use crate::image::ImageU8;
+use crate::labels::count_labels;
+use crate::safe_window::Rect;
+
+/// Log posterior ratio painted where the answer is certain by definition
+/// (the clamp of the prior odds).
+pub const CERTAIN: f64 = MAX_LOG_ODDS;
+
+/// Where the safe window lies.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WindowSpec {
+    /// The paper's window for each frame's size ([`Rect::paper_default`]).
+    Paper,
+    /// A fixed rectangle (checked against each frame).
+    Fixed(Rect),
+}
+
+impl WindowSpec {
+    /// The rectangle for a `height × width` frame.
+    ///
+    /// # Errors
+    /// As [`Rect::paper_default`] and [`Rect::validate`].
+    pub fn resolve(&self, height: usize, width: usize) -> Result<Rect> {
+        let r = match self {
+            WindowSpec::Paper => Rect::paper_default(height, width)?,
+            WindowSpec::Fixed(r) => *r,
+        };
+        r.validate(height, width)?;
+        Ok(r)
+    }
+}
+
+/// Parameters of the pipeline (superpixels excluded).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PipelineParams {
+    /// Which of the six cues of [`Cue::ALL`] enter the likelihood.
+    pub cues: [bool; N_CUES],
+    /// The safe window.
+    pub window: WindowSpec,
+    /// Floor of the G-statistic ([`DEFAULT_FLOOR`]).
+    pub floor: f64,
+    /// EM options.
+    pub em: EmOptions,
+    /// Initialisation of single-image fits and of a temporal sequence.
+    pub init: Init,
+    /// Carry the parameters across frames.
+    pub temporal: bool,
+    /// M-steps per frame in temporal mode (≥ 1).
+    pub temporal_steps: usize,
+}
+
+impl Default for PipelineParams {
+    fn default() -> Self {
+        Self {
+            cues: [true; N_CUES],
+            window: WindowSpec::Paper,
+            floor: DEFAULT_FLOOR,
+            em: EmOptions::default(),
+            init: Init::Fixed,
+            temporal: false,
+            temporal_steps: 1,
+        }
+    }
+}
+
+impl PipelineParams {
+    /// Checks every parameter.
+    ///
+    /// # Errors
+    /// [`TravError::InvalidParameter`] naming it.
+    pub fn validate(&self) -> Result<()> {
+        if !self.cues.iter().any(|&c| c) {
+            return Err(TravError::param("cues", "at least one cue", "none"));
+        }
+        check_floor(self.floor)?;
+        self.em.validate()?;
+        if self.temporal && (self.temporal_steps == 0 || self.temporal_steps > 10_000) {
+            return Err(TravError::param("temporal_steps", "an integer in [1, 10000]", self.temporal_steps));
+        }
+        Ok(())
+    }
+}
+
+/// How a frame was decided.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    /// EM fitted the model (it may not have converged; see the report).
+    Fitted,
+    /// No cue separates the superpixels: everything is traversable.
+    AllTraversable,
+    /// The frame has no superpixel.
+    NoSuperpixels,
+}
+
+/// Seconds spent in each stage of the last frame.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Timings {
+    /// Superpixel segmentation (0 when labels were given).
+    pub superpixels: f64,
+    /// Per-pixel bins and histograms.
+    pub descriptors: f64,
+    /// G-statistics.
+    pub cues: f64,
+    /// EM and the posterior.
+    pub em: f64,
+    /// Painting the maps.
+    pub paint: f64,
+    /// The whole frame.
+    pub total: f64,
+}
+
+/// The generative model's per-frame pipeline, with its buffers and (in
+/// temporal mode) the parameters carried between frames.
+#[derive(Debug, Clone)]
+pub struct GenerativePipeline {
+    params: PipelineParams,
+    bins: PixelBins,
+    hists: Histograms,
+    em_ws: EmWorkspace,
+    rng: SplitMix64,
+    state: Option<Model>,
+    // Outputs of the last frame.
+    height: usize,
+    width: usize,
+    window: Rect,
+    n_regions: usize,
+    cues: Vec<f64>,
+    sizes: Vec<f64>,
+    rows: Vec<f64>,
+    log_ratio: Vec<f64>,
+    model: Model,
+    report: FitReport,
+    outcome: Outcome,
+    timings: Timings,
+    mask: Vec<bool>,
+    probability: Vec<f32>,
+    log_ratio_map: Vec<f32>,
+}
+
+impl GenerativePipeline {
+    /// A pipeline with validated parameters.
+    ///
+    /// # Errors
+    /// As [`PipelineParams::validate`].
+    pub fn new(params: PipelineParams) -> Result<Self> {
+        params.validate()?;
+        let seed = match params.init {
+            Init::Random { seed } => seed,
+            Init::Fixed => 0,
+        };
+        Ok(Self {
+            params,
+            bins: PixelBins::new(),
+            hists: Histograms::new(),
+            em_ws: EmWorkspace::new(),
+            rng: SplitMix64::new(seed),
+            state: None,
+            height: 0,
+            width: 0,
+            window: Rect { x: 0, y: 0, width: 0, height: 0 },
+            n_regions: 0,
+            cues: Vec::new(),
+            sizes: Vec::new(),
+            rows: Vec::new(),
+            log_ratio: Vec::new(),
+            model: Model::flat(N_CUES, 1.0),
+            report: FitReport { iterations: 0, converged: false, active: vec![false; N_CUES], notes: Vec::new() },
+            outcome: Outcome::NoSuperpixels,
+            timings: Timings::default(),
+            mask: Vec::new(),
+            probability: Vec::new(),
+            log_ratio_map: Vec::new(),
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &PipelineParams {
+        &self.params
+    }
+
+    /// Forgets the carried parameters (temporal mode) and restarts the
+    /// random initialisation's sequence from its seed.
+    pub fn reset(&mut self) {
+        self.state = None;
+        if let Init::Random { seed } = self.params.init {
+            self.rng = SplitMix64::new(seed);
+        }
+    }
+
+    /// The parameters carried to the next frame (temporal mode), if any.
+    pub fn state(&self) -> Option<&Model> {
+        self.state.as_ref()
+    }
+
+    /// Replaces the carried parameters (temporal mode); `None` forgets them.
+    ///
+    /// # Errors
+    /// As [`Model::validate`] for six cues.
+    pub fn set_state(&mut self, model: Option<Model>) -> Result<()> {
+        if let Some(m) = &model {
+            m.validate(N_CUES)?;
+        }
+        self.state = model;
+        Ok(())
+    }
+
+    /// Runs one frame on given superpixels: `labels` (row-major, one per
+    /// pixel; negative for "no superpixel"), `superpixel_seconds` the time
+    /// they took (reported in [`Timings`]).
+    ///
+    /// # Errors
+    /// [`TravError`] for a label map that does not match the image, a safe
+    /// window that does not fit it, or a label beyond 2³¹ − 2.
+    pub fn run_with_labels(&mut self, image: ImageU8<'_>, labels: &[i32], superpixel_seconds: f64) -> Result<()> {
+        let t0 = Instant::now();
+        let (h, w) = (image.height(), image.width());
+        if labels.len() != h * w {
+            return Err(TravError::shape("labels", format!("{h}x{w} labels, one per pixel"), format!("{} values", labels.len())));
+        }
+        let window = self.params.window.resolve(h, w)?;
+        let n = count_labels(labels);
+        self.height = h;
+        self.width = w;
+        self.window = window;
+        self.n_regions = n;
+
+        self.bins.compute(image);
+        self.hists.accumulate(&self.bins, labels, n, &window)?;
+        let t1 = Instant::now();
+
+        cue_matrix(&self.hists, self.params.floor, &mut self.cues)?;
+        self.sizes.clear();
+        self.sizes.extend(self.hists.sizes().iter().map(|&s| s as f64));
+        self.rows.clear();
+        self.rows.extend((0..n).map(|k| self.hists.mean_row_from_bottom(k)));
+        let t2 = Instant::now();
+
+        self.fit_frame()?;
+        let t3 = Instant::now();
+
+        self.paint_maps(labels)?;
+        let t4 = Instant::now();
+        self.timings = Timings {
+            superpixels: superpixel_seconds,
+            descriptors: (t1 - t0).as_secs_f64(),
+            cues: (t2 - t1).as_secs_f64(),
+            em: (t3 - t2).as_secs_f64(),
+            paint: (t4 - t3).as_secs_f64(),
+            total: superpixel_seconds + (t4 - t0).as_secs_f64(),
+        };
+        Ok(())
+    }
+
+    /// EM on the current cue matrix, with the mode's initialisation.
+    fn fit_frame(&mut self) -> Result<()> {
+        let data = CueData { x: &self.cues, n_cues: N_CUES, weights: &self.sizes };
+        let prior = Prior::Rows { rows: &self.rows, height: self.height };
+        let carried = if self.params.temporal { self.state.clone() } else { None };
+        let (init, opts) = match carried {
+            Some(m) => (m, EmOptions { max_iter: self.params.temporal_steps, ..self.params.em }),
+            None => (initial_model(&data, &prior, self.params.init, &mut self.rng), self.params.em),
+        };
+        let (model, report) = fit(&data, &prior, &init, &self.params.cues, &opts, &mut self.em_ws)?;
+        self.outcome = if report.notes.contains(&Note::NoSamples) {
+            Outcome::NoSuperpixels
+        } else if report.notes.contains(&Note::NoInformativeCue) {
+            Outcome::AllTraversable
+        } else {
+            Outcome::Fitted
+        };
+        self.log_ratio.clear();
+        match self.outcome {
+            Outcome::Fitted => {
+                self.log_ratio.extend_from_slice(self.em_ws.log_ratios());
+                if self.params.temporal {
+                    self.state = Some(model.clone());
+                }
+            }
+            Outcome::AllTraversable => self.log_ratio.resize(self.n_regions, CERTAIN),
+            Outcome::NoSuperpixels => self.log_ratio.resize(self.n_regions, -CERTAIN),
+        }
+        self.model = model;
+        self.report = report;
+        Ok(())
+    }
+
+    fn paint_maps(&mut self, labels: &[i32]) -> Result<()> {
+        let n = labels.len();
+        let lr32: Vec<f32> = self.log_ratio.iter().map(|&l| l as f32).collect();
+        let p32: Vec<f32> = self.log_ratio.iter().map(|&l| probability(l) as f32).collect();
+        let trav: Vec<bool> = self.log_ratio.iter().map(|&l| l >= 0.0).collect();
+        self.log_ratio_map.resize(n, 0.0);
+        self.probability.resize(n, 0.0);
+        self.mask.resize(n, false);
+        paint(labels, &lr32, -CERTAIN as f32, &mut self.log_ratio_map)?;
+        paint(labels, &p32, 0.0, &mut self.probability)?;
+        paint(labels, &trav, false, &mut self.mask)?;
+        Ok(())
+    }
+
+    /// Frame size `(height, width)` of the last frame.
+    pub fn shape(&self) -> (usize, usize) {
+        (self.height, self.width)
+    }
+
+    /// The safe window of the last frame.
+    pub fn window(&self) -> Rect {
+        self.window
+    }
+
+    /// Number of superpixels (labels `0..n`) of the last frame.
+    pub fn n_regions(&self) -> usize {
+        self.n_regions
+    }
+
+    /// The cue matrix `X` (row-major, superpixels × six cues).
+    pub fn cues(&self) -> &[f64] {
+        &self.cues
+    }
+
+    /// Superpixel sizes `|S_k|`.
+    pub fn sizes(&self) -> &[f64] {
+        &self.sizes
+    }
+
+    /// Superpixel mean rows from the bottom `C_k`.
+    pub fn rows(&self) -> &[f64] {
+        &self.rows
+    }
+
+    /// Per-superpixel log posterior ratios `L_k`.
+    pub fn log_ratios(&self) -> &[f64] {
+        &self.log_ratio
+    }
+
+    /// The fitted model of the last frame.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// What EM did on the last frame.
+    pub fn report(&self) -> &FitReport {
+        &self.report
+    }
+
+    /// How the last frame was decided.
+    pub fn outcome(&self) -> Outcome {
+        self.outcome
+    }
+
+    /// Stage timings of the last frame.
+    pub fn timings(&self) -> Timings {
+        self.timings
+    }
+
+    /// Painted MAP decision (`L ≥ 0`), row-major.
+    pub fn mask(&self) -> &[bool] {
+        &self.mask
+    }
+
+    /// Painted posterior of "traversable", row-major.
+    pub fn probability(&self) -> &[f32] {
+        &self.probability
+    }
+
+    /// Painted log posterior ratio, row-major.
+    pub fn log_ratio_map(&self) -> &[f32] {
+        &self.log_ratio_map
+    }
+
+    /// The reasons behind the decisions EM took on degenerate data, as
+    /// sentences.
+    pub fn reasons(&self) -> Vec<String> {
+        let names: Vec<&str> = Cue::ALL.iter().map(|c| c.name()).collect();
+        let mut out: Vec<String> = self.report.notes.iter().map(|n| n.describe(&names)).collect();
+        match self.outcome {
+            Outcome::AllTraversable => out.push("every superpixel is traversable: none differs from the safe window's more than another".into()),
+            Outcome::NoSuperpixels => out.push("the frame has no superpixel: nothing is traversable".into()),
+            Outcome::Fitted => {}
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A synthetic scene: a grey "floor" trapezoid at the bottom with fine
+    /// texture, coloured "walls" above, on a 16×16-block label grid.
+    fn scene(w: usize, h: usize) -> (Vec<u8>, Vec<i32>, Vec<bool>) {
+        let mut img = vec![0u8; w * h * 3];
+        let mut truth = vec![false; w * h];
+        let mut s = 12345u64;
+        for y in 0..h {
+            for x in 0..w {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let noise = (s >> 60) as u8;
+                let floor = y >= h / 2;
+                truth[y * w + x] = floor;
+                let px = if floor { [120 + noise, 118 + noise, 115 + noise] } else if x < w / 2 { [200, 60 + noise, 40] } else { [40, 90, 200 + noise / 2] };
+                img[(y * w + x) * 3..][..3].copy_from_slice(&px);
+            }
+        }
+        let bw = w.div_ceil(16);
+        let labels = (0..w * h).map(|i| ((i % w) / 16 + bw * ((i / w) / 16)) as i32).collect();
+        (img, labels, truth)
+    }
+
+    #[test]
+    fn separates_a_synthetic_floor() {
+        let (w, h) = (160, 120);
+        let (img, labels, truth) = scene(w, h);
+        let image = ImageU8::new(&img, h, w, 3).unwrap();
+        let mut p = GenerativePipeline::new(PipelineParams::default()).unwrap();
+        p.run_with_labels(image, &labels, 0.0).unwrap();
+        assert_eq!(p.outcome(), Outcome::Fitted);
+        let correct = p.mask().iter().zip(&truth).filter(|(a, b)| a == b).count();
+        assert!(correct as f64 / (w * h) as f64 > 0.95, "{correct}");
+        assert!(p.log_ratio_map().iter().all(|v| v.is_finite()));
+        assert!(p.probability().iter().all(|v| (0.0..=1.0).contains(v)));
+    }
+
+    #[test]
+    fn results_do_not_depend_on_threads() {
+        let (w, h) = (320, 240);
+        let (img, labels, _) = scene(w, h);
+        let run = |t: usize| {
+            rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap().install(|| {
+                let mut p = GenerativePipeline::new(PipelineParams::default()).unwrap();
+                p.run_with_labels(ImageU8::new(&img, h, w, 3).unwrap(), &labels, 0.0).unwrap();
+                (p.cues().to_vec(), p.log_ratios().to_vec(), p.model().clone())
+            })
+        };
+        assert_eq!(run(1), run(4));
+    }
+
+    #[test]
+    fn degenerate_frames_have_defined_results() {
+        let (w, h) = (40, 30);
+        let img = vec![77u8; w * h * 3];
+        let image = ImageU8::new(&img, h, w, 3).unwrap();
+        let mut p = GenerativePipeline::new(PipelineParams::default()).unwrap();
+        // One superpixel.
+        p.run_with_labels(image, &vec![0; w * h], 0.0).unwrap();
+        assert_eq!(p.outcome(), Outcome::AllTraversable);
+        assert!(p.mask().iter().all(|&m| m) && p.probability().iter().all(|&v| v == 1.0));
+        assert!(!p.reasons().is_empty());
+        // A uniform image on many superpixels: every cue is equal.
+        let labels: Vec<i32> = (0..w * h).map(|i| ((i % w) / 10) as i32).collect();
+        p.run_with_labels(image, &labels, 0.0).unwrap();
+        assert_eq!(p.outcome(), Outcome::AllTraversable);
+        // No superpixel.
+        p.run_with_labels(image, &vec![-1; w * h], 0.0).unwrap();
+        assert_eq!(p.outcome(), Outcome::NoSuperpixels);
+        assert!(p.mask().iter().all(|&m| !m) && p.log_ratio_map().iter().all(|v| v.is_finite()));
+        // Bad input.
+        assert!(p.run_with_labels(image, &[0; 5], 0.0).is_err());
+        assert!(p.run_with_labels(image, &vec![(w * h) as i32; w * h], 0.0).is_err());
+        let tiny = ImageU8::new(&img[..2 * 2 * 3], 2, 2, 3).unwrap();
+        assert!(p.run_with_labels(tiny, &[0; 4], 0.0).is_err());
+        let params = PipelineParams { window: WindowSpec::Fixed(Rect { x: 35, y: 0, width: 10, height: 3 }), ..Default::default() };
+        let mut q = GenerativePipeline::new(params).unwrap();
+        assert!(q.run_with_labels(image, &vec![0; w * h], 0.0).is_err());
+    }
+
+    #[test]
+    fn temporal_mode_carries_the_model() {
+        let (w, h) = (160, 120);
+        let (img, labels, _) = scene(w, h);
+        let image = ImageU8::new(&img, h, w, 3).unwrap();
+        let params = PipelineParams { temporal: true, ..Default::default() };
+        let mut p = GenerativePipeline::new(params).unwrap();
+        p.run_with_labels(image, &labels, 0.0).unwrap();
+        let first = p.report().iterations;
+        assert!(first >= 1 && p.state().is_some());
+        p.run_with_labels(image, &labels, 0.0).unwrap();
+        assert_eq!(p.report().iterations, 1);
+        p.reset();
+        assert!(p.state().is_none());
+        p.run_with_labels(image, &labels, 0.0).unwrap();
+        assert_eq!(p.report().iterations, first);
+    }
+}
