@@ -14,6 +14,27 @@ pub fn hsv_value(r: u8, g: u8, b: u8) -> u8 {
     r.max(g).max(b)
 }
 
+/// `ceil(2³² / d)` for `d = 1 … 1530`: exact division by multiplication for
+/// the numerators used here (`n · d < 2³²`, so `floor(n · m / 2³²) =
+/// floor(n / d)`).
+fn reciprocals() -> &'static [u64; 1531] {
+    use std::sync::OnceLock;
+    static LUT: OnceLock<[u64; 1531]> = OnceLock::new();
+    LUT.get_or_init(|| {
+        let mut t = [0u64; 1531];
+        for (d, v) in t.iter_mut().enumerate().skip(1) {
+            *v = (1u64 << 32).div_ceil(d as u64);
+        }
+        t
+    })
+}
+
+/// `floor(n / d)` for `1 ≤ d ≤ 1530` and `n · d < 2³²`.
+#[inline]
+fn div_small(n: u32, d: u32) -> u32 {
+    ((n as u64 * reciprocals()[d as usize]) >> 32) as u32
+}
+
 /// Saturation of HSV on the 0–255 scale: `round(255 · (max − min) / max)`
 /// (halves rounded up), 0 for black. OpenCV's 8-bit `COLOR_RGB2HSV` gives
 /// the same up to its fixed-point rounding (at most 1 apart).
@@ -21,7 +42,11 @@ pub fn hsv_value(r: u8, g: u8, b: u8) -> u8 {
 pub fn hsv_saturation_u8(r: u8, g: u8, b: u8) -> u8 {
     let v = r.max(g).max(b) as u32;
     let d = v - r.min(g).min(b) as u32;
-    (255 * d + v / 2).checked_div(v).unwrap_or(0) as u8
+    if v == 0 {
+        0
+    } else {
+        div_small(255 * d + v / 2, v) as u8
+    }
 }
 
 /// Hue of HSV quantised to `bins` equal bins over [0°, 360°):
@@ -51,7 +76,7 @@ pub fn hue_bin(r: u8, g: u8, b: u8, bins: u32) -> Option<u32> {
     } else {
         4 * d + (ri - gi)
     };
-    Some(((bins as i64 * num as i64) / (6 * d as i64)) as u32)
+    Some(div_small(bins * num as u32, 6 * d as u32))
 }
 
 /// Hue of HSV in degrees, in [0, 360); `None` for grey pixels.
@@ -155,6 +180,61 @@ pub fn lab_a(r: u8, g: u8, b: u8) -> f32 {
     500.0 * (lab_f(x) - lab_f(y))
 }
 
+/// Cube root of `x ≥ 0` in vectorisable arithmetic: an exponent-halving
+/// guess refined by three Newton steps (relative error below 1e-6).
+#[inline(always)]
+fn cbrt_fast(x: f32) -> f32 {
+    let guess = f32::from_bits(x.to_bits() / 3 + 709_921_077);
+    let mut y = guess;
+    for _ in 0..3 {
+        y = (2.0 * y + x / (y * y)) * (1.0 / 3.0);
+    }
+    if x > 0.0 {
+        y
+    } else {
+        0.0
+    }
+}
+
+/// [`lab_a`] for a row of interleaved pixels (`channels` = 3, or 1 for grey,
+/// whose a* is 0), written into `out` (one value per pixel). The cube roots
+/// are computed in vectorisable arithmetic, so values agree with
+/// [`lab_a`] to about 1e-4.
+pub fn lab_a_row(pixels: &[u8], channels: usize, out: &mut [f32]) {
+    if channels != 3 {
+        out.fill(0.0);
+        return;
+    }
+    const CHUNK: usize = 64;
+    let lut = srgb_to_linear_lut();
+    let kx = [RGB_TO_XYZ[0][0] / WHITE_D65[0], RGB_TO_XYZ[0][1] / WHITE_D65[0], RGB_TO_XYZ[0][2] / WHITE_D65[0]];
+    let ky = RGB_TO_XYZ[1];
+    for (px, o) in pixels.chunks(3 * CHUNK).zip(out.chunks_mut(CHUNK)) {
+        let n = o.len();
+        let mut fx = [0f32; CHUNK];
+        let mut fy = [0f32; CHUNK];
+        let mut grey = [false; CHUNK];
+        for i in 0..n {
+            let (r, g, b) = (px[3 * i], px[3 * i + 1], px[3 * i + 2]);
+            grey[i] = r == g && g == b;
+            let (r, g, b) = (lut[r as usize], lut[g as usize], lut[b as usize]);
+            fx[i] = kx[0] * r + kx[1] * g + kx[2] * b;
+            fy[i] = ky[0] * r + ky[1] * g + ky[2] * b;
+        }
+        for t in fx.iter_mut() {
+            let c = cbrt_fast(*t);
+            *t = if *t > 0.008_856 { c } else { 7.787 * *t + 16.0 / 116.0 };
+        }
+        for t in fy.iter_mut() {
+            let c = cbrt_fast(*t);
+            *t = if *t > 0.008_856 { c } else { 7.787 * *t + 16.0 / 116.0 };
+        }
+        for i in 0..n {
+            o[i] = if grey[i] { 0.0 } else { 500.0 * (fx[i] - fy[i]) };
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -181,6 +261,20 @@ mod tests {
     }
 
     #[test]
+    fn division_by_reciprocal_is_exact() {
+        for d in 1..=255u32 {
+            for n in 0..256 * d {
+                assert_eq!(div_small(n, d), n / d);
+            }
+        }
+        for d in (6..=1530u32).step_by(6) {
+            for n in 0..32 * d {
+                assert_eq!(div_small(n, d), n / d);
+            }
+        }
+    }
+
+    #[test]
     fn luma_and_ycbcr() {
         assert_eq!(luma_u8(255, 255, 255), 255);
         assert_eq!(luma_u8(0, 0, 0), 0);
@@ -196,6 +290,19 @@ mod tests {
             assert_eq!(lab_a(r, g, b), rgb_to_lab(r, g, b)[1]);
         }
         assert_eq!(lab_a(77, 77, 77), 0.0);
+        let mut px = Vec::new();
+        for v in 0..=255u32 {
+            px.extend_from_slice(&[v as u8, (v * 7 % 256) as u8, (255 - v) as u8]);
+            px.extend_from_slice(&[v as u8, v as u8, v as u8]);
+        }
+        let mut out = vec![0f32; px.len() / 3];
+        lab_a_row(&px, 3, &mut out);
+        for (p, &a) in px.chunks(3).zip(&out) {
+            assert!((a - lab_a(p[0], p[1], p[2])).abs() < 1e-3, "{p:?}: {a}");
+        }
+        let mut grey = [1f32; 4];
+        lab_a_row(&[1, 2, 3, 4], 1, &mut grey);
+        assert_eq!(grey, [0.0; 4]);
     }
 
     #[test]

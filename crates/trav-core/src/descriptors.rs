@@ -30,7 +30,7 @@
 
 use rayon::prelude::*;
 
-use crate::color::{hsv_saturation_u8, hsv_value, hue_bin, lab_a, luma_u8};
+use crate::color::{hsv_saturation_u8, hsv_value, hue_bin, lab_a, lab_a_row, luma_u8};
 use crate::error::{Result, TravError};
 use crate::image::ImageU8;
 use crate::safe_window::Rect;
@@ -179,6 +179,7 @@ impl PixelBins {
     }
 
     /// Hue, saturation, luma and the raw illumination channel.
+    #[inline(never)]
     fn colour_pass(&mut self, image: ImageU8<'_>) {
         let w = self.width;
         let data = image.data();
@@ -192,9 +193,12 @@ impl PixelBins {
             .enumerate()
             .for_each(|(blk, ((((hue, sb), sat), luma), ill))| {
                 let start = blk * ROW_BLOCK * w;
+                let px = &data[start * ch..(start + hue.len()) * ch];
+                // a* first (vectorised), then everything else per pixel.
+                lab_a_row(px, ch, ill);
                 for i in 0..hue.len() {
-                    let p = (start + i) * ch;
-                    let (r, g, b) = if ch == 3 { (data[p], data[p + 1], data[p + 2]) } else { (data[p], data[p], data[p]) };
+                    let p = i * ch;
+                    let (r, g, b) = if ch == 3 { (px[p], px[p + 1], px[p + 2]) } else { (px[p], px[p], px[p]) };
                     let s = hsv_saturation_u8(r, g, b);
                     sat[i] = s;
                     sb[i] = s >> 3;
@@ -204,53 +208,59 @@ impl PixelBins {
                         NOT_COUNTED
                     };
                     luma[i] = luma_u8(r, g, b);
-                    ill[i] = illumination_invariant(r, g, b);
+                    ill[i] = illumination_from_a(r, g, b, ill[i]);
                 }
             });
     }
 
     /// Scharr gradient of the saturation (magnitude, orientation bin) and
     /// LBP of the luma, edge pixels replicated.
+    #[inline(never)]
     fn texture_pass(&mut self) {
         let (w, h) = (self.width, self.height);
         let sat = &self.saturation;
         let luma = &self.luma;
         let [_, _, _, _, ori, lbp] = &mut self.bins;
         self.magnitude
-            .par_chunks_mut(w)
-            .zip(ori.par_chunks_mut(w))
-            .zip(lbp.par_chunks_mut(w))
+            .par_chunks_mut(ROW_BLOCK * w)
+            .zip(ori.par_chunks_mut(ROW_BLOCK * w))
+            .zip(lbp.par_chunks_mut(ROW_BLOCK * w))
             .enumerate()
-            .for_each(|(y, ((mag, ori), lbp))| {
-                let ya = y.saturating_sub(1);
-                let yb = (y + 1).min(h - 1);
-                let (s0, s1, s2) = (&sat[ya * w..][..w], &sat[y * w..][..w], &sat[yb * w..][..w]);
-                let (l0, l1, l2) = (&luma[ya * w..][..w], &luma[y * w..][..w], &luma[yb * w..][..w]);
-                for x in 0..w {
-                    let xa = x.saturating_sub(1);
-                    let xb = (x + 1).min(w - 1);
-                    let v = |row: &[u8], i: usize| row[i] as i32;
-                    let gx = 3 * (v(s0, xb) - v(s0, xa)) + 10 * (v(s1, xb) - v(s1, xa)) + 3 * (v(s2, xb) - v(s2, xa));
-                    let gy = 3 * (v(s2, xa) - v(s0, xa)) + 10 * (v(s2, x) - v(s0, x)) + 3 * (v(s2, xb) - v(s0, xb));
-                    mag[x] = (gx.abs() + gy.abs()) as u16;
-                    ori[x] = orientation_bin(gx, gy);
-                    let c = l1[x];
-                    let neighbours = [l0[xa], l0[x], l0[xb], l1[xb], l2[xb], l2[x], l2[xa], l1[xa]];
-                    let mut code = 0u8;
-                    for (k, &nb) in neighbours.iter().enumerate() {
-                        code |= ((c >= nb) as u8) << k;
+            .for_each(|(blk, ((mag, ori), lbp))| {
+                // Rows padded by one replicated pixel on each side.
+                let mut pad = vec![0u8; 6 * (w + 2)];
+                let mut gx = vec![0i16; w];
+                let mut gy = vec![0i16; w];
+                for (r, ((mag, ori), lbp)) in mag.chunks_mut(w).zip(ori.chunks_mut(w)).zip(lbp.chunks_mut(w)).enumerate() {
+                    let y = blk * ROW_BLOCK + r;
+                    let rows = [y.saturating_sub(1), y, (y + 1).min(h - 1)];
+                    let (sp, lp) = pad.split_at_mut(3 * (w + 2));
+                    for (k, &yy) in rows.iter().enumerate() {
+                        pad_row(&sat[yy * w..][..w], &mut sp[k * (w + 2)..][..w + 2]);
+                        pad_row(&luma[yy * w..][..w], &mut lp[k * (w + 2)..][..w + 2]);
                     }
-                    lbp[x] = code >> 3;
+                    let (s0, s1, s2) = (&sp[..w + 2], &sp[w + 2..2 * (w + 2)], &sp[2 * (w + 2)..]);
+                    scharr_row(s0, s1, s2, &mut gx, &mut gy);
+                    for (((m, o), &x), &y) in mag.iter_mut().zip(ori.iter_mut()).zip(&gx).zip(&gy) {
+                        *m = (x.unsigned_abs() + y.unsigned_abs()) as u16;
+                        *o = orientation_bin(x as i32, y as i32);
+                    }
+                    let (l0, l1, l2) = (&lp[..w + 2], &lp[w + 2..2 * (w + 2)], &lp[2 * (w + 2)..]);
+                    lbp_row(l0, l1, l2, lbp);
                 }
             });
     }
 
     /// Min–max scaling of the illumination channel and the magnitude.
+    #[inline(never)]
     fn scale_pass(&mut self) {
         let w = self.width;
         let (ilo, ihi) = self.illumination_range;
         let iscale = if ihi > ilo { 32.0 / (ihi - ilo) as f64 } else { 0.0 };
-        let (mlo, mhi) = (self.magnitude_range.0 as u32, self.magnitude_range.1 as u32);
+        let (mlo, mhi) = (self.magnitude_range.0 as u64, self.magnitude_range.1 as u64);
+        // floor(32 (M − lo) / (hi − lo)) by an exact reciprocal:
+        // numerator · divisor ≤ 32 · 8160² < 2³².
+        let recip = if mhi > mlo { (1u64 << 32).div_ceil(mhi - mlo) } else { 0 };
         let [_, _, ill_bins, mag_bins, ..] = &mut self.bins;
         ill_bins
             .par_chunks_mut(ROW_BLOCK * w)
@@ -260,9 +270,50 @@ impl PixelBins {
             .for_each(|(((ib, mb), ill), mag)| {
                 for i in 0..ib.len() {
                     ib[i] = (((ill[i] - ilo) as f64 * iscale) as u32).min(31) as u8;
-                    mb[i] = if mhi > mlo { ((32 * (mag[i] as u32 - mlo)) / (mhi - mlo)).min(31) as u8 } else { 0 };
+                    mb[i] = (((32 * (mag[i] as u64 - mlo)) * recip >> 32).min(31)) as u8;
                 }
             });
+    }
+}
+
+/// Copies `src` into `dst` (`src.len() + 2` long) with the edge pixels
+/// replicated once on each side.
+#[inline]
+fn pad_row(src: &[u8], dst: &mut [u8]) {
+    let w = src.len();
+    dst[1..=w].copy_from_slice(src);
+    dst[0] = src[0];
+    dst[w + 1] = src[w - 1];
+}
+
+/// The 3×3 Scharr derivatives of one row from its padded neighbourhood
+/// (`Gx`: right minus left, `Gy`: below minus above; |G| ≤ 4080 fits i16).
+#[inline]
+fn scharr_row(s0: &[u8], s1: &[u8], s2: &[u8], gx: &mut [i16], gy: &mut [i16]) {
+    let w = gx.len();
+    for x in 0..w {
+        let (a0, b0, c0) = (s0[x] as i16, s0[x + 1] as i16, s0[x + 2] as i16);
+        let (a1, c1) = (s1[x] as i16, s1[x + 2] as i16);
+        let (a2, b2, c2) = (s2[x] as i16, s2[x + 1] as i16, s2[x + 2] as i16);
+        gx[x] = 3 * (c0 - a0) + 10 * (c1 - a1) + 3 * (c2 - a2);
+        gy[x] = 3 * (a2 - a0) + 10 * (b2 - b0) + 3 * (c2 - c0);
+    }
+}
+
+/// LBP bins (`code >> 3`) of one row from its padded neighbourhood: bit `k`
+/// set when the centre is ≥ neighbour `k`, neighbours from the top-left
+/// clockwise.
+#[inline]
+fn lbp_row(l0: &[u8], l1: &[u8], l2: &[u8], out: &mut [u8]) {
+    let w = out.len();
+    for x in 0..w {
+        let c = l1[x + 1];
+        let nb = [l0[x], l0[x + 1], l0[x + 2], l1[x + 2], l2[x + 2], l2[x + 1], l2[x], l1[x]];
+        let mut code = 0u8;
+        for (k, &v) in nb.iter().enumerate() {
+            code |= ((c >= v) as u8) << k;
+        }
+        out[x] = code >> 3;
     }
 }
 
@@ -272,10 +323,16 @@ impl PixelBins {
 /// OpenCV's 8-bit Lab. Exactly 128 for grey pixels.
 #[inline]
 pub fn illumination_invariant(r: u8, g: u8, b: u8) -> f32 {
+    illumination_from_a(r, g, b, lab_a(r, g, b))
+}
+
+/// [`illumination_invariant`] given the pixel's a*.
+#[inline]
+fn illumination_from_a(r: u8, g: u8, b: u8, a: f32) -> f32 {
     // Cb + Cr = 256 + 0.331264 R − 0.749952 G + 0.418688 B; the integer
     // numerator keeps grey pixels (whose coefficients cancel) exact.
-    let chroma = (331_264 * r as i64 - 749_952 * g as i64 + 418_688 * b as i64) as f32 * 1e-6;
-    128.0 + 0.25 * chroma + 0.5 * lab_a(r, g, b)
+    let chroma = (331_264 * r as i32 - 749_952 * g as i32 + 418_688 * b as i32) as f32 * 1e-6;
+    128.0 + 0.25 * chroma + 0.5 * a
 }
 
 /// Unit vectors of the sector boundaries 40°, 80°, 120°, 160° (cos, sin).
@@ -297,30 +354,17 @@ pub fn orientation_bin(gx: i32, gy: i32) -> u8 {
     if gx == 0 && gy == 0 {
         return NOT_COUNTED;
     }
-    let (x, y) = (gx as f64, gy as f64);
-    // θ in [0°, 180°]: gy > 0, or gy = 0 (0° or 180°).
-    let (x, y, base) = if gy >= 0 { (x, y, 0u8) } else { (-x, -y, 4u8) };
-    // For the lower half, rotating by 180° maps boundaries 200…320° onto
-    // 20…140°; bin 4 spans 160°–200°, so count boundaries 200, 240, 280,
-    // 320 as 20, 60, 100, 140 after rotation.
-    if base == 0 {
-        let mut k = 0u8;
-        for &(c, s) in UPPER.iter() {
-            if c * y - s * x >= 0.0 {
-                k += 1;
-            }
-        }
-        k
-    } else {
-        let mut k = 0u8;
-        for &(c, s) in LOWER_ROTATED.iter() {
-            if c * y - s * x >= 0.0 {
-                k += 1;
-            }
-        }
-        // θ − 180° in (0°, 180°); θ ≥ 200° etc.
-        base + k
+    // θ in [0°, 180°] (gy ≥ 0): count the boundaries 40…160° below θ. For
+    // gy < 0 rotate by 180° (θ − 180° in (0°, 180°)) and count 200…320°,
+    // i.e. 20…140° after the rotation, from bin 4 (160°–200°).
+    let lower = gy < 0;
+    let (x, y) = if lower { (-gx as f64, -gy as f64) } else { (gx as f64, gy as f64) };
+    let b = if lower { &LOWER_ROTATED } else { &UPPER };
+    let mut k = 4 * lower as u8;
+    for &(c, s) in b.iter() {
+        k += (c * y - s * x >= 0.0) as u8;
     }
+    k
 }
 
 /// Boundaries 200°, 240°, 280°, 320° rotated by −180°: 20°, 60°, 100°, 140°.
@@ -368,10 +412,30 @@ pub struct Histograms {
     partial: Vec<Partial>,
 }
 
+/// Bins per region in [`Partial`]: the [`TOTAL_BINS`] plus one slot that
+/// collects the pixels a histogram does not count (so counting needs no
+/// branch).
+const STRIDE: usize = TOTAL_BINS + 1;
+
+/// For each cue, the slot of each per-pixel bin value within a region's
+/// block of [`STRIDE`] counts.
+fn slots() -> &'static [[u16; 256]; N_CUES] {
+    static SLOTS: std::sync::OnceLock<[[u16; 256]; N_CUES]> = std::sync::OnceLock::new();
+    SLOTS.get_or_init(|| {
+        let mut t = [[TOTAL_BINS as u16; 256]; N_CUES];
+        for cue in Cue::ALL {
+            for b in 0..cue.bins() {
+                t[cue.index()][b] = (cue.offset() + b) as u16;
+            }
+        }
+        t
+    })
+}
+
 /// Counts of a band of rows.
 #[derive(Debug, Clone, Default)]
 struct Partial {
-    /// `n · TOTAL_BINS` bin counts.
+    /// `n · STRIDE` bin counts.
     bins: Vec<u32>,
     /// Pixels per region.
     sizes: Vec<u32>,
@@ -382,7 +446,7 @@ struct Partial {
 impl Partial {
     fn reset(&mut self, n: usize) {
         self.bins.clear();
-        self.bins.resize(n * TOTAL_BINS, 0);
+        self.bins.resize(n * STRIDE, 0);
         self.sizes.clear();
         self.sizes.resize(n, 0);
         self.row_sums.clear();
@@ -392,10 +456,12 @@ impl Partial {
     /// Counts rows `rows`; returns the first label `>= n`, if any.
     fn count_rows(&mut self, planes: &[&[u8]; N_CUES], labels: &[i32], w: usize, h: usize, rows: std::ops::Range<usize>) -> Option<i32> {
         let n = self.sizes.len();
+        let t = slots();
         for y in rows {
             let from_bottom = (h - 1 - y) as u64;
-            for i in y * w..(y + 1) * w {
-                let l = labels[i];
+            let r = y * w..(y + 1) * w;
+            let p: [&[u8]; N_CUES] = std::array::from_fn(|j| &planes[j][r.clone()]);
+            for (x, &l) in labels[r.clone()].iter().enumerate() {
                 if l < 0 {
                     continue;
                 }
@@ -403,13 +469,13 @@ impl Partial {
                 if k >= n {
                     return Some(l);
                 }
-                let base = k * TOTAL_BINS;
-                for (j, cue) in Cue::ALL.iter().enumerate() {
-                    let b = planes[j][i];
-                    if b != NOT_COUNTED {
-                        self.bins[base + cue.offset() + b as usize] += 1;
-                    }
-                }
+                let block = &mut self.bins[k * STRIDE..(k + 1) * STRIDE];
+                block[t[0][p[0][x] as usize] as usize] += 1;
+                block[t[1][p[1][x] as usize] as usize] += 1;
+                block[t[2][p[2][x] as usize] as usize] += 1;
+                block[t[3][p[3][x] as usize] as usize] += 1;
+                block[t[4][p[4][x] as usize] as usize] += 1;
+                block[t[5][p[5][x] as usize] as usize] += 1;
                 self.sizes[k] += 1;
                 self.row_sums[k] += from_bottom;
             }
@@ -514,7 +580,7 @@ impl Histograms {
 
     /// The counts of `cue` in region `k`.
     pub fn region(&self, k: usize, cue: Cue) -> &[u32] {
-        &self.total.bins[k * TOTAL_BINS + cue.offset()..][..cue.bins()]
+        &self.total.bins[k * STRIDE + cue.offset()..][..cue.bins()]
     }
 
     /// The counts of `cue` in the safe window.
@@ -643,7 +709,7 @@ mod tests {
                 pb.compute(img);
                 let mut hs = Histograms::new();
                 hs.accumulate(&pb, &labels, 100, &win).unwrap();
-                (pb.plane(Cue::Illumination).to_vec(), hs.total.bins.clone(), hs.total.row_sums.clone(), hs.window.clone())
+                (pb.plane(Cue::Illumination).to_vec(), hs.total.bins.clone(), hs.total.row_sums.clone(), hs.window.clone(), hs.total.sizes.clone())
             })
         };
         assert_eq!(run(1), run(3));

@@ -109,6 +109,60 @@ pub fn array2_from_vec<'py, T: numpy::Element>(
         .map_err(|_| PyValueError::new_err(format!("internal error: {n} values do not fill shape {shape:?}")))
 }
 
+/// A label-map argument: an integer array of shape `(height, width)`, read
+/// in place when it is C-contiguous int32, otherwise copied once (values
+/// must fit int32).
+pub struct LabelsArg<'py> {
+    array: Option<numpy::PyReadonlyArray2<'py, i32>>,
+    owned: Option<Vec<i32>>,
+}
+
+impl LabelsArg<'_> {
+    /// The labels, row-major.
+    pub fn values(&self) -> &[i32] {
+        match (&self.owned, &self.array) {
+            (Some(v), _) => v,
+            (None, Some(a)) => a.as_slice().unwrap_or(&[]),
+            (None, None) => &[],
+        }
+    }
+}
+
+/// Reads a label map of shape `shape` (any integer dtype).
+///
+/// # Errors
+/// `TypeError` for a non-array or a non-integer dtype; `ValueError` for
+/// another shape or a value outside int32.
+pub fn labels_i32<'py>(obj: &Bound<'py, PyAny>, name: &str, shape: (usize, usize)) -> PyResult<LabelsArg<'py>> {
+    let expected = format!("an integer array of shape ({}, {})", shape.0, shape.1);
+    let untyped = obj
+        .cast::<PyUntypedArray>()
+        .map_err(|_| PyTypeError::new_err(format!("{name}: expected {expected}, got {}", describe(obj))))?;
+    if untyped.shape() != [shape.0, shape.1] {
+        return Err(PyValueError::new_err(format!("{name}: expected {expected}, got shape {:?}", untyped.shape())));
+    }
+    if let Ok(a) = untyped.cast::<numpy::PyArray2<i32>>() {
+        let ro = a.readonly();
+        if ro.as_slice().is_ok() {
+            return Ok(LabelsArg { array: Some(ro), owned: None });
+        }
+        return Ok(LabelsArg { array: None, owned: Some(ro.as_array().iter().copied().collect()) });
+    }
+    if !matches!(untyped.dtype().kind(), b'i' | b'u') {
+        return Err(PyTypeError::new_err(format!("{name}: expected {expected}, got {}", describe(obj))));
+    }
+    let np = obj.py().import("numpy")?;
+    let wide = np.call_method1("asarray", (obj, "int64"))?;
+    let wide = wide.cast::<numpy::PyArray2<i64>>().map_err(|_| PyTypeError::new_err(format!("{name}: expected {expected}")))?;
+    let ro = wide.readonly();
+    let mut owned = Vec::with_capacity(shape.0 * shape.1);
+    for &v in ro.as_array().iter() {
+        let v32 = i32::try_from(v).map_err(|_| PyValueError::new_err(format!("{name}: expected labels that fit int32, got {v}")))?;
+        owned.push(v32);
+    }
+    Ok(LabelsArg { array: None, owned: Some(owned) })
+}
+
 /// Reads a real-valued array argument (an array of any real dtype, a list
 /// or a tuple; converted by `numpy.asarray(obj, dtype=float64)`) as its
 /// shape and its values in row-major order.

@@ -11,7 +11,10 @@ mod arrays;
 #[allow(dead_code)]
 mod errors;
 mod camera;
+mod descriptors;
+mod dissimilarity;
 mod footprint;
+mod generative;
 mod pool;
 
 /// The compiled core of travrs.
@@ -21,5 +24,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     pool::register(m)?;
     camera::register(m)?;
     footprint::register(m)?;
+    descriptors::register(m)?;
+    dissimilarity::register(m)?;
+    generative::register(m)?;
     Ok(())
 }
