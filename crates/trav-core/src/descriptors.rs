@@ -242,7 +242,7 @@ impl PixelBins {
                     let (s0, s1, s2) = (&sp[..w + 2], &sp[w + 2..2 * (w + 2)], &sp[2 * (w + 2)..]);
                     scharr_row(s0, s1, s2, &mut gx, &mut gy);
                     for (((m, o), &x), &y) in mag.iter_mut().zip(ori.iter_mut()).zip(&gx).zip(&gy) {
-                        *m = (x.unsigned_abs() + y.unsigned_abs()) as u16;
+                        *m = x.unsigned_abs() + y.unsigned_abs();
                         *o = orientation_bin(x as i32, y as i32);
                     }
                     let (l0, l1, l2) = (&lp[..w + 2], &lp[w + 2..2 * (w + 2)], &lp[2 * (w + 2)..]);
@@ -270,7 +270,7 @@ impl PixelBins {
             .for_each(|(((ib, mb), ill), mag)| {
                 for i in 0..ib.len() {
                     ib[i] = (((ill[i] - ilo) as f64 * iscale) as u32).min(31) as u8;
-                    mb[i] = (((32 * (mag[i] as u64 - mlo)) * recip >> 32).min(31)) as u8;
+                    mb[i] = ((((32 * (mag[i] as u64 - mlo)) * recip) >> 32).min(31)) as u8;
                 }
             });
     }
@@ -424,8 +424,8 @@ fn slots() -> &'static [[u16; 256]; N_CUES] {
     SLOTS.get_or_init(|| {
         let mut t = [[TOTAL_BINS as u16; 256]; N_CUES];
         for cue in Cue::ALL {
-            for b in 0..cue.bins() {
-                t[cue.index()][b] = (cue.offset() + b) as u16;
+            for (b, slot) in t[cue.index()].iter_mut().enumerate().take(cue.bins()) {
+                *slot = (cue.offset() + b) as u16;
             }
         }
         t

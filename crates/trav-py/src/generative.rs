@@ -356,6 +356,9 @@ pub fn cue_names_arg(cues: Option<Vec<String>>) -> PyResult<[bool; N_CUES]> {
     Ok(flags)
 }
 
+/// `(rates, g_max, lambda)` as returned to Python.
+type StateTuple<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>, f64);
+
 /// The generative model's fused per-frame pipeline (one call per frame):
 /// descriptors (Table 1) → G-statistic cues → EM → posterior → painted maps,
 /// buffers kept between frames. The public interface is
@@ -435,7 +438,7 @@ impl PyGenerativePipeline {
     /// The parameters carried to the next frame (temporal mode), as
     /// ``(rates, g_max, lambda)``, or None.
     #[getter]
-    fn state<'py>(&self, py: Python<'py>) -> PyResult<Option<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>, f64)>> {
+    fn state<'py>(&self, py: Python<'py>) -> PyResult<Option<StateTuple<'py>>> {
         match self.inner.state() {
             None => Ok(None),
             Some(m) => {
