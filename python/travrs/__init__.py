@@ -24,7 +24,18 @@ from ._core import (
     project_footprint,
     visible_fraction,
 )
+from ._core import (
+    descriptor_bins,
+    fit_generative_model,
+    g_statistic,
+    generative_log_ratio,
+    paint_superpixels,
+    row_prior,
+    superpixel_histograms,
+    traversability_cues,
+)
 from .camera import Camera
+from .generative import CUES, GenerativeResult, GenerativeSegmenter, paper_safe_window
 from .trajectory import (
     TrajectoryMemory,
     TrajectoryNode,
@@ -37,6 +48,19 @@ __all__ = [
     "__version__",
     "get_num_threads",
     "set_num_threads",
+    # generative traversability model (Sapienza & Camilleri)
+    "CUES",
+    "GenerativeResult",
+    "GenerativeSegmenter",
+    "descriptor_bins",
+    "fit_generative_model",
+    "g_statistic",
+    "generative_log_ratio",
+    "paint_superpixels",
+    "paper_safe_window",
+    "row_prior",
+    "superpixel_histograms",
+    "traversability_cues",
     # footprint supervision (TARTS §3.5)
     "Camera",
     "TrajectoryMemory",

@@ -81,3 +81,80 @@ def patch_coverage(mask: NDArray[Any], grid_shape: Tuple[int, int]) -> NDArray[n
 def patch_mask(mask: NDArray[Any], grid_shape: Tuple[int, int], threshold: float = 0.5) -> NDArray[np.bool_]: ...
 def masked_mean(features: NDArray[Any], mask: NDArray[Any]) -> Optional[NDArray[np.float32]]: ...
 def check_rigid_transform(T: ArrayLike, name: str = "T") -> NDArray[np.float64]: ...
+
+# --- generative traversability model (crates/trav-py/src/descriptors.rs,
+#     dissimilarity.rs, generative.rs) ---
+
+from typing import Dict, List, final
+
+def descriptor_bins(image: NDArray[np.uint8]) -> Dict[str, NDArray[np.uint8]]: ...
+def superpixel_histograms(
+    image: NDArray[np.uint8],
+    labels: NDArray[np.integer[Any]],
+    safe_window: Optional[Tuple[int, int, int, int]] = None,
+) -> Dict[str, Any]: ...
+def g_statistic(s: ArrayLike, m: ArrayLike, floor: float = 1e-06) -> Any: ...
+def traversability_cues(
+    image: NDArray[np.uint8],
+    labels: NDArray[np.integer[Any]],
+    safe_window: Optional[Tuple[int, int, int, int]] = None,
+    floor: float = 1e-06,
+) -> NDArray[np.float64]: ...
+def row_prior(rows: ArrayLike, lam: float, height: int) -> Any: ...
+def fit_generative_model(
+    cues: ArrayLike,
+    sizes: ArrayLike,
+    rows: Optional[ArrayLike] = None,
+    height: Optional[int] = None,
+    *,
+    prior: Optional[ArrayLike] = None,
+    use_cues: Optional[Sequence[bool]] = None,
+    init: str = "fixed",
+    seed: int = 0,
+    rates: Optional[ArrayLike] = None,
+    g_max: Optional[ArrayLike] = None,
+    lam: Optional[float] = None,
+    max_iter: int = 10,
+    tol: float = 0.001,
+    truncation: str = "mle",
+    obstacle_rate: str = "free",
+) -> Dict[str, Any]: ...
+def generative_log_ratio(
+    cues: ArrayLike,
+    rates: ArrayLike,
+    g_max: ArrayLike,
+    rows: Optional[ArrayLike] = None,
+    height: Optional[int] = None,
+    lam: Optional[float] = None,
+    *,
+    prior: Optional[ArrayLike] = None,
+    use_cues: Optional[Sequence[bool]] = None,
+) -> NDArray[np.float64]: ...
+def paint_superpixels(labels: NDArray[np.integer[Any]], values: ArrayLike, fill: float = 0.0) -> NDArray[np.float64]: ...
+
+@final
+class GenerativePipeline:
+    def __new__(
+        cls,
+        *,
+        cues: Optional[List[str]] = None,
+        safe_window: Optional[Tuple[int, int, int, int]] = None,
+        floor: float = 1e-06,
+        max_iter: int = 10,
+        tol: float = 0.001,
+        truncation: str = "mle",
+        obstacle_rate: str = "free",
+        init: str = "fixed",
+        seed: int = 0,
+        temporal: bool = False,
+        temporal_steps: int = 1,
+    ) -> GenerativePipeline: ...
+    def run(
+        self, image: NDArray[np.uint8], labels: NDArray[np.integer[Any]], superpixel_seconds: float = 0.0
+    ) -> Dict[str, Any]: ...
+    def reset(self) -> None: ...
+    @property
+    def state(self) -> Optional[Tuple[NDArray[np.float64], NDArray[np.float64], float]]: ...
+    def set_state(
+        self, rates: Optional[ArrayLike] = None, g_max: Optional[ArrayLike] = None, lam: Optional[float] = None
+    ) -> None: ...

@@ -31,7 +31,7 @@ use crate::errors::IntoPyResult;
 ///     ValueError: shapes that do not match, negative or non-finite bins, a
 ///         bad floor.
 #[pyfunction]
-#[pyo3(signature = (s, m, floor=dissimilarity::DEFAULT_FLOOR))]
+#[pyo3(signature = (s, m, floor=1e-6))]
 fn g_statistic<'py>(py: Python<'py>, s: &Bound<'py, PyAny>, m: &Bound<'py, PyAny>, floor: f64) -> PyResult<Bound<'py, PyAny>> {
     let expected = "an array of histograms (..., B)";
     let (sshape, sv) = f64_values(s, "s", expected)?;
@@ -72,7 +72,7 @@ fn g_statistic<'py>(py: Python<'py>, s: &Bound<'py, PyAny>, m: &Bound<'py, PyAny
 /// Returns:
 ///     ``n×6`` float64 array, ``n = labels.max() + 1``.
 #[pyfunction]
-#[pyo3(signature = (image, labels, safe_window=None, floor=dissimilarity::DEFAULT_FLOOR))]
+#[pyo3(signature = (image, labels, safe_window=None, floor=1e-6))]
 fn traversability_cues<'py>(
     py: Python<'py>,
     image: &Bound<'py, PyAny>,

@@ -1,0 +1,340 @@
+"""The generative traversability model (Sapienza & Camilleri).
+
+A *safe window* at the bottom of the image is assumed traversable. Every
+superpixel's six feature histograms (Table 1: hue, saturation, an
+illumination-invariant channel, gradient magnitude and orientation, LBP) are
+compared with the window's by the G-statistic; the resulting cues are modelled
+per class by truncated exponentials (eq. 5-6) combined by naive Bayes with a
+row prior (eq. 1-4), and the model is fitted to each image by EM (eq. 7-8).
+
+``GenerativeSegmenter`` runs the whole pipeline in one call per frame (Rust,
+buffers kept between frames); the stages are also available alone:
+``descriptor_bins``, ``superpixel_histograms``, ``g_statistic``,
+``traversability_cues``, ``row_prior``, ``fit_generative_model``,
+``generative_log_ratio`` and ``paint_superpixels``.
+
+See ``docs/generative.md`` for the model as implemented and every choice the
+paper leaves open.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Dict, Optional, Sequence, Tuple
+
+import numpy as np
+
+from . import _core
+
+__all__ = ["CUES", "GenerativeResult", "GenerativeSegmenter", "paper_safe_window"]
+
+#: The six traversability cues of Table 1, in the columns' order.
+CUES: Tuple[str, ...] = (
+    "hue",
+    "saturation",
+    "illumination",
+    "gradient_magnitude",
+    "gradient_orientation",
+    "lbp",
+)
+
+_SUPERPIXELS = ("felzenszwalb", "slic")
+_POST_FILTERS = (None, "morphology")
+
+
+def paper_safe_window(height: int, width: int) -> Tuple[int, int, int, int]:
+    """The paper's safe window ``(x, y, width, height)`` for an image size:
+    ``W/3`` wide, ``H/8`` high, top-left corner at ``(W/3, H - H/7)``
+    (integer division; §3, Table 2)."""
+    if height < 8 or width < 3:
+        raise ValueError(f"image: expected at least 3 columns and 8 rows for the safe window, got {height}x{width}")
+    return (width // 3, height - height // 7, width // 3, height // 8)
+
+
+@dataclass
+class GenerativeResult:
+    """One frame's result of ``GenerativeSegmenter.segment``.
+
+    Attributes:
+        mask: ``H×W`` bool, the MAP decision (eq. 2): traversable where the
+            log posterior ratio is ≥ 0 (after the optional post-filter).
+        probability: ``H×W`` float32, posterior of "traversable" (eq. 1).
+        log_ratio: ``H×W`` float32, ``ln P(θ₁|x) − ln P(θ₂|x)``: sweep a
+            threshold on it for ROC curves (the paper's Fig. 6). Always finite.
+        labels: ``H×W`` int32 superpixel labels.
+        cues: ``n×6`` float64 cue matrix ``X`` (G-statistics, columns ``CUES``).
+        params: the fitted model and what EM did: ``rates`` (6×2, ``[α₁, α₂]``
+            with eq. 5-6's signs), ``g_max`` (6), ``lambda``, ``iterations``,
+            ``converged``, ``active`` (cues used), ``cues`` (names),
+            ``outcome`` (``"fitted"``, ``"all_traversable"`` or
+            ``"no_superpixels"``) and ``reasons`` (list of str: every decision
+            taken on degenerate data, empty when none).
+        safe_window: ``(x, y, width, height)`` of the window used.
+        sizes: ``n`` superpixel sizes in pixels.
+        rows: ``n`` superpixel mean rows from the bottom (``C`` of eq. 3-4).
+        superpixel_log_ratio: ``n`` per-superpixel log posterior ratios.
+        timings: seconds per stage: ``superpixels``, ``descriptors``,
+            ``cues``, ``em``, ``paint``, ``post_filter``, ``total``.
+    """
+
+    mask: np.ndarray
+    probability: np.ndarray
+    log_ratio: np.ndarray
+    labels: np.ndarray
+    cues: np.ndarray
+    params: Dict[str, Any]
+    safe_window: Tuple[int, int, int, int]
+    sizes: np.ndarray
+    rows: np.ndarray
+    superpixel_log_ratio: np.ndarray
+    timings: Dict[str, float] = field(default_factory=dict)
+
+    @property
+    def superpixel_probability(self) -> np.ndarray:
+        """Per-superpixel posterior of "traversable"."""
+        with np.errstate(over="ignore"):
+            return 1.0 / (1.0 + np.exp(-self.superpixel_log_ratio))
+
+
+class GenerativeSegmenter:
+    """Traversable-ground segmentation with the generative model of Sapienza &
+    Camilleri (safe window, superpixel histograms, G-statistic, truncated
+    exponential mixture fitted by EM).
+
+    Defaults are the paper's: Felzenszwalb superpixels with σ = 0.5, k = 100,
+    min = 100; the safe window ``W/3 × H/8`` with top-left corner
+    ``(W/3, H − H/7)``; all six cues; at most 10 EM iterations. Two defaults
+    are documented departures (``docs/generative.md``): exact
+    maximum-likelihood rates under truncation (``truncation="paper"`` gives
+    the printed eq. 8 step) and a non-traversable rate of either sign
+    (``obstacle_rate="increasing"`` restores eq. 6's α₂ > 0).
+
+    Args:
+        cues: names of the cues to use (subset of ``CUES``; default all).
+        superpixels: ``"felzenszwalb"`` (default) or ``"slic"``.
+        sigma, k, min_size: Felzenszwalb's parameters (0.5, 100, 100).
+        grey: Felzenszwalb on the luma instead of the colour image (the
+            authors' setting; default colour, the original algorithm).
+        n_segments, compactness: SLIC's parameters (400, 30).
+        safe_window: ``(x, y, width, height)`` in pixels, or None for the
+            paper's window of each frame's size.
+        init: ``"fixed"`` (uniform likelihoods, the first E-step is the row
+            prior's) or ``"random"`` (the paper's §3.1.2 draws in
+            [0.01, 10.01], from ``seed``; each frame draws anew).
+        seed: seed of the random initialisation.
+        truncation: ``"mle"`` or ``"paper"``.
+        obstacle_rate: ``"free"`` or ``"increasing"``.
+        max_iter: most EM iterations per frame (10).
+        tol: convergence threshold on the relative change of the rates.
+        floor: floor of the G-statistic (the authors' 1e-6).
+        temporal: video mode (§3.2): carry the fitted parameters from frame
+            to frame and take ``temporal_steps`` EM steps per frame; the first
+            frame (and the first after ``reset()``) is fitted fully.
+        temporal_steps: EM steps per frame in video mode (1).
+        post_filter: None (default) or ``"morphology"``: the authors' clean-up
+            of the mask, a closing (dilation then erosion) followed by a
+            median filter, with square kernels of ``post_filter_size``.
+        post_filter_size: odd kernel size of the post-filter (5).
+
+    Raises:
+        ValueError: an unknown option or a value out of range.
+    """
+
+    def __init__(
+        self,
+        *,
+        cues: Optional[Sequence[str]] = None,
+        superpixels: str = "felzenszwalb",
+        sigma: float = 0.5,
+        k: float = 100.0,
+        min_size: int = 100,
+        grey: bool = False,
+        n_segments: int = 400,
+        compactness: float = 30.0,
+        safe_window: Optional[Tuple[int, int, int, int]] = None,
+        init: str = "fixed",
+        seed: int = 0,
+        truncation: str = "mle",
+        obstacle_rate: str = "free",
+        max_iter: int = 10,
+        tol: float = 1e-3,
+        floor: float = 1e-6,
+        temporal: bool = False,
+        temporal_steps: int = 1,
+        post_filter: Optional[str] = None,
+        post_filter_size: int = 5,
+    ) -> None:
+        if superpixels not in _SUPERPIXELS:
+            raise ValueError(f"superpixels: expected one of {_SUPERPIXELS}, got {superpixels!r}")
+        if post_filter not in _POST_FILTERS:
+            raise ValueError(f"post_filter: expected None or 'morphology', got {post_filter!r}")
+        if not isinstance(post_filter_size, (int, np.integer)) or post_filter_size < 1 or post_filter_size % 2 == 0:
+            raise ValueError(f"post_filter_size: expected an odd integer >= 1, got {post_filter_size!r}")
+        if not isinstance(max_iter, (int, np.integer)) or isinstance(max_iter, bool) or max_iter < 0:
+            raise ValueError(f"max_iter: expected an integer >= 0, got {max_iter!r}")
+        if not isinstance(temporal_steps, (int, np.integer)) or isinstance(temporal_steps, bool) or temporal_steps < 1:
+            raise ValueError(f"temporal_steps: expected an integer >= 1, got {temporal_steps!r}")
+        if not isinstance(seed, (int, np.integer)) or seed < 0 or seed >= 2**64:
+            raise ValueError(f"seed: expected an integer in [0, 2**64), got {seed!r}")
+        cue_list = list(CUES) if cues is None else [str(c) for c in cues]
+        self._params: Dict[str, Any] = dict(
+            cues=tuple(cue_list),
+            superpixels=superpixels,
+            sigma=float(sigma),
+            k=float(k),
+            min_size=int(min_size),
+            grey=bool(grey),
+            n_segments=int(n_segments),
+            compactness=float(compactness),
+            safe_window=None if safe_window is None else tuple(int(v) for v in safe_window),
+            init=init,
+            seed=int(seed),
+            truncation=truncation,
+            obstacle_rate=obstacle_rate,
+            max_iter=int(max_iter),
+            tol=float(tol),
+            floor=float(floor),
+            temporal=bool(temporal),
+            temporal_steps=int(temporal_steps),
+            post_filter=post_filter,
+            post_filter_size=int(post_filter_size),
+        )
+        p = self._params
+        self._pipeline = _core.GenerativePipeline(
+            cues=cue_list,
+            safe_window=p["safe_window"],
+            floor=p["floor"],
+            max_iter=p["max_iter"],
+            tol=p["tol"],
+            truncation=truncation,
+            obstacle_rate=obstacle_rate,
+            init=init,
+            seed=p["seed"],
+            temporal=p["temporal"],
+            temporal_steps=p["temporal_steps"],
+        )
+        self._check_superpixel_params()
+
+    def _check_superpixel_params(self) -> None:
+        p = self._params
+        if p["superpixels"] == "felzenszwalb":
+            if not np.isfinite(p["sigma"]) or p["sigma"] < 0:
+                raise ValueError(f"sigma: expected a finite number >= 0, got {p['sigma']}")
+            if not np.isfinite(p["k"]) or p["k"] <= 0:
+                raise ValueError(f"k: expected a finite number > 0, got {p['k']}")
+            if p["min_size"] < 0:
+                raise ValueError(f"min_size: expected an integer >= 0, got {p['min_size']}")
+        else:
+            if p["n_segments"] < 1:
+                raise ValueError(f"n_segments: expected an integer >= 1, got {p['n_segments']}")
+            if not np.isfinite(p["compactness"]) or p["compactness"] <= 0:
+                raise ValueError(f"compactness: expected a finite number > 0, got {p['compactness']}")
+
+    @property
+    def params(self) -> Dict[str, Any]:
+        """The segmenter's parameters (a copy)."""
+        return dict(self._params)
+
+    @property
+    def state(self) -> Optional[Dict[str, Any]]:
+        """The parameters carried to the next frame in temporal mode
+        (``rates``, ``g_max``, ``lambda``), or None."""
+        s = self._pipeline.state
+        if s is None:
+            return None
+        rates, g_max, lam = s
+        return {"rates": rates, "g_max": g_max, "lambda": lam}
+
+    def reset(self) -> None:
+        """Starts over: forgets the carried parameters (temporal mode) and
+        restarts the random initialisation from its seed."""
+        self._pipeline.reset()
+
+    def superpixels(self, image: np.ndarray) -> np.ndarray:
+        """The ``H×W`` int32 superpixel labels this segmenter uses."""
+        p = self._params
+        if p["superpixels"] == "felzenszwalb":
+            fn = getattr(_core, "felzenszwalb", None)
+            if fn is None:  # pragma: no cover - until travrs.felzenszwalb lands
+                raise RuntimeError("superpixels: travrs.felzenszwalb is not available in this build; pass labels")
+            return np.asarray(fn(image, sigma=p["sigma"], k=p["k"], min_size=p["min_size"], grey=p["grey"]), dtype=np.int32)
+        fn = getattr(_core, "slic", None)
+        if fn is None:  # pragma: no cover - until travrs.slic lands
+            raise RuntimeError("superpixels: travrs.slic is not available in this build; pass labels")
+        return np.asarray(fn(image, n_segments=p["n_segments"], compactness=p["compactness"]), dtype=np.int32)
+
+    def segment(self, image: np.ndarray, labels: Optional[np.ndarray] = None) -> GenerativeResult:
+        """Segments one frame.
+
+        Args:
+            image: ``H×W×3`` uint8 RGB (or ``H×W`` grey, read as R = G = B:
+                the colour cues are then constant and left out).
+            labels: optional ``H×W`` integer superpixel labels to use instead
+                of the segmenter's own (negative: no superpixel).
+
+        Returns:
+            A ``GenerativeResult``.
+
+        Raises:
+            TypeError: image not a uint8 array; labels not integer.
+            ValueError: wrong shapes; an image too small for the safe window
+                (fewer than 3 columns or 8 rows) or a safe window outside it.
+        """
+        t0 = time.perf_counter()
+        if labels is None:
+            lab = self.superpixels(image)
+        else:
+            lab = np.asarray(labels)
+            if lab.dtype != np.int32:
+                lab = lab.astype(np.int32) if np.issubdtype(lab.dtype, np.integer) else lab
+        t_sp = time.perf_counter() - t0 if labels is None else 0.0
+        r = self._pipeline.run(image, lab, t_sp)
+        t1 = time.perf_counter()
+        mask = r["mask"]
+        if self._params["post_filter"] == "morphology":
+            mask = _morphology(mask, self._params["post_filter_size"])
+        timings = dict(r["timings"])
+        timings["post_filter"] = time.perf_counter() - t1
+        timings["total"] = time.perf_counter() - t0
+        params = {
+            "rates": r["rates"],
+            "g_max": r["g_max"],
+            "lambda": r["lambda"],
+            "iterations": r["iterations"],
+            "converged": r["converged"],
+            "active": [c for c, a in zip(CUES, r["active"]) if a],
+            "cues": list(self._params["cues"]),
+            "outcome": r["outcome"],
+            "reasons": list(r["reasons"]),
+        }
+        return GenerativeResult(
+            mask=mask,
+            probability=r["probability"],
+            log_ratio=r["log_ratio"],
+            labels=lab,
+            cues=r["cues"],
+            params=params,
+            safe_window=tuple(r["safe_window"]),
+            sizes=r["sizes"],
+            rows=r["rows"],
+            superpixel_log_ratio=r["superpixel_log_ratio"],
+            timings=timings,
+        )
+
+    def __repr__(self) -> str:
+        p = self._params
+        keys = ("superpixels", "init", "truncation", "obstacle_rate", "temporal")
+        return "GenerativeSegmenter(" + ", ".join(f"{k}={p[k]!r}" for k in keys) + ")"
+
+
+def _morphology(mask: np.ndarray, size: int) -> np.ndarray:
+    """Closing then median filter of a bool mask (square kernels)."""
+    import cv2
+
+    m = mask.astype(np.uint8) * 255
+    kernel = np.ones((size, size), np.uint8)
+    m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, kernel, borderType=cv2.BORDER_REPLICATE)
+    m = cv2.medianBlur(m, size)
+    return m > 127
+
