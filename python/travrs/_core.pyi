@@ -111,6 +111,7 @@ def fit_generative_model(
     use_cues: Optional[Sequence[bool]] = None,
     init: str = "fixed",
     seed: int = 0,
+    window_overlap: Optional[ArrayLike] = None,
     rates: Optional[ArrayLike] = None,
     g_max: Optional[ArrayLike] = None,
     lam: Optional[float] = None,

@@ -163,10 +163,15 @@ fn report_dict<'py>(py: Python<'py>, model: &Model, report: &FitReport, names: &
 ///     prior: instead of ``rows``/``height``, fixed ``P(traversable)`` per
 ///         superpixel (not re-estimated).
 ///     use_cues: ``J`` flags, the cues entering the likelihood (default all).
-///     init: ``"fixed"`` (uniform likelihoods: the first E-step is the
-///         prior's; λ₀ = 1/C̄ over all superpixels) or ``"random"`` (rates and
-///         one g_max drawn uniformly in [0.01, 10.01] on each cue's scale,
-///         ``max`` of the cue = 1, from ``seed``).
+///     init: ``"fixed"`` or ``"random"``. Fixed with ``window_overlap``:
+///         the safe-window start, a first M-step with each superpixel's share
+///         of pixels inside the safe window as its traversable
+///         responsibility; without it, uniform likelihoods (the first E-step
+///         is the prior's, λ₀ = 1/C̄ over all superpixels). Random: rates and
+///         one g_max drawn uniformly in [0.01, 10.01] on each cue's scale
+///         (the cue's maximum = 1), from ``seed`` (the paper's §3.1.2).
+///     window_overlap: ``n`` pixels of each superpixel inside the safe window
+///         (``superpixel_histograms(...)["window_overlap"]``).
 ///     rates, g_max, lam: an explicit starting model instead (all three;
 ///         ``lam`` ignored with a fixed prior). ``g_max`` below the data is
 ///         raised to the data's maximum.
@@ -190,7 +195,8 @@ fn report_dict<'py>(py: Python<'py>, model: &Model, report: &FitReport, names: &
 ///     ValueError: shapes, negative or non-finite values, bad options.
 #[pyfunction]
 #[pyo3(signature = (cues, sizes, rows=None, height=None, *, prior=None, use_cues=None, init="fixed", seed=0,
-                    rates=None, g_max=None, lam=None, max_iter=10, tol=1e-3, truncation="mle", obstacle_rate="free"))]
+                    window_overlap=None, rates=None, g_max=None, lam=None, max_iter=10, tol=1e-3, truncation="mle",
+                    obstacle_rate="free"))]
 #[allow(clippy::too_many_arguments)]
 fn fit_generative_model<'py>(
     py: Python<'py>,
@@ -202,6 +208,7 @@ fn fit_generative_model<'py>(
     use_cues: Option<Vec<bool>>,
     init: &str,
     seed: u64,
+    window_overlap: Option<&Bound<'py, PyAny>>,
     rates: Option<&Bound<'py, PyAny>>,
     g_max: Option<&Bound<'py, PyAny>>,
     lam: Option<f64>,
@@ -232,7 +239,16 @@ fn fit_generative_model<'py>(
             };
             model_args(r, g, l, j)?
         }
-        (None, None) => em::initial_model(&data, &pr, init_mode, &mut SplitMix64::new(seed)),
+        (None, None) => {
+            let share = match window_overlap {
+                Some(o) => {
+                    let o = vector(o, "window_overlap", Some(n))?;
+                    Some(o.iter().zip(&w).map(|(&a, &b)| if b > 0.0 { a / b } else { 0.0 }).collect::<Vec<f64>>())
+                }
+                None => None,
+            };
+            em::initial_model(&data, &pr, init_mode, share.as_deref(), &use_cue, &opts, &mut SplitMix64::new(seed))
+        }
         _ => return Err(PyValueError::new_err("rates, g_max: expected both or neither")),
     };
     let mut ws = EmWorkspace::new();

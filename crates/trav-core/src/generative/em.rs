@@ -31,7 +31,12 @@
 //!
 //! # Initialisation
 //!
-//! [`initial_model`]: `Init::Fixed` starts from uniform likelihoods, so the
+//! [`initial_model`]: `Init::Fixed` starts from the one piece of supervision
+//! the method has, the safe window: a first M-step takes each superpixel's
+//! share of pixels inside the window as its traversable responsibility (the
+//! window's pixels traversable, every other pixel not) and gives the starting
+//! rates, `g_max` and λ. Without the window's overlap (or when no superpixel
+//! touches it) `Init::Fixed` starts from uniform likelihoods, so that the
 //! first E-step sees the row prior alone, with `λ₀ = 1/C̄` over all
 //! superpixels (the M-step of λ with every responsibility ½). `Init::Random`
 //! draws, as the paper's §3.1.2 experiment does, every rate and one
@@ -164,7 +169,7 @@ impl FitReport {
 /// How EM starts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Init {
-    /// Uniform likelihoods: the first E-step is the row prior's.
+    /// The safe-window start (uniform likelihoods without a window).
     Fixed,
     /// The paper's random draws in [0.01, 10.01] from this seed.
     Random { seed: u64 },
@@ -219,25 +224,56 @@ pub fn lambda_all(weights: &[f64], rows: &[f64]) -> f64 {
 }
 
 /// The starting model of [`fit`] for `data` (see the module documentation).
-/// `rng` is used by [`Init::Random`] only; pass the same generator across
-/// frames to continue its sequence.
-pub fn initial_model(data: &CueData<'_>, prior: &Prior<'_>, init: Init, rng: &mut SplitMix64) -> Model {
+///
+/// `window_share[k]` is the fraction of superpixel `k`'s pixels inside the
+/// safe window; with it `Init::Fixed` is the safe-window start (one M-step
+/// from those responsibilities), without it (or when no superpixel touches
+/// the window) the uniform start. `use_cue` selects the cues whose rates the
+/// start estimates. `rng` is used by [`Init::Random`] only; pass the same
+/// generator across frames to continue its sequence.
+pub fn initial_model(
+    data: &CueData<'_>,
+    prior: &Prior<'_>,
+    init: Init,
+    window_share: Option<&[f64]>,
+    use_cue: &[bool],
+    opts: &EmOptions,
+    rng: &mut SplitMix64,
+) -> Model {
     let lambda = match prior {
         Prior::Rows { rows, .. } => lambda_all(data.weights, rows),
         Prior::Fixed { .. } => 1.0,
     };
     let mut m = Model::flat(data.n_cues, lambda);
-    if let Init::Random { .. } = init {
-        let xmax = cue_maxima(data);
-        let (lo, hi) = RANDOM_RANGE;
-        let g_tilde = rng.uniform(lo, hi);
-        for (j, &xm) in xmax.iter().enumerate() {
-            let a1 = rng.uniform(lo, hi);
-            let a2 = rng.uniform(lo, hi);
-            if xm > 0.0 {
-                m.rates[j] = [a1 / xm, a2 / xm];
-                m.g[j] = g_tilde * xm;
+    match init {
+        Init::Random { .. } => {
+            let xmax = cue_maxima(data);
+            let (lo, hi) = RANDOM_RANGE;
+            let g_tilde = rng.uniform(lo, hi);
+            for (j, &xm) in xmax.iter().enumerate() {
+                let a1 = rng.uniform(lo, hi);
+                let a2 = rng.uniform(lo, hi);
+                if xm > 0.0 {
+                    m.rates[j] = [a1 / xm, a2 / xm];
+                    m.g[j] = g_tilde * xm;
+                }
             }
+        }
+        Init::Fixed => {
+            let Some(share) = window_share else { return m };
+            if share.len() != data.len() || data.validate().is_err() {
+                return m;
+            }
+            let r1: Vec<f64> = share.iter().map(|&s| if s.is_finite() { s.clamp(0.0, 1.0) } else { 0.0 }).collect();
+            let w1: f64 = r1.iter().zip(data.weights).map(|(r, w)| r * w).sum();
+            let w2: f64 = r1.iter().zip(data.weights).map(|(r, w)| (1.0 - r) * w).sum();
+            if w1 <= 0.0 || w2 <= 0.0 {
+                return m;
+            }
+            let gmax = cue_maxima(data);
+            let varies = informative_cues(data);
+            let active: Vec<bool> = (0..data.n_cues).map(|j| varies[j] && use_cue.get(j).copied().unwrap_or(false)).collect();
+            m = m_step(data, prior, &r1, &gmax, &active, opts, &m).model;
         }
     }
     m
@@ -339,45 +375,15 @@ pub fn fit(
             *r = probability(l);
         }
         // M-step.
-        let mut next = model.clone();
-        let mut largest_change: f64 = 0.0;
-        let (mut w1, mut w2) = (0.0, 0.0);
-        for k in 0..n {
-            w1 += ws.r1[k] * data.weights[k];
-            w2 += (1.0 - ws.r1[k]) * data.weights[k];
-        }
-        let active = report.active.clone();
-        for j in (0..data.n_cues).filter(|&j| active[j]) {
-            let g = gmax[j];
-            let (mut s1, mut s2) = (0.0, 0.0);
-            for k in 0..n {
-                let wx = data.weights[k] * data.at(k, j);
-                s1 += ws.r1[k] * wx;
-                s2 += (1.0 - ws.r1[k]) * wx;
-            }
-            let rho = [s1 / (w1 * g), s2 / (w2 * g)];
-            let decays = class_decays(rho, [w1 > 0.0, w2 > 0.0], opts);
-            for class in 0..2 {
-                let Some(d) = decays[class] else {
-                    report.note(Note::EmptyClass(class));
-                    continue;
-                };
-                // Decay u → paper-signed rate: α₁ = u/g, α₂ = −u/g.
-                let alpha = if class == 0 { d.u / g } else { -d.u / g };
-                let old = model.rates[j][class];
-                let scale = old.abs().max(1.0 / g);
-                largest_change = largest_change.max((alpha - old).abs() / scale);
-                next.rates[j][class] = alpha;
-                at_bound[j][class] = d.at_bound;
-            }
-            next.g[j] = g;
-        }
-        if let Prior::Rows { rows, .. } = prior {
-            let w: Vec<f64> = ws.r1.iter().zip(data.weights).map(|(r, w)| r * w).collect();
-            if let Some(l) = lambda_estimate(&w, rows) {
-                next.lambda = l;
+        let step = m_step(data, prior, &ws.r1, &gmax, &report.active, opts, &model);
+        for class in 0..2 {
+            if step.empty[class] {
+                report.note(Note::EmptyClass(class));
             }
         }
+        at_bound = step.at_bound;
+        let largest_change = step.largest_change;
+        let next = step.model;
         model = next;
         report.iterations = it;
         if largest_change <= opts.tol {
@@ -397,6 +403,60 @@ pub fn fit(
     }
     log_ratios(data, prior, &model, &report.active, &mut ws.log_ratio);
     Ok((model, report))
+}
+
+/// The result of one M-step.
+struct MStep {
+    model: Model,
+    /// Largest relative change of a rate (see the module documentation).
+    largest_change: f64,
+    at_bound: Vec<[bool; 2]>,
+    empty: [bool; 2],
+}
+
+/// One M-step from traversable responsibilities `r1` (eq. 7 and §2.4):
+/// `g_j = gmax[j]`, each class's rate from its weighted mean, λ from the
+/// traversable weight. Inactive cues and empty classes keep `model`'s
+/// values.
+fn m_step(data: &CueData<'_>, prior: &Prior<'_>, r1: &[f64], gmax: &[f64], active: &[bool], opts: &EmOptions, model: &Model) -> MStep {
+    let n = data.len();
+    let mut next = model.clone();
+    let mut largest_change: f64 = 0.0;
+    let mut at_bound = vec![[false; 2]; data.n_cues];
+    let (mut w1, mut w2) = (0.0, 0.0);
+    for k in 0..n {
+        w1 += r1[k] * data.weights[k];
+        w2 += (1.0 - r1[k]) * data.weights[k];
+    }
+    for j in (0..data.n_cues).filter(|&j| active[j]) {
+        let g = gmax[j];
+        let (mut s1, mut s2) = (0.0, 0.0);
+        for k in 0..n {
+            let wx = data.weights[k] * data.at(k, j);
+            s1 += r1[k] * wx;
+            s2 += (1.0 - r1[k]) * wx;
+        }
+        let rho = [s1 / (w1 * g), s2 / (w2 * g)];
+        let decays = class_decays(rho, [w1 > 0.0, w2 > 0.0], opts);
+        for (class, decay) in decays.iter().enumerate() {
+            let Some(d) = decay else { continue };
+            // Decay u → paper-signed rate: α₁ = u/g, α₂ = −u/g.
+            let alpha = if class == 0 { d.u / g } else { -d.u / g };
+            let old = model.rates[j][class];
+            let scale = old.abs().max(1.0 / g);
+            largest_change = largest_change.max((alpha - old).abs() / scale);
+            next.rates[j][class] = alpha;
+            at_bound[j][class] = d.at_bound;
+        }
+        next.g[j] = g;
+    }
+    if let Prior::Rows { rows, .. } = prior {
+        let w: Vec<f64> = r1.iter().zip(data.weights).map(|(r, w)| r * w).collect();
+        if let Some(l) = lambda_estimate(&w, rows) {
+            next.lambda = l;
+        }
+    }
+    MStep { model: next, largest_change, at_bound, empty: [w1 <= 0.0, w2 <= 0.0] }
 }
 
 /// Decays of the two classes from their mean fractions `rho` (class 2's is
@@ -472,7 +532,7 @@ mod tests {
         let x = vec![1.5, 0.0, 1.5, 0.0];
         let data = CueData { x: &x, n_cues: 2, weights: &w };
         let prior = Prior::Rows { rows: &rows, height: 20 };
-        let init = initial_model(&data, &prior, Init::Fixed, &mut SplitMix64::new(0));
+        let init = initial_model(&data, &prior, Init::Fixed, None, &[true; 2], &EmOptions::default(), &mut SplitMix64::new(0));
         let mut ws = EmWorkspace::new();
         let (_, rep) = fit(&data, &prior, &init, &[true, true], &EmOptions::default(), &mut ws).unwrap();
         assert_eq!(rep.iterations, 0);
@@ -492,7 +552,7 @@ mod tests {
         let rows = vec![2.0, 5.0, 8.0, 60.0, 70.0, 80.0];
         let data = CueData { x: &x, n_cues: 1, weights: &w };
         let prior = Prior::Rows { rows: &rows, height: 100 };
-        let init = initial_model(&data, &prior, Init::Fixed, &mut SplitMix64::new(0));
+        let init = initial_model(&data, &prior, Init::Fixed, None, &[true], &EmOptions::default(), &mut SplitMix64::new(0));
         let mut ws = EmWorkspace::new();
         let (m, rep) = fit(&data, &prior, &init, &[true], &EmOptions::default(), &mut ws).unwrap();
         assert!(rep.notes.contains(&Note::RateAtBound { cue: 0, class: 0 }), "{rep:?}");
@@ -510,7 +570,7 @@ mod tests {
         let prior = Prior::Rows { rows: &rows, height: 10 };
         let mut rng = SplitMix64::new(42);
         for _ in 0..50 {
-            let m = initial_model(&data, &prior, Init::Random { seed: 42 }, &mut rng);
+            let m = initial_model(&data, &prior, Init::Random { seed: 42 }, None, &[true], &EmOptions::default(), &mut rng);
             let (lo, hi) = RANDOM_RANGE;
             assert!(m.g[0] >= lo * 8.0 && m.g[0] < hi * 8.0);
             assert!(m.rates[0].iter().all(|&a| a * 8.0 >= lo && a * 8.0 < hi));

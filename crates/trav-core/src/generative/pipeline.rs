@@ -310,7 +310,11 @@ impl GenerativePipeline {
         let carried = if self.params.temporal { self.state.clone() } else { None };
         let (init, opts) = match carried {
             Some(m) => (m, EmOptions { max_iter: self.params.temporal_steps, ..self.params.em }),
-            None => (initial_model(&data, &prior, self.params.init, &mut self.rng), self.params.em),
+            None => {
+                let share: Vec<f64> = self.hists.window_overlap().iter().zip(&self.sizes).map(|(&o, &s)| if s > 0.0 { o as f64 / s } else { 0.0 }).collect();
+                let m = initial_model(&data, &prior, self.params.init, Some(&share), &self.params.cues, &self.params.em, &mut self.rng);
+                (m, self.params.em)
+            }
         };
         let (model, report) = fit(&data, &prior, &init, &self.params.cues, &opts, &mut self.em_ws)?;
         self.outcome = if report.notes.contains(&Note::NoSamples) {
