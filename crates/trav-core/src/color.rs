@@ -97,11 +97,12 @@ pub fn rgb_to_hue_degrees(r: u8, g: u8, b: u8) -> Option<f64> {
     Some(60.0 * sixths)
 }
 
-/// Luma `Y = 0.299 R + 0.587 G + 0.114 B` rounded to 8 bits, with OpenCV's
-/// fixed-point coefficients (`COLOR_RGB2GRAY` gives the same value).
+/// Luma `Y = 0.299 R + 0.587 G + 0.114 B` rounded to 8 bits (halves up),
+/// exactly: `(299 R + 587 G + 114 B + 500) / 1000`. OpenCV's
+/// `COLOR_RGB2GRAY` agrees to within 1 (it rounds fixed-point coefficients).
 #[inline]
 pub fn luma_u8(r: u8, g: u8, b: u8) -> u8 {
-    ((r as u32 * 4899 + g as u32 * 9617 + b as u32 * 1868 + (1 << 13)) >> 14) as u8
+    ((299 * r as u32 + 587 * g as u32 + 114 * b as u32 + 500) / 1000) as u8
 }
 
 /// Full-range YCbCr of ITU-R BT.601 (the JPEG convention) on the 0–255
@@ -278,8 +279,9 @@ mod tests {
     fn luma_and_ycbcr() {
         assert_eq!(luma_u8(255, 255, 255), 255);
         assert_eq!(luma_u8(0, 0, 0), 0);
-        // 0.299*100 + 0.587*150 + 0.114*200 = 140.75
+        // 0.299*100 + 0.587*150 + 0.114*200 = 140.75; 0.299*0 + 0.587*0 + 0.114*250 = 28.5
         assert_eq!(luma_u8(100, 150, 200), 141);
+        assert_eq!(luma_u8(0, 0, 250), 29);
         let [y, cb, cr] = rgb_to_ycbcr(128, 128, 128);
         assert!((y - 128.0).abs() < 1e-3 && (cb - 128.0).abs() < 1e-3 && (cr - 128.0).abs() < 1e-3);
     }
