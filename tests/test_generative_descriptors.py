@@ -102,17 +102,21 @@ def ref_bins(img: np.ndarray):
 
 
 def ref_histograms(bins: dict, labels: np.ndarray, n: int):
-    """L1-normalised per-label histograms from per-pixel bins (255 skipped,
-    negative labels skipped, empty histograms uniform)."""
+    """L1-normalised per-label histograms from per-pixel bins: 255 skipped
+    (for orientation: spread as 1/9 over every bin), negative labels skipped,
+    empty histograms uniform."""
     out = {}
+    lab = labels.ravel()
     for cue in CUES:
         nb = BINS[cue]
         b = bins[cue].ravel().astype(np.int64)
-        lab = labels.ravel()
         keep = (b != SKIP) & (lab >= 0)
         h = np.bincount(lab[keep] * nb + b[keep], minlength=n * nb).reshape(n, nb).astype(np.float64)
+        if cue == "gradient_orientation":
+            flat = np.bincount(lab[(b == SKIP) & (lab >= 0)], minlength=n).astype(np.float64)
+            h += flat[:, None] / nb
         tot = h.sum(1, keepdims=True)
-        out[cue] = np.where(tot > 0, h / np.maximum(tot, 1), 1.0 / nb)
+        out[cue] = np.where(tot > 0, h / np.maximum(tot, 1e-300), 1.0 / nb)
     return out
 
 
@@ -222,6 +226,19 @@ def test_lbp_bits_by_hand():
     assert travrs.descriptor_bins(luma)["lbp"][1, 1] == 1
 
 
+def test_flat_pixels_spread_over_orientation_bins():
+    """A superpixel with no gradient has the uniform orientation histogram;
+    one edge pixel among flat ones moves it only slightly."""
+    img = np.full((20, 30, 3), 90, np.uint8)
+    labels = np.zeros((20, 30), np.int32)
+    got = travrs.superpixel_histograms(img, labels)
+    np.testing.assert_allclose(got["superpixels"]["gradient_orientation"][0], np.full(9, 1 / 9))
+    assert travrs.traversability_cues(img, labels)[0, 4] == pytest.approx(0.0, abs=1e-12)
+    img[10, 15] = 200
+    h = travrs.superpixel_histograms(img, labels)["superpixels"]["gradient_orientation"][0]
+    assert np.abs(h - 1 / 9).max() < 0.05
+
+
 def test_grey_input_is_read_as_rgb(rng):
     g = rng.integers(0, 256, (20, 30), dtype=np.uint8)
     a = travrs.descriptor_bins(g)
@@ -253,7 +270,7 @@ def test_histograms_match_numpy_reference(kind, rng):
     n = labels.max() + 1
     ref = ref_histograms(bins, labels, n)
     for cue in CUES:
-        np.testing.assert_allclose(got["superpixels"][cue], ref[cue], rtol=0, atol=1e-15)
+        np.testing.assert_allclose(got["superpixels"][cue], ref[cue], rtol=0, atol=1e-14)
         np.testing.assert_allclose(got["superpixels"][cue].sum(1), 1.0, atol=1e-12)
     assert np.all(got["superpixels"]["lbp"][5] == 1 / 32)  # empty -> uniform
     np.testing.assert_array_equal(got["sizes"], np.bincount(labels[labels >= 0], minlength=n))
@@ -267,7 +284,7 @@ def test_histograms_match_numpy_reference(kind, rng):
     win = {c: bins[c][y : y + hh, x : x + ww] for c in CUES}
     ref_w = ref_histograms(win, np.zeros((hh, ww), np.int64), 1)
     for cue in CUES:
-        np.testing.assert_allclose(got["window"][cue], ref_w[cue][0], atol=1e-15)
+        np.testing.assert_allclose(got["window"][cue], ref_w[cue][0], atol=1e-14)
     inside = labels[y : y + hh, x : x + ww]
     np.testing.assert_array_equal(got["window_overlap"], np.bincount(inside[inside >= 0], minlength=n))
 
@@ -279,7 +296,7 @@ def test_histograms_with_a_custom_window(rng):
     bins = travrs.descriptor_bins(img)
     ref_w = ref_histograms({c: bins[c][:4, :10] for c in CUES}, np.zeros((4, 10), np.int64), 1)
     for cue in CUES:
-        np.testing.assert_allclose(got["window"][cue], ref_w[cue][0], atol=1e-15)
+        np.testing.assert_allclose(got["window"][cue], ref_w[cue][0], atol=1e-14)
 
 
 def test_histograms_on_reference_bins_are_close(shared_data, rng):

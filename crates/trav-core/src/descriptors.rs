@@ -8,7 +8,7 @@
 //!
 //! Every channel is first quantised per pixel ([`PixelBins`]); a histogram
 //! counts the bins of its pixels and is L1-normalised by its user
-//! ([`normalize`]). Scales are OpenCV's 8-bit ones (0–255).
+//! ([`Histograms::normalized_into`]). Scales are OpenCV's 8-bit ones (0–255).
 //!
 //! | cue | bins | per-pixel bin |
 //! |---|---|---|
@@ -16,7 +16,7 @@
 //! | saturation | 32 | `S >> 3`, `S = round(255 (max − min) / max)` |
 //! | illumination | 32 | `I = (Cb + Cr + 2 (a* + 128)) / 4` (BT.601 full-range Cb, Cr; CIELAB a* as 8-bit OpenCV stores it), min–max scaled over the image: `min(floor(32 (I − I_min) / (I_max − I_min)), 31)`, 0 for a constant image |
 //! | gradient magnitude | 32 | `M = |Gx| + |Gy|` of the 3×3 Scharr filter on `S` (edge pixels replicated), min–max scaled over the image like `I` (in exact integers) |
-//! | gradient orientation | 9 | `floor(θ / 40°)`, `θ = atan2(Gy, Gx)` in [0°, 360°) (x to the right, y down the rows), counted only where `M > 0` |
+//! | gradient orientation | 9 | `floor(θ / 40°)`, `θ = atan2(Gy, Gx)` in [0°, 360°) (x to the right, y down the rows); a pixel with `M = 0` has no direction and adds 1/9 to every bin |
 //! | LBP | 32 | `code >> 3`: 8 neighbours of the luma (edge pixels replicated), bit `k` set when centre ≥ neighbour `k` (the authors' convention), `k` = 0…7 from the top-left neighbour clockwise (top-left, top, top-right, right, bottom-right, bottom, bottom-left, left); the 256 codes folded into 32 bins of 8 consecutive codes |
 //!
 //! The authors normalise and invert the magnitude; inverting only reverses
@@ -387,19 +387,6 @@ fn min_max_u16(v: &[u16]) -> (u16, u16) {
         .reduce(|| (u16::MAX, 0), |a, b| (a.0.min(b.0), a.1.max(b.1)))
 }
 
-/// L1-normalises `counts` into `out`; an empty histogram becomes uniform.
-pub fn normalize(counts: &[u32], out: &mut [f64]) {
-    let total: u64 = counts.iter().map(|&c| c as u64).sum();
-    if total == 0 {
-        out.fill(1.0 / out.len() as f64);
-    } else {
-        let inv = 1.0 / total as f64;
-        for (o, &c) in out.iter_mut().zip(counts) {
-            *o = c as f64 * inv;
-        }
-    }
-}
-
 /// The six histograms (as counts) of every superpixel and of the safe
 /// window, with each superpixel's size and row statistics. Reusable.
 #[derive(Debug, Clone, Default)]
@@ -407,6 +394,7 @@ pub struct Histograms {
     n_regions: usize,
     height: usize,
     window: Vec<u32>,
+    window_area: u64,
     window_inside: Vec<u32>,
     total: Partial,
     partial: Vec<Partial>,
@@ -555,6 +543,7 @@ impl Histograms {
         }
         self.window.clear();
         self.window.resize(TOTAL_BINS, 0);
+        self.window_area = window.area() as u64;
         self.window_inside.clear();
         self.window_inside.resize(n_regions, 0);
         for y in window.y..window.y + window.height {
@@ -578,7 +567,50 @@ impl Histograms {
         self.n_regions
     }
 
-    /// The counts of `cue` in region `k`.
+    /// The histogram of `cue` in region `k` (or the safe window for
+    /// `None`) as integer weights whose L1-normalisation is the histogram of
+    /// the module documentation: the counts, except for orientation, where
+    /// each directed pixel weighs 9 and each direction-less one adds 1 to
+    /// every bin. Written into `out[..cue.bins()]`; returns the total.
+    pub fn weights_into(&self, k: Option<usize>, cue: Cue, out: &mut [u64]) -> u64 {
+        let (counts, pixels) = match k {
+            Some(k) => (self.region(k, cue), self.total.sizes[k] as u64),
+            None => (self.window(cue), self.window_area),
+        };
+        let out = &mut out[..cue.bins()];
+        if cue == Cue::GradientOrientation {
+            let directed: u64 = counts.iter().map(|&c| c as u64).sum();
+            let flat = pixels - directed;
+            for (o, &c) in out.iter_mut().zip(counts) {
+                *o = 9 * c as u64 + flat;
+            }
+            9 * pixels
+        } else {
+            for (o, &c) in out.iter_mut().zip(counts) {
+                *o = c as u64;
+            }
+            counts.iter().map(|&c| c as u64).sum()
+        }
+    }
+
+    /// The L1-normalised histogram of `cue` in region `k` (or the safe
+    /// window for `None`) into `out[..cue.bins()]`; uniform when empty.
+    pub fn normalized_into(&self, k: Option<usize>, cue: Cue, out: &mut [f64]) {
+        let mut w = [0u64; 32];
+        let total = self.weights_into(k, cue, &mut w);
+        let out = &mut out[..cue.bins()];
+        if total == 0 {
+            out.fill(1.0 / cue.bins() as f64);
+        } else {
+            let inv = 1.0 / total as f64;
+            for (o, &c) in out.iter_mut().zip(&w) {
+                *o = c as f64 * inv;
+            }
+        }
+    }
+
+    /// The counts of `cue` in region `k` (pixels it counts; see
+    /// [`Histograms::weights_into`] for the histogram).
     pub fn region(&self, k: usize, cue: Cue) -> &[u32] {
         &self.total.bins[k * STRIDE + cue.offset()..][..cue.bins()]
     }

@@ -16,7 +16,7 @@ use std::sync::OnceLock;
 
 use rayon::prelude::*;
 
-use crate::descriptors::{normalize, Cue, Histograms, N_CUES};
+use crate::descriptors::{Cue, Histograms, N_CUES};
 use crate::error::{Result, TravError};
 
 /// The floor of the authors: 1e-6.
@@ -61,9 +61,9 @@ pub fn g_statistic(s: &[f64], m: &[f64], floor: f64) -> Result<f64> {
 }
 
 /// `c ln c` for small counts.
-fn c_ln_c(c: u32) -> f64 {
+fn c_ln_c(c: u64) -> f64 {
     static LUT: OnceLock<Vec<f64>> = OnceLock::new();
-    let lut = LUT.get_or_init(|| (0..4096u32).map(|c| if c == 0 { 0.0 } else { c as f64 * (c as f64).ln() }).collect());
+    let lut = LUT.get_or_init(|| (0..4096u64).map(|c| if c == 0 { 0.0 } else { c as f64 * (c as f64).ln() }).collect());
     match lut.get(c as usize) {
         Some(&v) => v,
         None => c as f64 * (c as f64).ln(),
@@ -75,8 +75,9 @@ const PARALLEL_REGIONS: usize = 64;
 
 /// The traversability cues of every region: `X[k·6 + j] = G(h_j^{S_k} ‖ h_j^M)`
 /// (row-major, regions × the six cues of [`Cue::ALL`]), each histogram
-/// L1-normalised from its counts, an empty one uniform (see
-/// [`crate::descriptors`]). Writes into `out`, resized to fit.
+/// L1-normalised from its weights ([`Histograms::weights_into`]), an empty
+/// one uniform (see [`crate::descriptors`]). Writes into `out`, resized to
+/// fit.
 ///
 /// # Errors
 /// [`TravError::InvalidParameter`] for a bad floor.
@@ -86,17 +87,18 @@ pub fn cue_matrix(hists: &Histograms, floor: f64, out: &mut Vec<f64>) -> Result<
     // ln m̃ of the window, per cue.
     let mut ln_m: Vec<Vec<f64>> = Vec::with_capacity(N_CUES);
     for cue in Cue::ALL {
-        let mut m = vec![0.0; cue.bins()];
-        normalize(hists.window(cue), &mut m);
+        let mut m = vec![0.0f64; cue.bins()];
+        hists.normalized_into(None, cue, &mut m);
         ln_m.push(m.iter().map(|&v| v.max(floor).ln()).collect());
     }
     out.clear();
     out.resize(n * N_CUES, 0.0);
     let row = |k: usize, x: &mut [f64]| {
+        let mut counts = [0u64; 32];
         for (j, cue) in Cue::ALL.iter().enumerate() {
-            let counts = hists.region(k, *cue);
+            let total = hists.weights_into(Some(k), *cue, &mut counts);
+            let counts = &counts[..cue.bins()];
             let lm = &ln_m[j];
-            let total: u64 = counts.iter().map(|&c| c as u64).sum();
             let g = if total == 0 {
                 let b = cue.bins() as f64;
                 let ln_s = -(b.ln());

@@ -6,7 +6,7 @@ use numpy::IntoPyArray;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use trav_core::descriptors::{normalize, Cue, Histograms, PixelBins};
+use trav_core::descriptors::{Cue, Histograms, PixelBins};
 use trav_core::labels::count_labels;
 use trav_core::safe_window::Rect;
 
@@ -102,8 +102,9 @@ pub(crate) fn histograms(py: Python<'_>, image: &Bound<'_, PyAny>, labels: &Boun
 /// The six L1-normalised histograms of Table 1 for every superpixel and for
 /// the safe window (Sapienza & Camilleri §2.1), computed in one sweep.
 ///
-/// Bins are those of ``descriptor_bins``. A histogram without a counted
-/// pixel (a grey superpixel's hue, a flat one's orientation) is uniform.
+/// Bins are those of ``descriptor_bins``. A hue histogram without a counted
+/// pixel (a grey superpixel) is uniform; a pixel without gradient (bin 255
+/// of ``gradient_orientation``) adds 1/9 to every orientation bin.
 ///
 /// Args:
 ///     image: ``H×W×3`` uint8 RGB (or ``H×W`` grey).
@@ -141,12 +142,12 @@ fn superpixel_histograms<'py>(
         let mut m = Array2::<f64>::zeros((n, b));
         for (k, mut row) in m.rows_mut().into_iter().enumerate() {
             if let Some(s) = row.as_slice_mut() {
-                normalize(hs.region(k, cue), s);
+                hs.normalized_into(Some(k), cue, s);
             }
         }
         sp.set_item(cue.name(), m.into_pyarray(py))?;
         let mut wv = vec![0.0; b];
-        normalize(hs.window(cue), &mut wv);
+        hs.normalized_into(None, cue, &mut wv);
         win.set_item(cue.name(), Array1::from(wv).into_pyarray(py))?;
     }
     let d = PyDict::new(py);

@@ -33,8 +33,14 @@
 //!   and it never yields a uniform or reversed density.
 
 /// Largest magnitude of the decay `u = α g`: a class whose mean lies within
-/// `g / MAX_DECAY` of an end of `[0, g]`.
-pub const MAX_DECAY: f64 = 1e6;
+/// `g / MAX_DECAY` of an end of `[0, g]` (a point mass, for which the MLE is
+/// infinite) is given this decay. The bound is the cues' resolution: the
+/// G-statistic of an `N`-pixel histogram fluctuates by about `(B − 1)/N`
+/// (≥ 0.03 for `B = 32` bins and the largest superpixels of a 160×120 frame),
+/// while `g` is at most `2 ln(1/ε) ≈ 27.6`, so structure finer than `g/1000`
+/// is noise; an unbounded rate would instead make a superpixel that differs
+/// from the window by a rounding error certainly non-traversable.
+pub const MAX_DECAY: f64 = 1e3;
 
 /// Below this `|u|` the series forms are used.
 const SMALL: f64 = 1e-3;
@@ -228,7 +234,7 @@ mod tests {
 
     #[test]
     fn mle_inverts_the_mean() {
-        for &u in &[-2e5, -30.0, -2.0, -1e-4, 1e-4, 0.3, 2.0, 15.0, 900.0, 5e5] {
+        for &u in &[-950.0, -30.0, -2.0, -1e-4, 1e-4, 0.3, 2.0, 15.0, 400.0, 990.0] {
             let d = mle_decay(mean_fraction(u), true, true);
             assert!(!d.at_bound);
             assert!((d.u - u).abs() <= 1e-8 * u.abs().max(1.0), "{u} -> {}", d.u);

@@ -1,0 +1,327 @@
+"""travrs.GenerativeSegmenter: the fused pipeline against the separate
+kernels, defined results on bad input, video mode, and accuracy on the
+Static Traversability images (protocol "static")."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+import travrs
+from travrs.datasets import load_labelled
+
+HAS_FH = hasattr(travrs._core, "felzenszwalb")
+needs_fh = pytest.mark.skipif(not HAS_FH, reason="travrs.felzenszwalb is not in this build")
+
+
+def grid_labels(h, w, step=16):
+    bw = -(-w // step)
+    yy, xx = np.mgrid[0:h, 0:w]
+    return ((xx // step) + bw * (yy // step)).astype(np.int32)
+
+
+def scene(rng, h=120, w=160):
+    """A textured grey floor at the bottom, coloured walls above."""
+    img = np.empty((h, w, 3), np.uint8)
+    noise = rng.integers(0, 16, (h, w, 1))
+    floor = np.array([120, 118, 115]) + noise
+    img[:] = np.where(np.arange(w)[None, :, None] < w // 2, [200, 60, 40], [40, 90, 220]) + noise // 2
+    img[h // 2 :] = floor[h // 2 :]
+    truth = np.zeros((h, w), bool)
+    truth[h // 2 :] = True
+    return img.astype(np.uint8), truth
+
+
+def static_images(shared_data):
+    return list(load_labelled(shared_data / "static-traversability", "static"))
+
+
+# ----------------------------------------------------------------------------
+# API and consistency with the separate kernels
+# ----------------------------------------------------------------------------
+
+
+def test_defaults_are_the_papers():
+    p = travrs.GenerativeSegmenter().params
+    assert (p["superpixels"], p["sigma"], p["k"], p["min_size"], p["grey"]) == ("felzenszwalb", 0.5, 100.0, 100, False)
+    assert p["cues"] == travrs.CUES and p["safe_window"] is None
+    assert (p["init"], p["truncation"], p["obstacle_rate"], p["max_iter"]) == ("fixed", "mle", "free", 10)
+    assert p["temporal"] is False and p["post_filter"] is None
+    assert travrs.paper_safe_window(120, 160) == (53, 103, 53, 15)
+
+
+def test_result_fields_and_consistency(rng):
+    img, truth = scene(rng)
+    labels = grid_labels(*img.shape[:2])
+    r = travrs.GenerativeSegmenter().segment(img, labels=labels)
+    h, w = img.shape[:2]
+    n = labels.max() + 1
+    assert r.mask.shape == (h, w) and r.mask.dtype == bool
+    assert r.probability.shape == (h, w) and r.probability.dtype == np.float32
+    assert r.log_ratio.dtype == np.float32 and np.all(np.isfinite(r.log_ratio))
+    assert r.labels.dtype == np.int32 and r.cues.shape == (n, 6)
+    assert r.safe_window == travrs.paper_safe_window(h, w)
+    assert set(r.timings) >= {"superpixels", "descriptors", "cues", "em", "paint", "total"}
+    assert r.params["outcome"] == "fitted"
+    assert (r.mask == truth).mean() > 0.95
+    # painted maps are the per-superpixel values
+    np.testing.assert_array_equal(r.mask, r.log_ratio >= 0)
+    np.testing.assert_array_equal(r.log_ratio, r.superpixel_log_ratio.astype(np.float32)[labels])
+    np.testing.assert_allclose(r.probability, 1 / (1 + np.exp(-r.log_ratio.astype(np.float64))), rtol=1e-6, atol=1e-7)
+    # the fused pipeline equals the separate kernels
+    np.testing.assert_allclose(r.cues, travrs.traversability_cues(img, labels), rtol=1e-12)
+    hs = travrs.superpixel_histograms(img, labels)
+    fit = travrs.fit_generative_model(r.cues, hs["sizes"], hs["rows"], h, window_overlap=hs["window_overlap"])
+    np.testing.assert_allclose(fit["rates"], r.params["rates"], rtol=1e-12)
+    np.testing.assert_allclose(fit["log_ratio"], r.superpixel_log_ratio, rtol=1e-12)
+    lr = travrs.generative_log_ratio(r.cues, r.params["rates"], r.params["g_max"], hs["rows"], h, r.params["lambda"])
+    np.testing.assert_allclose(lr, r.superpixel_log_ratio, rtol=1e-9, atol=1e-9)
+
+
+def test_cue_subset(rng):
+    img, _ = scene(rng)
+    labels = grid_labels(*img.shape[:2])
+    r = travrs.GenerativeSegmenter(cues=["saturation", "lbp"]).segment(img, labels=labels)
+    assert r.params["active"] == ["saturation", "lbp"]
+    hs = travrs.superpixel_histograms(img, labels)
+    use = [c in ("saturation", "lbp") for c in travrs.CUES]
+    fit = travrs.fit_generative_model(r.cues, hs["sizes"], hs["rows"], 120, window_overlap=hs["window_overlap"], use_cues=use)
+    np.testing.assert_allclose(fit["log_ratio"], r.superpixel_log_ratio, rtol=1e-12)
+
+
+def test_post_filter_is_closing_then_median(rng):
+    img, _ = scene(rng)
+    img[30:34, 10:14] = 120  # a floor-like speck in the wall
+    labels = grid_labels(*img.shape[:2], step=4)
+    raw = travrs.GenerativeSegmenter().segment(img, labels=labels)
+    filt = travrs.GenerativeSegmenter(post_filter="morphology", post_filter_size=5).segment(img, labels=labels)
+    m = raw.mask.astype(np.uint8) * 255
+    ref = cv2.medianBlur(cv2.morphologyEx(m, cv2.MORPH_CLOSE, np.ones((5, 5), np.uint8), borderType=cv2.BORDER_REPLICATE), 5) > 127
+    np.testing.assert_array_equal(filt.mask, ref)
+    np.testing.assert_array_equal(filt.probability, raw.probability)
+
+
+def test_random_initialisation_is_reproducible(rng):
+    img, _ = scene(rng)
+    labels = grid_labels(*img.shape[:2])
+    a = travrs.GenerativeSegmenter(init="random", seed=9, max_iter=0)
+    b = travrs.GenerativeSegmenter(init="random", seed=9, max_iter=0)
+    ra1, ra2 = a.segment(img, labels=labels), a.segment(img, labels=labels)
+    rb1 = b.segment(img, labels=labels)
+    np.testing.assert_array_equal(ra1.params["rates"], rb1.params["rates"])
+    assert not np.array_equal(ra1.params["rates"], ra2.params["rates"])  # each frame draws anew
+    a.reset()
+    np.testing.assert_array_equal(a.segment(img, labels=labels).params["rates"], ra1.params["rates"])
+
+
+def test_thread_count_does_not_change_results(rng):
+    img, _ = scene(rng, 240, 320)
+    labels = grid_labels(240, 320, 12)
+    try:
+        travrs.set_num_threads(1)
+        a = travrs.GenerativeSegmenter().segment(img, labels=labels)
+        travrs.set_num_threads(2)
+        b = travrs.GenerativeSegmenter().segment(img, labels=labels)
+    finally:
+        travrs.set_num_threads(0)
+    np.testing.assert_array_equal(a.log_ratio, b.log_ratio)
+    np.testing.assert_array_equal(a.params["rates"], b.params["rates"])
+
+
+# ----------------------------------------------------------------------------
+# Video (temporal) mode
+# ----------------------------------------------------------------------------
+
+
+def test_temporal_mode_carries_parameters(rng):
+    img, _ = scene(rng)
+    labels = grid_labels(*img.shape[:2])
+    seg = travrs.GenerativeSegmenter(temporal=True)
+    assert seg.state is None
+    first = seg.segment(img, labels=labels)
+    assert first.params["iterations"] > 1
+    state = seg.state
+    assert state is not None
+    np.testing.assert_array_equal(state["rates"], first.params["rates"])
+    second = seg.segment(img, labels=labels)
+    assert second.params["iterations"] == 1
+    # one EM step from the carried model is exactly one step of the kernel
+    hs = travrs.superpixel_histograms(img, labels)
+    step = travrs.fit_generative_model(
+        second.cues, hs["sizes"], hs["rows"], 120, rates=state["rates"], g_max=state["g_max"], lam=state["lambda"], max_iter=1
+    )
+    np.testing.assert_allclose(step["rates"], second.params["rates"], rtol=1e-12)
+    seg.reset()
+    assert seg.state is None
+    assert seg.segment(img, labels=labels).params["iterations"] == first.params["iterations"]
+    three = travrs.GenerativeSegmenter(temporal=True, temporal_steps=3)
+    three.segment(img, labels=labels)
+    assert three.segment(img, labels=labels).params["iterations"] <= 3
+
+
+def test_temporal_mode_keeps_state_over_a_degenerate_frame(rng):
+    img, _ = scene(rng)
+    labels = grid_labels(*img.shape[:2])
+    seg = travrs.GenerativeSegmenter(temporal=True)
+    seg.segment(img, labels=labels)
+    before = seg.state
+    flat = np.full_like(img, 90)
+    r = seg.segment(flat, labels=labels)
+    assert r.params["outcome"] == "all_traversable"
+    np.testing.assert_array_equal(seg.state["rates"], before["rates"])
+
+
+# ----------------------------------------------------------------------------
+# Bad input: a clear error or a defined, documented result
+# ----------------------------------------------------------------------------
+
+
+def test_image_too_small_for_the_safe_window():
+    seg = travrs.GenerativeSegmenter()
+    for shape in [(2, 2, 3), (7, 50, 3), (50, 2, 3)]:
+        img = np.zeros(shape, np.uint8)
+        with pytest.raises(ValueError, match="safe window"):
+            seg.segment(img, labels=np.zeros(shape[:2], np.int32))
+    with pytest.raises(ValueError, match="rows"):
+        travrs.paper_safe_window(7, 50)
+
+
+def test_safe_window_outside_the_image(rng):
+    img, _ = scene(rng)
+    labels = grid_labels(*img.shape[:2])
+    for win in [(150, 100, 20, 10), (0, 115, 10, 10), (10, 10, 0, 5)]:
+        with pytest.raises(ValueError, match="safe_window"):
+            travrs.GenerativeSegmenter(safe_window=win).segment(img, labels=labels)
+
+
+def test_superpixel_free_image(rng):
+    img, _ = scene(rng)
+    r = travrs.GenerativeSegmenter().segment(img, labels=np.full(img.shape[:2], -1, np.int32))
+    assert r.params["outcome"] == "no_superpixels" and r.params["reasons"]
+    assert not r.mask.any() and np.all(r.probability == 0) and np.all(np.isfinite(r.log_ratio))
+    assert r.cues.shape == (0, 6)
+
+
+def test_all_cues_identical():
+    seg = travrs.GenerativeSegmenter()
+    img = np.full((120, 160, 3), 77, np.uint8)
+    for labels in [np.zeros((120, 160), np.int32), grid_labels(120, 160)]:
+        r = seg.segment(img, labels=labels)
+        assert r.params["outcome"] == "all_traversable"
+        assert any("traversable" in s for s in r.params["reasons"])
+        assert r.mask.all() and np.all(r.probability == 1) and np.all(np.isfinite(r.log_ratio))
+
+
+def test_rates_that_run_to_infinity(rng):
+    """Floor superpixels identical to the safe window (every cue 0): the
+    traversable rates' MLE is infinite; they stop at their bound, the reason
+    is reported, and the outputs stay finite. (The floor superpixels that
+    touch the noise above differ from the window in texture and, with the
+    traversable class a near point mass, are not traversable.)"""
+    img = rng.integers(0, 256, (120, 160, 3), dtype=np.uint8)
+    img[64:] = 120
+    labels = grid_labels(120, 160)
+    r = travrs.GenerativeSegmenter().segment(img, labels=labels)
+    assert any("bound" in s for s in r.params["reasons"])
+    assert np.all(np.isfinite(r.params["rates"])) and np.all(np.isfinite(r.log_ratio))
+    assert r.mask[80:].all() and r.mask[:64].mean() < 0.05
+
+
+def test_never_nan(rng):
+    seg = travrs.GenerativeSegmenter()
+    for _ in range(10):
+        h, w = rng.integers(8, 60, 2)
+        img = rng.integers(0, 256, (h, w, 3), dtype=np.uint8)
+        if rng.random() < 0.5:
+            img = cv2.GaussianBlur(img, (0, 0), 3)
+        labels = rng.integers(-1, rng.integers(1, 30), (h, w)).astype(np.int32)
+        r = seg.segment(img, labels=labels)
+        for a in (r.probability, r.log_ratio, r.cues, r.params["rates"], r.params["g_max"]):
+            assert not np.any(np.isnan(a))
+        assert np.all(np.isfinite(r.log_ratio)) and np.all((r.probability >= 0) & (r.probability <= 1))
+
+
+def test_bad_arguments(rng):
+    img, _ = scene(rng)
+    labels = grid_labels(*img.shape[:2])
+    seg = travrs.GenerativeSegmenter()
+    with pytest.raises(TypeError, match="image"):
+        seg.segment(img.astype(np.float64), labels=labels)
+    with pytest.raises(TypeError, match="labels"):
+        seg.segment(img, labels=labels.astype(np.float32))
+    with pytest.raises(ValueError, match="labels"):
+        seg.segment(img, labels=labels[:-1])
+    with pytest.raises(ValueError, match="labels"):
+        seg.segment(img, labels=np.full(labels.shape, labels.size, np.int32))
+    bad = [
+        dict(superpixels="watershed"),
+        dict(cues=["colour"]),
+        dict(cues=[]),
+        dict(max_iter=-1),
+        dict(tol=-1.0),
+        dict(temporal=True, temporal_steps=0),
+        dict(truncation="exact"),
+        dict(obstacle_rate="down"),
+        dict(init="zeros"),
+        dict(seed=-1),
+        dict(floor=0.0),
+        dict(post_filter="opening"),
+        dict(post_filter="morphology", post_filter_size=4),
+        dict(k=0.0),
+        dict(sigma=-1.0),
+        dict(superpixels="slic", n_segments=0),
+        dict(safe_window=(-1, 0, 5, 5)),
+    ]
+    for kw in bad:
+        name = next(iter(kw)) if next(iter(kw)) != "post_filter" or len(kw) == 1 else "post_filter_size"
+        if kw.get("temporal"):
+            name = "temporal_steps"
+        if kw.get("superpixels") == "slic":
+            name = "n_segments"
+        with pytest.raises(ValueError, match=name):
+            travrs.GenerativeSegmenter(**kw)
+
+
+# ----------------------------------------------------------------------------
+# Accuracy on the Static Traversability images and the initialisation
+# experiment (the paper's §3.1.2), with travrs's own superpixels
+# ----------------------------------------------------------------------------
+
+
+@needs_fh
+def test_static_accuracy(shared_data):
+    """Mean pixel accuracy on the 50 labelled images (protocol "static"); the
+    paper reports 91.62% (std 8.78%) on its 100."""
+    images = static_images(shared_data)
+    assert len(images) == 50
+    accs = {}
+    for name, kw in [("default (colour superpixels)", {}), ("grey superpixels (the authors')", dict(grey=True))]:
+        seg = travrs.GenerativeSegmenter(**kw)
+        a = np.array([(seg.segment(li.image).mask == li.positive).mean() for li in images])
+        accs[name] = a
+        print(f"\nstatic, {name}: mean {100 * a.mean():.2f}%, std {100 * a.std():.2f}%, worst {100 * a.min():.1f}%")
+    assert accs["default (colour superpixels)"].mean() >= 0.916
+
+
+@needs_fh
+def test_initialisation_experiment_is_stable(shared_data):
+    """§3.1.2: random initialisations (rates and g_max in [0.01, 10.01], at
+    most 10 iterations). The full experiment (100 draws per image) is in the
+    benchmark script; here 10 draws on 10 images: most images converge to at
+    most two distinct results, and the mean accuracy stays high."""
+    images = static_images(shared_data)[::5]
+    stable = 0
+    accs = []
+    for li in images:
+        seg = travrs.GenerativeSegmenter(init="random", seed=1)
+        labels = seg.superpixels(li.image)
+        masks = set()
+        for _ in range(10):
+            r = seg.segment(li.image, labels=labels)
+            masks.add(r.mask.tobytes())
+            accs.append((r.mask == li.positive).mean())
+        stable += len(masks) <= 2
+    print(f"\n{stable}/{len(images)} images converge to <= 2 results; mean accuracy {100 * np.mean(accs):.2f}%")
+    assert stable >= 5
+    assert np.mean(accs) > 0.8
