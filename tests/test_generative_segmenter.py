@@ -68,7 +68,9 @@ def test_result_fields_and_consistency(rng):
     # painted maps are the per-superpixel values
     np.testing.assert_array_equal(r.mask, r.log_ratio >= 0)
     np.testing.assert_array_equal(r.log_ratio, r.superpixel_log_ratio.astype(np.float32)[labels])
-    np.testing.assert_allclose(r.probability, 1 / (1 + np.exp(-r.log_ratio.astype(np.float64))), rtol=1e-6, atol=1e-7)
+    with np.errstate(over="ignore"):
+        expected = 1 / (1 + np.exp(-r.log_ratio.astype(np.float64)))
+    np.testing.assert_allclose(r.probability, expected, rtol=1e-6, atol=1e-7)
     # the fused pipeline equals the separate kernels
     np.testing.assert_allclose(r.cues, travrs.traversability_cues(img, labels), rtol=1e-12)
     hs = travrs.superpixel_histograms(img, labels)

@@ -424,9 +424,9 @@ fn m_step(data: &CueData<'_>, prior: &Prior<'_>, r1: &[f64], gmax: &[f64], activ
     let mut largest_change: f64 = 0.0;
     let mut at_bound = vec![[false; 2]; data.n_cues];
     let (mut w1, mut w2) = (0.0, 0.0);
-    for k in 0..n {
-        w1 += r1[k] * data.weights[k];
-        w2 += (1.0 - r1[k]) * data.weights[k];
+    for (&r, &w) in r1.iter().zip(data.weights) {
+        w1 += r * w;
+        w2 += (1.0 - r) * w;
     }
     for j in (0..data.n_cues).filter(|&j| active[j]) {
         let g = gmax[j];
