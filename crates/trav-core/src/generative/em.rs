@@ -419,7 +419,6 @@ struct MStep {
 /// traversable weight. Inactive cues and empty classes keep `model`'s
 /// values.
 fn m_step(data: &CueData<'_>, prior: &Prior<'_>, r1: &[f64], gmax: &[f64], active: &[bool], opts: &EmOptions, model: &Model) -> MStep {
-    let n = data.len();
     let mut next = model.clone();
     let mut largest_change: f64 = 0.0;
     let mut at_bound = vec![[false; 2]; data.n_cues];
@@ -431,10 +430,10 @@ fn m_step(data: &CueData<'_>, prior: &Prior<'_>, r1: &[f64], gmax: &[f64], activ
     for j in (0..data.n_cues).filter(|&j| active[j]) {
         let g = gmax[j];
         let (mut s1, mut s2) = (0.0, 0.0);
-        for k in 0..n {
-            let wx = data.weights[k] * data.at(k, j);
-            s1 += r1[k] * wx;
-            s2 += (1.0 - r1[k]) * wx;
+        for (k, (&r, &w)) in r1.iter().zip(data.weights).enumerate() {
+            let wx = w * data.at(k, j);
+            s1 += r * wx;
+            s2 += (1.0 - r) * wx;
         }
         let rho = [s1 / (w1 * g), s2 / (w2 * g)];
         let decays = class_decays(rho, [w1 > 0.0, w2 > 0.0], opts);
