@@ -119,9 +119,11 @@ class GenerativeSegmenter:
         n_segments, compactness: SLIC's parameters (400, 30).
         safe_window: ``(x, y, width, height)`` in pixels, or None for the
             paper's window of each frame's size.
-        init: ``"fixed"`` (uniform likelihoods, the first E-step is the row
-            prior's) or ``"random"`` (the paper's §3.1.2 draws in
-            [0.01, 10.01], from ``seed``; each frame draws anew).
+        init: ``"fixed"`` (default: the safe-window start, a first M-step
+            with the window's pixels as the traversable class), ``"uniform"``
+            (uniform likelihoods: the first E-step is the row prior's) or
+            ``"random"`` (the paper's §3.1.2 draws in [0.01, 10.01], from
+            ``seed``; each frame draws anew).
         seed: seed of the random initialisation.
         truncation: ``"mle"`` or ``"paper"``.
         obstacle_rate: ``"free"`` or ``"increasing"``.

@@ -37,8 +37,9 @@ pub fn obstacle_rate_arg(s: &str) -> PyResult<ObstacleRate> {
 pub fn init_arg(s: &str, seed: u64) -> PyResult<Init> {
     match s {
         "fixed" => Ok(Init::Fixed),
+        "uniform" => Ok(Init::Uniform),
         "random" => Ok(Init::Random { seed }),
-        _ => Err(PyValueError::new_err(format!("init: expected 'fixed' or 'random', got {s:?}"))),
+        _ => Err(PyValueError::new_err(format!("init: expected 'fixed', 'uniform' or 'random', got {s:?}"))),
     }
 }
 
@@ -163,11 +164,12 @@ fn report_dict<'py>(py: Python<'py>, model: &Model, report: &FitReport, names: &
 ///     prior: instead of ``rows``/``height``, fixed ``P(traversable)`` per
 ///         superpixel (not re-estimated).
 ///     use_cues: ``J`` flags, the cues entering the likelihood (default all).
-///     init: ``"fixed"`` or ``"random"``. Fixed with ``window_overlap``:
-///         the safe-window start, a first M-step with each superpixel's share
-///         of pixels inside the safe window as its traversable
-///         responsibility; without it, uniform likelihoods (the first E-step
-///         is the prior's, λ₀ = 1/C̄ over all superpixels). Random: rates and
+///     init: ``"fixed"``, ``"uniform"`` or ``"random"``. Fixed with
+///         ``window_overlap``: the safe-window start, a first M-step with
+///         each superpixel's share of pixels inside the safe window as its
+///         traversable responsibility; without it, the uniform start: uniform
+///         likelihoods (the first E-step is the prior's, λ₀ = 1/C̄ over all
+///         superpixels). Random: rates and
 ///         one g_max drawn uniformly in [0.01, 10.01] on each cue's scale
 ///         (the cue's maximum = 1), from ``seed`` (the paper's §3.1.2).
 ///     window_overlap: ``n`` pixels of each superpixel inside the safe window

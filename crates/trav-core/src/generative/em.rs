@@ -38,7 +38,8 @@
 //! rates, `g_max` and λ. Without the window's overlap (or when no superpixel
 //! touches it) `Init::Fixed` starts from uniform likelihoods, so that the
 //! first E-step sees the row prior alone, with `λ₀ = 1/C̄` over all
-//! superpixels (the M-step of λ with every responsibility ½). `Init::Random`
+//! superpixels (the M-step of λ with every responsibility ½); `Init::Uniform`
+//! always starts so. `Init::Random`
 //! draws, as the paper's §3.1.2 experiment does, every rate and one
 //! truncation point uniformly in [0.01, 10.01], on the scale of each cue's
 //! largest value (the paper's normalised cues, Fig. 4a): `α = ã / max_k x_jk`,
@@ -171,6 +172,8 @@ impl FitReport {
 pub enum Init {
     /// The safe-window start (uniform likelihoods without a window).
     Fixed,
+    /// Uniform likelihoods: the first E-step is the row prior's.
+    Uniform,
     /// The paper's random draws in [0.01, 10.01] from this seed.
     Random { seed: u64 },
 }
@@ -246,6 +249,7 @@ pub fn initial_model(
     };
     let mut m = Model::flat(data.n_cues, lambda);
     match init {
+        Init::Uniform => {}
         Init::Random { .. } => {
             let xmax = cue_maxima(data);
             let (lo, hi) = RANDOM_RANGE;

@@ -198,7 +198,7 @@ impl GenerativePipeline {
         params.validate()?;
         let seed = match params.init {
             Init::Random { seed } => seed,
-            Init::Fixed => 0,
+            Init::Fixed | Init::Uniform => 0,
         };
         Ok(Self {
             params,
