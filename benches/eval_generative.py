@@ -12,10 +12,13 @@ the vehicle's hood), all at 160×120 as in the paper. The paper reports 91.62%
 (std 8.78%) on its 100 static images.
 
 Initialisation experiment: every static image segmented from `--inits`
-random initialisations (rates and g_max drawn uniformly in [0.01, 10.01], at
-most 10 EM iterations); reported: the share of images whose results take at
-most two distinct values (paper: 89% "converged to 1-2 identical FPR-TPR
-values"), the mean accuracy and its spread.
+random initialisations (rates drawn uniformly in [0.01, 10.01] on each cue's
+scale, at most 10 EM iterations); reported: the share of images whose results
+take at most two distinct values (paper: 89% "converged to 1-2 identical
+FPR-TPR values"), the mean accuracy and its spread. Twice: as travrs does it
+(g_max is the data's maximum from the start, ``init="random"``), and
+literally, g_max drawn too (``g̃ · max x`` for the first E-step, through
+``fit_generative_model``).
 """
 
 from __future__ import annotations
@@ -78,36 +81,61 @@ def accuracy_table(d: Path) -> None:
         print(f"- {name}: " + ", ".join(f"{n} {100 * v:.1f}" for v, n in worst[name]))
 
 
+def init_runs(li, inits: int, seed: int, draw_g: bool):
+    """`inits` random starts on one image: (distinct masks, accuracies)."""
+    seg = travrs.GenerativeSegmenter(init="random", seed=seed)
+    labels = seg.superpixels(li.image)
+    results, accs = set(), []
+    if not draw_g:
+        for _ in range(inits):
+            m = seg.segment(li.image, labels=labels).mask
+            results.add(m.tobytes())
+            accs.append((m == li.positive).mean())
+        return results, accs
+    hs = travrs.superpixel_histograms(li.image, labels)
+    x = travrs.traversability_cues(li.image, labels)
+    h = li.image.shape[0]
+    lam0 = hs["sizes"].sum() / (hs["sizes"] * hs["rows"]).sum()
+    xmax = np.maximum(x.max(0), 1e-300)
+    rng = np.random.default_rng(seed)
+    for _ in range(inits):
+        rates = rng.uniform(0.01, 10.01, (6, 2)) / xmax[:, None]
+        g_max = rng.uniform(0.01, 10.01) * xmax
+        r = travrs.fit_generative_model(x, hs["sizes"], hs["rows"], h, rates=rates, g_max=g_max, lam=lam0, max_iter=10)
+        m = r["log_ratio"][labels] >= 0
+        results.add(m.tobytes())
+        accs.append((m == li.positive).mean())
+    return results, accs
+
+
 def init_experiment(d: Path, inits: int) -> None:
     static = list(load_labelled(d / "static-traversability", "static"))
-    n_distinct, mean_acc, spread = [], [], []
-    for i, li in enumerate(static):
-        seg = travrs.GenerativeSegmenter(init="random", seed=1000 + i)
-        labels = seg.superpixels(li.image)
-        results, accs = set(), []
-        for _ in range(inits):
-            r = seg.segment(li.image, labels=labels)
-            results.add(r.mask.tobytes())
-            accs.append((r.mask == li.positive).mean())
-        n_distinct.append(len(results))
-        mean_acc.append(np.mean(accs))
-        spread.append(np.std(accs))
-    n_distinct = np.array(n_distinct)
+    rows = []
+    for name, draw_g in [("travrs (g_max = data maximum)", False), ("literal (g_max drawn too)", True)]:
+        n_distinct, mean_acc, spread = [], [], []
+        for i, li in enumerate(static):
+            results, accs = init_runs(li, inits, 1000 + i, draw_g)
+            n_distinct.append(len(results))
+            mean_acc.append(np.mean(accs))
+            spread.append(np.std(accs))
+        n_distinct = np.array(n_distinct)
+        rows.append(
+            [
+                name,
+                f"{100 * np.mean(n_distinct <= 2):.0f}%",
+                f"{100 * np.mean(n_distinct == 1):.0f}%",
+                f"{np.median(n_distinct):g} / {n_distinct.max()}",
+                f"{100 * np.mean(mean_acc):.2f} ± {100 * np.std(mean_acc):.2f}",
+                f"{100 * np.mean(spread):.2f} / {100 * np.max(spread):.2f}",
+            ]
+        )
     fixed = accuracies(static)
     print(f"\n## Initialisation experiment: {inits} random initialisations per image, at most 10 iterations\n")
     print_table(
-        ["measure", "value"],
-        [
-            ["images with at most 2 distinct results", f"{100 * np.mean(n_distinct <= 2):.0f}% (paper: 89%)"],
-            ["images with a single result", f"{100 * np.mean(n_distinct == 1):.0f}%"],
-            ["distinct results per image (median, max)", f"{np.median(n_distinct):g}, {n_distinct.max()}"],
-            ["mean accuracy over all initialisations", f"{100 * np.mean(mean_acc):.2f}%"],
-            ["std of accuracy across images (per-image means)", f"{100 * np.std(mean_acc):.2f}%"],
-            ["mean within-image std across initialisations", f"{100 * np.mean(spread):.2f}%"],
-            ["largest within-image std", f"{100 * np.max(spread):.2f}%"],
-            ["fixed (safe-window) start, for comparison", f"{100 * fixed.mean():.2f}%"],
-        ],
+        ["random start", "images with <= 2 results (paper 89%)", "with 1 result", "results per image median / max", "accuracy % (mean of per-image means ± std)", "within-image std % mean / max"],
+        rows,
     )
+    print(f"\nFixed (safe-window) start, for comparison: {100 * fixed.mean():.2f} ± {100 * fixed.std():.2f}%")
 
 
 def main() -> None:

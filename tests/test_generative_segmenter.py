@@ -308,8 +308,8 @@ def test_static_accuracy(shared_data):
 
 @needs_fh
 def test_initialisation_experiment_is_stable(shared_data):
-    """§3.1.2: random initialisations (rates and g_max in [0.01, 10.01], at
-    most 10 iterations). The full experiment (100 draws per image) is in the
+    """§3.1.2: random initialisations (rates in [0.01, 10.01] on each cue's
+    scale, at most 10 iterations). The full experiment (100 draws per image) is in the
     benchmark script; here 10 draws on 10 images: most images converge to at
     most two distinct results, and the mean accuracy stays high."""
     images = static_images(shared_data)[::5]

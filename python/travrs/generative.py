@@ -122,8 +122,9 @@ class GenerativeSegmenter:
         init: ``"fixed"`` (default: the safe-window start, a first M-step
             with the window's pixels as the traversable class), ``"uniform"``
             (uniform likelihoods: the first E-step is the row prior's) or
-            ``"random"`` (the paper's §3.1.2 draws in [0.01, 10.01], from
-            ``seed``; each frame draws anew).
+            ``"random"`` (the paper's §3.1.2 draws of the rates in
+            [0.01, 10.01] on each cue's scale, from ``seed``; each frame
+            draws anew; g_max is always the data's maximum).
         seed: seed of the random initialisation.
         truncation: ``"mle"`` or ``"paper"``.
         obstacle_rate: ``"free"`` or ``"increasing"``.

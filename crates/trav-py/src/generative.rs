@@ -169,9 +169,10 @@ fn report_dict<'py>(py: Python<'py>, model: &Model, report: &FitReport, names: &
 ///         each superpixel's share of pixels inside the safe window as its
 ///         traversable responsibility; without it, the uniform start: uniform
 ///         likelihoods (the first E-step is the prior's, λ₀ = 1/C̄ over all
-///         superpixels). Random: rates and
-///         one g_max drawn uniformly in [0.01, 10.01] on each cue's scale
-///         (the cue's maximum = 1), from ``seed`` (the paper's §3.1.2).
+///         superpixels). Random: the rates drawn uniformly in [0.01, 10.01]
+///         on each cue's scale (the cue's maximum = 1), from ``seed`` (the
+///         paper's §3.1.2); g_max is the data's maximum (its MLE for any
+///         rates).
 ///     window_overlap: ``n`` pixels of each superpixel inside the safe window
 ///         (``superpixel_histograms(...)["window_overlap"]``).
 ///     rates, g_max, lam: an explicit starting model instead (all three;

@@ -39,13 +39,19 @@
 //! touches it) `Init::Fixed` starts from uniform likelihoods, so that the
 //! first E-step sees the row prior alone, with `λ₀ = 1/C̄` over all
 //! superpixels (the M-step of λ with every responsibility ½); `Init::Uniform`
-//! always starts so. `Init::Random`
-//! draws, as the paper's §3.1.2 experiment does, every rate and one
-//! truncation point uniformly in [0.01, 10.01], on the scale of each cue's
-//! largest value (the paper's normalised cues, Fig. 4a): `α = ã / max_k x_jk`,
-//! `g = g̃ · max_k x_jk`. A drawn `g` below the data is raised to
-//! `max_k x_jk` so that it bounds every cue; from the first M-step on `g`
-//! is the data's maximum. Drawn rates have the printed signs (`α > 0`).
+//! always starts so. `Init::Random` draws, as the paper's §3.1.2 experiment
+//! does, every rate uniformly in [0.01, 10.01], on the scale of each cue's
+//! largest value (the paper's normalised cues, Fig. 4a): `α = ã / max_k x_jk`.
+//! Drawn rates have the printed signs (`α > 0`). The paper draws `g_max` too;
+//! here `g_max` is always the data's maximum, from the first E-step on: that
+//! is its maximum-likelihood value whatever the rates and responsibilities,
+//! so the first M-step would set it anyway, and a drawn `g_max` above the
+//! data (the usual case with draws up to 10 times the largest cue) only
+//! squeezes the cues towards 0 for the first E-step, which then calls nearly
+//! everything traversable (measured in `docs/generative.md`). A `g_max`
+//! given explicitly to [`fit`] is used for the first E-step if it bounds the
+//! data (and raised to the data's maximum otherwise); from the first M-step
+//! on `g` is the data's maximum.
 
 use super::posterior::{log_ratios, probability, CueData, Prior};
 use super::prior::{lambda_estimate, MAX_LAMBDA, MIN_LAMBDA};
@@ -251,15 +257,15 @@ pub fn initial_model(
     match init {
         Init::Uniform => {}
         Init::Random { .. } => {
+            // Rates on each cue's scale (its maximum is 1); g_max is the
+            // data's maximum, see the module documentation.
             let xmax = cue_maxima(data);
             let (lo, hi) = RANDOM_RANGE;
-            let g_tilde = rng.uniform(lo, hi);
             for (j, &xm) in xmax.iter().enumerate() {
                 let a1 = rng.uniform(lo, hi);
                 let a2 = rng.uniform(lo, hi);
                 if xm > 0.0 {
                     m.rates[j] = [a1 / xm, a2 / xm];
-                    m.g[j] = g_tilde * xm;
                 }
             }
         }
@@ -575,7 +581,7 @@ mod tests {
         for _ in 0..50 {
             let m = initial_model(&data, &prior, Init::Random { seed: 42 }, None, &[true], &EmOptions::default(), &mut rng);
             let (lo, hi) = RANDOM_RANGE;
-            assert!(m.g[0] >= lo * 8.0 && m.g[0] < hi * 8.0);
+            assert_eq!(m.g[0], 0.0); // taken from the data by `fit`
             assert!(m.rates[0].iter().all(|&a| a * 8.0 >= lo && a * 8.0 < hi));
         }
         assert!((mean_fraction(0.0) - 0.5).abs() < 1e-15);
