@@ -307,7 +307,15 @@ impl GenerativePipeline {
     fn fit_frame(&mut self) -> Result<()> {
         let data = CueData { x: &self.cues, n_cues: N_CUES, weights: &self.sizes };
         let prior = Prior::Rows { rows: &self.rows, height: self.height };
-        let carried = if self.params.temporal { self.state.clone() } else { None };
+        // g_max is the frame's own (the carried rates are in cue units).
+        let carried = if self.params.temporal {
+            self.state.clone().map(|mut m| {
+                m.g.iter_mut().for_each(|g| *g = 0.0);
+                m
+            })
+        } else {
+            None
+        };
         let (init, opts) = match carried {
             Some(m) => (m, EmOptions { max_iter: self.params.temporal_steps, ..self.params.em }),
             None => {
