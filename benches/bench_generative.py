@@ -3,10 +3,10 @@
 Per frame: superpixels / descriptors / cues / EM / total, at 160×120 (the
 paper's size) and 640×480, single-image mode, timed side by side with
 ``skimage.segmentation.felzenszwalb`` alone on the same frame (the task's
-target: the whole pipeline at 160×120 in at most a tenth of that); then video
-(temporal) mode over the corridor sequence, decoded first, against single-image
-mode on the same frames. Medians of round-robin runs in one process; never a
-test.
+target: the whole pipeline at 160×120 in at most a tenth of that), in
+alternating blocks of calls; then video (temporal) mode over the corridor
+sequence, decoded first, against single-image mode on the same frames.
+Medians, in one process; never a test.
 
     python benches/bench_generative.py [--repeat 30] [--frames 2476]
 
@@ -27,7 +27,7 @@ import numpy as np
 from skimage.segmentation import felzenszwalb
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import data_dir, interleaved_times, print_table  # noqa: E402
+from common import data_dir, print_table  # noqa: E402
 
 import travrs  # noqa: E402
 
@@ -44,6 +44,21 @@ def decode(path: Path, limit: int) -> list:
         frames.append(np.ascontiguousarray(cv2.cvtColor(f, cv2.COLOR_BGR2RGB)))
     cap.release()
     return frames
+
+
+def block_times(fns, blocks: int, per_block: int = 5) -> list:
+    """Median seconds per call of each function, alternating by blocks of
+    calls (not call by call), so that thread-pool workers still spinning
+    after one library's call do not land in the other's timings."""
+    times = [[] for _ in fns]
+    for _ in range(blocks):
+        for i, f in enumerate(fns):
+            f()
+            for _ in range(per_block):
+                t = time.perf_counter()
+                f()
+                times[i].append(time.perf_counter() - t)
+    return [statistics.median(t) for t in times]
 
 
 def stage_medians(seg: travrs.GenerativeSegmenter, frames: list, repeat: int) -> dict:
@@ -64,7 +79,7 @@ def single_image(frames160: list, repeat: int) -> None:
         frames = frames160 if size == (160, 120) else [cv2.resize(f, size, interpolation=cv2.INTER_LINEAR) for f in frames160]
         seg = travrs.GenerativeSegmenter()
         f0 = frames[0]
-        whole, sk = interleaved_times([lambda: seg.segment(f0), lambda: felzenszwalb(f0, scale=100, sigma=0.5, min_size=100)], repeat=repeat)
+        whole, sk = block_times([lambda: seg.segment(f0), lambda: felzenszwalb(f0, scale=100, sigma=0.5, min_size=100)], blocks=repeat)
         st = stage_medians(seg, frames, max(1, repeat // len(frames)))
         its = statistics.median(seg.segment(f).params["iterations"] for f in frames)
         rows.append(
