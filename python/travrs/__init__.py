@@ -13,10 +13,11 @@ Images are NumPy arrays, ``H×W×3`` uint8 RGB (the NumPy/PIL convention).
 
 from __future__ import annotations
 
-from ._core import __version__, get_num_threads, set_num_threads
+from ._core import __version__, felzenszwalb, get_num_threads, set_num_threads
 
 __all__ = [
     "__version__",
+    "felzenszwalb",
     "get_num_threads",
     "set_num_threads",
 ]

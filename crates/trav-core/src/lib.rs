@@ -14,6 +14,7 @@
 
 pub mod color;
 pub mod error;
+pub mod gaussian;
 pub mod image;
 pub mod labels;
 pub mod superpixels;

@@ -10,6 +10,7 @@ use pyo3::prelude::*;
 mod arrays;
 #[allow(dead_code)]
 mod errors;
+mod felzenszwalb;
 mod pool;
 
 /// The compiled core of travrs.
@@ -17,5 +18,6 @@ mod pool;
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     pool::register(m)?;
+    felzenszwalb::register(m)?;
     Ok(())
 }

@@ -2,3 +2,7 @@
 //!
 //! Both methods return a row-major `height × width` label map, contiguous
 //! from 0 (see [`crate::labels`]).
+
+pub mod felzenszwalb;
+pub mod grid_graph;
+pub mod union_find;

@@ -1,0 +1,477 @@
+//! Felzenszwalb–Huttenlocher graph-based segmentation (IJCV 2004).
+//!
+//! The superpixels of the generative traversability model (Sapienza &
+//! Camilleri, §2.2: σ = 0.5, k = 100, min = 100 on 160×120 frames).
+//!
+//! # Algorithm as implemented
+//!
+//! 1. **Smoothing.** Each channel is smoothed with a Gaussian of standard
+//!    deviation σ ([`crate::gaussian`]: radius `floor(4σ + 0.5)`, `reflect`
+//!    borders, scipy's conventions; σ = 0 smooths nothing). With `grey`, or
+//!    a 1-channel image, the single channel is the luma
+//!    `Y = 0.299 R + 0.587 G + 0.114 B` (not rounded), smoothed.
+//! 2. **Graph.** The 8-neighbour grid graph; the weight of an edge is the
+//!    Euclidean distance of the smoothed RGB values (0–255 scale), or the
+//!    absolute difference of the smoothed luma, rounded to a multiple of
+//!    1/64 grey level ([`grid_graph`](super::grid_graph)).
+//! 3. **Order.** Edges by non-decreasing weight, ties by edge index
+//!    `4·(y·W + x) + d`, `d` = right, down-left, down, down-right (a stable
+//!    counting sort).
+//! 4. **Merging** (the paper's Algorithm 1). For each edge `(a, b)` of
+//!    weight `w` in that order, with `C1 ∋ a`, `C2 ∋ b`, `C1 ≠ C2`: merge
+//!    when `w ≤ min(Int(C1) + k/|C1|, Int(C2) + k/|C2|)`; `Int` of the union
+//!    is `w` (the largest weight of its minimum spanning tree, since edges
+//!    come in non-decreasing order).
+//! 5. **Minimum size.** The same sorted edges once more: merge the two
+//!    components of any edge when either has fewer than `min_size` pixels.
+//!    Afterwards no region is smaller than `min_size`, unless the whole
+//!    image is (then it is one region).
+//! 6. **Labels.** Regions numbered 0, 1, … in raster order of their first
+//!    pixel. Each region is 8-connected: it is a union of graph edges.
+//!
+//! The output is a pure function of the image and the parameters: the
+//! parallel steps (smoothing, weights) work row by row and the merging is
+//! sequential, so the number of threads never changes a label.
+
+use super::grid_graph::{Endpoints, GridGraph, WEIGHT_STEP};
+use super::union_find::DisjointSets;
+use crate::error::{require_positive, Result, TravError};
+use crate::gaussian::{self, GaussianKernel};
+use crate::image::ImageU8;
+
+/// Largest image handled: edge ids `4·(H·W)` must fit 32 bits.
+pub const MAX_PIXELS: usize = (u32::MAX / 4) as usize;
+
+/// Parameters of [`felzenszwalb`]; the defaults are the generative model's
+/// (σ = 0.5, k = 100, min = 100, colour).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FelzenszwalbParams {
+    /// Standard deviation of the Gaussian pre-smoothing, pixels; `0` smooths
+    /// nothing. Finite, in `[0, gaussian::MAX_SIGMA]`.
+    pub sigma: f64,
+    /// Scale of the threshold function `τ(C) = k / |C|`, in grey levels
+    /// (0–255 scale). Finite and > 0; larger gives larger regions.
+    pub k: f64,
+    /// Regions smaller than this are merged into a neighbour; 0 or 1
+    /// disables the pass.
+    pub min_size: usize,
+    /// Segment the luma instead of the colour (the generative model's
+    /// authors do); 1-channel images are always grey.
+    pub grey: bool,
+}
+
+impl Default for FelzenszwalbParams {
+    fn default() -> Self {
+        Self { sigma: 0.5, k: 100.0, min_size: 100, grey: false }
+    }
+}
+
+impl FelzenszwalbParams {
+    /// Checks every parameter.
+    ///
+    /// # Errors
+    /// [`TravError::InvalidParameter`] naming `sigma` or `k`.
+    pub fn validate(&self) -> Result<()> {
+        GaussianKernel::new(self.sigma)?;
+        require_positive("k", self.k)
+    }
+}
+
+/// Segments `image` into regions; returns the `H×W` row-major label map
+/// (labels contiguous from 0 in raster order of first appearance).
+///
+/// # Errors
+/// [`TravError::InvalidParameter`] for a bad parameter;
+/// [`TravError::InvalidShape`] for an image over [`MAX_PIXELS`].
+pub fn felzenszwalb(image: ImageU8<'_>, params: &FelzenszwalbParams) -> Result<Vec<i32>> {
+    let mut labels = vec![0; image.len()];
+    felzenszwalb_into(image, params, &mut labels)?;
+    Ok(labels)
+}
+
+/// [`felzenszwalb`] writing into a caller's buffer of `H·W` labels; returns
+/// the number of regions.
+///
+/// # Errors
+/// As [`felzenszwalb`], and [`TravError::InvalidShape`] when `labels` does
+/// not hold exactly `H·W` values.
+pub fn felzenszwalb_into(image: ImageU8<'_>, params: &FelzenszwalbParams, labels: &mut [i32]) -> Result<usize> {
+    Felzenszwalb::new(*params)?.segment_into(image, labels)
+}
+
+/// A Felzenszwalb segmenter that keeps its working buffers between images,
+/// for video: after the first frame of a size, segmenting allocates nothing.
+#[derive(Debug, Clone)]
+pub struct Felzenszwalb {
+    params: FelzenszwalbParams,
+    kernel: GaussianKernel,
+    planes: Vec<f32>,
+    tmp: Vec<f32>,
+    graph: GridGraph,
+    sets: DisjointSets,
+    /// Per root: `Int(C) + k/|C|`, in weight keys.
+    threshold: Vec<f32>,
+}
+
+impl Felzenszwalb {
+    /// A segmenter with validated parameters.
+    ///
+    /// # Errors
+    /// As [`FelzenszwalbParams::validate`].
+    pub fn new(params: FelzenszwalbParams) -> Result<Self> {
+        params.validate()?;
+        Ok(Self {
+            params,
+            kernel: GaussianKernel::new(params.sigma)?,
+            planes: Vec::new(),
+            tmp: Vec::new(),
+            graph: GridGraph::default(),
+            sets: DisjointSets::default(),
+            threshold: Vec::new(),
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &FelzenszwalbParams {
+        &self.params
+    }
+
+    /// Segments `image` into `labels` (`H·W` values); returns the number of
+    /// regions. See the [module documentation](self) for the algorithm.
+    ///
+    /// # Errors
+    /// [`TravError::InvalidShape`] when `labels` has the wrong length or the
+    /// image exceeds [`MAX_PIXELS`].
+    pub fn segment_into(&mut self, image: ImageU8<'_>, labels: &mut [i32]) -> Result<usize> {
+        let (h, w, n) = (image.height(), image.width(), image.len());
+        if n > MAX_PIXELS {
+            return Err(TravError::shape("image", format!("at most {MAX_PIXELS} pixels"), format!("{h}x{w}")));
+        }
+        if labels.len() != n {
+            return Err(TravError::shape("labels", format!("{n} values for {h}x{w}"), labels.len()));
+        }
+        let channels = self.fill_planes(image);
+        {
+            let planes: Vec<&[f32]> = self.planes.chunks(n).take(channels).collect();
+            self.graph.build(&planes, h, w);
+        }
+        self.sets.reset(n);
+        self.merge();
+        self.enforce_min_size();
+        Ok(self.sets.write_labels(labels))
+    }
+
+    /// Smoothed channel planes of `image`; returns how many (1 or 3).
+    fn fill_planes(&mut self, image: ImageU8<'_>) -> usize {
+        let (h, w, n) = (image.height(), image.width(), image.len());
+        let data = image.data();
+        let grey = self.params.grey || !image.is_rgb();
+        let channels = if grey { 1 } else { 3 };
+        self.planes.resize(channels * n, 0.0);
+        if !image.is_rgb() {
+            for (o, &v) in self.planes.iter_mut().zip(data) {
+                *o = v as f32;
+            }
+        } else if grey {
+            for (o, px) in self.planes.iter_mut().zip(data.chunks_exact(3)) {
+                *o = 0.299 * px[0] as f32 + 0.587 * px[1] as f32 + 0.114 * px[2] as f32;
+            }
+        } else {
+            let (r, rest) = self.planes.split_at_mut(n);
+            let (g, b) = rest.split_at_mut(n);
+            for (i, px) in data.chunks_exact(3).enumerate() {
+                r[i] = px[0] as f32;
+                g[i] = px[1] as f32;
+                b[i] = px[2] as f32;
+            }
+        }
+        for plane in self.planes.chunks_mut(n) {
+            gaussian::blur_in_place(plane, h, w, &self.kernel, &mut self.tmp);
+        }
+        channels
+    }
+
+    /// Algorithm 1 of the paper over the sorted edges.
+    fn merge(&mut self) {
+        // Thresholds in key units: w ≤ Int + k/|C|  ⇔  key ≤ Int_key + (k/step)/|C|.
+        let k = (self.params.k / WEIGHT_STEP as f64) as f32;
+        let n = self.sets.len();
+        self.threshold.clear();
+        self.threshold.resize(n, k);
+        let (graph, sets, thr) = (&self.graph, &mut self.sets, &mut self.threshold);
+        let ends = graph.endpoint_table();
+        for key in 0..=graph.max_key() {
+            let w = key as f32;
+            for &e in graph.bucket(key) {
+                let (a, b) = ends.of(e);
+                let (ra, rb) = (sets.find(a), sets.find(b));
+                if ra != rb && w <= thr[ra as usize] && w <= thr[rb as usize] {
+                    let r = sets.union_roots(ra, rb);
+                    thr[r as usize] = w + k / sets.root_size(r) as f32;
+                }
+            }
+        }
+    }
+
+    /// The minimum-size pass over the same sorted edges.
+    fn enforce_min_size(&mut self) {
+        let min = self.params.min_size.min(u32::MAX as usize) as u32;
+        if min <= 1 {
+            return;
+        }
+        let graph_width = self.graph.width();
+        let (graph, sets) = (&mut self.graph, &mut self.sets);
+        // An edge inside one component, or between two components that are
+        // both already large enough, can never cause a merge (components only
+        // grow): select the others, keeping their order.
+        sets.flatten();
+        let edges = graph.retain_sorted(|a, b| {
+            let (ra, rb) = (sets.flat_root(a), sets.flat_root(b));
+            ra != rb && (sets.root_size(ra) < min || sets.root_size(rb) < min)
+        });
+        let ends = Endpoints::new(graph_width);
+        for &e in edges {
+            let (a, b) = ends.of(e);
+            let (ra, rb) = (sets.find(a), sets.find(b));
+            if ra != rb && (sets.root_size(ra) < min || sets.root_size(rb) < min) {
+                sets.union_roots(ra, rb);
+            }
+        }
+    }
+}
+
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::labels::{check_label_map, Connectivity};
+
+    fn params(sigma: f64, k: f64, min_size: usize) -> FelzenszwalbParams {
+        FelzenszwalbParams { sigma, k, min_size, grey: false }
+    }
+
+    fn run(img: &[u8], h: usize, w: usize, c: usize, p: &FelzenszwalbParams) -> (Vec<i32>, usize) {
+        let image = ImageU8::new(img, h, w, c).unwrap();
+        let mut labels = vec![-1; h * w];
+        let n = felzenszwalb_into(image, p, &mut labels).unwrap();
+        (labels, n)
+    }
+
+    /// A textured test image: smooth gradients, blocks and hash noise.
+    fn texture(h: usize, w: usize, seed: u32) -> Vec<u8> {
+        let mut v = Vec::with_capacity(h * w * 3);
+        for y in 0..h {
+            for x in 0..w {
+                let hash = ((x as u32).wrapping_mul(73_856_093) ^ (y as u32).wrapping_mul(19_349_663) ^ seed)
+                    .wrapping_mul(2_654_435_761);
+                let block = (((x / 9) + (y / 7)) % 3) as u32 * 70;
+                for c in 0..3u32 {
+                    let noise = (hash >> (8 * c)) & 31;
+                    v.push(((block + noise + (x as u32 * (c + 1)) % 40) % 256) as u8);
+                }
+            }
+        }
+        v
+    }
+
+    /// Reference: the definition, written plainly. Edges in the paper's
+    /// order (sorted by quantised weight, then id), a union-find without
+    /// balancing, thresholds kept in f64 grey levels.
+    fn reference(img: &[u8], h: usize, w: usize, p: &FelzenszwalbParams) -> Vec<i32> {
+        let n = h * w;
+        let kernel = GaussianKernel::new(p.sigma).unwrap();
+        let mut planes: Vec<Vec<f32>> = (0..3).map(|c| (0..n).map(|i| img[3 * i + c] as f32).collect()).collect();
+        let mut tmp = Vec::new();
+        for pl in planes.iter_mut() {
+            gaussian::blur_in_place(pl, h, w, &kernel, &mut tmp);
+        }
+        let mut edges: Vec<(u32, usize, usize, usize)> = Vec::new(); // (key, id, a, b)
+        for y in 0..h {
+            for x in 0..w {
+                let nbrs = [(1isize, 0isize), (-1, 1), (0, 1), (1, 1)];
+                for (d, (dx, dy)) in nbrs.iter().enumerate() {
+                    let (nx, ny) = (x as isize + dx, y as isize + dy);
+                    if nx < 0 || ny < 0 || nx >= w as isize || ny >= h as isize {
+                        continue;
+                    }
+                    let (a, b) = (y * w + x, ny as usize * w + nx as usize);
+                    let s: f32 = planes.iter().map(|pl| (pl[b] - pl[a]) * (pl[b] - pl[a])).sum();
+                    let key = (s.sqrt() * 64.0 + 0.5) as u32;
+                    edges.push((key, 4 * a + d, a, b));
+                }
+            }
+        }
+        edges.sort();
+        let mut parent: Vec<usize> = (0..n).collect();
+        fn root(parent: &[usize], mut x: usize) -> usize {
+            while parent[x] != x {
+                x = parent[x];
+            }
+            x
+        }
+        let mut size = vec![1usize; n];
+        let mut int = vec![0f64; n];
+        for &(key, _, a, b) in &edges {
+            let wgt = key as f64 / 64.0;
+            let (ra, rb) = (root(&parent, a), root(&parent, b));
+            if ra != rb && wgt <= int[ra] + p.k / size[ra] as f64 && wgt <= int[rb] + p.k / size[rb] as f64 {
+                parent[rb] = ra;
+                size[ra] += size[rb];
+                int[ra] = wgt;
+            }
+        }
+        for &(_, _, a, b) in &edges {
+            let (ra, rb) = (root(&parent, a), root(&parent, b));
+            if ra != rb && (size[ra] < p.min_size || size[rb] < p.min_size) {
+                parent[rb] = ra;
+                size[ra] += size[rb];
+            }
+        }
+        let mut out: Vec<i32> = (0..n).map(|i| root(&parent, i) as i32).collect();
+        crate::labels::relabel_sequential(&mut out);
+        out
+    }
+
+    #[test]
+    fn two_flat_halves_hand_worked() {
+        // 20×20, left half 0, right half 200. Smoothing (σ = 0.5) makes
+        // columns 9 and 10 ramps (21.3 and 178.6): two 20-pixel strips that
+        // k/|C| cannot absorb, so the merge pass leaves 4 regions; the
+        // minimum-size pass then joins column 9 to the left (its cheapest
+        // edge, weight 21.2·√3 < the 157·√3 across) and column 10 to the right.
+        let (h, w) = (20, 20);
+        let mut img = vec![0u8; h * w * 3];
+        for y in 0..h {
+            for x in 10..w {
+                img[3 * (y * w + x)..3 * (y * w + x) + 3].fill(200);
+            }
+        }
+        let col = |labels: &[i32], x: usize| -> Vec<i32> { (0..h).map(|y| labels[y * w + x]).collect() };
+        let (labels, n) = run(&img, h, w, 3, &params(0.5, 100.0, 0));
+        assert_eq!(n, 4);
+        for (x, want) in [(0, 0), (8, 0), (9, 1), (10, 2), (11, 3), (19, 3)] {
+            assert_eq!(col(&labels, x), vec![want; h], "column {x}");
+        }
+        let (labels, n) = run(&img, h, w, 3, &params(0.5, 100.0, 100));
+        assert_eq!(n, 2);
+        for x in 0..w {
+            assert_eq!(col(&labels, x), vec![(x >= 10) as i32; h], "column {x}");
+        }
+        // Without smoothing there is no ramp: two regions straight away.
+        let (labels, n) = run(&img, h, w, 3, &params(0.0, 100.0, 0));
+        assert_eq!(n, 2);
+        assert_eq!(labels, (0..h * w).map(|i| (i % w >= 10) as i32).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn large_k_merges_everything_and_flat_image_is_one_region() {
+        let (h, w) = (23, 31);
+        let img = texture(h, w, 7);
+        let (labels, n) = run(&img, h, w, 3, &params(0.5, 1e9, 0));
+        assert_eq!(n, 1);
+        assert!(labels.iter().all(|&l| l == 0));
+        let flat = vec![90u8; h * w * 3];
+        assert_eq!(run(&flat, h, w, 3, &params(0.5, 1e-6, 0)).1, 1);
+    }
+
+    #[test]
+    fn matches_plain_reference_implementation() {
+        for (seed, &(h, w, sigma, k, min)) in
+            [(17usize, 23usize, 0.5, 100.0, 20usize), (30, 41, 0.8, 300.0, 50), (9, 64, 0.0, 20.0, 5), (40, 1, 0.5, 50.0, 3), (1, 37, 1.2, 80.0, 0)]
+                .iter()
+                .enumerate()
+        {
+            let img = texture(h, w, seed as u32);
+            let p = params(sigma, k, min);
+            let (got, n) = run(&img, h, w, 3, &p);
+            assert_eq!(got, reference(&img, h, w, &p), "{h}x{w} σ={sigma} k={k} min={min}");
+            assert_eq!(n, crate::labels::count_labels(&got));
+        }
+    }
+
+    #[test]
+    fn regions_are_connected_contiguous_and_large_enough() {
+        for &(h, w, min) in &[(60usize, 80usize, 100usize), (33, 47, 30), (120, 160, 100)] {
+            let img = texture(h, w, 3);
+            let (labels, n) = run(&img, h, w, 3, &params(0.5, 100.0, min));
+            assert_eq!(check_label_map(&labels, h, w, Connectivity::Eight).unwrap(), n);
+            let mut sizes = vec![0usize; n];
+            for &l in &labels {
+                sizes[l as usize] += 1;
+            }
+            assert!(n > 1, "{h}x{w}: the test image should give several regions");
+            assert!(sizes.iter().all(|&s| s >= min), "{h}x{w}: sizes {sizes:?}");
+        }
+        // An image smaller than min_size is one region.
+        let img = texture(5, 6, 1);
+        assert_eq!(run(&img, 5, 6, 3, &params(0.5, 1.0, 31)).1, 1);
+    }
+
+    #[test]
+    fn same_labels_whatever_the_thread_count() {
+        let (h, w) = (300, 410); // above the parallel thresholds
+        let img = texture(h, w, 11);
+        let p = FelzenszwalbParams::default();
+        let want = run(&img, h, w, 3, &p).0;
+        for threads in [1, 2, 3, 8] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let got = pool.install(|| run(&img, h, w, 3, &p).0);
+            assert_eq!(got, want, "{threads} threads");
+        }
+    }
+
+    #[test]
+    fn grey_mode_segments_the_luma() {
+        let (h, w) = (40, 50);
+        let rgb = texture(h, w, 5);
+        let luma: Vec<u8> = rgb
+            .chunks(3)
+            .map(|p| (0.299 * p[0] as f32 + 0.587 * p[1] as f32 + 0.114 * p[2] as f32).round() as u8)
+            .collect();
+        // Grey input equals RGB input whose three channels are that grey.
+        let grey3: Vec<u8> = luma.iter().flat_map(|&v| [v, v, v]).collect();
+        let p = FelzenszwalbParams { grey: true, k: 60.0, min_size: 10, ..Default::default() };
+        let a = run(&luma, h, w, 1, &p).0;
+        let b = run(&grey3, h, w, 3, &p).0;
+        assert_eq!(a, b);
+        // `grey` is implied for 1-channel input.
+        assert_eq!(run(&luma, h, w, 1, &FelzenszwalbParams { grey: false, ..p }).0, a);
+        // Colour mode on the grey3 image sees √3 times the difference.
+        let colour = run(&grey3, h, w, 3, &FelzenszwalbParams { grey: false, k: 60.0 * 3f64.sqrt(), ..p }).1;
+        assert!(colour > 1);
+    }
+
+    #[test]
+    fn segmenter_reuses_buffers_across_sizes() {
+        let p = FelzenszwalbParams::default();
+        let mut seg = Felzenszwalb::new(p).unwrap();
+        for &(h, w) in &[(120usize, 160usize), (30, 20), (120, 160), (1, 1), (64, 64)] {
+            let img = texture(h, w, (h * w) as u32);
+            let mut a = vec![0; h * w];
+            let n = seg.segment_into(ImageU8::new(&img, h, w, 3).unwrap(), &mut a).unwrap();
+            let b = felzenszwalb(ImageU8::new(&img, h, w, 3).unwrap(), &p).unwrap();
+            assert_eq!(a, b, "{h}x{w}");
+            assert_eq!(n, crate::labels::count_labels(&b));
+        }
+    }
+
+    #[test]
+    fn bad_parameters_and_buffers_are_errors() {
+        let img = vec![0u8; 12];
+        let image = ImageU8::new(&img, 2, 2, 3).unwrap();
+        for (p, name) in [
+            (params(-0.5, 100.0, 0), "sigma"),
+            (params(f64::NAN, 100.0, 0), "sigma"),
+            (params(f64::INFINITY, 100.0, 0), "sigma"),
+            (params(0.5, 0.0, 0), "k"),
+            (params(0.5, -1.0, 0), "k"),
+            (params(0.5, f64::NAN, 0), "k"),
+            (params(0.5, f64::INFINITY, 0), "k"),
+        ] {
+            let e = felzenszwalb(image, &p).unwrap_err();
+            assert!(e.to_string().starts_with(&format!("{name}: expected")), "{e}");
+        }
+        let e = felzenszwalb_into(image, &FelzenszwalbParams::default(), &mut [0; 3]).unwrap_err();
+        assert!(e.to_string().starts_with("labels: expected 4 values"), "{e}");
+    }
+}

@@ -1,0 +1,95 @@
+//! `travrs.felzenszwalb`: graph-based superpixels.
+
+use numpy::PyArray2;
+use pyo3::exceptions::{PyOverflowError, PyValueError};
+use pyo3::prelude::*;
+use trav_core::superpixels::felzenszwalb::{felzenszwalb as segment, FelzenszwalbParams};
+
+use crate::arrays;
+use crate::errors::IntoPyResult;
+use crate::pool;
+
+/// Felzenszwalb–Huttenlocher graph-based segmentation (IJCV 2004), the
+/// superpixels of the generative traversability model (§2.2: sigma=0.5,
+/// k=100, min_size=100).
+///
+/// Each channel is smoothed with a Gaussian of standard deviation ``sigma``
+/// (radius ``floor(4*sigma + 0.5)``, ``reflect`` borders as in
+/// ``scipy.ndimage``; ``sigma=0`` smooths nothing). On the 8-neighbour grid
+/// graph an edge weighs the Euclidean distance of the smoothed RGB values
+/// (0-255 scale, rounded to 1/64), or with ``grey=True`` (or an ``(H, W)``
+/// image) the absolute difference of the smoothed luma
+/// ``Y = 0.299 R + 0.587 G + 0.114 B``. In non-decreasing weight order (ties
+/// by edge index), components C1, C2 are merged when
+/// ``w <= min(Int(C1) + k/|C1|, Int(C2) + k/|C2|)`` (the paper's Algorithm 1);
+/// then, over the same order, any edge whose components are smaller than
+/// ``min_size`` merges them. The result is the same for any thread count.
+///
+/// Args:
+///     image: ``(H, W, 3)`` RGB or ``(H, W)`` grey ``uint8`` array.
+///         C-contiguous arrays are read in place; other layouts are copied
+///         once.
+///     sigma: pre-smoothing standard deviation in pixels, in ``[0, 100]``.
+///     k: threshold scale (the paper's k; scikit-image's ``scale``), in grey
+///         levels, > 0. Larger gives larger regions.
+///     min_size: minimum region size in pixels, >= 0 (0 and 1 disable the
+///         pass). An image smaller than ``min_size`` is one region.
+///     grey: segment the luma instead of the colour (the generative model's
+///         authors do).
+///
+/// Returns:
+///     ``(H, W)`` ``int32`` labels, contiguous from 0 in raster order of
+///     each region's first pixel; every region is 8-connected.
+///
+/// Raises:
+///     TypeError: ``image`` is not a ``uint8`` NumPy array.
+///     ValueError: a wrong shape, an empty image, or a parameter out of
+///         range (the message names it).
+#[pyfunction]
+#[pyo3(
+    signature = (image, sigma=0.5, k=100.0, min_size=MinSize(100), grey=false),
+    text_signature = "(image, sigma=0.5, k=100.0, min_size=100, grey=False)"
+)]
+fn felzenszwalb<'py>(
+    py: Python<'py>,
+    image: &Bound<'py, PyAny>,
+    sigma: f64,
+    k: f64,
+    min_size: MinSize,
+    grey: bool,
+) -> PyResult<Bound<'py, PyArray2<i32>>> {
+    let min_size = min_size.0;
+    let params = FelzenszwalbParams { sigma, k, min_size, grey };
+    params.validate().py()?;
+    let img = arrays::image_u8(image, "image", true)?;
+    let view = img.view()?;
+    let (h, w) = (img.height(), img.width());
+    let labels = py.detach(|| pool::install(|| segment(view, &params))).py()?;
+    arrays::array2_from_vec(py, (h, w), labels)
+}
+
+/// `min_size` as a count: a Python int in `[0, 2**63)`. Anything else
+/// integral but out of range is a `ValueError` naming the argument (not an
+/// `OverflowError` from the conversion); a non-integer is a `TypeError`.
+struct MinSize(usize);
+
+impl<'a, 'py> FromPyObject<'a, 'py> for MinSize {
+    type Error = PyErr;
+
+    fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        let bad = || {
+            let got = obj.repr().map(|r| r.to_string()).unwrap_or_else(|_| "?".into());
+            PyValueError::new_err(format!("min_size: expected an integer in [0, 2**63), got {got}"))
+        };
+        match obj.extract::<i64>() {
+            Ok(v) => usize::try_from(v).map(MinSize).map_err(|_| bad()),
+            Err(e) if e.is_instance_of::<PyOverflowError>(obj.py()) => Err(bad()),
+            Err(e) => Err(e),
+        }
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(felzenszwalb, m)?)?;
+    Ok(())
+}
