@@ -13,7 +13,7 @@
 //! 2. **Graph.** The 8-neighbour grid graph; the weight of an edge is the
 //!    Euclidean distance of the smoothed RGB values (0–255 scale), or the
 //!    absolute difference of the smoothed luma, rounded to a multiple of
-//!    1/64 grey level ([`grid_graph`](super::grid_graph)).
+//!    1/4096 grey level ([`grid_graph`](super::grid_graph)).
 //! 3. **Order.** Edges by non-decreasing weight, ties by edge index
 //!    `4·(y·W + x) + d`, `d` = right, down-left, down, down-right (a stable
 //!    counting sort).
@@ -33,7 +33,8 @@
 //! parallel steps (smoothing, weights) work row by row and the merging is
 //! sequential, so the number of threads never changes a label.
 
-use super::grid_graph::{Endpoints, GridGraph, WEIGHT_STEP};
+use super::edge_order::EdgeOrder;
+use super::grid_graph::{GridGraph, DIRECTIONS, MISSING, WEIGHT_STEP};
 use super::union_find::DisjointSets;
 use crate::error::{require_positive, Result, TravError};
 use crate::gaussian::{self, GaussianKernel};
@@ -111,6 +112,10 @@ pub struct Felzenszwalb {
     sets: DisjointSets,
     /// Per root: `Int(C) + k/|C|`, in weight keys.
     threshold: Vec<f32>,
+    /// Edges in visiting order.
+    order: EdgeOrder,
+    /// Edges the minimum-size pass may merge along, packed `key << 32 | id`.
+    candidates: Vec<u64>,
 }
 
 impl Felzenszwalb {
@@ -128,6 +133,8 @@ impl Felzenszwalb {
             graph: GridGraph::default(),
             sets: DisjointSets::default(),
             threshold: Vec::new(),
+            order: EdgeOrder::default(),
+            candidates: Vec::new(),
         })
     }
 
@@ -162,6 +169,7 @@ impl Felzenszwalb {
     }
 
     /// Smoothed channel planes of `image`; returns how many (1 or 3).
+    #[inline(never)]
     fn fill_planes(&mut self, image: ImageU8<'_>) -> usize {
         let (h, w, n) = (image.height(), image.width(), image.len());
         let data = image.data();
@@ -192,54 +200,74 @@ impl Felzenszwalb {
     }
 
     /// Algorithm 1 of the paper over the sorted edges.
+    #[inline(never)] // one call per image; keeps profiles readable
     fn merge(&mut self) {
         // Thresholds in key units: w ≤ Int + k/|C|  ⇔  key ≤ Int_key + (k/step)/|C|.
         let k = (self.params.k / WEIGHT_STEP as f64) as f32;
         let n = self.sets.len();
         self.threshold.clear();
         self.threshold.resize(n, k);
-        let (graph, sets, thr) = (&self.graph, &mut self.sets, &mut self.threshold);
+        let graph = &self.graph;
+        self.order.fill(graph, graph.edge_count(), graph.max_key(), graph.id_limit());
+        let (sets, thr) = (&mut self.sets, &mut self.threshold);
         let ends = graph.endpoint_table();
-        for key in 0..=graph.max_key() {
+        self.order.for_each(|key, e| {
+            let (a, b) = ends.of(e);
+            let (ra, rb) = (sets.find(a), sets.find(b));
+            // One branch instead of three: `&` evaluates all three tests.
             let w = key as f32;
-            for &e in graph.bucket(key) {
-                let (a, b) = ends.of(e);
-                let (ra, rb) = (sets.find(a), sets.find(b));
-                if ra != rb && w <= thr[ra as usize] && w <= thr[rb as usize] {
-                    let r = sets.union_roots(ra, rb);
-                    thr[r as usize] = w + k / sets.root_size(r) as f32;
-                }
+            if (ra != rb) & (w <= thr[ra as usize]) & (w <= thr[rb as usize]) {
+                let r = sets.union_roots(ra, rb);
+                thr[r as usize] = w + k / sets.root_size(r) as f32;
             }
-        }
+        });
     }
 
     /// The minimum-size pass over the same sorted edges.
+    #[inline(never)]
     fn enforce_min_size(&mut self) {
         let min = self.params.min_size.min(u32::MAX as usize) as u32;
         if min <= 1 {
             return;
         }
-        let graph_width = self.graph.width();
-        let (graph, sets) = (&mut self.graph, &mut self.sets);
+        let graph = &self.graph;
+        let sets = &mut self.sets;
         // An edge inside one component, or between two components that are
-        // both already large enough, can never cause a merge (components only
-        // grow): select the others, keeping their order.
+        // both already large enough, can never cause a merge (components
+        // only grow). Select the others in id order, which reads keys and
+        // flattened roots sequentially, then visit them in (key, id) order
+        // like the full list.
         sets.flatten();
-        let edges = graph.retain_sorted(|a, b| {
-            let (ra, rb) = (sets.flat_root(a), sets.flat_root(b));
-            ra != rb && (sets.root_size(ra) < min || sets.root_size(rb) < min)
-        });
-        let ends = Endpoints::new(graph_width);
-        for &e in edges {
-            let (a, b) = ends.of(e);
-            let (ra, rb) = (sets.find(a), sets.find(b));
-            if ra != rb && (sets.root_size(ra) < min || sets.root_size(rb) < min) {
-                sets.union_roots(ra, rb);
+        let small = |sets: &DisjointSets, r: u32| sets.root_size(r) < min;
+        let ends = graph.endpoint_table();
+        let cands = &mut self.candidates;
+        cands.clear();
+        for (p, keys) in graph.keys().chunks_exact(DIRECTIONS).enumerate() {
+            let rp = sets.flat_root(p as u32);
+            for (d, &key) in keys.iter().enumerate() {
+                if key == MISSING {
+                    continue;
+                }
+                let e = (DIRECTIONS * p + d) as u32;
+                let rq = sets.flat_root(ends.of(e).1);
+                if rp != rq && (small(sets, rp) || small(sets, rq)) {
+                    cands.push(((key as u64) << 32) | e as u64);
+                }
             }
         }
+        if cands.is_empty() {
+            return;
+        }
+        self.order.fill(&cands[..], cands.len(), graph.max_key(), graph.id_limit());
+        self.order.for_each(|_, e| {
+            let (a, b) = ends.of(e);
+            let (ra, rb) = (sets.find(a), sets.find(b));
+            if ra != rb && (small(sets, ra) || small(sets, rb)) {
+                sets.union_roots(ra, rb);
+            }
+        });
     }
 }
-
 
 #[cfg(test)]
 mod tests {
@@ -296,7 +324,7 @@ mod tests {
                     }
                     let (a, b) = (y * w + x, ny as usize * w + nx as usize);
                     let s: f32 = planes.iter().map(|pl| (pl[b] - pl[a]) * (pl[b] - pl[a])).sum();
-                    let key = (s.sqrt() * 64.0 + 0.5) as u32;
+                    let key = (s.sqrt() * 4096.0 + 0.5) as u32;
                     edges.push((key, 4 * a + d, a, b));
                 }
             }
@@ -312,7 +340,7 @@ mod tests {
         let mut size = vec![1usize; n];
         let mut int = vec![0f64; n];
         for &(key, _, a, b) in &edges {
-            let wgt = key as f64 / 64.0;
+            let wgt = key as f64 / 4096.0;
             let (ra, rb) = (root(&parent, a), root(&parent, b));
             if ra != rb && wgt <= int[ra] + p.k / size[ra] as f64 && wgt <= int[rb] + p.k / size[rb] as f64 {
                 parent[rb] = ra;

@@ -3,6 +3,7 @@
 //! Both methods return a row-major `height × width` label map, contiguous
 //! from 0 (see [`crate::labels`]).
 
+pub mod edge_order;
 pub mod felzenszwalb;
 pub mod grid_graph;
 pub mod union_find;

@@ -1,51 +1,68 @@
 //! Disjoint sets over pixel indices: union by size, path halving.
 //!
-//! The structure behind graph-based segmentation: each set is a region, its
-//! root stores the region's size. Roots are an implementation detail; the
-//! labels handed out by [`DisjointSets::write_labels`] depend only on the
-//! partition, never on which element became root.
+//! The structure behind graph-based segmentation: each set is a region. One
+//! `i32` per element: a parent index, or for a root its size, negated. One
+//! array keeps the working set small; random accesses to it dominate the
+//! segmentation of large images.
+//!
+//! Roots are an implementation detail: the labels handed out by
+//! [`DisjointSets::write_labels`] depend only on the partition.
 
 /// A partition of `0..n` into disjoint sets.
 #[derive(Debug, Clone, Default)]
 pub struct DisjointSets {
-    parent: Vec<u32>,
-    size: Vec<u32>,
+    node: Vec<i32>,
 }
 
 impl DisjointSets {
-    /// Resets to `n` singletons, reusing the buffers.
+    /// Resets to `n` singletons, reusing the buffer.
     ///
     /// # Panics
-    /// When `n` exceeds `u32::MAX` (callers check image sizes first).
+    /// When `n` exceeds `i32::MAX` (callers check image sizes first).
     pub fn reset(&mut self, n: usize) {
-        assert!(n <= u32::MAX as usize, "DisjointSets: {n} elements do not fit u32 indices");
-        self.parent.clear();
-        self.parent.extend(0..n as u32);
-        self.size.clear();
-        self.size.resize(n, 1);
+        assert!(n <= i32::MAX as usize, "DisjointSets: {n} elements do not fit i32 indices");
+        self.node.clear();
+        self.node.resize(n, -1);
     }
 
     /// Number of elements.
     pub fn len(&self) -> usize {
-        self.parent.len()
+        self.node.len()
     }
 
     /// True when there are no elements.
     pub fn is_empty(&self) -> bool {
-        self.parent.is_empty()
+        self.node.is_empty()
     }
 
     /// Root of the set holding `x`, halving the path on the way.
+    ///
+    /// Most elements are a root or a root's child: that case is decided
+    /// without a branch (branch mispredictions, not memory, dominate the
+    /// segmentation of small images).
     #[inline]
-    pub fn find(&mut self, mut x: u32) -> u32 {
+    pub fn find(&mut self, x: u32) -> u32 {
+        let p = self.node[x as usize];
+        let up = if p < 0 { x } else { p as u32 };
+        if self.node[up as usize] < 0 {
+            return up;
+        }
+        self.find_slow(up)
+    }
+
+    #[inline(never)]
+    fn find_slow(&mut self, mut x: u32) -> u32 {
         loop {
-            let p = self.parent[x as usize];
-            if p == x {
+            let p = self.node[x as usize];
+            if p < 0 {
                 return x;
             }
-            let gp = self.parent[p as usize];
-            self.parent[x as usize] = gp;
-            x = gp;
+            let gp = self.node[p as usize];
+            if gp < 0 {
+                return p as u32;
+            }
+            self.node[x as usize] = gp;
+            x = gp as u32;
         }
     }
 
@@ -53,51 +70,63 @@ impl DisjointSets {
     /// root, or `a` on equal sizes, becomes the root. Returns the new root.
     #[inline]
     pub fn union_roots(&mut self, a: u32, b: u32) -> u32 {
-        debug_assert!(a != b && self.parent[a as usize] == a && self.parent[b as usize] == b);
-        let (sa, sb) = (self.size[a as usize], self.size[b as usize]);
-        let (root, child) = if sa >= sb { (a, b) } else { (b, a) };
-        self.parent[child as usize] = root;
-        self.size[root as usize] = sa + sb;
+        let (na, nb) = (self.node[a as usize], self.node[b as usize]);
+        debug_assert!(a != b && na < 0 && nb < 0);
+        // Sizes are -na, -nb: the larger set has the smaller value.
+        let (root, child) = if na <= nb { (a, b) } else { (b, a) };
+        self.node[root as usize] = na + nb;
+        self.node[child as usize] = root as i32;
         root
     }
 
     /// Size of the set whose root is `root`.
     #[inline]
     pub fn root_size(&self, root: u32) -> u32 {
-        self.size[root as usize]
+        debug_assert!(self.node[root as usize] < 0);
+        self.node[root as usize].unsigned_abs()
     }
 
     /// Points every element straight at its root, so that
     /// [`DisjointSets::flat_root`] is one load.
     pub fn flatten(&mut self) {
-        for x in 0..self.parent.len() as u32 {
+        for x in 0..self.node.len() as u32 {
             let r = self.find(x);
-            self.parent[x as usize] = r;
+            if r != x {
+                self.node[x as usize] = r as i32;
+            }
         }
     }
 
     /// Root of `x` after [`DisjointSets::flatten`] (and no union since).
     #[inline]
     pub fn flat_root(&self, x: u32) -> u32 {
-        self.parent[x as usize]
+        let p = self.node[x as usize];
+        if p < 0 {
+            x
+        } else {
+            p as u32
+        }
     }
 
     /// Writes the label of every element to `out` (same length): sets are
     /// numbered 0, 1, … in order of their first element. Returns the number
-    /// of sets. Set sizes are consumed (their buffer numbers the roots), so
-    /// the structure must be [`reset`](DisjointSets::reset) before reuse.
+    /// of sets. The partition is consumed (its buffer numbers the roots):
+    /// [`reset`](DisjointSets::reset) before reuse.
     pub fn write_labels(&mut self, out: &mut [i32]) -> usize {
-        assert_eq!(out.len(), self.parent.len(), "label buffer length");
-        const UNSEEN: u32 = u32::MAX;
-        self.size.fill(UNSEEN);
-        let mut next = 0u32;
+        assert_eq!(out.len(), self.node.len(), "label buffer length");
         for (x, o) in out.iter_mut().enumerate() {
-            let r = self.find(x as u32) as usize;
-            if self.size[r] == UNSEEN {
-                self.size[r] = next;
+            *o = self.find(x as u32) as i32;
+        }
+        const UNSEEN: i32 = -1;
+        self.node.fill(UNSEEN);
+        let mut next = 0;
+        for o in out.iter_mut() {
+            let slot = &mut self.node[*o as usize];
+            if *slot == UNSEEN {
+                *slot = next;
                 next += 1;
             }
-            *o = self.size[r] as i32;
+            *o = *slot;
         }
         next as usize
     }
@@ -120,6 +149,7 @@ mod tests {
         assert_eq!(ds.find(5), ds.find(4));
         ds.flatten();
         assert_eq!(ds.flat_root(5), ds.flat_root(1));
+        assert_eq!(ds.flat_root(5), ds.find(4));
         let mut out = vec![0; 6];
         assert_eq!(ds.write_labels(&mut out), 4);
         // Sets {0}, {1,4,5}, {2}, {3} numbered by first element.
@@ -149,5 +179,19 @@ mod tests {
             }
         }
         assert_eq!(want.unwrap(), vec![0, 1, 2, 0, 3, 2, 4, 0, 2, 2]);
+    }
+
+    #[test]
+    fn long_chains_are_found_and_sized() {
+        let n = 1000;
+        let mut ds = DisjointSets::default();
+        ds.reset(n);
+        for i in 1..n as u32 {
+            let (a, b) = (ds.find(i - 1), ds.find(i));
+            ds.union_roots(b, a);
+        }
+        let r = ds.find(0);
+        assert_eq!(ds.root_size(r), n as u32);
+        assert!((0..n as u32).all(|i| ds.find(i) == r));
     }
 }
