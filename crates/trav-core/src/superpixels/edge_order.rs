@@ -8,15 +8,15 @@
 //! exactly (key, id) — a pure function of the input, whatever the threads.
 //!
 //! `s` is 6 (coarse buckets of 64 keys) unless the ids need more than 26
-//! bits, in which case `s` shrinks and buckets get finer; the order is the
-//! same either way.
+//! bits (images over 16.7 million pixels), in which case `s` is 0 and each
+//! bucket is one key; the order is the same either way.
 
 /// Most low key bits kept in an item.
 const MAX_SUB_BITS: u32 = 6;
 
 /// Buckets up to this size are finished by a comparison sort; larger ones
 /// by a counting sort on the low key bits.
-const SMALL_BUCKET: usize = 64;
+const SMALL_BUCKET: usize = 16;
 
 /// A source of `(key, id)` pairs, visited in increasing id order.
 pub trait EdgeSource {
@@ -38,9 +38,14 @@ impl EdgeSource for [u64] {
 pub struct EdgeOrder {
     /// `starts[c]..starts[c + 1]`: the items of coarse key `c`.
     starts: Vec<u32>,
+    /// The items; only the first `len` are in use (the buffer never
+    /// shrinks, so refilling it does not write it twice).
     items: Vec<u32>,
+    len: usize,
     scratch: Vec<u32>,
+    /// `s`: low key bits kept in an item (`MAX_SUB_BITS` or 0).
     sub_bits: u32,
+    /// `32 - s`: bits of the id in an item.
     id_bits: u32,
 }
 
@@ -52,8 +57,9 @@ impl EdgeOrder {
     /// When the source yields a different number of edges than `count`.
     #[inline(never)]
     pub fn fill<S: EdgeSource + ?Sized>(&mut self, source: &S, count: usize, max_key: u32, id_limit: u32) {
-        self.id_bits = u32::BITS - id_limit.saturating_sub(1).leading_zeros();
-        self.sub_bits = MAX_SUB_BITS.min(u32::BITS - self.id_bits);
+        let needed = u32::BITS - id_limit.saturating_sub(1).leading_zeros();
+        self.sub_bits = if needed <= 32 - MAX_SUB_BITS { MAX_SUB_BITS } else { 0 };
+        self.id_bits = 32 - self.sub_bits;
         let (s, id_bits) = (self.sub_bits, self.id_bits);
         let buckets = (max_key >> s) as usize + 1;
         let starts = &mut self.starts;
@@ -64,7 +70,10 @@ impl EdgeOrder {
             starts[c] += starts[c - 1];
         }
         assert_eq!(starts[buckets] as usize, count, "edge count");
-        self.items.resize(count, 0);
+        if self.items.len() < count {
+            self.items.resize(count, 0);
+        }
+        self.len = count;
         // Scatter in id order: each bucket's items come out id-ordered,
         // which the counting sort in `for_each` relies on for stability.
         let mut next = std::mem::take(&mut self.scratch);
@@ -85,54 +94,102 @@ impl EdgeOrder {
 
     /// Number of edges held.
     pub fn len(&self) -> usize {
-        self.items.len()
+        self.len
     }
 
     /// True when no edge is held.
     pub fn is_empty(&self) -> bool {
-        self.items.is_empty()
+        self.len == 0
     }
 
-    /// Calls `f(key, id)` for every edge in (key, id) order. Buckets are
-    /// sorted in place as they are visited, so the items are consumed
-    /// (call [`fill`](EdgeOrder::fill) again before another visit).
+    /// Number of coarse buckets; visit them in increasing order with
+    /// [`sorted_bucket`](EdgeOrder::sorted_bucket).
+    pub fn bucket_count(&self) -> usize {
+        self.starts.len().saturating_sub(1)
+    }
+
+    /// The edges of coarse bucket `c` in (key, id) order. The bucket is
+    /// sorted in place, so each bucket should be asked for once per
+    /// [`fill`](EdgeOrder::fill). Visiting buckets `0, 1, …` in turn visits
+    /// every edge in (key, id) order.
+    #[inline]
+    pub fn sorted_bucket(&mut self, c: usize) -> SortedBucket<'_> {
+        let (lo, hi) = (self.starts[c] as usize, self.starts[c + 1] as usize);
+        let s = self.sub_bits;
+        let bucket = &mut self.items[lo..hi];
+        let items: &[u32] = if s == 0 || bucket.len() <= SMALL_BUCKET {
+            bucket.sort_unstable(); // items are unique: same order as stable
+            bucket
+        } else {
+            counting_sort_sub(bucket, &mut self.scratch, 32 - s)
+        };
+        SortedBucket { items, base: (c as u32) << s, shift: (32 - s) & 31, sub_mask: (1u32 << s) - 1 }
+    }
+
+    /// Calls `f(key, id)` for every edge in (key, id) order (consumes the
+    /// order like [`sorted_bucket`](EdgeOrder::sorted_bucket)).
     pub fn for_each(&mut self, mut f: impl FnMut(u32, u32)) {
-        let (s, id_bits) = (self.sub_bits, self.id_bits);
-        let id_mask = if id_bits == 32 { u32::MAX } else { (1u32 << id_bits) - 1 };
-        let mut counts = [0u32; 1 << MAX_SUB_BITS];
-        for c in 0..self.starts.len().saturating_sub(1) {
-            let (lo, hi) = (self.starts[c] as usize, self.starts[c + 1] as usize);
-            let base = (c as u32) << s;
-            let bucket = &mut self.items[lo..hi];
-            let sorted: &[u32] = if bucket.len() <= SMALL_BUCKET || s == 0 {
-                bucket.sort_unstable(); // items are unique: same order as stable
-                bucket
-            } else {
-                // Counting sort on the low key bits, stable (ids ascending).
-                let counts = &mut counts[..1 << s];
-                counts.fill(0);
-                for &v in bucket.iter() {
-                    counts[(v >> id_bits) as usize] += 1;
-                }
-                let mut total = 0;
-                for c in counts.iter_mut() {
-                    let n = *c;
-                    *c = total;
-                    total += n;
-                }
-                self.scratch.resize(bucket.len(), 0);
-                for &v in bucket.iter() {
-                    let sub = (v >> id_bits) as usize;
-                    self.scratch[counts[sub] as usize] = v;
-                    counts[sub] += 1;
-                }
-                &self.scratch[..bucket.len()]
-            };
-            for &v in sorted {
-                let sub = if s == 0 { 0 } else { v >> id_bits };
-                f(base | sub, v & id_mask);
+        for c in 0..self.bucket_count() {
+            for (key, id) in self.sorted_bucket(c).iter() {
+                f(key, id);
             }
         }
+    }
+}
+
+/// Stable counting sort of a bucket's items on their top `32 - id_bits`
+/// bits (the low key bits) into `scratch`; returns the sorted items.
+#[inline(never)] // one call per large bucket; keeps the visiting loop small
+fn counting_sort_sub<'a>(bucket: &[u32], scratch: &'a mut Vec<u32>, id_bits: u32) -> &'a [u32] {
+    let mut counts = [0u32; 1 << MAX_SUB_BITS];
+    for &v in bucket {
+        counts[(v >> id_bits) as usize] += 1;
+    }
+    let mut total = 0;
+    for c in counts.iter_mut() {
+        let n = *c;
+        *c = total;
+        total += n;
+    }
+    if scratch.len() < bucket.len() {
+        scratch.resize(bucket.len(), 0);
+    }
+    let out = &mut scratch[..bucket.len()];
+    for &v in bucket {
+        let sub = (v >> id_bits) as usize;
+        out[counts[sub] as usize] = v;
+        counts[sub] += 1;
+    }
+    out
+}
+
+/// One coarse bucket of an [`EdgeOrder`], sorted.
+#[derive(Debug, Clone, Copy)]
+pub struct SortedBucket<'a> {
+    items: &'a [u32],
+    base: u32,
+    shift: u32,
+    sub_mask: u32,
+}
+
+impl<'a> SortedBucket<'a> {
+    /// `(key, id)` of the bucket's edges, in order.
+    #[inline]
+    pub fn iter(self) -> impl Iterator<Item = (u32, u32)> + 'a {
+        let Self { items, base, shift, sub_mask } = self;
+        // Item = sub << id_bits | id; with no sub bits the mask is 0.
+        let id_mask = !(sub_mask << shift);
+        items.iter().map(move |&v| (base | ((v >> shift) & sub_mask), v & id_mask))
+    }
+
+    /// Number of edges in the bucket.
+    pub fn len(&self) -> usize {
+        self.items.len()
+    }
+
+    /// True for an empty bucket.
+    pub fn is_empty(&self) -> bool {
+        self.items.is_empty()
     }
 }
 

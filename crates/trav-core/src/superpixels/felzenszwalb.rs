@@ -208,19 +208,22 @@ impl Felzenszwalb {
         self.threshold.clear();
         self.threshold.resize(n, k);
         let graph = &self.graph;
-        self.order.fill(graph, graph.edge_count(), graph.max_key(), graph.id_limit());
-        let (sets, thr) = (&mut self.sets, &mut self.threshold);
+        let order = &mut self.order;
+        order.fill(graph, graph.edge_count(), graph.max_key(), graph.id_limit());
+        let (mut sets, thr) = (self.sets.forest(), &mut self.threshold[..]);
         let ends = graph.endpoint_table();
-        self.order.for_each(|key, e| {
-            let (a, b) = ends.of(e);
-            let (ra, rb) = (sets.find(a), sets.find(b));
-            // One branch instead of three: `&` evaluates all three tests.
-            let w = key as f32;
-            if (ra != rb) & (w <= thr[ra as usize]) & (w <= thr[rb as usize]) {
-                let r = sets.union_roots(ra, rb);
-                thr[r as usize] = w + k / sets.root_size(r) as f32;
+        for c in 0..order.bucket_count() {
+            for (key, e) in order.sorted_bucket(c).iter() {
+                let (a, b) = ends.of(e);
+                let (ra, rb) = (sets.find(a), sets.find(b));
+                let w = key as f32;
+                // `&` rather than `&&`: one hard-to-predict branch, not three.
+                if (ra != rb) & (w <= thr[ra as usize]) & (w <= thr[rb as usize]) {
+                    let r = sets.union_roots(ra, rb);
+                    thr[r as usize] = w + k / sets.root_size(r) as f32;
+                }
             }
-        });
+        }
     }
 
     /// The minimum-size pass over the same sorted edges.
@@ -231,14 +234,14 @@ impl Felzenszwalb {
             return;
         }
         let graph = &self.graph;
-        let sets = &mut self.sets;
         // An edge inside one component, or between two components that are
         // both already large enough, can never cause a merge (components
         // only grow). Select the others in id order, which reads keys and
         // flattened roots sequentially, then visit them in (key, id) order
         // like the full list.
-        sets.flatten();
-        let small = |sets: &DisjointSets, r: u32| sets.root_size(r) < min;
+        self.sets.flatten();
+        let sets = &self.sets;
+        let small = |r: u32| sets.root_size(r) < min;
         let ends = graph.endpoint_table();
         let cands = &mut self.candidates;
         cands.clear();
@@ -250,7 +253,7 @@ impl Felzenszwalb {
                 }
                 let e = (DIRECTIONS * p + d) as u32;
                 let rq = sets.flat_root(ends.of(e).1);
-                if rp != rq && (small(sets, rp) || small(sets, rq)) {
+                if rp != rq && (small(rp) || small(rq)) {
                     cands.push(((key as u64) << 32) | e as u64);
                 }
             }
@@ -258,14 +261,18 @@ impl Felzenszwalb {
         if cands.is_empty() {
             return;
         }
-        self.order.fill(&cands[..], cands.len(), graph.max_key(), graph.id_limit());
-        self.order.for_each(|_, e| {
-            let (a, b) = ends.of(e);
-            let (ra, rb) = (sets.find(a), sets.find(b));
-            if ra != rb && (small(sets, ra) || small(sets, rb)) {
-                sets.union_roots(ra, rb);
+        let order = &mut self.order;
+        order.fill(&cands[..], cands.len(), graph.max_key(), graph.id_limit());
+        let mut sets = self.sets.forest();
+        for c in 0..order.bucket_count() {
+            for (_, e) in order.sorted_bucket(c).iter() {
+                let (a, b) = ends.of(e);
+                let (ra, rb) = (sets.find(a), sets.find(b));
+                if ra != rb && (sets.root_size(ra) < min || sets.root_size(rb) < min) {
+                    sets.union_roots(ra, rb);
+                }
             }
-        });
+        }
     }
 }
 

@@ -35,48 +35,23 @@ impl DisjointSets {
         self.node.is_empty()
     }
 
-    /// Root of the set holding `x`, halving the path on the way.
-    ///
-    /// Most elements are a root or a root's child: that case is decided
-    /// without a branch (branch mispredictions, not memory, dominate the
-    /// segmentation of small images).
+    /// The sets as a [`Forest`] over a plain slice, for hot loops (the
+    /// compiler keeps the slice in registers across stores to it).
+    #[inline]
+    pub fn forest(&mut self) -> Forest<'_> {
+        Forest { node: &mut self.node }
+    }
+
+    /// Root of the set holding `x` (see [`Forest::find`]).
     #[inline]
     pub fn find(&mut self, x: u32) -> u32 {
-        let p = self.node[x as usize];
-        let up = if p < 0 { x } else { p as u32 };
-        if self.node[up as usize] < 0 {
-            return up;
-        }
-        self.find_slow(up)
+        self.forest().find(x)
     }
 
-    #[inline(never)]
-    fn find_slow(&mut self, mut x: u32) -> u32 {
-        loop {
-            let p = self.node[x as usize];
-            if p < 0 {
-                return x;
-            }
-            let gp = self.node[p as usize];
-            if gp < 0 {
-                return p as u32;
-            }
-            self.node[x as usize] = gp;
-            x = gp as u32;
-        }
-    }
-
-    /// Merges the sets of roots `a` and `b` (distinct roots); the larger set's
-    /// root, or `a` on equal sizes, becomes the root. Returns the new root.
+    /// Merges two distinct roots (see [`Forest::union_roots`]).
     #[inline]
     pub fn union_roots(&mut self, a: u32, b: u32) -> u32 {
-        let (na, nb) = (self.node[a as usize], self.node[b as usize]);
-        debug_assert!(a != b && na < 0 && nb < 0);
-        // Sizes are -na, -nb: the larger set has the smaller value.
-        let (root, child) = if na <= nb { (a, b) } else { (b, a) };
-        self.node[root as usize] = na + nb;
-        self.node[child as usize] = root as i32;
-        root
+        self.forest().union_roots(a, b)
     }
 
     /// Size of the set whose root is `root`.
@@ -129,6 +104,75 @@ impl DisjointSets {
             *o = *slot;
         }
         next as usize
+    }
+}
+
+/// A mutable view of [`DisjointSets`] as a slice: one `i32` per element.
+#[derive(Debug)]
+pub struct Forest<'a> {
+    node: &'a mut [i32],
+}
+
+impl Forest<'_> {
+    /// Root of the set holding `x`, compressing the path on the way.
+    ///
+    /// Elements at depth 0, 1 or 2 — nearly all of them — are resolved with
+    /// conditional moves instead of branches, and `x` is pointed at the
+    /// result: branch mispredictions, more than memory, limit segmentation.
+    #[inline]
+    pub fn find(&mut self, x: u32) -> u32 {
+        let node = &mut *self.node;
+        let p = node[x as usize];
+        // All ones when x is a root, else zero (arithmetic shift of the sign).
+        let x_root = (p >> 31) as u32;
+        let up1 = (x & x_root) | (p as u32 & !x_root);
+        let q = node[up1 as usize];
+        let up1_root = (q >> 31) as u32;
+        let up2 = (up1 & up1_root) | (q as u32 & !up1_root);
+        // A root keeps its (negative) size; anything else points higher.
+        node[x as usize] = ((p as u32 & x_root) | (up2 & !x_root)) as i32;
+        if node[up2 as usize] < 0 {
+            up2
+        } else {
+            self.find_deep(up2)
+        }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn find_deep(&mut self, mut x: u32) -> u32 {
+        loop {
+            let p = self.node[x as usize];
+            if p < 0 {
+                return x;
+            }
+            let gp = self.node[p as usize];
+            if gp < 0 {
+                return p as u32;
+            }
+            self.node[x as usize] = gp;
+            x = gp as u32;
+        }
+    }
+
+    /// Merges the sets of roots `a` and `b` (distinct roots); the larger set's
+    /// root, or `a` on equal sizes, becomes the root. Returns the new root.
+    #[inline]
+    pub fn union_roots(&mut self, a: u32, b: u32) -> u32 {
+        let (na, nb) = (self.node[a as usize], self.node[b as usize]);
+        debug_assert!(a != b && na < 0 && nb < 0);
+        // Sizes are -na, -nb: the larger set has the smaller value.
+        let (root, child) = if na <= nb { (a, b) } else { (b, a) };
+        self.node[root as usize] = na + nb;
+        self.node[child as usize] = root as i32;
+        root
+    }
+
+    /// Size of the set whose root is `root`.
+    #[inline]
+    pub fn root_size(&self, root: u32) -> u32 {
+        debug_assert!(self.node[root as usize] < 0);
+        self.node[root as usize].unsigned_abs()
     }
 }
 
