@@ -3,7 +3,10 @@
 use numpy::PyArray2;
 use pyo3::exceptions::{PyOverflowError, PyValueError};
 use pyo3::prelude::*;
-use trav_core::superpixels::felzenszwalb::{felzenszwalb as segment, FelzenszwalbParams};
+use std::cell::RefCell;
+
+use trav_core::superpixels::felzenszwalb::{felzenszwalb_into, Felzenszwalb, FelzenszwalbParams};
+use trav_core::{ImageU8, Result as CoreResult};
 
 use crate::arrays;
 use crate::errors::IntoPyResult;
@@ -64,8 +67,44 @@ fn felzenszwalb<'py>(
     let img = arrays::image_u8(image, "image", true)?;
     let view = img.view()?;
     let (h, w) = (img.height(), img.width());
-    let labels = py.detach(|| pool::install(|| segment(view, &params))).py()?;
+    let labels = py
+        .detach(|| {
+            pool::install(|| {
+                let mut labels = vec![0i32; h * w];
+                segment_cached(view, &params, &mut labels).map(|_| labels)
+            })
+        })
+        .py()?;
     arrays::array2_from_vec(py, (h, w), labels)
+}
+
+/// Images up to this many pixels reuse a per-thread segmenter's buffers.
+const CACHE_MAX_PIXELS: usize = 1 << 20;
+
+thread_local! {
+    /// The working buffers of the last image (at most `CACHE_MAX_PIXELS`)
+    /// segmented on this thread: video frames then allocate nothing but
+    /// their output, and the kernel's buffers are not faulted in again.
+    static SEGMENTER: RefCell<Option<Felzenszwalb>> = const { RefCell::new(None) };
+}
+
+fn segment_cached(view: ImageU8<'_>, params: &FelzenszwalbParams, labels: &mut [i32]) -> CoreResult<usize> {
+    if view.len() > CACHE_MAX_PIXELS {
+        return felzenszwalb_into(view, params, labels);
+    }
+    SEGMENTER.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut slot) => {
+            let seg = match slot.as_mut() {
+                Some(seg) => {
+                    seg.set_params(*params)?;
+                    seg
+                }
+                None => slot.insert(Felzenszwalb::new(*params)?),
+            };
+            seg.segment_into(view, labels)
+        }
+        Err(_) => felzenszwalb_into(view, params, labels),
+    })
 }
 
 /// `min_size` as a count: a Python int in `[0, 2**63)`. Anything else

@@ -109,9 +109,8 @@ pub struct Felzenszwalb {
     planes: Vec<f32>,
     tmp: Vec<f32>,
     graph: GridGraph,
+    /// The regions; each root's value is `Int(C) + k/|C|` in weight keys.
     sets: DisjointSets,
-    /// Per root: `Int(C) + k/|C|`, in weight keys.
-    threshold: Vec<f32>,
     /// Edges in visiting order.
     order: EdgeOrder,
     /// Edges the minimum-size pass may merge along, packed `key << 32 | id`.
@@ -132,7 +131,6 @@ impl Felzenszwalb {
             tmp: Vec::new(),
             graph: GridGraph::default(),
             sets: DisjointSets::default(),
-            threshold: Vec::new(),
             order: EdgeOrder::default(),
             candidates: Vec::new(),
         })
@@ -141,6 +139,19 @@ impl Felzenszwalb {
     /// The parameters.
     pub fn params(&self) -> &FelzenszwalbParams {
         &self.params
+    }
+
+    /// Changes the parameters, keeping the buffers.
+    ///
+    /// # Errors
+    /// As [`FelzenszwalbParams::validate`]; the segmenter is unchanged then.
+    pub fn set_params(&mut self, params: FelzenszwalbParams) -> Result<()> {
+        if params != self.params {
+            params.validate()?;
+            self.kernel = GaussianKernel::new(params.sigma)?;
+            self.params = params;
+        }
+        Ok(())
     }
 
     /// Segments `image` into `labels` (`H·W` values); returns the number of
@@ -162,7 +173,6 @@ impl Felzenszwalb {
             let planes: Vec<&[f32]> = self.planes.chunks(n).take(channels).collect();
             self.graph.build(&planes, h, w);
         }
-        self.sets.reset(n);
         self.merge();
         self.enforce_min_size();
         Ok(self.sets.write_labels(labels))
@@ -203,14 +213,13 @@ impl Felzenszwalb {
     #[inline(never)] // one call per image; keeps profiles readable
     fn merge(&mut self) {
         // Thresholds in key units: w ≤ Int + k/|C|  ⇔  key ≤ Int_key + (k/step)/|C|.
+        // A singleton's threshold is Int = 0 plus k/1.
         let k = (self.params.k / WEIGHT_STEP as f64) as f32;
-        let n = self.sets.len();
-        self.threshold.clear();
-        self.threshold.resize(n, k);
         let graph = &self.graph;
+        self.sets.reset(graph.width() * graph.height(), k);
         let order = &mut self.order;
         order.fill(graph, graph.edge_count(), graph.max_key(), graph.id_limit());
-        let (mut sets, thr) = (self.sets.forest(), &mut self.threshold[..]);
+        let mut sets = self.sets.forest();
         let ends = graph.endpoint_table();
         for c in 0..order.bucket_count() {
             for (key, e) in order.sorted_bucket(c).iter() {
@@ -218,9 +227,9 @@ impl Felzenszwalb {
                 let (ra, rb) = (sets.find(a), sets.find(b));
                 let w = key as f32;
                 // `&` rather than `&&`: one hard-to-predict branch, not three.
-                if (ra != rb) & (w <= thr[ra as usize]) & (w <= thr[rb as usize]) {
+                if (ra != rb) & (w <= sets.value(ra)) & (w <= sets.value(rb)) {
                     let r = sets.union_roots(ra, rb);
-                    thr[r as usize] = w + k / sets.root_size(r) as f32;
+                    sets.set_value(r, w + k / sets.root_size(r) as f32);
                 }
             }
         }

@@ -1,28 +1,41 @@
-//! Disjoint sets over pixel indices: union by size, path halving.
+//! Disjoint sets over pixel indices: union by size, path compression, and
+//! one `f32` value per set.
 //!
-//! The structure behind graph-based segmentation: each set is a region. One
-//! `i32` per element: a parent index, or for a root its size, negated. One
-//! array keeps the working set small; random accesses to it dominate the
-//! segmentation of large images.
+//! The structure behind graph-based segmentation: each set is a region, its
+//! value the region's merge threshold. Each element is one 8-byte record:
+//! a link (a parent index, or for a root its size, negated) and the value
+//! (meaningful at roots). Keeping a root's value beside its link means the
+//! load that finds a root also brings its value: random accesses to this
+//! array dominate the segmentation of large images.
 //!
 //! Roots are an implementation detail: the labels handed out by
 //! [`DisjointSets::write_labels`] depend only on the partition.
 
-/// A partition of `0..n` into disjoint sets.
+/// One element: its link and, for a root, the set's value.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C, align(8))]
+pub struct Node {
+    /// Parent index (`>= 0`), or the set's size negated (root).
+    link: i32,
+    /// The set's value; meaningful at roots only.
+    value: f32,
+}
+
+/// A partition of `0..n` into disjoint sets, each with an `f32` value.
 #[derive(Debug, Clone, Default)]
 pub struct DisjointSets {
-    node: Vec<i32>,
+    node: Vec<Node>,
 }
 
 impl DisjointSets {
-    /// Resets to `n` singletons, reusing the buffer.
+    /// Resets to `n` singletons of value `value`, reusing the buffer.
     ///
     /// # Panics
     /// When `n` exceeds `i32::MAX` (callers check image sizes first).
-    pub fn reset(&mut self, n: usize) {
+    pub fn reset(&mut self, n: usize, value: f32) {
         assert!(n <= i32::MAX as usize, "DisjointSets: {n} elements do not fit i32 indices");
         self.node.clear();
-        self.node.resize(n, -1);
+        self.node.resize(n, Node { link: -1, value });
     }
 
     /// Number of elements.
@@ -57,8 +70,8 @@ impl DisjointSets {
     /// Size of the set whose root is `root`.
     #[inline]
     pub fn root_size(&self, root: u32) -> u32 {
-        debug_assert!(self.node[root as usize] < 0);
-        self.node[root as usize].unsigned_abs()
+        debug_assert!(self.node[root as usize].link < 0);
+        self.node[root as usize].link.unsigned_abs()
     }
 
     /// Points every element straight at its root, so that
@@ -67,7 +80,7 @@ impl DisjointSets {
         for x in 0..self.node.len() as u32 {
             let r = self.find(x);
             if r != x {
-                self.node[x as usize] = r as i32;
+                self.node[x as usize].link = r as i32;
             }
         }
     }
@@ -75,7 +88,7 @@ impl DisjointSets {
     /// Root of `x` after [`DisjointSets::flatten`] (and no union since).
     #[inline]
     pub fn flat_root(&self, x: u32) -> u32 {
-        let p = self.node[x as usize];
+        let p = self.node[x as usize].link;
         if p < 0 {
             x
         } else {
@@ -93,10 +106,12 @@ impl DisjointSets {
             *o = self.find(x as u32) as i32;
         }
         const UNSEEN: i32 = -1;
-        self.node.fill(UNSEEN);
+        for n in self.node.iter_mut() {
+            n.link = UNSEEN;
+        }
         let mut next = 0;
         for o in out.iter_mut() {
-            let slot = &mut self.node[*o as usize];
+            let slot = &mut self.node[*o as usize].link;
             if *slot == UNSEEN {
                 *slot = next;
                 next += 1;
@@ -107,31 +122,31 @@ impl DisjointSets {
     }
 }
 
-/// A mutable view of [`DisjointSets`] as a slice: one `i32` per element.
+/// A mutable view of [`DisjointSets`] as a slice of records.
 #[derive(Debug)]
 pub struct Forest<'a> {
-    node: &'a mut [i32],
+    node: &'a mut [Node],
 }
 
 impl Forest<'_> {
     /// Root of the set holding `x`, compressing the path on the way.
     ///
     /// Elements at depth 0, 1 or 2 — nearly all of them — are resolved with
-    /// conditional moves instead of branches, and `x` is pointed at the
-    /// result: branch mispredictions, more than memory, limit segmentation.
+    /// bit masks instead of branches, and `x` is pointed at the result:
+    /// branch mispredictions, as much as memory, limit segmentation.
     #[inline]
     pub fn find(&mut self, x: u32) -> u32 {
         let node = &mut *self.node;
-        let p = node[x as usize];
+        let p = node[x as usize].link;
         // All ones when x is a root, else zero (arithmetic shift of the sign).
         let x_root = (p >> 31) as u32;
         let up1 = (x & x_root) | (p as u32 & !x_root);
-        let q = node[up1 as usize];
+        let q = node[up1 as usize].link;
         let up1_root = (q >> 31) as u32;
         let up2 = (up1 & up1_root) | (q as u32 & !up1_root);
         // A root keeps its (negative) size; anything else points higher.
-        node[x as usize] = ((p as u32 & x_root) | (up2 & !x_root)) as i32;
-        if node[up2 as usize] < 0 {
+        node[x as usize].link = ((p as u32 & x_root) | (up2 & !x_root)) as i32;
+        if node[up2 as usize].link < 0 {
             up2
         } else {
             self.find_deep(up2)
@@ -142,37 +157,50 @@ impl Forest<'_> {
     #[inline(never)]
     fn find_deep(&mut self, mut x: u32) -> u32 {
         loop {
-            let p = self.node[x as usize];
+            let p = self.node[x as usize].link;
             if p < 0 {
                 return x;
             }
-            let gp = self.node[p as usize];
+            let gp = self.node[p as usize].link;
             if gp < 0 {
                 return p as u32;
             }
-            self.node[x as usize] = gp;
+            self.node[x as usize].link = gp;
             x = gp as u32;
         }
     }
 
     /// Merges the sets of roots `a` and `b` (distinct roots); the larger set's
-    /// root, or `a` on equal sizes, becomes the root. Returns the new root.
+    /// root, or `a` on equal sizes, becomes the root. Returns the new root,
+    /// whose value is left as it was (the caller sets it).
     #[inline]
     pub fn union_roots(&mut self, a: u32, b: u32) -> u32 {
-        let (na, nb) = (self.node[a as usize], self.node[b as usize]);
+        let (na, nb) = (self.node[a as usize].link, self.node[b as usize].link);
         debug_assert!(a != b && na < 0 && nb < 0);
-        // Sizes are -na, -nb: the larger set has the smaller value.
+        // Sizes are -na, -nb: the larger set has the smaller link.
         let (root, child) = if na <= nb { (a, b) } else { (b, a) };
-        self.node[root as usize] = na + nb;
-        self.node[child as usize] = root as i32;
+        self.node[root as usize].link = na + nb;
+        self.node[child as usize].link = root as i32;
         root
     }
 
     /// Size of the set whose root is `root`.
     #[inline]
     pub fn root_size(&self, root: u32) -> u32 {
-        debug_assert!(self.node[root as usize] < 0);
-        self.node[root as usize].unsigned_abs()
+        debug_assert!(self.node[root as usize].link < 0);
+        self.node[root as usize].link.unsigned_abs()
+    }
+
+    /// Value of the set whose root is `root`.
+    #[inline]
+    pub fn value(&self, root: u32) -> f32 {
+        self.node[root as usize].value
+    }
+
+    /// Sets the value of the set whose root is `root`.
+    #[inline]
+    pub fn set_value(&mut self, root: u32, value: f32) {
+        self.node[root as usize].value = value;
     }
 }
 
@@ -181,16 +209,21 @@ mod tests {
     use super::*;
 
     #[test]
-    fn unions_and_labels() {
+    fn unions_values_and_labels() {
         let mut ds = DisjointSets::default();
-        ds.reset(6);
+        ds.reset(6, 0.5);
         let (a, b) = (ds.find(4), ds.find(1));
         let r = ds.union_roots(a, b);
         assert_eq!(ds.root_size(r), 2);
+        ds.forest().set_value(r, 7.0);
         let (a, b) = (ds.find(5), ds.find(1));
         let r = ds.union_roots(a, b);
         assert_eq!(ds.root_size(r), 3);
         assert_eq!(ds.find(5), ds.find(4));
+        // The larger set's root stays root, with its value.
+        let (r5, r0) = (ds.find(5), ds.find(0));
+        assert_eq!(ds.forest().value(r5), 7.0);
+        assert_eq!(ds.forest().value(r0), 0.5);
         ds.flatten();
         assert_eq!(ds.flat_root(5), ds.flat_root(1));
         assert_eq!(ds.flat_root(5), ds.find(4));
@@ -206,7 +239,7 @@ mod tests {
         let mut want = None;
         for rot in 0..pairs.len() {
             let mut ds = DisjointSets::default();
-            ds.reset(10);
+            ds.reset(10, 0.0);
             for i in 0..pairs.len() {
                 let (x, y) = pairs[(i + rot) % pairs.len()];
                 let (a, b) = (ds.find(y), ds.find(x));
@@ -227,9 +260,10 @@ mod tests {
 
     #[test]
     fn long_chains_are_found_and_sized() {
+        // A thousand unions: every element still finds the one root.
         let n = 1000;
         let mut ds = DisjointSets::default();
-        ds.reset(n);
+        ds.reset(n, 0.0);
         for i in 1..n as u32 {
             let (a, b) = (ds.find(i - 1), ds.find(i));
             ds.union_roots(b, a);
