@@ -187,6 +187,12 @@ impl<'a> SortedBucket<'a> {
         self.items.len()
     }
 
+    /// Id of the `i`-th edge of the bucket.
+    #[inline]
+    pub fn id_at(&self, i: usize) -> u32 {
+        self.items[i] & !(self.sub_mask << self.shift)
+    }
+
     /// True for an empty bucket.
     pub fn is_empty(&self) -> bool {
         self.items.is_empty()

@@ -221,8 +221,24 @@ impl Felzenszwalb {
         order.fill(graph, graph.edge_count(), graph.max_key(), graph.id_limit());
         let mut sets = self.sets.forest();
         let ends = graph.endpoint_table();
+        // Two-stage prefetch: the pixels' records FAR edges ahead, their
+        // parents' records NEAR edges ahead (by then the pixels' are cached).
+        const FAR: usize = 16;
+        const NEAR: usize = 8;
         for c in 0..order.bucket_count() {
-            for (key, e) in order.sorted_bucket(c).iter() {
+            let bucket = order.sorted_bucket(c);
+            let len = bucket.len();
+            for (i, (key, e)) in bucket.iter().enumerate() {
+                if i + FAR < len {
+                    let (p, q) = ends.of(bucket.id_at(i + FAR));
+                    sets.prefetch(p);
+                    sets.prefetch(q);
+                }
+                if i + NEAR < len {
+                    let (p, q) = ends.of(bucket.id_at(i + NEAR));
+                    sets.prefetch_parent(p);
+                    sets.prefetch_parent(q);
+                }
                 let (a, b) = ends.of(e);
                 let (ra, rb) = (sets.find(a), sets.find(b));
                 let w = key as f32;

@@ -153,6 +153,21 @@ impl Forest<'_> {
         }
     }
 
+    /// Asks the processor to start loading element `x`'s record.
+    #[inline]
+    pub fn prefetch(&self, x: u32) {
+        prefetch(self.node, x as usize);
+    }
+
+    /// Asks the processor to start loading the record of `x`'s parent (or
+    /// of `x` if it is a root). Reads `x`'s record: prefetch it first.
+    #[inline]
+    pub fn prefetch_parent(&self, x: u32) {
+        let p = self.node.get(x as usize).map_or(-1, |n| n.link);
+        let is_root = (p >> 31) as u32;
+        prefetch(self.node, ((x & is_root) | (p as u32 & !is_root)) as usize);
+    }
+
     #[cold]
     #[inline(never)]
     fn find_deep(&mut self, mut x: u32) -> u32 {
@@ -202,6 +217,22 @@ impl Forest<'_> {
     pub fn set_value(&mut self, root: u32, value: f32) {
         self.node[root as usize].value = value;
     }
+}
+
+/// Hints the processor to load `slice[i]` into the cache; does nothing
+/// for an index out of range or on other architectures.
+#[inline]
+fn prefetch<T>(slice: &[T], i: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(r) = slice.get(i) {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        // SAFETY: `_mm_prefetch` needs SSE, which every x86-64 processor
+        // has; a prefetch is only a hint and never faults, and the address
+        // is that of a live element anyway.
+        unsafe { _mm_prefetch::<_MM_HINT_T0>((r as *const T).cast()) }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (slice, i);
 }
 
 #[cfg(test)]
