@@ -5,11 +5,20 @@
 //! bucket as one `u32` holding the key's low `s` bits above the id; each
 //! bucket is then finished, while it is in cache, by sorting those `u32`s,
 //! whose numeric order is (low key bits, id). The visit order is therefore
-//! exactly (key, id) — a pure function of the input, whatever the threads.
+//! exactly (key, id) — a pure function of the input.
+//!
+//! For large inputs the edges are split into consecutive id ranges
+//! ("parts") bucketed in parallel, each into its own buffer; a bucket is the
+//! concatenation of its pieces in part order, which is id order. How many
+//! parts there are (it follows the thread count) never changes the order.
 //!
 //! `s` is 6 (coarse buckets of 64 keys) unless the ids need more than 26
 //! bits (images over 16.7 million pixels), in which case `s` is 0 and each
 //! bucket is one key; the order is the same either way.
+
+use std::ops::Range;
+
+use rayon::prelude::*;
 
 /// Most low key bits kept in an item.
 const MAX_SUB_BITS: u32 = 6;
@@ -18,35 +27,96 @@ const MAX_SUB_BITS: u32 = 6;
 /// by a counting sort on the low key bits.
 const SMALL_BUCKET: usize = 16;
 
-/// A source of `(key, id)` pairs, visited in increasing id order.
-pub trait EdgeSource {
-    /// Calls `f(key, id)` for every edge, ids strictly increasing.
-    fn for_each_edge(&self, f: impl FnMut(u32, u32));
+/// Sources with fewer slots are bucketed on the calling thread.
+const PAR_MIN_SLOTS: usize = 1 << 18;
+
+/// Most parts a source is split into.
+const MAX_PARTS: usize = 4;
+
+/// A source of `(key, id)` pairs laid out in `slots()` positions, ids
+/// strictly increasing with the position.
+pub trait EdgeSource: Sync {
+    /// Number of positions (edges, or edges and holes).
+    fn slots(&self) -> usize;
+
+    /// Calls `f(key, id)` for every edge at a position in `range`, in order.
+    fn for_each_edge_in(&self, range: Range<usize>, f: impl FnMut(u32, u32));
 }
 
 /// Packed `(key << 32) | id` pairs in increasing id order.
 impl EdgeSource for [u64] {
-    fn for_each_edge(&self, mut f: impl FnMut(u32, u32)) {
-        for &e in self {
+    fn slots(&self) -> usize {
+        self.len()
+    }
+
+    fn for_each_edge_in(&self, range: Range<usize>, mut f: impl FnMut(u32, u32)) {
+        for &e in &self[range] {
             f((e >> 32) as u32, e as u32);
         }
+    }
+}
+
+/// The edges of one id range, bucketed.
+#[derive(Debug, Clone, Default)]
+struct Part {
+    /// `starts[c]..starts[c + 1]`: this part's items of coarse key `c`.
+    starts: Vec<u32>,
+    /// The items; only the first `len` are in use (the buffer never
+    /// shrinks, so refilling it does not write it twice).
+    items: Vec<u32>,
+    len: usize,
+    /// Per-bucket write positions while filling.
+    next: Vec<u32>,
+}
+
+impl Part {
+    fn piece(&self, c: usize) -> &[u32] {
+        &self.items[self.starts[c] as usize..self.starts[c + 1] as usize]
+    }
+
+    /// Counts and scatters the edges of `range`; returns how many.
+    fn fill<S: EdgeSource + ?Sized>(&mut self, source: &S, range: Range<usize>, buckets: usize, s: u32) -> usize {
+        let starts = &mut self.starts;
+        starts.clear();
+        starts.resize(buckets + 1, 0);
+        source.for_each_edge_in(range.clone(), |key, _| starts[(key >> s) as usize + 1] += 1);
+        for c in 1..=buckets {
+            starts[c] += starts[c - 1];
+        }
+        let count = starts[buckets] as usize;
+        if self.items.len() < count {
+            self.items.resize(count, 0);
+        }
+        self.len = count;
+        // Scatter in id order: each bucket's items come out id-ordered,
+        // which the counting sort in `sorted_bucket` relies on.
+        self.next.clear();
+        self.next.extend_from_slice(&starts[..buckets]);
+        let (items, next) = (&mut self.items, &mut self.next);
+        let sub_mask = (1u32 << s) - 1;
+        // With 32-bit ids there are no key bits in an item (s = 0, mask 0),
+        // and the shift must stay below 32.
+        let shift = (32 - s) & 31;
+        source.for_each_edge_in(range, |key, id| {
+            let c = (key >> s) as usize;
+            items[next[c] as usize] = ((key & sub_mask) << shift) | id;
+            next[c] += 1;
+        });
+        count
     }
 }
 
 /// The bucketed order of a set of edges; buffers are reused.
 #[derive(Debug, Clone, Default)]
 pub struct EdgeOrder {
-    /// `starts[c]..starts[c + 1]`: the items of coarse key `c`.
-    starts: Vec<u32>,
-    /// The items; only the first `len` are in use (the buffer never
-    /// shrinks, so refilling it does not write it twice).
-    items: Vec<u32>,
-    len: usize,
-    scratch: Vec<u32>,
+    parts: Vec<Part>,
+    /// How many of `parts` the current fill uses.
+    used: usize,
+    buckets: usize,
+    /// Where a bucket is gathered and sorted.
+    sorted: Vec<u32>,
     /// `s`: low key bits kept in an item (`MAX_SUB_BITS` or 0).
     sub_bits: u32,
-    /// `32 - s`: bits of the id in an item.
-    id_bits: u32,
 }
 
 impl EdgeOrder {
@@ -59,75 +129,86 @@ impl EdgeOrder {
     pub fn fill<S: EdgeSource + ?Sized>(&mut self, source: &S, count: usize, max_key: u32, id_limit: u32) {
         let needed = u32::BITS - id_limit.saturating_sub(1).leading_zeros();
         self.sub_bits = if needed <= 32 - MAX_SUB_BITS { MAX_SUB_BITS } else { 0 };
-        self.id_bits = 32 - self.sub_bits;
-        let (s, id_bits) = (self.sub_bits, self.id_bits);
-        let buckets = (max_key >> s) as usize + 1;
-        let starts = &mut self.starts;
-        starts.clear();
-        starts.resize(buckets + 1, 0);
-        source.for_each_edge(|key, _| starts[(key >> s) as usize + 1] += 1);
-        for c in 1..=buckets {
-            starts[c] += starts[c - 1];
+        let s = self.sub_bits;
+        self.buckets = (max_key >> s) as usize + 1;
+        let slots = source.slots();
+        let parts = if slots >= PAR_MIN_SLOTS { rayon::current_num_threads().clamp(1, MAX_PARTS) } else { 1 };
+        if self.parts.len() < parts {
+            self.parts.resize_with(parts, Part::default);
         }
-        assert_eq!(starts[buckets] as usize, count, "edge count");
-        if self.items.len() < count {
-            self.items.resize(count, 0);
-        }
-        self.len = count;
-        // Scatter in id order: each bucket's items come out id-ordered,
-        // which the counting sort in `for_each` relies on for stability.
-        let mut next = std::mem::take(&mut self.scratch);
-        next.clear();
-        next.extend_from_slice(&starts[..buckets]);
-        let items = &mut self.items;
-        let sub_mask = (1u32 << s) - 1;
-        // With 32-bit ids there are no key bits in an item (s = 0, mask 0),
-        // and the shift must stay below 32.
-        let shift = id_bits & 31;
-        source.for_each_edge(|key, id| {
-            let c = (key >> s) as usize;
-            items[next[c] as usize] = ((key & sub_mask) << shift) | id;
-            next[c] += 1;
-        });
-        self.scratch = next;
+        self.used = parts;
+        let buckets = self.buckets;
+        let filled: usize = if parts == 1 {
+            self.parts[0].fill(source, 0..slots, buckets, s)
+        } else {
+            self.parts[..parts]
+                .par_iter_mut()
+                .enumerate()
+                .map(|(i, part)| part.fill(source, slots * i / parts..slots * (i + 1) / parts, buckets, s))
+                .sum()
+        };
+        assert_eq!(filled, count, "edge count");
     }
 
     /// Number of edges held.
     pub fn len(&self) -> usize {
-        self.len
+        self.parts[..self.used].iter().map(|p| p.len).sum()
     }
 
     /// True when no edge is held.
     pub fn is_empty(&self) -> bool {
-        self.len == 0
+        self.len() == 0
     }
 
     /// Number of coarse buckets; visit them in increasing order with
     /// [`sorted_bucket`](EdgeOrder::sorted_bucket).
     pub fn bucket_count(&self) -> usize {
-        self.starts.len().saturating_sub(1)
+        if self.used == 0 {
+            0
+        } else {
+            self.buckets
+        }
     }
 
-    /// The edges of coarse bucket `c` in (key, id) order. The bucket is
-    /// sorted in place, so each bucket should be asked for once per
-    /// [`fill`](EdgeOrder::fill). Visiting buckets `0, 1, …` in turn visits
-    /// every edge in (key, id) order.
+    /// The edges of coarse bucket `c` in (key, id) order. Visiting buckets
+    /// `0, 1, …` in turn visits every edge in (key, id) order.
     #[inline]
     pub fn sorted_bucket(&mut self, c: usize) -> SortedBucket<'_> {
-        let (lo, hi) = (self.starts[c] as usize, self.starts[c + 1] as usize);
         let s = self.sub_bits;
-        let bucket = &mut self.items[lo..hi];
-        let items: &[u32] = if s == 0 || bucket.len() <= SMALL_BUCKET {
-            bucket.sort_unstable(); // items are unique: same order as stable
-            bucket
+        let parts = &mut self.parts[..self.used];
+        let items: &[u32] = if let [part] = parts {
+            // One part: sort the bucket where it lies.
+            let (lo, hi) = (part.starts[c] as usize, part.starts[c + 1] as usize);
+            let bucket = &mut part.items[lo..hi];
+            if s == 0 || bucket.len() <= SMALL_BUCKET {
+                bucket.sort_unstable(); // items are unique: same order as stable
+                bucket
+            } else {
+                counting_sort_sub(&[&*bucket], &mut self.sorted, 32 - s)
+            }
         } else {
-            counting_sort_sub(bucket, &mut self.scratch, 32 - s)
+            let mut pieces = [&[][..]; MAX_PARTS];
+            for (piece, part) in pieces.iter_mut().zip(parts.iter()) {
+                *piece = part.piece(c);
+            }
+            let pieces = &pieces[..parts.len()];
+            let total: usize = pieces.iter().map(|p| p.len()).sum();
+            if s == 0 || total <= SMALL_BUCKET {
+                let out = &mut self.sorted;
+                out.clear();
+                for p in pieces {
+                    out.extend_from_slice(p);
+                }
+                out.sort_unstable();
+                out
+            } else {
+                counting_sort_sub(pieces, &mut self.sorted, 32 - s)
+            }
         };
         SortedBucket { items, base: (c as u32) << s, shift: (32 - s) & 31, sub_mask: (1u32 << s) - 1 }
     }
 
-    /// Calls `f(key, id)` for every edge in (key, id) order (consumes the
-    /// order like [`sorted_bucket`](EdgeOrder::sorted_bucket)).
+    /// Calls `f(key, id)` for every edge in (key, id) order.
     pub fn for_each(&mut self, mut f: impl FnMut(u32, u32)) {
         for c in 0..self.bucket_count() {
             for (key, id) in self.sorted_bucket(c).iter() {
@@ -137,28 +218,35 @@ impl EdgeOrder {
     }
 }
 
-/// Stable counting sort of a bucket's items on their top `32 - id_bits`
-/// bits (the low key bits) into `scratch`; returns the sorted items.
+/// Stable counting sort of a bucket — the concatenation of `pieces`, each
+/// id-ordered, in id order — on the items' top `32 - id_bits` bits (the low
+/// key bits) into `out`; returns the sorted items.
 #[inline(never)] // one call per large bucket; keeps the visiting loop small
-fn counting_sort_sub<'a>(bucket: &[u32], scratch: &'a mut Vec<u32>, id_bits: u32) -> &'a [u32] {
+fn counting_sort_sub<'a>(pieces: &[&[u32]], out: &'a mut Vec<u32>, id_bits: u32) -> &'a [u32] {
     let mut counts = [0u32; 1 << MAX_SUB_BITS];
-    for &v in bucket {
-        counts[(v >> id_bits) as usize] += 1;
-    }
     let mut total = 0;
+    for piece in pieces {
+        total += piece.len();
+        for &v in piece.iter() {
+            counts[(v >> id_bits) as usize] += 1;
+        }
+    }
+    let mut at = 0;
     for c in counts.iter_mut() {
         let n = *c;
-        *c = total;
-        total += n;
+        *c = at;
+        at += n;
     }
-    if scratch.len() < bucket.len() {
-        scratch.resize(bucket.len(), 0);
+    if out.len() < total {
+        out.resize(total, 0);
     }
-    let out = &mut scratch[..bucket.len()];
-    for &v in bucket {
-        let sub = (v >> id_bits) as usize;
-        out[counts[sub] as usize] = v;
-        counts[sub] += 1;
+    let out = &mut out[..total];
+    for piece in pieces {
+        for &v in piece.iter() {
+            let sub = (v >> id_bits) as usize;
+            out[counts[sub] as usize] = v;
+            counts[sub] += 1;
+        }
     }
     out
 }
@@ -187,15 +275,15 @@ impl<'a> SortedBucket<'a> {
         self.items.len()
     }
 
+    /// True for an empty bucket.
+    pub fn is_empty(&self) -> bool {
+        self.items.is_empty()
+    }
+
     /// Id of the `i`-th edge of the bucket.
     #[inline]
     pub fn id_at(&self, i: usize) -> u32 {
         self.items[i] & !(self.sub_mask << self.shift)
-    }
-
-    /// True for an empty bucket.
-    pub fn is_empty(&self) -> bool {
-        self.items.is_empty()
     }
 }
 
@@ -241,6 +329,20 @@ mod tests {
         let mut o = EdgeOrder::default();
         o.fill(&edges[..], edges.len(), 49, u32::MAX);
         assert_eq!(o.sub_bits, 0);
+    }
+
+    #[test]
+    fn same_order_whatever_the_number_of_parts() {
+        // Enough edges to be split between threads.
+        let n = (PAR_MIN_SLOTS + 12_345) as u32;
+        let edges = scrambled(n, 90_000, 2);
+        let mut want = edges.clone();
+        want.sort_unstable();
+        for threads in [1, 2, 3, 4] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let got = pool.install(|| visit(&edges, 90_000, 2 * n));
+            assert!(got == want, "{threads} threads");
+        }
     }
 
     #[test]

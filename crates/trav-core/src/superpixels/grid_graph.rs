@@ -185,11 +185,17 @@ impl GridGraph {
     }
 }
 
+/// Positions are edge ids; ids without an edge are skipped.
 impl EdgeSource for GridGraph {
-    fn for_each_edge(&self, mut f: impl FnMut(u32, u32)) {
-        for (e, &k) in self.keys.iter().enumerate() {
+    fn slots(&self) -> usize {
+        self.keys.len()
+    }
+
+    fn for_each_edge_in(&self, range: std::ops::Range<usize>, mut f: impl FnMut(u32, u32)) {
+        let start = range.start;
+        for (i, &k) in self.keys[range].iter().enumerate() {
             if k != MISSING {
-                f(k, e as u32);
+                f(k, (start + i) as u32);
             }
         }
     }
@@ -261,7 +267,7 @@ mod tests {
 
     fn edges(g: &GridGraph) -> Vec<(u32, u32)> {
         let mut v = Vec::new();
-        g.for_each_edge(|k, e| v.push((k, e)));
+        g.for_each_edge_in(0..g.slots(), |k, e| v.push((k, e)));
         v
     }
 
