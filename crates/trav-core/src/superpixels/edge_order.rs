@@ -170,6 +170,12 @@ impl EdgeOrder {
         }
     }
 
+    /// True when coarse bucket `c` holds no edge (cheap: skip it).
+    #[inline]
+    pub fn bucket_is_empty(&self, c: usize) -> bool {
+        self.parts[..self.used].iter().all(|p| p.starts[c] == p.starts[c + 1])
+    }
+
     /// The edges of coarse bucket `c` in (key, id) order. Visiting buckets
     /// `0, 1, …` in turn visits every edge in (key, id) order.
     #[inline]
@@ -264,10 +270,8 @@ impl<'a> SortedBucket<'a> {
     /// `(key, id)` of the bucket's edges, in order.
     #[inline]
     pub fn iter(self) -> impl Iterator<Item = (u32, u32)> + 'a {
-        let Self { items, base, shift, sub_mask } = self;
         // Item = sub << id_bits | id; with no sub bits the mask is 0.
-        let id_mask = !(sub_mask << shift);
-        items.iter().map(move |&v| (base | ((v >> shift) & sub_mask), v & id_mask))
+        self.items.iter().map(move |&v| self.decode(v))
     }
 
     /// Number of edges in the bucket.
@@ -280,10 +284,23 @@ impl<'a> SortedBucket<'a> {
         self.items.is_empty()
     }
 
-    /// Id of the `i`-th edge of the bucket.
+    /// The raw items, in order; decode them with
+    /// [`decode`](SortedBucket::decode) or [`id_of`](SortedBucket::id_of).
     #[inline]
-    pub fn id_at(&self, i: usize) -> u32 {
-        self.items[i] & !(self.sub_mask << self.shift)
+    pub fn items(&self) -> &'a [u32] {
+        self.items
+    }
+
+    /// `(key, id)` of an item of this bucket.
+    #[inline]
+    pub fn decode(&self, v: u32) -> (u32, u32) {
+        (self.base | ((v >> self.shift) & self.sub_mask), self.id_of(v))
+    }
+
+    /// The id of an item of this bucket.
+    #[inline]
+    pub fn id_of(&self, v: u32) -> u32 {
+        v & !(self.sub_mask << self.shift)
     }
 }
 

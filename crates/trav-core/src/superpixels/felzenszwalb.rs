@@ -33,9 +33,9 @@
 //! parallel steps (smoothing, weights) work row by row and the merging is
 //! sequential, so the number of threads never changes a label.
 
-use super::edge_order::EdgeOrder;
-use super::grid_graph::{GridGraph, DIRECTIONS, MISSING, WEIGHT_STEP};
-use super::union_find::DisjointSets;
+use super::edge_order::{EdgeOrder, SortedBucket};
+use super::grid_graph::{Endpoints, GridGraph, DIRECTIONS, MISSING, WEIGHT_STEP};
+use super::union_find::{DisjointSets, Forest};
 use crate::error::{require_positive, Result, TravError};
 use crate::gaussian::{self, GaussianKernel};
 use crate::image::ImageU8;
@@ -221,32 +221,17 @@ impl Felzenszwalb {
         order.fill(graph, graph.edge_count(), graph.max_key(), graph.id_limit());
         let mut sets = self.sets.forest();
         let ends = graph.endpoint_table();
-        // Two-stage prefetch: the pixels' records FAR edges ahead, their
-        // parents' records NEAR edges ahead (by then the pixels' are cached).
-        const FAR: usize = 16;
-        const NEAR: usize = 8;
+        // Small images fit the cache: prefetching would only cost time.
+        let prefetch = graph.width() * graph.height() >= PREFETCH_MIN_PIXELS;
         for c in 0..order.bucket_count() {
+            if order.bucket_is_empty(c) {
+                continue;
+            }
             let bucket = order.sorted_bucket(c);
-            let len = bucket.len();
-            for (i, (key, e)) in bucket.iter().enumerate() {
-                if i + FAR < len {
-                    let (p, q) = ends.of(bucket.id_at(i + FAR));
-                    sets.prefetch(p);
-                    sets.prefetch(q);
-                }
-                if i + NEAR < len {
-                    let (p, q) = ends.of(bucket.id_at(i + NEAR));
-                    sets.prefetch_parent(p);
-                    sets.prefetch_parent(q);
-                }
-                let (a, b) = ends.of(e);
-                let (ra, rb) = (sets.find(a), sets.find(b));
-                let w = key as f32;
-                // `&` rather than `&&`: one hard-to-predict branch, not three.
-                if (ra != rb) & (w <= sets.value(ra)) & (w <= sets.value(rb)) {
-                    let r = sets.union_roots(ra, rb);
-                    sets.set_value(r, w + k / sets.root_size(r) as f32);
-                }
+            if prefetch {
+                merge_bucket::<true>(&mut sets, ends, bucket, k);
+            } else {
+                merge_bucket::<false>(&mut sets, ends, bucket, k);
             }
         }
     }
@@ -290,6 +275,9 @@ impl Felzenszwalb {
         order.fill(&cands[..], cands.len(), graph.max_key(), graph.id_limit());
         let mut sets = self.sets.forest();
         for c in 0..order.bucket_count() {
+            if order.bucket_is_empty(c) {
+                continue;
+            }
             for (_, e) in order.sorted_bucket(c).iter() {
                 let (a, b) = ends.of(e);
                 let (ra, rb) = (sets.find(a), sets.find(b));
@@ -297,6 +285,44 @@ impl Felzenszwalb {
                     sets.union_roots(ra, rb);
                 }
             }
+        }
+    }
+}
+
+/// Images with at least this many pixels prefetch union-find records.
+const PREFETCH_MIN_PIXELS: usize = 1 << 17;
+
+/// Algorithm 1's step for each edge of one sorted bucket: merge the two
+/// components when `w ≤ min(Int(C1) + k/|C1|, Int(C2) + k/|C2|)` (each
+/// root's value holds its `Int + k/|C|`, in keys).
+#[inline(always)]
+fn merge_bucket<const PREFETCH: bool>(sets: &mut Forest<'_>, ends: Endpoints, bucket: SortedBucket<'_>, k: f32) {
+    // Two-stage prefetch: the pixels' records FAR edges ahead, their
+    // parents' records NEAR edges ahead (by then the pixels' are cached).
+    const FAR: usize = 16;
+    const NEAR: usize = 8;
+    let items = bucket.items();
+    for (i, &v) in items.iter().enumerate() {
+        if PREFETCH {
+            if let Some(&f) = items.get(i + FAR) {
+                let (p, q) = ends.of(bucket.id_of(f));
+                sets.prefetch(p);
+                sets.prefetch(q);
+            }
+            if let Some(&f) = items.get(i + NEAR) {
+                let (p, q) = ends.of(bucket.id_of(f));
+                sets.prefetch_parent(p);
+                sets.prefetch_parent(q);
+            }
+        }
+        let (key, e) = bucket.decode(v);
+        let (a, b) = ends.of(e);
+        let (ra, rb) = (sets.find(a), sets.find(b));
+        let w = key as f32;
+        // `&` rather than `&&`: one hard-to-predict branch, not three.
+        if (ra != rb) & (w <= sets.value(ra)) & (w <= sets.value(rb)) {
+            let r = sets.union_roots(ra, rb);
+            sets.set_value(r, w + k / sets.root_size(r) as f32);
         }
     }
 }
