@@ -280,10 +280,8 @@ impl Felzenszwalb {
             }
             for (_, e) in order.sorted_bucket(c).iter() {
                 let (a, b) = ends.of(e);
-                let (ra, rb) = (sets.find(a), sets.find(b));
-                if ra != rb && (sets.root_size(ra) < min || sets.root_size(rb) < min) {
-                    sets.union_roots(ra, rb);
-                }
+                // The union's value (threshold) is no longer used.
+                sets.union_if(a, b, |c1, c2| (c1.size < min || c2.size < min).then_some(0.0));
             }
         }
     }
@@ -317,13 +315,11 @@ fn merge_bucket<const PREFETCH: bool>(sets: &mut Forest<'_>, ends: Endpoints, bu
         }
         let (key, e) = bucket.decode(v);
         let (a, b) = ends.of(e);
-        let (ra, rb) = (sets.find(a), sets.find(b));
         let w = key as f32;
-        // `&` rather than `&&`: one hard-to-predict branch, not three.
-        if (ra != rb) & (w <= sets.value(ra)) & (w <= sets.value(rb)) {
-            let r = sets.union_roots(ra, rb);
-            sets.set_value(r, w + k / sets.root_size(r) as f32);
-        }
+        sets.union_if(a, b, |c1, c2| {
+            // `&` rather than `&&`: one hard-to-predict branch, not two.
+            ((w <= c1.value) & (w <= c2.value)).then(|| w + k / (c1.size + c2.size) as f32)
+        });
     }
 }
 

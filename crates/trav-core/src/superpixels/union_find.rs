@@ -128,71 +128,114 @@ pub struct Forest<'a> {
     node: &'a mut [Node],
 }
 
+/// A root's size and value, as handed to [`Forest::union_if`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RootInfo {
+    /// Number of elements in the set.
+    pub size: u32,
+    /// The set's value.
+    pub value: f32,
+}
+
+// Invariant of `Forest` (and `DisjointSets`): every link stored in a record
+// is the index of an element (`< node.len()`). Links are written only by
+// `reset` (negative sizes), `find` (an index reached by following links)
+// and `union_roots`/`union_if` (indices of roots found from checked
+// indices). Following links therefore needs no bounds check; indices that
+// come from callers are always checked.
 impl Forest<'_> {
+    /// The record at `i`, which must be an index reached by following
+    /// links (see the invariant above).
+    #[inline(always)]
+    fn linked(&self, i: u32) -> Node {
+        debug_assert!((i as usize) < self.node.len());
+        // SAFETY: `i` was read from a link, and links are valid indices.
+        unsafe { *self.node.get_unchecked(i as usize) }
+    }
+
+    #[inline(always)]
+    fn linked_mut(&mut self, i: u32) -> &mut Node {
+        debug_assert!((i as usize) < self.node.len());
+        // SAFETY: as in `linked`.
+        unsafe { self.node.get_unchecked_mut(i as usize) }
+    }
+
     /// Root of the set holding `x`, compressing the path on the way.
     ///
     /// Elements at depth 0, 1 or 2 — nearly all of them — are resolved with
     /// bit masks instead of branches, and `x` is pointed at the result:
     /// branch mispredictions, as much as memory, limit segmentation.
+    ///
+    /// # Panics
+    /// When `x` is not an element.
     #[inline]
     pub fn find(&mut self, x: u32) -> u32 {
-        let node = &mut *self.node;
-        let p = node[x as usize].link;
+        let p = self.node[x as usize].link;
         // All ones when x is a root, else zero (arithmetic shift of the sign).
         let x_root = (p >> 31) as u32;
         let up1 = (x & x_root) | (p as u32 & !x_root);
-        let q = node[up1 as usize].link;
+        let q = self.linked(up1).link;
         let up1_root = (q >> 31) as u32;
         let up2 = (up1 & up1_root) | (q as u32 & !up1_root);
         // A root keeps its (negative) size; anything else points higher.
-        node[x as usize].link = ((p as u32 & x_root) | (up2 & !x_root)) as i32;
-        if node[up2 as usize].link < 0 {
+        self.linked_mut(x).link = ((p as u32 & x_root) | (up2 & !x_root)) as i32;
+        if self.linked(up2).link < 0 {
             up2
         } else {
             self.find_deep(up2)
         }
     }
 
-    /// Asks the processor to start loading element `x`'s record.
-    #[inline]
-    pub fn prefetch(&self, x: u32) {
-        prefetch(self.node, x as usize);
-    }
-
-    /// Asks the processor to start loading the record of `x`'s parent (or
-    /// of `x` if it is a root). Reads `x`'s record: prefetch it first.
-    #[inline]
-    pub fn prefetch_parent(&self, x: u32) {
-        let p = self.node.get(x as usize).map_or(-1, |n| n.link);
-        let is_root = (p >> 31) as u32;
-        prefetch(self.node, ((x & is_root) | (p as u32 & !is_root)) as usize);
-    }
-
     #[cold]
     #[inline(never)]
     fn find_deep(&mut self, mut x: u32) -> u32 {
         loop {
-            let p = self.node[x as usize].link;
+            let p = self.linked(x).link;
             if p < 0 {
                 return x;
             }
-            let gp = self.node[p as usize].link;
+            let gp = self.linked(p as u32).link;
             if gp < 0 {
                 return p as u32;
             }
-            self.node[x as usize].link = gp;
+            self.linked_mut(x).link = gp;
             x = gp as u32;
         }
+    }
+
+    /// Finds the roots of `a` and `b`; when they differ, asks `decide` with
+    /// both roots' size and value, and if it returns a value merges the two
+    /// sets (the larger set's root stays root, `a`'s on equal sizes) and
+    /// gives the union that value. Returns the new root if merged.
+    ///
+    /// # Panics
+    /// When `a` or `b` is not an element.
+    #[inline(always)]
+    pub fn union_if(&mut self, a: u32, b: u32, decide: impl FnOnce(RootInfo, RootInfo) -> Option<f32>) -> Option<u32> {
+        let (ra, rb) = (self.find(a), self.find(b));
+        if ra == rb {
+            return None;
+        }
+        let (na, nb) = (self.linked(ra), self.linked(rb));
+        let info = |n: Node| RootInfo { size: n.link.unsigned_abs(), value: n.value };
+        let value = decide(info(na), info(nb))?;
+        // Sizes are -link: the larger set has the smaller link.
+        let (root, child) = if na.link <= nb.link { (ra, rb) } else { (rb, ra) };
+        *self.linked_mut(root) = Node { link: na.link + nb.link, value };
+        self.linked_mut(child).link = root as i32;
+        Some(root)
     }
 
     /// Merges the sets of roots `a` and `b` (distinct roots); the larger set's
     /// root, or `a` on equal sizes, becomes the root. Returns the new root,
     /// whose value is left as it was (the caller sets it).
+    ///
+    /// # Panics
+    /// When `a` or `b` is not an element.
     #[inline]
     pub fn union_roots(&mut self, a: u32, b: u32) -> u32 {
         let (na, nb) = (self.node[a as usize].link, self.node[b as usize].link);
-        debug_assert!(a != b && na < 0 && nb < 0);
-        // Sizes are -na, -nb: the larger set has the smaller link.
+        assert!(a != b && na < 0 && nb < 0, "union_roots: {a} and {b} must be distinct roots");
         let (root, child) = if na <= nb { (a, b) } else { (b, a) };
         self.node[root as usize].link = na + nb;
         self.node[child as usize].link = root as i32;
@@ -216,6 +259,21 @@ impl Forest<'_> {
     #[inline]
     pub fn set_value(&mut self, root: u32, value: f32) {
         self.node[root as usize].value = value;
+    }
+
+    /// Asks the processor to start loading element `x`'s record.
+    #[inline]
+    pub fn prefetch(&self, x: u32) {
+        prefetch(self.node, x as usize);
+    }
+
+    /// Asks the processor to start loading the record of `x`'s parent (or
+    /// of `x` if it is a root). Reads `x`'s record: prefetch it first.
+    #[inline]
+    pub fn prefetch_parent(&self, x: u32) {
+        let p = self.node.get(x as usize).map_or(-1, |n| n.link);
+        let is_root = (p >> 31) as u32;
+        prefetch(self.node, ((x & is_root) | (p as u32 & !is_root)) as usize);
     }
 }
 
@@ -287,6 +345,27 @@ mod tests {
             }
         }
         assert_eq!(want.unwrap(), vec![0, 1, 2, 0, 3, 2, 4, 0, 2, 2]);
+    }
+
+    #[test]
+    fn union_if_asks_with_sizes_and_values() {
+        let mut ds = DisjointSets::default();
+        ds.reset(4, 1.0);
+        let mut f = ds.forest();
+        assert_eq!(f.union_if(0, 0, |_, _| Some(9.0)), None); // same set
+        assert_eq!(f.union_if(0, 1, |_, _| None), None); // declined
+        let r = f.union_if(0, 1, |x, y| {
+            assert_eq!((x, y), (RootInfo { size: 1, value: 1.0 }, RootInfo { size: 1, value: 1.0 }));
+            Some(5.0)
+        });
+        assert_eq!(r, Some(0));
+        let r = f.union_if(3, 1, |x, y| {
+            assert_eq!((x.size, y.size, y.value), (1, 2, 5.0));
+            Some(6.0)
+        });
+        assert_eq!(r, Some(0)); // the larger set's root stays root
+        assert_eq!((f.root_size(0), f.value(0)), (3, 6.0));
+        assert_eq!(f.find(3), 0);
     }
 
     #[test]
