@@ -20,7 +20,7 @@ use crate::pool;
 /// (radius ``floor(4*sigma + 0.5)``, ``reflect`` borders as in
 /// ``scipy.ndimage``; ``sigma=0`` smooths nothing). On the 8-neighbour grid
 /// graph an edge weighs the Euclidean distance of the smoothed RGB values
-/// (0-255 scale, rounded to 1/4096), or with ``grey=True`` (or an ``(H, W)``
+/// (0-255 scale, rounded to 1/65536), or with ``grey=True`` (or an ``(H, W)``
 /// image) the absolute difference of the smoothed luma
 /// ``Y = 0.299 R + 0.587 G + 0.114 B``. In non-decreasing weight order (ties
 /// by edge index), components C1, C2 are merged when

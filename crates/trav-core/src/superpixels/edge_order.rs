@@ -12,20 +12,24 @@
 //! concatenation of its pieces in part order, which is id order. How many
 //! parts there are (it follows the thread count) never changes the order.
 //!
-//! `s` is 6 (coarse buckets of 64 keys) unless the ids need more than 26
-//! bits (images over 16.7 million pixels), in which case `s` is 0 and each
-//! bucket is one key; the order is the same either way.
+//! `s` is `min(10, 32 − id bits)`: 10 (coarse buckets of 1024 keys) for
+//! images up to a million pixels, fewer — finer buckets — for larger ones,
+//! down to 0 (each bucket one key) when ids need all 32 bits. The order is
+//! the same whatever `s`.
 
 use std::ops::Range;
 
 use rayon::prelude::*;
 
 /// Most low key bits kept in an item.
-const MAX_SUB_BITS: u32 = 6;
+const MAX_SUB_BITS: u32 = 10;
+
+/// Bits per digit of the radix sort that finishes a large bucket.
+const DIGIT_BITS: u32 = 5;
 
 /// Buckets up to this size are finished by a comparison sort; larger ones
-/// by a counting sort on the low key bits.
-const SMALL_BUCKET: usize = 16;
+/// by a radix sort on the low key bits.
+const SMALL_BUCKET: usize = 32;
 
 /// Sources with fewer slots are bucketed on the calling thread.
 const PAR_MIN_SLOTS: usize = 1 << 18;
@@ -115,7 +119,9 @@ pub struct EdgeOrder {
     buckets: usize,
     /// Where a bucket is gathered and sorted.
     sorted: Vec<u32>,
-    /// `s`: low key bits kept in an item (`MAX_SUB_BITS` or 0).
+    /// Radix-sort ping-pong buffer.
+    spare: Vec<u32>,
+    /// `s`: low key bits kept in an item (`0..=MAX_SUB_BITS`).
     sub_bits: u32,
 }
 
@@ -128,7 +134,7 @@ impl EdgeOrder {
     #[inline(never)]
     pub fn fill<S: EdgeSource + ?Sized>(&mut self, source: &S, count: usize, max_key: u32, id_limit: u32) {
         let needed = u32::BITS - id_limit.saturating_sub(1).leading_zeros();
-        self.sub_bits = if needed <= 32 - MAX_SUB_BITS { MAX_SUB_BITS } else { 0 };
+        self.sub_bits = MAX_SUB_BITS.min(32 - needed);
         let s = self.sub_bits;
         self.buckets = (max_key >> s) as usize + 1;
         let slots = source.slots();
@@ -186,11 +192,13 @@ impl EdgeOrder {
             // One part: sort the bucket where it lies.
             let (lo, hi) = (part.starts[c] as usize, part.starts[c + 1] as usize);
             let bucket = &mut part.items[lo..hi];
-            if s == 0 || bucket.len() <= SMALL_BUCKET {
+            if s == 0 {
+                bucket // one key per bucket: id order is the order
+            } else if bucket.len() <= SMALL_BUCKET {
                 bucket.sort_unstable(); // items are unique: same order as stable
                 bucket
             } else {
-                counting_sort_sub(&[&*bucket], &mut self.sorted, 32 - s)
+                radix_sort_sub(&[&*bucket], &mut self.sorted, &mut self.spare, s)
             }
         } else {
             let mut pieces = [&[][..]; MAX_PARTS];
@@ -205,10 +213,12 @@ impl EdgeOrder {
                 for p in pieces {
                     out.extend_from_slice(p);
                 }
-                out.sort_unstable();
+                if s != 0 {
+                    out.sort_unstable();
+                }
                 out
             } else {
-                counting_sort_sub(pieces, &mut self.sorted, 32 - s)
+                radix_sort_sub(pieces, &mut self.sorted, &mut self.spare, s)
             }
         };
         SortedBucket { items, base: (c as u32) << s, shift: (32 - s) & 31, sub_mask: (1u32 << s) - 1 }
@@ -224,37 +234,59 @@ impl EdgeOrder {
     }
 }
 
-/// Stable counting sort of a bucket — the concatenation of `pieces`, each
-/// id-ordered, in id order — on the items' top `32 - id_bits` bits (the low
-/// key bits) into `out`; returns the sorted items.
+/// Stable LSD radix sort of a bucket — the concatenation of `pieces`,
+/// each id-ordered, in id order — on the items' top `s` bits (the low key
+/// bits), in digits of at most `DIGIT_BITS`; returns the sorted items (in
+/// `out` or `spare`).
 #[inline(never)] // one call per large bucket; keeps the visiting loop small
-fn counting_sort_sub<'a>(pieces: &[&[u32]], out: &'a mut Vec<u32>, id_bits: u32) -> &'a [u32] {
-    let mut counts = [0u32; 1 << MAX_SUB_BITS];
-    let mut total = 0;
-    for piece in pieces {
-        total += piece.len();
-        for &v in piece.iter() {
-            counts[(v >> id_bits) as usize] += 1;
+fn radix_sort_sub<'a>(pieces: &[&[u32]], out: &'a mut Vec<u32>, spare: &'a mut Vec<u32>, s: u32) -> &'a [u32] {
+    let total: usize = pieces.iter().map(|p| p.len()).sum();
+    for v in [&mut *out, &mut *spare] {
+        if v.len() < total {
+            v.resize(total, 0);
         }
     }
-    let mut at = 0;
-    for c in counts.iter_mut() {
-        let n = *c;
-        *c = at;
-        at += n;
-    }
-    if out.len() < total {
-        out.resize(total, 0);
-    }
-    let out = &mut out[..total];
-    for piece in pieces {
-        for &v in piece.iter() {
-            let sub = (v >> id_bits) as usize;
-            out[counts[sub] as usize] = v;
-            counts[sub] += 1;
+    let digits = s.div_ceil(DIGIT_BITS);
+    let (mut src, mut dst): (&mut [u32], &mut [u32]) = (&mut out[..total], &mut spare[..total]);
+    for digit in 0..digits {
+        let shift = 32 - s + digit * DIGIT_BITS;
+        let width = DIGIT_BITS.min(s - digit * DIGIT_BITS);
+        let mask = (1u32 << width) - 1;
+        let mut counts = [0u32; 1 << DIGIT_BITS];
+        let place = |input: &[u32], counts: &mut [u32; 1 << DIGIT_BITS], dst: &mut [u32]| {
+            for &v in input {
+                let d = ((v >> shift) & mask) as usize;
+                dst[counts[d] as usize] = v;
+                counts[d] += 1;
+            }
+        };
+        let count = |input: &[u32], counts: &mut [u32; 1 << DIGIT_BITS]| {
+            for &v in input {
+                counts[((v >> shift) & mask) as usize] += 1;
+            }
+        };
+        if digit == 0 {
+            pieces.iter().for_each(|p| count(p, &mut counts));
+        } else {
+            count(src, &mut counts);
+        }
+        let mut at = 0;
+        for c in counts.iter_mut() {
+            let n = *c;
+            *c = at;
+            at += n;
+        }
+        if digit == 0 {
+            // The first digit reads the pieces and writes `src`'s buffer.
+            for p in pieces {
+                place(p, &mut counts, src);
+            }
+        } else {
+            place(src, &mut counts, dst);
+            std::mem::swap(&mut src, &mut dst);
         }
     }
-    out
+    src
 }
 
 /// One coarse bucket of an [`EdgeOrder`], sorted.
@@ -328,7 +360,7 @@ mod tests {
     #[test]
     fn visits_in_key_then_id_order() {
         // Small and large buckets, several coarse buckets, repeated keys.
-        for &(n, max_key) in &[(10u32, 5u32), (1000, 100), (5000, 3), (20_000, (1 << 21) - 1)] {
+        for &(n, max_key) in &[(10u32, 5u32), (1000, 100), (5000, 3), (50_000, 5000), (20_000, (1 << 25) - 1)] {
             let edges = scrambled(n, max_key, 3);
             let mut want = edges.clone();
             want.sort_unstable();

@@ -13,7 +13,7 @@
 //! 2. **Graph.** The 8-neighbour grid graph; the weight of an edge is the
 //!    Euclidean distance of the smoothed RGB values (0–255 scale), or the
 //!    absolute difference of the smoothed luma, rounded to a multiple of
-//!    1/4096 grey level ([`grid_graph`](super::grid_graph)).
+//!    1/65536 grey level ([`grid_graph`](super::grid_graph)).
 //! 3. **Order.** Edges by non-decreasing weight, ties by edge index
 //!    `4·(y·W + x) + d`, `d` = right, down-left, down, down-right (a stable
 //!    counting sort).
@@ -378,7 +378,7 @@ mod tests {
                     }
                     let (a, b) = (y * w + x, ny as usize * w + nx as usize);
                     let s: f32 = planes.iter().map(|pl| (pl[b] - pl[a]) * (pl[b] - pl[a])).sum();
-                    let key = (s.sqrt() * 4096.0 + 0.5) as u32;
+                    let key = (s.sqrt() * 65536.0 + 0.5) as u32;
                     edges.push((key, 4 * a + d, a, b));
                 }
             }
@@ -394,7 +394,7 @@ mod tests {
         let mut size = vec![1usize; n];
         let mut int = vec![0f64; n];
         for &(key, _, a, b) in &edges {
-            let wgt = key as f64 / 4096.0;
+            let wgt = key as f64 / 65536.0;
             let (ra, rb) = (root(&parent, a), root(&parent, b));
             if ra != rb && wgt <= int[ra] + p.k / size[ra] as f64 && wgt <= int[rb] + p.k / size[rb] as f64 {
                 parent[rb] = ra;

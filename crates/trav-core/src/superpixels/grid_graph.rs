@@ -8,25 +8,28 @@
 //!
 //! **Weights.** The weight of an edge is the Euclidean distance of the two
 //! pixels' values (one or three `f32` channels, 0–255 scale), rounded to the
-//! nearest multiple of [`WEIGHT_STEP`] (1/4096 of a grey level) and kept as
-//! the integer key `round(w / WEIGHT_STEP)` (21 bits). Keys order the edges
-//! and are the weights the segmentation compares, so order and comparisons
-//! agree. (A coarser step, 1/64, moves the result measurably away from
-//! float weights: near-ties decide merges.)
+//! nearest multiple of [`WEIGHT_STEP`] (1/65536 of a grey level, finer than
+//! an `f32` weight above 256) and kept as the integer key
+//! `round(w / WEIGHT_STEP)` (25 bits). Keys order the edges and are the
+//! weights the segmentation compares, so order and comparisons agree.
+//! Coarser steps move the result away from float weights — near-ties decide
+//! merges, and a merge decided differently cascades: at 1/64 the adjusted
+//! Rand index against scikit-image drops to about 0.96 on 160×120 images,
+//! at 1/4096 to about 0.97 on 480×360 ones.
 
 use rayon::prelude::*;
 
 use super::edge_order::EdgeSource;
 
 /// Quantisation step of edge weights, in grey levels (0–255 scale).
-pub const WEIGHT_STEP: f32 = 1.0 / 4096.0;
+pub const WEIGHT_STEP: f32 = 1.0 / 65536.0;
 
 /// Keys per grey level.
-const STEPS: f32 = 4096.0;
+const STEPS: f32 = 65536.0;
 
-/// Bound on keys: the largest weight, 255·√3 ≈ 441.67, has key 1 809 035,
-/// so keys fit 21 bits.
-pub const MAX_KEY: u32 = (1 << 21) - 1;
+/// Bound on keys: the largest weight, 255·√3 ≈ 441.67, has key
+/// 28 944 560, so keys fit 25 bits.
+pub const MAX_KEY: u32 = (1 << 25) - 1;
 const _: () = assert!((441.7 * STEPS) < MAX_KEY as f32);
 
 /// Key of edges that do not exist (border pixels' missing neighbours).
@@ -318,7 +321,7 @@ mod tests {
         let b = [10.0f32, 10.0, 10.0];
         let mut g = GridGraph::default();
         g.build(&[&r, &gr, &b], 1, 3);
-        assert_eq!(edges(&g), vec![(5 * 4096, 0), (5 * 4096, 4)]);
+        assert_eq!(edges(&g), vec![(5 * 65536, 0), (5 * 65536, 4)]);
         let white = [255.0f32, 0.0];
         let black = [0.0f32, 255.0];
         g.build(&[&white, &black, &white], 1, 2);
