@@ -1,4 +1,4 @@
-//! Separable Gaussian smoothing of `f32` image planes.
+//! Separable Gaussian smoothing of `f64` image planes.
 //!
 //! Conventions are those of `scipy.ndimage.gaussian_filter` (which
 //! scikit-image's `gaussian` calls), so that results can be compared with it:
@@ -11,6 +11,9 @@
 //!
 //! The horizontal pass runs before the vertical one; both are plain sums of
 //! shifted rows (`axpy`), which the compiler vectorises for any x86-64.
+//! Planes are `f64`, like scipy's arithmetic: segmentation decides merges
+//! on near-ties of neighbouring differences, and `f32` rounding is enough to
+//! flip some of them.
 
 use crate::error::{Result, TravError};
 
@@ -24,7 +27,7 @@ const PAR_MIN_PIXELS: usize = 1 << 16;
 /// A normalised, symmetric, truncated Gaussian kernel.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GaussianKernel {
-    taps: Vec<f32>,
+    taps: Vec<f64>,
     radius: usize,
 }
 
@@ -49,7 +52,7 @@ impl GaussianKernel {
             })
             .collect();
         let sum: f64 = raw.iter().sum();
-        let taps = raw.iter().map(|v| (v / sum) as f32).collect();
+        let taps = raw.iter().map(|v| v / sum).collect();
         Ok(Self { taps, radius })
     }
 
@@ -59,7 +62,7 @@ impl GaussianKernel {
     }
 
     /// The taps, from offset `-r` to `+r`.
-    pub fn taps(&self) -> &[f32] {
+    pub fn taps(&self) -> &[f64] {
         &self.taps
     }
 
@@ -72,18 +75,24 @@ impl GaussianKernel {
 /// Index of `i` reflected into `0..n` (scipy's `reflect` mode), for any `i`.
 #[inline]
 fn reflect(i: isize, n: usize) -> usize {
-    let n2 = 2 * n as isize;
-    let m = i.rem_euclid(n2);
-    if m < n as isize {
+    let n = n as isize;
+    if (0..n).contains(&i) {
+        return i as usize;
+    }
+    if (-n..0).contains(&i) {
+        return (-1 - i) as usize; // the common case: just past the start
+    }
+    let m = i.rem_euclid(2 * n);
+    if m < n {
         m as usize
     } else {
-        (n2 - 1 - m) as usize
+        (2 * n - 1 - m) as usize
     }
 }
 
 /// Smooths the `height × width` row-major `plane` in place; `tmp` is scratch
 /// (resized as needed, so a caller can reuse it across calls).
-pub fn blur_in_place(plane: &mut [f32], height: usize, width: usize, kernel: &GaussianKernel, tmp: &mut Vec<f32>) {
+pub fn blur_in_place(plane: &mut [f64], height: usize, width: usize, kernel: &GaussianKernel, tmp: &mut Vec<f64>) {
     debug_assert_eq!(plane.len(), height * width);
     if kernel.is_identity() || plane.is_empty() {
         return;
@@ -99,7 +108,7 @@ pub fn blur_in_place(plane: &mut [f32], height: usize, width: usize, kernel: &Ga
             .zip(tmp.par_chunks_mut(width))
             .with_min_len(8)
             .for_each(|(src, dst)| horizontal_row(src, dst, kernel));
-        let src: &[f32] = tmp;
+        let src: &[f64] = tmp;
         plane
             .par_chunks_mut(width)
             .enumerate()
@@ -109,14 +118,14 @@ pub fn blur_in_place(plane: &mut [f32], height: usize, width: usize, kernel: &Ga
         for (src, dst) in plane.chunks(width).zip(tmp.chunks_mut(width)) {
             horizontal_row(src, dst, kernel);
         }
-        let src: &[f32] = tmp;
+        let src: &[f64] = tmp;
         for (y, dst) in plane.chunks_mut(width).enumerate() {
             vertical_row(src, y, height, width, dst, kernel);
         }
     }
 }
 
-fn horizontal_row(src: &[f32], dst: &mut [f32], kernel: &GaussianKernel) {
+fn horizontal_row(src: &[f64], dst: &mut [f64], kernel: &GaussianKernel) {
     let (w, r, taps) = (src.len(), kernel.radius, kernel.taps());
     // Interior: every tap lands inside the row.
     if w > 2 * r {
@@ -130,7 +139,7 @@ fn horizontal_row(src: &[f32], dst: &mut [f32], kernel: &GaussianKernel) {
         }
     }
     // Borders (or the whole row when it is shorter than the kernel).
-    let border = |x: usize| -> f32 {
+    let border = |x: usize| -> f64 {
         taps.iter()
             .enumerate()
             .map(|(i, &t)| t * src[reflect(x as isize + i as isize - r as isize, w)])
@@ -145,7 +154,7 @@ fn horizontal_row(src: &[f32], dst: &mut [f32], kernel: &GaussianKernel) {
     }
 }
 
-fn vertical_row(src: &[f32], y: usize, height: usize, width: usize, dst: &mut [f32], kernel: &GaussianKernel) {
+fn vertical_row(src: &[f64], y: usize, height: usize, width: usize, dst: &mut [f64], kernel: &GaussianKernel) {
     let r = kernel.radius as isize;
     dst.fill(0.0);
     for (i, &t) in kernel.taps().iter().enumerate() {
@@ -162,10 +171,10 @@ mod tests {
     use super::*;
 
     /// Direct 2-D reference: separable sum with reflected indices, in f64.
-    fn reference(plane: &[f32], h: usize, w: usize, sigma: f64) -> Vec<f64> {
+    fn reference(plane: &[f64], h: usize, w: usize, sigma: f64) -> Vec<f64> {
         let k = GaussianKernel::new(sigma).unwrap();
         let r = k.radius() as isize;
-        let taps: Vec<f64> = k.taps().iter().map(|&t| t as f64).collect();
+        let taps: Vec<f64> = k.taps().to_vec();
         let mut out = vec![0.0; h * w];
         for y in 0..h {
             for x in 0..w {
@@ -174,7 +183,7 @@ mod tests {
                     for (j, tj) in taps.iter().enumerate() {
                         let sy = reflect(y as isize + i as isize - r, h);
                         let sx = reflect(x as isize + j as isize - r, w);
-                        s += ti * tj * plane[sy * w + sx] as f64;
+                        s += ti * tj * plane[sy * w + sx];
                     }
                 }
                 out[y * w + x] = s;
@@ -190,7 +199,7 @@ mod tests {
         assert_eq!(k.radius(), 2);
         let expect = [0.000_263_865, 0.106_450_771, 0.786_570_727, 0.106_450_771, 0.000_263_865];
         for (a, b) in k.taps().iter().zip(expect) {
-            assert!((*a as f64 - b).abs() < 1e-7, "{a} vs {b}");
+            assert!((a - b).abs() < 1e-7, "{a} vs {b}");
         }
         assert_eq!(GaussianKernel::new(0.8).unwrap().radius(), 3);
         assert!(GaussianKernel::new(0.1).unwrap().is_identity());
@@ -216,13 +225,13 @@ mod tests {
     fn blur_matches_direct_sum() {
         // Includes planes narrower than the kernel (3 < 2r+1 at σ = 1.5).
         for &(h, w, sigma) in &[(7usize, 9usize, 0.5f64), (5, 3, 1.5), (1, 6, 0.8), (12, 11, 2.0)] {
-            let plane: Vec<f32> = (0..h * w).map(|i| ((i * 37 + 11) % 256) as f32).collect();
+            let plane: Vec<f64> = (0..h * w).map(|i| ((i * 37 + 11) % 256) as f64).collect();
             let mut got = plane.clone();
             let mut tmp = Vec::new();
             blur_in_place(&mut got, h, w, &GaussianKernel::new(sigma).unwrap(), &mut tmp);
             let want = reference(&plane, h, w, sigma);
             for (a, b) in got.iter().zip(&want) {
-                assert!((*a as f64 - b).abs() < 1e-3, "{h}x{w} σ={sigma}: {a} vs {b}");
+                assert!((a - b).abs() < 1e-9, "{h}x{w} σ={sigma}: {a} vs {b}");
             }
         }
     }
@@ -230,7 +239,7 @@ mod tests {
     #[test]
     fn constant_plane_is_unchanged_and_parallel_matches_serial() {
         let (h, w) = (300, 260); // above PAR_MIN_PIXELS
-        let plane: Vec<f32> = (0..h * w).map(|i| ((i * 7919) % 251) as f32).collect();
+        let plane: Vec<f64> = (0..h * w).map(|i| ((i * 7919) % 251) as f64).collect();
         let k = GaussianKernel::new(0.7).unwrap();
         let mut a = plane.clone();
         blur_in_place(&mut a, h, w, &k, &mut Vec::new());
@@ -238,8 +247,8 @@ mod tests {
         let mut b = plane.clone();
         pool.install(|| blur_in_place(&mut b, h, w, &k, &mut Vec::new()));
         assert_eq!(a, b);
-        let mut c = vec![42.0f32; 35];
+        let mut c = vec![42.0f64; 35];
         blur_in_place(&mut c, 5, 7, &k, &mut Vec::new());
-        assert!(c.iter().all(|v| (v - 42.0).abs() < 1e-4));
+        assert!(c.iter().all(|v| (v - 42.0).abs() < 1e-9));
     }
 }

@@ -106,8 +106,8 @@ pub fn felzenszwalb_into(image: ImageU8<'_>, params: &FelzenszwalbParams, labels
 pub struct Felzenszwalb {
     params: FelzenszwalbParams,
     kernel: GaussianKernel,
-    planes: Vec<f32>,
-    tmp: Vec<f32>,
+    planes: Vec<f64>,
+    tmp: Vec<f64>,
     graph: GridGraph,
     /// The regions; each root's value is `Int(C) + k/|C|` in weight keys.
     sets: DisjointSets,
@@ -170,7 +170,7 @@ impl Felzenszwalb {
         }
         let channels = self.fill_planes(image);
         {
-            let planes: Vec<&[f32]> = self.planes.chunks(n).take(channels).collect();
+            let planes: Vec<&[f64]> = self.planes.chunks(n).take(channels).collect();
             self.graph.build(&planes, h, w);
         }
         self.merge();
@@ -188,19 +188,19 @@ impl Felzenszwalb {
         self.planes.resize(channels * n, 0.0);
         if !image.is_rgb() {
             for (o, &v) in self.planes.iter_mut().zip(data) {
-                *o = v as f32;
+                *o = v as f64;
             }
         } else if grey {
             for (o, px) in self.planes.iter_mut().zip(data.chunks_exact(3)) {
-                *o = 0.299 * px[0] as f32 + 0.587 * px[1] as f32 + 0.114 * px[2] as f32;
+                *o = 0.299 * px[0] as f64 + 0.587 * px[1] as f64 + 0.114 * px[2] as f64;
             }
         } else {
             let (r, rest) = self.planes.split_at_mut(n);
             let (g, b) = rest.split_at_mut(n);
             for (i, px) in data.chunks_exact(3).enumerate() {
-                r[i] = px[0] as f32;
-                g[i] = px[1] as f32;
-                b[i] = px[2] as f32;
+                r[i] = px[0] as f64;
+                g[i] = px[1] as f64;
+                b[i] = px[2] as f64;
             }
         }
         for plane in self.planes.chunks_mut(n) {
@@ -212,11 +212,11 @@ impl Felzenszwalb {
     /// Algorithm 1 of the paper over the sorted edges.
     #[inline(never)] // one call per image; keeps profiles readable
     fn merge(&mut self) {
-        // Thresholds in key units: w ≤ Int + k/|C|  ⇔  key ≤ Int_key + (k/step)/|C|.
-        // A singleton's threshold is Int = 0 plus k/1.
-        let k = (self.params.k / WEIGHT_STEP as f64) as f32;
+        // Thresholds in key units: w ≤ Int + k/|C|  ⇔  key ≤ Int_key + (k/step)/|C|,
+        // kept as f32 (as scikit-image does). A singleton's is Int = 0 plus k/1.
+        let k = self.params.k / WEIGHT_STEP;
         let graph = &self.graph;
-        self.sets.reset(graph.width() * graph.height(), k);
+        self.sets.reset(graph.width() * graph.height(), k as f32);
         let order = &mut self.order;
         order.fill(graph, graph.edge_count(), graph.max_key(), graph.id_limit());
         let mut sets = self.sets.forest();
@@ -294,7 +294,7 @@ const PREFETCH_MIN_PIXELS: usize = 1 << 17;
 /// components when `w ≤ min(Int(C1) + k/|C1|, Int(C2) + k/|C2|)` (each
 /// root's value holds its `Int + k/|C|`, in keys).
 #[inline(always)]
-fn merge_bucket<const PREFETCH: bool>(sets: &mut Forest<'_>, ends: Endpoints, bucket: SortedBucket<'_>, k: f32) {
+fn merge_bucket<const PREFETCH: bool>(sets: &mut Forest<'_>, ends: Endpoints, bucket: SortedBucket<'_>, k: f64) {
     // Two-stage prefetch: the pixels' records FAR edges ahead, their
     // parents' records NEAR edges ahead (by then the pixels' are cached).
     const FAR: usize = 16;
@@ -315,10 +315,11 @@ fn merge_bucket<const PREFETCH: bool>(sets: &mut Forest<'_>, ends: Endpoints, bu
         }
         let (key, e) = bucket.decode(v);
         let (a, b) = ends.of(e);
-        let w = key as f32;
+        let w = key as f64; // exact: keys are below 2^25
         sets.union_if(a, b, |c1, c2| {
             // `&` rather than `&&`: one hard-to-predict branch, not two.
-            ((w <= c1.value) & (w <= c2.value)).then(|| w + k / (c1.size + c2.size) as f32)
+            let merge = (w <= c1.value as f64) & (w <= c2.value as f64);
+            merge.then(|| (w + k / (c1.size + c2.size) as f64) as f32)
         });
     }
 }
@@ -362,7 +363,7 @@ mod tests {
     fn reference(img: &[u8], h: usize, w: usize, p: &FelzenszwalbParams) -> Vec<i32> {
         let n = h * w;
         let kernel = GaussianKernel::new(p.sigma).unwrap();
-        let mut planes: Vec<Vec<f32>> = (0..3).map(|c| (0..n).map(|i| img[3 * i + c] as f32).collect()).collect();
+        let mut planes: Vec<Vec<f64>> = (0..3).map(|c| (0..n).map(|i| img[3 * i + c] as f64).collect()).collect();
         let mut tmp = Vec::new();
         for pl in planes.iter_mut() {
             gaussian::blur_in_place(pl, h, w, &kernel, &mut tmp);
@@ -377,7 +378,8 @@ mod tests {
                         continue;
                     }
                     let (a, b) = (y * w + x, ny as usize * w + nx as usize);
-                    let s: f32 = planes.iter().map(|pl| (pl[b] - pl[a]) * (pl[b] - pl[a])).sum();
+                    let df: Vec<f64> = planes.iter().map(|pl| pl[b] - pl[a]).collect();
+                    let s = df[0] * df[0] + df[1] * df[1] + df[2] * df[2];
                     let key = (s.sqrt() * 65536.0 + 0.5) as u32;
                     edges.push((key, 4 * a + d, a, b));
                 }

@@ -7,9 +7,8 @@
 //! image do not exist. Every undirected 8-neighbour pair is one edge.
 //!
 //! **Weights.** The weight of an edge is the Euclidean distance of the two
-//! pixels' values (one or three `f32` channels, 0–255 scale), rounded to the
-//! nearest multiple of [`WEIGHT_STEP`] (1/65536 of a grey level, finer than
-//! an `f32` weight above 256) and kept as the integer key
+//! pixels' values (one or three `f64` channels, 0–255 scale), rounded to the
+//! nearest multiple of [`WEIGHT_STEP`] (1/65536 of a grey level) and kept as the integer key
 //! `round(w / WEIGHT_STEP)` (25 bits). Keys order the edges and are the
 //! weights the segmentation compares, so order and comparisons agree.
 //! Coarser steps move the result away from float weights — near-ties decide
@@ -22,15 +21,15 @@ use rayon::prelude::*;
 use super::edge_order::EdgeSource;
 
 /// Quantisation step of edge weights, in grey levels (0–255 scale).
-pub const WEIGHT_STEP: f32 = 1.0 / 65536.0;
+pub const WEIGHT_STEP: f64 = 1.0 / 65536.0;
 
 /// Keys per grey level.
-const STEPS: f32 = 65536.0;
+const STEPS: f64 = 65536.0;
 
 /// Bound on keys: the largest weight, 255·√3 ≈ 441.67, has key
 /// 28 944 560, so keys fit 25 bits.
 pub const MAX_KEY: u32 = (1 << 25) - 1;
-const _: () = assert!((441.7 * STEPS) < MAX_KEY as f32);
+const _: () = assert!((441.7 * STEPS) < MAX_KEY as f64);
 
 /// Key of edges that do not exist (border pixels' missing neighbours).
 pub const MISSING: u32 = u32::MAX;
@@ -78,15 +77,17 @@ pub fn edge_exists(d: usize, x: usize, y: usize, height: usize, width: usize) ->
 
 /// Key of a weight `w` (grey levels, `0 ≤ w ≤ 255·√3`).
 #[inline]
-fn to_key(w: f32) -> u32 {
-    (w * STEPS + 0.5) as u32
+fn to_key(w: f64) -> u32 {
+    // Through i32: keys are below 2^25, and the signed conversion
+    // vectorises on any x86-64.
+    (w * STEPS + 0.5) as i32 as u32
 }
 
 /// Key of the edge between pixels `a` and `b` of 1 or 3 planes: the same
 /// arithmetic, operation for operation, as the vectorised row loops, so the
 /// key is bit-identical.
 #[inline]
-pub fn edge_key(planes: &[&[f32]], a: usize, b: usize) -> u32 {
+pub fn edge_key(planes: &[&[f64]], a: usize, b: usize) -> u32 {
     match planes {
         [g] => grey_key(g[a], g[b]),
         [r, g, bl] => rgb_key(r[b] - r[a], g[b] - g[a], bl[b] - bl[a]),
@@ -95,12 +96,12 @@ pub fn edge_key(planes: &[&[f32]], a: usize, b: usize) -> u32 {
 }
 
 #[inline]
-fn grey_key(a: f32, b: f32) -> u32 {
+fn grey_key(a: f64, b: f64) -> u32 {
     to_key((b - a).abs())
 }
 
 #[inline]
-fn rgb_key(dr: f32, dg: f32, db: f32) -> u32 {
+fn rgb_key(dr: f64, dg: f64, db: f64) -> u32 {
     to_key((dr * dr + dg * dg + db * db).sqrt())
 }
 
@@ -123,7 +124,7 @@ impl GridGraph {
     /// # Panics
     /// When the planes do not have `height·width` values or `4·height·width`
     /// does not fit `u32` (callers validate image sizes first).
-    pub fn build(&mut self, planes: &[&[f32]], height: usize, width: usize) {
+    pub fn build(&mut self, planes: &[&[f64]], height: usize, width: usize) {
         let n = height * width;
         assert!(planes.len() == 1 || planes.len() == 3, "1 or 3 planes");
         assert!(planes.iter().all(|p| p.len() == n), "plane size");
@@ -178,8 +179,8 @@ impl GridGraph {
     }
 
     /// The weight a key stands for, in grey levels.
-    pub fn weight_of(key: u32) -> f32 {
-        key as f32 * WEIGHT_STEP
+    pub fn weight_of(key: u32) -> f64 {
+        key as f64 * WEIGHT_STEP
     }
 
     /// The id-to-pixels table of this graph.
@@ -206,7 +207,7 @@ impl EdgeSource for GridGraph {
 
 /// The keys of row `y`'s edges, written to `out` (`4·width` ids) by id;
 /// returns their maximum. `buf` is per-thread scratch.
-fn key_row(planes: &[&[f32]], height: usize, width: usize, y: usize, buf: &mut Vec<u32>, out: &mut [u32]) -> u32 {
+fn key_row(planes: &[&[f64]], height: usize, width: usize, y: usize, buf: &mut Vec<u32>, out: &mut [u32]) -> u32 {
     buf.clear();
     buf.resize(DIRECTIONS * width, MISSING);
     let mut max = 0;
@@ -227,7 +228,7 @@ fn key_row(planes: &[&[f32]], height: usize, width: usize, y: usize, buf: &mut V
 
 /// Keys of direction `d` for the pixels of row `y` that have that edge
 /// (other entries are left as they were: [`MISSING`]).
-fn direction_row(planes: &[&[f32]], height: usize, width: usize, d: usize, y: usize, out: &mut [u32]) {
+fn direction_row(planes: &[&[f64]], height: usize, width: usize, d: usize, y: usize, out: &mut [u32]) {
     if (y + 1 == height && d != 0) || (width == 1 && d != 2) {
         return;
     }
@@ -262,7 +263,7 @@ fn direction_row(planes: &[&[f32]], height: usize, width: usize, d: usize, y: us
 mod tests {
     use super::*;
 
-    fn graph_of(values: &[f32], h: usize, w: usize) -> GridGraph {
+    fn graph_of(values: &[f64], h: usize, w: usize) -> GridGraph {
         let mut g = GridGraph::default();
         g.build(&[values], h, w);
         g
@@ -301,14 +302,14 @@ mod tests {
     #[test]
     fn keys_are_quantised_distances() {
         let (h, w) = (6, 7);
-        let vals: Vec<f32> = (0..h * w).map(|i| ((i * 53 + 7) % 97) as f32 * 0.37).collect();
+        let vals: Vec<f64> = (0..h * w).map(|i| ((i * 53 + 7) % 97) as f64 * 0.37).collect();
         let g = graph_of(&vals, h, w);
         let ends = g.endpoint_table();
         let es = edges(&g);
         for &(k, e) in &es {
             let (a, b) = ends.of(e);
             let d = (vals[b as usize] - vals[a as usize]).abs();
-            assert!((GridGraph::weight_of(k) - d).abs() <= WEIGHT_STEP / 2.0 + 1e-4);
+            assert!((GridGraph::weight_of(k) - d).abs() <= WEIGHT_STEP / 2.0 + 1e-9);
             assert_eq!(k, edge_key(&[&vals], a as usize, b as usize));
         }
         assert_eq!(g.max_key(), es.iter().map(|&(k, _)| k).max().unwrap());
@@ -316,14 +317,14 @@ mod tests {
 
     #[test]
     fn rgb_weight_is_euclidean() {
-        let r = [0.0f32, 3.0, 6.0];
-        let gr = [0.0f32, 4.0, 8.0];
-        let b = [10.0f32, 10.0, 10.0];
+        let r = [0.0f64, 3.0, 6.0];
+        let gr = [0.0f64, 4.0, 8.0];
+        let b = [10.0f64, 10.0, 10.0];
         let mut g = GridGraph::default();
         g.build(&[&r, &gr, &b], 1, 3);
         assert_eq!(edges(&g), vec![(5 * 65536, 0), (5 * 65536, 4)]);
-        let white = [255.0f32, 0.0];
-        let black = [0.0f32, 255.0];
+        let white = [255.0f64, 0.0];
+        let black = [0.0f64, 255.0];
         g.build(&[&white, &black, &white], 1, 2);
         assert!(g.max_key() <= MAX_KEY);
     }
@@ -331,7 +332,7 @@ mod tests {
     #[test]
     fn parallel_build_matches_serial() {
         let (h, w) = (260, 300);
-        let vals: Vec<f32> = (0..h * w).map(|i| ((i * 7919) % 251) as f32).collect();
+        let vals: Vec<f64> = (0..h * w).map(|i| ((i * 7919) % 251) as f64).collect();
         let a = graph_of(&vals, h, w);
         let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
         let b = pool.install(|| graph_of(&vals, h, w));
