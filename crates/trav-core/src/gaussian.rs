@@ -146,11 +146,12 @@ fn horizontal_row(src: &[f64], dst: &mut [f64], kernel: &GaussianKernel) {
             .sum()
     };
     let left_end = r.min(w);
-    for x in 0..left_end {
-        dst[x] = border(x);
+    let right_start = w.saturating_sub(r).max(left_end);
+    for (x, o) in dst.iter_mut().enumerate().take(left_end) {
+        *o = border(x);
     }
-    for x in (w.saturating_sub(r)).max(left_end)..w {
-        dst[x] = border(x);
+    for (x, o) in dst.iter_mut().enumerate().skip(right_start) {
+        *o = border(x);
     }
 }
 

@@ -88,7 +88,9 @@ pub fn image_u8<'py>(obj: &Bound<'py, PyAny>, name: &'static str, allow_grey: bo
         )));
     }
     let array = typed.readonly();
-    let owned = if array.as_slice().is_ok() {
+    // `as_slice` also succeeds on Fortran-ordered arrays (their memory is
+    // contiguous too), which would be read in the wrong order: ask for C order.
+    let owned = if typed.is_c_contiguous() {
         None
     } else {
         Some(array.as_array().iter().copied().collect())
