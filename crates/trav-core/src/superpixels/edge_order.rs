@@ -12,6 +12,10 @@
 //! concatenation of its pieces in part order, which is id order. How many
 //! parts there are (it follows the thread count) never changes the order.
 //!
+//! Small inputs (up to `PACKED_MAX` edges, which fit in cache) are instead
+//! packed as `key << 32 | id` and sorted by a three-digit LSD radix sort:
+//! no buckets, no per-bucket work, nothing unpredictable.
+//!
 //! `s` is `min(10, 32 − id bits)`: 10 (coarse buckets of 1024 keys) for
 //! images up to a million pixels, fewer — finer buckets — for larger ones,
 //! down to 0 (each bucket one key) when ids need all 32 bits. The order is
@@ -36,6 +40,13 @@ const PAR_MIN_SLOTS: usize = 1 << 18;
 
 /// Most parts a source is split into.
 const MAX_PARTS: usize = 4;
+
+/// Inputs with at most this many edges are sorted packed (see the module
+/// documentation): 2 × 8 bytes each stay within the L2 cache.
+pub const PACKED_MAX: usize = 1 << 17;
+
+/// Digits of the packed radix sort: keys have at most 25 bits.
+const PACKED_DIGITS: [(u32, u32); 3] = [(0, 9), (9, 8), (17, 8)];
 
 /// A source of `(key, id)` pairs laid out in `slots()` positions, ids
 /// strictly increasing with the position.
@@ -113,6 +124,10 @@ impl Part {
 /// The bucketed order of a set of edges; buffers are reused.
 #[derive(Debug, Clone, Default)]
 pub struct EdgeOrder {
+    /// Packed mode: the sorted `key << 32 | id` (see `packed_mode`).
+    packed: Vec<u64>,
+    packed_tmp: Vec<u64>,
+    packed_mode: bool,
     parts: Vec<Part>,
     /// How many of `parts` the current fill uses.
     used: usize,
@@ -133,6 +148,18 @@ impl EdgeOrder {
     /// When the source yields a different number of edges than `count`.
     #[inline(never)]
     pub fn fill<S: EdgeSource + ?Sized>(&mut self, source: &S, count: usize, max_key: u32, id_limit: u32) {
+        self.fill_as(source, count, max_key, id_limit, count <= PACKED_MAX);
+    }
+
+    /// [`fill`](EdgeOrder::fill) in the mode asked for (tests use both).
+    fn fill_as<S: EdgeSource + ?Sized>(&mut self, source: &S, count: usize, max_key: u32, id_limit: u32, packed: bool) {
+        assert!(max_key < 1 << 25, "keys have at most 25 bits");
+        self.packed_mode = packed;
+        if self.packed_mode {
+            self.used = 0;
+            self.fill_packed(source, count);
+            return;
+        }
         let needed = u32::BITS - id_limit.saturating_sub(1).leading_zeros();
         self.sub_bits = MAX_SUB_BITS.min(32 - needed);
         let s = self.sub_bits;
@@ -156,8 +183,46 @@ impl EdgeOrder {
         assert_eq!(filled, count, "edge count");
     }
 
+    /// Packs the edges in id order, then sorts them by (key, id) with a
+    /// stable LSD radix sort on the key (ids are already in order).
+    fn fill_packed<S: EdgeSource + ?Sized>(&mut self, source: &S, count: usize) {
+        let mut counts = [[0u32; 1 << 9]; 3];
+        let packed = &mut self.packed;
+        packed.clear();
+        packed.reserve(count);
+        source.for_each_edge_in(0..source.slots(), |key, id| {
+            for (c, &(shift, bits)) in counts.iter_mut().zip(&PACKED_DIGITS) {
+                c[((key >> shift) & ((1 << bits) - 1)) as usize] += 1;
+            }
+            packed.push(((key as u64) << 32) | id as u64);
+        });
+        assert_eq!(packed.len(), count, "edge count");
+        self.packed_tmp.resize(count, 0);
+        for (c, &(shift, bits)) in counts.iter_mut().zip(&PACKED_DIGITS) {
+            if c.iter().any(|&n| n as usize == count) {
+                continue; // every key has the same digit: nothing moves
+            }
+            let mut at = 0;
+            for n in c.iter_mut() {
+                let here = *n;
+                *n = at;
+                at += here;
+            }
+            let mask = (1u64 << bits) - 1;
+            for &e in self.packed.iter() {
+                let d = ((e >> (32 + shift)) & mask) as usize;
+                self.packed_tmp[c[d] as usize] = e;
+                c[d] += 1;
+            }
+            std::mem::swap(&mut self.packed, &mut self.packed_tmp);
+        }
+    }
+
     /// Number of edges held.
     pub fn len(&self) -> usize {
+        if self.packed_mode {
+            return self.packed.len();
+        }
         self.parts[..self.used].iter().map(|p| p.len).sum()
     }
 
@@ -166,26 +231,41 @@ impl EdgeOrder {
         self.len() == 0
     }
 
-    /// Number of coarse buckets; visit them in increasing order with
-    /// [`sorted_bucket`](EdgeOrder::sorted_bucket).
-    pub fn bucket_count(&self) -> usize {
-        if self.used == 0 {
+    /// Number of runs; visit them in increasing order with
+    /// [`sorted_run`](EdgeOrder::sorted_run).
+    pub fn run_count(&self) -> usize {
+        if self.packed_mode {
+            1
+        } else if self.used == 0 {
             0
         } else {
             self.buckets
         }
     }
 
-    /// True when coarse bucket `c` holds no edge (cheap: skip it).
+    /// True when run `c` holds no edge (cheap: skip it).
     #[inline]
-    pub fn bucket_is_empty(&self, c: usize) -> bool {
+    pub fn run_is_empty(&self, c: usize) -> bool {
+        if self.packed_mode {
+            return self.packed.is_empty();
+        }
         self.parts[..self.used].iter().all(|p| p.starts[c] == p.starts[c + 1])
     }
 
-    /// The edges of coarse bucket `c` in (key, id) order. Visiting buckets
-    /// `0, 1, …` in turn visits every edge in (key, id) order.
+    /// The edges of run `c` in (key, id) order: all of them in packed
+    /// mode, else coarse bucket `c`. Visiting runs `0, 1, …` in turn visits
+    /// every edge in (key, id) order.
     #[inline]
-    pub fn sorted_bucket(&mut self, c: usize) -> SortedBucket<'_> {
+    pub fn sorted_run(&mut self, c: usize) -> Run<'_> {
+        if self.packed_mode {
+            Run::Packed(&self.packed)
+        } else {
+            Run::Bucket(self.sorted_bucket(c))
+        }
+    }
+
+    #[inline]
+    fn sorted_bucket(&mut self, c: usize) -> SortedBucket<'_> {
         let s = self.sub_bits;
         let parts = &mut self.parts[..self.used];
         let items: &[u32] = if let [part] = parts {
@@ -226,8 +306,10 @@ impl EdgeOrder {
 
     /// Calls `f(key, id)` for every edge in (key, id) order.
     pub fn for_each(&mut self, mut f: impl FnMut(u32, u32)) {
-        for c in 0..self.bucket_count() {
-            for (key, id) in self.sorted_bucket(c).iter() {
+        for c in 0..self.run_count() {
+            let run = self.sorted_run(c);
+            for i in 0..run.len() {
+                let (key, id) = run.edge(i);
                 f(key, id);
             }
         }
@@ -289,6 +371,85 @@ fn radix_sort_sub<'a>(pieces: &[&[u32]], out: &'a mut Vec<u32>, spare: &'a mut V
     src
 }
 
+/// A sorted run of edges: in packed mode all of them, else one bucket.
+#[derive(Debug, Clone, Copy)]
+pub enum Run<'a> {
+    /// `key << 32 | id`, sorted.
+    Packed(&'a [u64]),
+    /// One coarse bucket, sorted.
+    Bucket(SortedBucket<'a>),
+}
+
+impl Run<'_> {
+    /// Number of edges in the run.
+    #[inline]
+    pub fn len(&self) -> usize {
+        match self {
+            Run::Packed(p) => p.len(),
+            Run::Bucket(b) => b.len(),
+        }
+    }
+
+    /// True for an empty run.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// `(key, id)` of the `i`-th edge.
+    #[inline]
+    pub fn edge(&self, i: usize) -> (u32, u32) {
+        match self {
+            Run::Packed(p) => p.edge(i),
+            Run::Bucket(b) => b.edge(i),
+        }
+    }
+}
+
+/// Random access to a sorted run, for loops that look ahead.
+pub trait SortedRun: Copy {
+    /// Number of edges.
+    fn len(&self) -> usize;
+    /// `(key, id)` of the `i`-th edge (`i < len`).
+    fn edge(&self, i: usize) -> (u32, u32);
+    /// Id of the `i`-th edge, if there is one.
+    fn id_at(&self, i: usize) -> Option<u32>;
+}
+
+impl SortedRun for &[u64] {
+    #[inline]
+    fn len(&self) -> usize {
+        <[u64]>::len(self)
+    }
+
+    #[inline]
+    fn edge(&self, i: usize) -> (u32, u32) {
+        let e = self[i];
+        ((e >> 32) as u32, e as u32)
+    }
+
+    #[inline]
+    fn id_at(&self, i: usize) -> Option<u32> {
+        self.get(i).map(|&e| e as u32)
+    }
+}
+
+impl SortedRun for SortedBucket<'_> {
+    #[inline]
+    fn len(&self) -> usize {
+        self.items.len()
+    }
+
+    #[inline]
+    fn edge(&self, i: usize) -> (u32, u32) {
+        self.decode(self.items[i])
+    }
+
+    #[inline]
+    fn id_at(&self, i: usize) -> Option<u32> {
+        self.items.get(i).map(|&v| self.id_of(v))
+    }
+}
+
 /// One coarse bucket of an [`EdgeOrder`], sorted.
 #[derive(Debug, Clone, Copy)]
 pub struct SortedBucket<'a> {
@@ -340,12 +501,20 @@ impl<'a> SortedBucket<'a> {
 mod tests {
     use super::*;
 
-    fn visit(edges: &[u64], max_key: u32, id_limit: u32) -> Vec<u64> {
+    fn visit_as(edges: &[u64], max_key: u32, id_limit: u32, packed: bool) -> Vec<u64> {
         let mut o = EdgeOrder::default();
-        o.fill(edges, edges.len(), max_key, id_limit);
+        o.fill_as(edges, edges.len(), max_key, id_limit, packed);
+        assert_eq!(o.len(), edges.len());
         let mut out = Vec::new();
         o.for_each(|k, id| out.push(((k as u64) << 32) | id as u64));
         out
+    }
+
+    /// Both modes, which must agree.
+    fn visit(edges: &[u64], max_key: u32, id_limit: u32) -> Vec<u64> {
+        let packed = visit_as(edges, max_key, id_limit, true);
+        assert!(packed == visit_as(edges, max_key, id_limit, false), "modes disagree");
+        packed
     }
 
     fn scrambled(n: u32, max_key: u32, id_step: u32) -> Vec<u64> {
@@ -376,7 +545,7 @@ mod tests {
         want.sort_unstable();
         assert_eq!(visit(&edges, 49, u32::MAX), want);
         let mut o = EdgeOrder::default();
-        o.fill(&edges[..], edges.len(), 49, u32::MAX);
+        o.fill_as(&edges[..], edges.len(), 49, u32::MAX, false);
         assert_eq!(o.sub_bits, 0);
     }
 

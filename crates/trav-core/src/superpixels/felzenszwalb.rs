@@ -33,7 +33,7 @@
 //! parallel steps (smoothing, weights) work row by row and the merging is
 //! sequential, so the number of threads never changes a label.
 
-use super::edge_order::{EdgeOrder, SortedBucket};
+use super::edge_order::{EdgeOrder, Run, SortedRun};
 use super::grid_graph::{Endpoints, GridGraph, DIRECTIONS, MISSING, WEIGHT_STEP};
 use super::union_find::{DisjointSets, Forest};
 use crate::error::{require_positive, Result, TravError};
@@ -223,15 +223,14 @@ impl Felzenszwalb {
         let ends = graph.endpoint_table();
         // Small images fit the cache: prefetching would only cost time.
         let prefetch = graph.width() * graph.height() >= PREFETCH_MIN_PIXELS;
-        for c in 0..order.bucket_count() {
-            if order.bucket_is_empty(c) {
+        for c in 0..order.run_count() {
+            if order.run_is_empty(c) {
                 continue;
             }
-            let bucket = order.sorted_bucket(c);
-            if prefetch {
-                merge_bucket::<true>(&mut sets, ends, bucket, k);
-            } else {
-                merge_bucket::<false>(&mut sets, ends, bucket, k);
+            match order.sorted_run(c) {
+                Run::Packed(edges) => merge_run::<_, false>(&mut sets, ends, edges, k),
+                Run::Bucket(b) if prefetch => merge_run::<_, true>(&mut sets, ends, b, k),
+                Run::Bucket(b) => merge_run::<_, false>(&mut sets, ends, b, k),
             }
         }
     }
@@ -274,46 +273,40 @@ impl Felzenszwalb {
         let order = &mut self.order;
         order.fill(&cands[..], cands.len(), graph.max_key(), graph.id_limit());
         let mut sets = self.sets.forest();
-        for c in 0..order.bucket_count() {
-            if order.bucket_is_empty(c) {
-                continue;
-            }
-            for (_, e) in order.sorted_bucket(c).iter() {
-                let (a, b) = ends.of(e);
-                // The union's value (threshold) is no longer used.
-                sets.union_if(a, b, |c1, c2| (c1.size < min || c2.size < min).then_some(0.0));
-            }
-        }
+        order.for_each(|_, e| {
+            let (a, b) = ends.of(e);
+            // The union's value (threshold) is no longer used.
+            sets.union_if(a, b, |c1, c2| (c1.size < min || c2.size < min).then_some(0.0));
+        });
     }
 }
 
 /// Images with at least this many pixels prefetch union-find records.
 const PREFETCH_MIN_PIXELS: usize = 1 << 17;
 
-/// Algorithm 1's step for each edge of one sorted bucket: merge the two
+/// Algorithm 1's step for each edge of one sorted run: merge the two
 /// components when `w ≤ min(Int(C1) + k/|C1|, Int(C2) + k/|C2|)` (each
 /// root's value holds its `Int + k/|C|`, in keys).
 #[inline(always)]
-fn merge_bucket<const PREFETCH: bool>(sets: &mut Forest<'_>, ends: Endpoints, bucket: SortedBucket<'_>, k: f64) {
+fn merge_run<R: SortedRun, const PREFETCH: bool>(sets: &mut Forest<'_>, ends: Endpoints, run: R, k: f64) {
     // Two-stage prefetch: the pixels' records FAR edges ahead, their
     // parents' records NEAR edges ahead (by then the pixels' are cached).
     const FAR: usize = 16;
     const NEAR: usize = 8;
-    let items = bucket.items();
-    for (i, &v) in items.iter().enumerate() {
+    for i in 0..run.len() {
         if PREFETCH {
-            if let Some(&f) = items.get(i + FAR) {
-                let (p, q) = ends.of(bucket.id_of(f));
+            if let Some(f) = run.id_at(i + FAR) {
+                let (p, q) = ends.of(f);
                 sets.prefetch(p);
                 sets.prefetch(q);
             }
-            if let Some(&f) = items.get(i + NEAR) {
-                let (p, q) = ends.of(bucket.id_of(f));
+            if let Some(f) = run.id_at(i + NEAR) {
+                let (p, q) = ends.of(f);
                 sets.prefetch_parent(p);
                 sets.prefetch_parent(q);
             }
         }
-        let (key, e) = bucket.decode(v);
+        let (key, e) = run.edge(i);
         let (a, b) = ends.of(e);
         let w = key as f64; // exact: keys are below 2^25
         sets.union_if(a, b, |c1, c2| {
@@ -461,7 +454,15 @@ mod tests {
     #[test]
     fn matches_plain_reference_implementation() {
         for (seed, &(h, w, sigma, k, min)) in
-            [(17usize, 23usize, 0.5, 100.0, 20usize), (30, 41, 0.8, 300.0, 50), (9, 64, 0.0, 20.0, 5), (40, 1, 0.5, 50.0, 3), (1, 37, 1.2, 80.0, 0)]
+            [
+                (17usize, 23usize, 0.5, 100.0, 20usize),
+                (30, 41, 0.8, 300.0, 50),
+                (9, 64, 0.0, 20.0, 5),
+                (40, 1, 0.5, 50.0, 3),
+                (1, 37, 1.2, 80.0, 0),
+                // Over PACKED_MAX edges: the bucketed order.
+                (180, 200, 0.5, 100.0, 100),
+            ]
                 .iter()
                 .enumerate()
         {
