@@ -45,8 +45,8 @@ const MAX_PARTS: usize = 4;
 /// documentation): 2 × 8 bytes each stay within the L2 cache.
 pub const PACKED_MAX: usize = 1 << 17;
 
-/// Digits of the packed radix sort: keys have at most 25 bits.
-const PACKED_DIGITS: [(u32, u32); 3] = [(0, 9), (9, 8), (17, 8)];
+/// Digits (shift, bits) of the packed radix sort: keys have at most 25 bits.
+const PACKED_DIGITS: [(u32, u32); 2] = [(0, 13), (13, 12)];
 
 /// A source of `(key, id)` pairs laid out in `slots()` positions, ids
 /// strictly increasing with the position.
@@ -127,6 +127,8 @@ pub struct EdgeOrder {
     /// Packed mode: the sorted `key << 32 | id` (see `packed_mode`).
     packed: Vec<u64>,
     packed_tmp: Vec<u64>,
+    packed_low: Vec<u32>,
+    packed_high: Vec<u32>,
     packed_mode: bool,
     parts: Vec<Part>,
     /// How many of `parts` the current fill uses.
@@ -183,38 +185,46 @@ impl EdgeOrder {
         assert_eq!(filled, count, "edge count");
     }
 
-    /// Packs the edges in id order, then sorts them by (key, id) with a
-    /// stable LSD radix sort on the key (ids are already in order).
+    /// Sorts the edges, packed, by (key, id) with a stable two-digit LSD
+    /// radix sort on the key: the source is read once to count both digits
+    /// and once more, in id order, to scatter by the low digit.
     fn fill_packed<S: EdgeSource + ?Sized>(&mut self, source: &S, count: usize) {
-        let mut counts = [[0u32; 1 << 9]; 3];
-        let packed = &mut self.packed;
-        packed.clear();
-        packed.reserve(count);
-        source.for_each_edge_in(0..source.slots(), |key, id| {
-            for (c, &(shift, bits)) in counts.iter_mut().zip(&PACKED_DIGITS) {
-                c[((key >> shift) & ((1 << bits) - 1)) as usize] += 1;
-            }
-            packed.push(((key as u64) << 32) | id as u64);
+        let [(s0, b0), (s1, b1)] = PACKED_DIGITS;
+        let (m0, m1) = ((1u32 << b0) - 1, (1u32 << b1) - 1);
+        let (low, high) = (&mut self.packed_low, &mut self.packed_high);
+        low.clear();
+        low.resize(1 << b0, 0);
+        high.clear();
+        high.resize(1 << b1, 0);
+        let mut n = 0usize;
+        source.for_each_edge_in(0..source.slots(), |key, _| {
+            low[((key >> s0) & m0) as usize] += 1;
+            high[((key >> s1) & m1) as usize] += 1;
+            n += 1;
         });
-        assert_eq!(packed.len(), count, "edge count");
-        self.packed_tmp.resize(count, 0);
-        for (c, &(shift, bits)) in counts.iter_mut().zip(&PACKED_DIGITS) {
-            if c.iter().any(|&n| n as usize == count) {
-                continue; // every key has the same digit: nothing moves
-            }
+        assert_eq!(n, count, "edge count");
+        let prefix = |c: &mut [u32]| {
             let mut at = 0;
-            for n in c.iter_mut() {
-                let here = *n;
-                *n = at;
+            for v in c.iter_mut() {
+                let here = *v;
+                *v = at;
                 at += here;
             }
-            let mask = (1u64 << bits) - 1;
-            for &e in self.packed.iter() {
-                let d = ((e >> (32 + shift)) & mask) as usize;
-                self.packed_tmp[c[d] as usize] = e;
-                c[d] += 1;
-            }
-            std::mem::swap(&mut self.packed, &mut self.packed_tmp);
+        };
+        prefix(low);
+        prefix(high);
+        self.packed.resize(count, 0);
+        self.packed_tmp.resize(count, 0);
+        let tmp = &mut self.packed_tmp;
+        source.for_each_edge_in(0..source.slots(), |key, id| {
+            let d = ((key >> s0) & m0) as usize;
+            tmp[low[d] as usize] = ((key as u64) << 32) | id as u64;
+            low[d] += 1;
+        });
+        for &e in tmp.iter() {
+            let d = (((e >> 32) as u32 >> s1) & m1) as usize;
+            self.packed[high[d] as usize] = e;
+            high[d] += 1;
         }
     }
 

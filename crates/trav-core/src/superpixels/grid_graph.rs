@@ -212,25 +212,24 @@ fn key_row(planes: &[&[f64]], height: usize, width: usize, y: usize, buf: &mut V
     buf.resize(DIRECTIONS * width, MISSING);
     let mut max = 0;
     for (d, dir) in buf.chunks_mut(width).enumerate() {
-        direction_row(planes, height, width, d, y, dir);
+        max = max.max(direction_row(planes, height, width, d, y, dir));
     }
-    for (x, o) in out.chunks_exact_mut(DIRECTIONS).enumerate() {
-        for (d, o) in o.iter_mut().enumerate() {
-            let k = buf[d * width + x];
-            *o = k;
-            if k != MISSING {
-                max = max.max(k);
-            }
-        }
+    // Interleave the four direction rows into id order.
+    let (b0, rest) = buf.split_at(width);
+    let (b1, rest) = rest.split_at(width);
+    let (b2, b3) = rest.split_at(width);
+    for ((((o, &k0), &k1), &k2), &k3) in out.chunks_exact_mut(DIRECTIONS).zip(b0).zip(b1).zip(b2).zip(b3) {
+        o.copy_from_slice(&[k0, k1, k2, k3]);
     }
     max
 }
 
 /// Keys of direction `d` for the pixels of row `y` that have that edge
-/// (other entries are left as they were: [`MISSING`]).
-fn direction_row(planes: &[&[f64]], height: usize, width: usize, d: usize, y: usize, out: &mut [u32]) {
+/// (other entries are left as they were: [`MISSING`]); returns their
+/// maximum (0 without edges).
+fn direction_row(planes: &[&[f64]], height: usize, width: usize, d: usize, y: usize, out: &mut [u32]) -> u32 {
     if (y + 1 == height && d != 0) || (width == 1 && d != 2) {
-        return;
+        return 0;
     }
     let base = y * width;
     // (first pixel x, number of pixels, offset to the neighbour)
@@ -257,6 +256,7 @@ fn direction_row(planes: &[&[f64]], height: usize, width: usize, d: usize, y: us
         }
         _ => unreachable!("1 or 3 planes"),
     }
+    out.iter().copied().max().unwrap_or(0)
 }
 
 #[cfg(test)]
