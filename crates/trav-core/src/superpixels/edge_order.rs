@@ -41,6 +41,10 @@ const PAR_MIN_SLOTS: usize = 1 << 18;
 /// Most parts a source is split into.
 const MAX_PARTS: usize = 4;
 
+/// Sources are split into parts only when buckets hold this many edges on
+/// average.
+const MIN_PER_BUCKET: usize = 96;
+
 /// Inputs with at most this many edges are sorted packed (see the module
 /// documentation): 2 × 8 bytes each stay within the L2 cache.
 pub const PACKED_MAX: usize = 1 << 17;
@@ -167,7 +171,10 @@ impl EdgeOrder {
         let s = self.sub_bits;
         self.buckets = (max_key >> s) as usize + 1;
         let slots = source.slots();
-        let parts = if slots >= PAR_MIN_SLOTS { rayon::current_num_threads().clamp(1, MAX_PARTS) } else { 1 };
+        // Parts pay off only when buckets are full enough to amortise
+        // gathering their pieces; either way the order is the same.
+        let dense = count >= MIN_PER_BUCKET * self.buckets;
+        let parts = if slots >= PAR_MIN_SLOTS && dense { rayon::current_num_threads().clamp(1, MAX_PARTS) } else { 1 };
         if self.parts.len() < parts {
             self.parts.resize_with(parts, Part::default);
         }
@@ -278,8 +285,17 @@ impl EdgeOrder {
     fn sorted_bucket(&mut self, c: usize) -> SortedBucket<'_> {
         let s = self.sub_bits;
         let parts = &mut self.parts[..self.used];
-        let items: &[u32] = if let [part] = parts {
-            // One part: sort the bucket where it lies.
+        // With several parts, a bucket often lies in only one of them.
+        let mut only = None;
+        if parts.len() > 1 {
+            let mut holders = parts.iter().enumerate().filter(|(_, p)| p.starts[c] != p.starts[c + 1]);
+            if let (Some((i, _)), None) = (holders.next(), holders.next()) {
+                only = Some(i);
+            }
+        }
+        let items: &[u32] = if parts.len() == 1 || only.is_some() {
+            // One piece: sort the bucket where it lies.
+            let part = &mut parts[only.unwrap_or(0)];
             let (lo, hi) = (part.starts[c] as usize, part.starts[c + 1] as usize);
             let bucket = &mut part.items[lo..hi];
             if s == 0 {
@@ -301,7 +317,7 @@ impl EdgeOrder {
                 let out = &mut self.sorted;
                 out.clear();
                 for p in pieces {
-                    out.extend_from_slice(p);
+                    out.extend(p.iter().copied());
                 }
                 if s != 0 {
                     out.sort_unstable();
@@ -423,6 +439,10 @@ pub trait SortedRun: Copy {
     fn edge(&self, i: usize) -> (u32, u32);
     /// Id of the `i`-th edge, if there is one.
     fn id_at(&self, i: usize) -> Option<u32>;
+    /// True without edges.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
 }
 
 impl SortedRun for &[u64] {
@@ -566,10 +586,14 @@ mod tests {
         let edges = scrambled(n, 90_000, 2);
         let mut want = edges.clone();
         want.sort_unstable();
+        // Keys growing with ids: most buckets lie within one part.
+        let monotone: Vec<u64> = (0..n as u64).map(|i| ((i / 300) << 32) | (2 * i)).collect();
         for threads in [1, 2, 3, 4] {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             let got = pool.install(|| visit(&edges, 90_000, 2 * n));
             assert!(got == want, "{threads} threads");
+            let got = pool.install(|| visit(&monotone, (n / 300) as u32, 2 * n));
+            assert!(got == monotone, "{threads} threads, monotone keys");
         }
     }
 
