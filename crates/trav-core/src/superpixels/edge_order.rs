@@ -587,13 +587,16 @@ mod tests {
         let mut want = edges.clone();
         want.sort_unstable();
         // Keys growing with ids: most buckets lie within one part.
-        let monotone: Vec<u64> = (0..n as u64).map(|i| ((i / 300) << 32) | (2 * i)).collect();
+        let monotone: Vec<u64> = (0..n as u64).map(|i| (((i / 300) * 1024 + i % 7) << 32) | (2 * i)).collect();
+        let mut monotone_sorted = monotone.clone();
+        monotone_sorted.sort_unstable();
+        let monotone_max = (n / 300 + 1) * 1024;
         for threads in [1, 2, 3, 4] {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             let got = pool.install(|| visit(&edges, 90_000, 2 * n));
             assert!(got == want, "{threads} threads");
-            let got = pool.install(|| visit(&monotone, (n / 300) as u32, 2 * n));
-            assert!(got == monotone, "{threads} threads, monotone keys");
+            let got = pool.install(|| visit(&monotone, monotone_max, 2 * n));
+            assert!(got == monotone_sorted, "{threads} threads, monotone keys");
         }
     }
 
