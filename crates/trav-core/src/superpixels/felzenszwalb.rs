@@ -23,7 +23,9 @@
 //!    is `w` (the largest weight of its minimum spanning tree, since edges
 //!    come in non-decreasing order).
 //! 5. **Minimum size.** The same sorted edges once more: merge the two
-//!    components of any edge when either has fewer than `min_size` pixels.
+//!    components of any edge when either has fewer than `min_size` pixels
+//!    (visiting only the edges that can still do so, which the merge step
+//!    records).
 //!    Afterwards no region is smaller than `min_size`, unless the whole
 //!    image is (then it is one region).
 //! 6. **Labels.** Regions numbered 0, 1, … in raster order of their first
@@ -34,7 +36,7 @@
 //! sequential, so the number of threads never changes a label.
 
 use super::edge_order::{EdgeOrder, Run, SortedRun};
-use super::grid_graph::{Endpoints, GridGraph, DIRECTIONS, MISSING, WEIGHT_STEP};
+use super::grid_graph::{Endpoints, GridGraph, WEIGHT_STEP};
 use super::union_find::{DisjointSets, Forest};
 use crate::error::{require_positive, Result, TravError};
 use crate::gaussian::{self, GaussianKernel};
@@ -113,8 +115,8 @@ pub struct Felzenszwalb {
     sets: DisjointSets,
     /// Edges in visiting order.
     order: EdgeOrder,
-    /// Edges the minimum-size pass may merge along, packed `key << 32 | id`.
-    candidates: Vec<u64>,
+    /// Edges the minimum-size pass may merge along, in visiting order.
+    rejected: Vec<u32>,
 }
 
 impl Felzenszwalb {
@@ -132,7 +134,7 @@ impl Felzenszwalb {
             graph: GridGraph::default(),
             sets: DisjointSets::default(),
             order: EdgeOrder::default(),
-            candidates: Vec::new(),
+            rejected: Vec::new(),
         })
     }
 
@@ -209,17 +211,21 @@ impl Felzenszwalb {
         channels
     }
 
-    /// Algorithm 1 of the paper over the sorted edges.
+    /// Algorithm 1 of the paper over the sorted edges. Records, in order,
+    /// the edges the minimum-size pass may need (see `enforce_min_size`).
     #[inline(never)] // one call per image; keeps profiles readable
     fn merge(&mut self) {
         // Thresholds in key units: w ≤ Int + k/|C|  ⇔  key ≤ Int_key + (k/step)/|C|,
         // kept as f32 (as scikit-image does). A singleton's is Int = 0 plus k/1.
         let k = self.params.k / WEIGHT_STEP;
+        let min = self.min_size();
         let graph = &self.graph;
         self.sets.reset(graph.width() * graph.height(), k as f32);
         let order = &mut self.order;
         order.fill(graph, graph.edge_count(), graph.max_key(), graph.id_limit());
         let mut sets = self.sets.forest();
+        let rejected = &mut self.rejected;
+        rejected.clear();
         let ends = graph.endpoint_table();
         // Small images fit the cache: prefetching would only cost time.
         let prefetch = graph.width() * graph.height() >= PREFETCH_MIN_PIXELS;
@@ -228,56 +234,43 @@ impl Felzenszwalb {
                 continue;
             }
             match order.sorted_run(c) {
-                Run::Packed(edges) => merge_run::<_, false>(&mut sets, ends, edges, k),
-                Run::Bucket(b) if prefetch => merge_run::<_, true>(&mut sets, ends, b, k),
-                Run::Bucket(b) => merge_run::<_, false>(&mut sets, ends, b, k),
+                Run::Packed(edges) => merge_run::<_, false>(&mut sets, ends, edges, k, min, rejected),
+                Run::Bucket(b) if prefetch => merge_run::<_, true>(&mut sets, ends, b, k, min, rejected),
+                Run::Bucket(b) => merge_run::<_, false>(&mut sets, ends, b, k, min, rejected),
             }
         }
     }
 
-    /// The minimum-size pass over the same sorted edges.
+    /// `min_size` as the comparison uses it; 0 when the pass is off.
+    fn min_size(&self) -> u32 {
+        match self.params.min_size {
+            0 | 1 => 0,
+            m => m.min(u32::MAX as usize) as u32,
+        }
+    }
+
+    /// The minimum-size pass over the same sorted edges: merge the two
+    /// components of an edge when either has fewer than `min_size` pixels.
+    ///
+    /// Only the edges `merge` rejected with a small component on either
+    /// side are visited, in their recorded (sorted) order. Every other edge
+    /// is a no-op here: edges inside a component when the merge pass
+    /// reached them (or merged by it) stay inside one, and components that
+    /// were both large enough when an edge was rejected stay so, since
+    /// components only grow.
     #[inline(never)]
     fn enforce_min_size(&mut self) {
-        let min = self.params.min_size.min(u32::MAX as usize) as u32;
-        if min <= 1 {
+        let min = self.min_size();
+        if min == 0 {
             return;
         }
-        let graph = &self.graph;
-        // An edge inside one component, or between two components that are
-        // both already large enough, can never cause a merge (components
-        // only grow). Select the others in id order, which reads keys and
-        // flattened roots sequentially, then visit them in (key, id) order
-        // like the full list.
-        self.sets.flatten();
-        let sets = &self.sets;
-        let small = |r: u32| sets.root_size(r) < min;
-        let ends = graph.endpoint_table();
-        let cands = &mut self.candidates;
-        cands.clear();
-        for (p, keys) in graph.keys().chunks_exact(DIRECTIONS).enumerate() {
-            let rp = sets.flat_root(p as u32);
-            for (d, &key) in keys.iter().enumerate() {
-                if key == MISSING {
-                    continue;
-                }
-                let e = (DIRECTIONS * p + d) as u32;
-                let rq = sets.flat_root(ends.of(e).1);
-                if rp != rq && (small(rp) || small(rq)) {
-                    cands.push(((key as u64) << 32) | e as u64);
-                }
-            }
-        }
-        if cands.is_empty() {
-            return;
-        }
-        let order = &mut self.order;
-        order.fill(&cands[..], cands.len(), graph.max_key(), graph.id_limit());
+        let ends = self.graph.endpoint_table();
         let mut sets = self.sets.forest();
-        order.for_each(|_, e| {
+        for &e in &self.rejected {
             let (a, b) = ends.of(e);
             // The union's value (threshold) is no longer used.
             sets.union_if(a, b, |c1, c2| (c1.size < min || c2.size < min).then_some(0.0));
-        });
+        }
     }
 }
 
@@ -286,9 +279,17 @@ const PREFETCH_MIN_PIXELS: usize = 1 << 17;
 
 /// Algorithm 1's step for each edge of one sorted run: merge the two
 /// components when `w ≤ min(Int(C1) + k/|C1|, Int(C2) + k/|C2|)` (each
-/// root's value holds its `Int + k/|C|`, in keys).
+/// root's value holds its `Int + k/|C|`, in keys). Edges rejected while a
+/// component on either side has fewer than `min` pixels go to `rejected`.
 #[inline(always)]
-fn merge_run<R: SortedRun, const PREFETCH: bool>(sets: &mut Forest<'_>, ends: Endpoints, run: R, k: f64) {
+fn merge_run<R: SortedRun, const PREFETCH: bool>(
+    sets: &mut Forest<'_>,
+    ends: Endpoints,
+    run: R,
+    k: f64,
+    min: u32,
+    rejected: &mut Vec<u32>,
+) {
     // Two-stage prefetch: the pixels' records FAR edges ahead, their
     // parents' records NEAR edges ahead (by then the pixels' are cached).
     const FAR: usize = 16;
@@ -312,6 +313,9 @@ fn merge_run<R: SortedRun, const PREFETCH: bool>(sets: &mut Forest<'_>, ends: En
         sets.union_if(a, b, |c1, c2| {
             // `&` rather than `&&`: one hard-to-predict branch, not two.
             let merge = (w <= c1.value as f64) & (w <= c2.value as f64);
+            if !merge && (c1.size.min(c2.size) < min) {
+                rejected.push(e);
+            }
             merge.then(|| (w + k / (c1.size + c2.size) as f64) as f32)
         });
     }

@@ -74,28 +74,6 @@ impl DisjointSets {
         self.node[root as usize].link.unsigned_abs()
     }
 
-    /// Points every element straight at its root, so that
-    /// [`DisjointSets::flat_root`] is one load.
-    pub fn flatten(&mut self) {
-        for x in 0..self.node.len() as u32 {
-            let r = self.find(x);
-            if r != x {
-                self.node[x as usize].link = r as i32;
-            }
-        }
-    }
-
-    /// Root of `x` after [`DisjointSets::flatten`] (and no union since).
-    #[inline]
-    pub fn flat_root(&self, x: u32) -> u32 {
-        let p = self.node[x as usize].link;
-        if p < 0 {
-            x
-        } else {
-            p as u32
-        }
-    }
-
     /// Writes the label of every element to `out` (same length): sets are
     /// numbered 0, 1, … in order of their first element. Returns the number
     /// of sets. The partition is consumed (its buffer numbers the roots):
@@ -313,9 +291,7 @@ mod tests {
         let (r5, r0) = (ds.find(5), ds.find(0));
         assert_eq!(ds.forest().value(r5), 7.0);
         assert_eq!(ds.forest().value(r0), 0.5);
-        ds.flatten();
-        assert_eq!(ds.flat_root(5), ds.flat_root(1));
-        assert_eq!(ds.flat_root(5), ds.find(4));
+        assert_eq!(ds.find(5), ds.find(1));
         let mut out = vec![0; 6];
         assert_eq!(ds.write_labels(&mut out), 4);
         // Sets {0}, {1,4,5}, {2}, {3} numbered by first element.
