@@ -25,8 +25,10 @@ use crate::pool;
 /// ``Y = 0.299 R + 0.587 G + 0.114 B``. In non-decreasing weight order (ties
 /// by edge index), components C1, C2 are merged when
 /// ``w <= min(Int(C1) + k/|C1|, Int(C2) + k/|C2|)`` (the paper's Algorithm 1);
-/// then, over the same order, any edge whose components are smaller than
-/// ``min_size`` merges them. The result is the same for any thread count.
+/// then, over the same order, any edge with a component smaller than
+/// ``min_size`` on either side merges the two. The result is the same for
+/// any thread count, and matches ``skimage.segmentation.felzenszwalb``
+/// (``scale=k``) up to near-ties (docs/felzenszwalb.md).
 ///
 /// Args:
 ///     image: ``(H, W, 3)`` RGB or ``(H, W)`` grey ``uint8`` array.
@@ -45,7 +47,8 @@ use crate::pool;
 ///     each region's first pixel; every region is 8-connected.
 ///
 /// Raises:
-///     TypeError: ``image`` is not a ``uint8`` NumPy array.
+///     TypeError: ``image`` is not a ``uint8`` NumPy array, or ``min_size``
+///         is not an integer.
 ///     ValueError: a wrong shape, an empty image, or a parameter out of
 ///         range (the message names it).
 #[pyfunction]

@@ -5,18 +5,18 @@
 //!
 //! # Algorithm as implemented
 //!
-//! 1. **Smoothing.** Each channel is smoothed with a Gaussian of standard
-//!    deviation σ ([`crate::gaussian`]: radius `floor(4σ + 0.5)`, `reflect`
-//!    borders, scipy's conventions; σ = 0 smooths nothing). With `grey`, or
-//!    a 1-channel image, the single channel is the luma
+//! 1. **Smoothing.** Each channel, in `f64`, is smoothed with a Gaussian of
+//!    standard deviation σ ([`crate::gaussian`]: radius `floor(4σ + 0.5)`,
+//!    `reflect` borders, scipy's conventions; σ = 0 smooths nothing). With
+//!    `grey`, or a 1-channel image, the single channel is the luma
 //!    `Y = 0.299 R + 0.587 G + 0.114 B` (not rounded), smoothed.
 //! 2. **Graph.** The 8-neighbour grid graph; the weight of an edge is the
 //!    Euclidean distance of the smoothed RGB values (0–255 scale), or the
 //!    absolute difference of the smoothed luma, rounded to a multiple of
 //!    1/65536 grey level ([`grid_graph`](super::grid_graph)).
 //! 3. **Order.** Edges by non-decreasing weight, ties by edge index
-//!    `4·(y·W + x) + d`, `d` = right, down-left, down, down-right (a stable
-//!    counting sort).
+//!    `4·(y·W + x) + d`, `d` = right, down-left, down, down-right (stable
+//!    integer sorts, [`edge_order`](super::edge_order)).
 //! 4. **Merging** (the paper's Algorithm 1). For each edge `(a, b)` of
 //!    weight `w` in that order, with `C1 ∋ a`, `C2 ∋ b`, `C1 ≠ C2`: merge
 //!    when `w ≤ min(Int(C1) + k/|C1|, Int(C2) + k/|C2|)`; `Int` of the union
@@ -32,8 +32,9 @@
 //!    pixel. Each region is 8-connected: it is a union of graph edges.
 //!
 //! The output is a pure function of the image and the parameters: the
-//! parallel steps (smoothing, weights) work row by row and the merging is
-//! sequential, so the number of threads never changes a label.
+//! parallel steps (smoothing and weights row by row, bucketing by id range)
+//! produce the same data whatever the split, and the merging is sequential,
+//! so the number of threads never changes a label.
 
 use super::edge_order::{EdgeOrder, Run, SortedRun};
 use super::grid_graph::{Endpoints, GridGraph, WEIGHT_STEP};
