@@ -33,7 +33,7 @@ SIGMA, K, MIN_SIZE = 0.5, 100.0, 100
 SIZES = [(1280, 720), (640, 480), (160, 120)]
 # Round-robin repetitions per image: enough for a stable median, few enough
 # that scikit-image at 1280×720 (about a second a call) stays bearable.
-DEFAULT_REPEAT = {(1280, 720): 3, (640, 480): 7, (160, 120): 40}
+DEFAULT_REPEAT = {(1280, 720): 3, (640, 480): 11, (160, 120): 60}
 
 
 def frames(count: int):

@@ -255,7 +255,7 @@ def test_min_size_zero_and_one_are_the_same(rng):
 
 
 def test_same_labels_whatever_the_thread_count(rng):
-    img = synthetic(rng, 480, 640)  # above every parallel threshold
+    img = synthetic(rng, 1030, 1024)  # over a megapixel: every parallel step runs
     try:
         travrs.set_num_threads(1)
         want = travrs.felzenszwalb(img)

@@ -21,8 +21,10 @@ use crate::error::{Result, TravError};
 /// any image of practical size to near-uniform; beyond, only time is wasted.
 pub const MAX_SIGMA: f64 = 100.0;
 
-/// Planes with fewer pixels are smoothed on the calling thread.
-const PAR_MIN_PIXELS: usize = 1 << 16;
+/// Planes with fewer pixels (a megapixel) are smoothed on the calling
+/// thread: on two shared cores, threads for less work cost more (moving
+/// the data between cores' caches) than they saved.
+const PAR_MIN_PIXELS: usize = 1 << 20;
 
 /// A normalised, symmetric, truncated Gaussian kernel.
 #[derive(Debug, Clone, PartialEq)]
@@ -93,6 +95,12 @@ fn reflect(i: isize, n: usize) -> usize {
 /// Smooths the `height × width` row-major `plane` in place; `tmp` is scratch
 /// (resized as needed, so a caller can reuse it across calls).
 pub fn blur_in_place(plane: &mut [f64], height: usize, width: usize, kernel: &GaussianKernel, tmp: &mut Vec<f64>) {
+    let parallel = plane.len() >= PAR_MIN_PIXELS;
+    blur_on(plane, height, width, kernel, tmp, parallel);
+}
+
+/// [`blur_in_place`], row-parallel or not (tests use both).
+fn blur_on(plane: &mut [f64], height: usize, width: usize, kernel: &GaussianKernel, tmp: &mut Vec<f64>, parallel: bool) {
     debug_assert_eq!(plane.len(), height * width);
     if kernel.is_identity() || plane.is_empty() {
         return;
@@ -101,7 +109,7 @@ pub fn blur_in_place(plane: &mut [f64], height: usize, width: usize, kernel: &Ga
     // Horizontal pass plane -> tmp, then vertical pass tmp -> plane (each
     // output row a weighted sum of whole rows). Rows are independent, so the
     // result does not depend on how they are split between threads.
-    if plane.len() >= PAR_MIN_PIXELS {
+    if parallel {
         use rayon::prelude::*;
         plane
             .par_chunks(width)
@@ -239,15 +247,17 @@ mod tests {
 
     #[test]
     fn constant_plane_is_unchanged_and_parallel_matches_serial() {
-        let (h, w) = (300, 260); // above PAR_MIN_PIXELS
+        let (h, w) = (300, 260);
         let plane: Vec<f64> = (0..h * w).map(|i| ((i * 7919) % 251) as f64).collect();
         let k = GaussianKernel::new(0.7).unwrap();
         let mut a = plane.clone();
         blur_in_place(&mut a, h, w, &k, &mut Vec::new());
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-        let mut b = plane.clone();
-        pool.install(|| blur_in_place(&mut b, h, w, &k, &mut Vec::new()));
-        assert_eq!(a, b);
+        for threads in [1, 2, 4] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let mut b = plane.clone();
+            pool.install(|| blur_on(&mut b, h, w, &k, &mut Vec::new(), true));
+            assert_eq!(a, b);
+        }
         let mut c = vec![42.0f64; 35];
         blur_in_place(&mut c, 5, 7, &k, &mut Vec::new());
         assert!(c.iter().all(|v| (v - 42.0).abs() < 1e-9));

@@ -35,8 +35,11 @@ const DIGIT_BITS: u32 = 5;
 /// by a radix sort on the low key bits.
 const SMALL_BUCKET: usize = 32;
 
-/// Sources with fewer slots are bucketed on the calling thread.
-const PAR_MIN_SLOTS: usize = 1 << 18;
+/// Sources with fewer slots (about a megapixel's edges) are bucketed on the
+/// calling thread: on the two shared cores this was measured on, threads
+/// for less work cost more (moving the data between cores' caches) than
+/// they saved.
+const PAR_MIN_SLOTS: usize = 1 << 22;
 
 /// Most parts a source is split into.
 const MAX_PARTS: usize = 4;
@@ -73,6 +76,16 @@ impl EdgeSource for [u64] {
             f((e >> 32) as u32, e as u32);
         }
     }
+}
+
+/// How [`EdgeOrder::fill_as`] sorts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Mode {
+    /// Packed pairs, LSD radix sort.
+    Packed,
+    /// Coarse buckets, in up to `max_parts` id ranges (used when the
+    /// buckets are dense).
+    Buckets { max_parts: usize },
 }
 
 /// The edges of one id range, bucketed.
@@ -154,13 +167,20 @@ impl EdgeOrder {
     /// When the source yields a different number of edges than `count`.
     #[inline(never)]
     pub fn fill<S: EdgeSource + ?Sized>(&mut self, source: &S, count: usize, max_key: u32, id_limit: u32) {
-        self.fill_as(source, count, max_key, id_limit, count <= PACKED_MAX);
+        let mode = if count <= PACKED_MAX {
+            Mode::Packed
+        } else if source.slots() >= PAR_MIN_SLOTS {
+            Mode::Buckets { max_parts: rayon::current_num_threads().clamp(1, MAX_PARTS) }
+        } else {
+            Mode::Buckets { max_parts: 1 }
+        };
+        self.fill_as(source, count, max_key, id_limit, mode);
     }
 
-    /// [`fill`](EdgeOrder::fill) in the mode asked for (tests use both).
-    fn fill_as<S: EdgeSource + ?Sized>(&mut self, source: &S, count: usize, max_key: u32, id_limit: u32, packed: bool) {
+    /// [`fill`](EdgeOrder::fill) in the mode asked for (tests use all).
+    fn fill_as<S: EdgeSource + ?Sized>(&mut self, source: &S, count: usize, max_key: u32, id_limit: u32, mode: Mode) {
         assert!(max_key < 1 << 25, "keys have at most 25 bits");
-        self.packed_mode = packed;
+        self.packed_mode = mode == Mode::Packed;
         if self.packed_mode {
             self.used = 0;
             self.fill_packed(source, count);
@@ -174,7 +194,10 @@ impl EdgeOrder {
         // Parts pay off only when buckets are full enough to amortise
         // gathering their pieces; either way the order is the same.
         let dense = count >= MIN_PER_BUCKET * self.buckets;
-        let parts = if slots >= PAR_MIN_SLOTS && dense { rayon::current_num_threads().clamp(1, MAX_PARTS) } else { 1 };
+        let parts = match mode {
+            Mode::Buckets { max_parts } if dense => max_parts.clamp(1, MAX_PARTS),
+            _ => 1,
+        };
         if self.parts.len() < parts {
             self.parts.resize_with(parts, Part::default);
         }
@@ -531,19 +554,22 @@ impl<'a> SortedBucket<'a> {
 mod tests {
     use super::*;
 
-    fn visit_as(edges: &[u64], max_key: u32, id_limit: u32, packed: bool) -> Vec<u64> {
+    fn visit_as(edges: &[u64], max_key: u32, id_limit: u32, mode: Mode) -> Vec<u64> {
         let mut o = EdgeOrder::default();
-        o.fill_as(edges, edges.len(), max_key, id_limit, packed);
+        o.fill_as(edges, edges.len(), max_key, id_limit, mode);
         assert_eq!(o.len(), edges.len());
         let mut out = Vec::new();
         o.for_each(|k, id| out.push(((k as u64) << 32) | id as u64));
         out
     }
 
-    /// Both modes, which must agree.
+    /// Every mode, which must agree.
     fn visit(edges: &[u64], max_key: u32, id_limit: u32) -> Vec<u64> {
-        let packed = visit_as(edges, max_key, id_limit, true);
-        assert!(packed == visit_as(edges, max_key, id_limit, false), "modes disagree");
+        let packed = visit_as(edges, max_key, id_limit, Mode::Packed);
+        for max_parts in 1..=MAX_PARTS {
+            let got = visit_as(edges, max_key, id_limit, Mode::Buckets { max_parts });
+            assert!(packed == got, "packed and {max_parts}-part buckets disagree");
+        }
         packed
     }
 
@@ -575,14 +601,14 @@ mod tests {
         want.sort_unstable();
         assert_eq!(visit(&edges, 49, u32::MAX), want);
         let mut o = EdgeOrder::default();
-        o.fill_as(&edges[..], edges.len(), 49, u32::MAX, false);
+        o.fill_as(&edges[..], edges.len(), 49, u32::MAX, Mode::Buckets { max_parts: 1 });
         assert_eq!(o.sub_bits, 0);
     }
 
     #[test]
     fn same_order_whatever_the_number_of_parts() {
-        // Enough edges to be split between threads.
-        let n = (PAR_MIN_SLOTS + 12_345) as u32;
+        // Dense buckets, so that `visit` splits them into 1 to 4 parts.
+        let n = 300_000u32;
         let edges = scrambled(n, 90_000, 2);
         let mut want = edges.clone();
         want.sort_unstable();

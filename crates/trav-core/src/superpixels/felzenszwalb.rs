@@ -499,7 +499,7 @@ mod tests {
 
     #[test]
     fn same_labels_whatever_the_thread_count() {
-        let (h, w) = (300, 410); // above the parallel thresholds
+        let (h, w) = (1030, 1024); // over a megapixel: every parallel step runs
         let img = texture(h, w, 11);
         let p = FelzenszwalbParams::default();
         let want = run(&img, h, w, 3, &p).0;

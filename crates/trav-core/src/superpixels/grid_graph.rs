@@ -37,8 +37,9 @@ pub const MISSING: u32 = u32::MAX;
 /// Number of edge directions per pixel.
 pub const DIRECTIONS: usize = 4;
 
-/// Images with fewer pixels are processed on the calling thread.
-const PAR_MIN_PIXELS: usize = 1 << 16;
+/// Images with fewer pixels (a megapixel) are processed on the calling
+/// thread (see `edge_order::PAR_MIN_SLOTS` for why).
+const PAR_MIN_PIXELS: usize = 1 << 20;
 
 /// Maps edge ids to their pixels for an image of a given width.
 ///
@@ -125,6 +126,11 @@ impl GridGraph {
     /// When the planes do not have `height·width` values or `4·height·width`
     /// does not fit `u32` (callers validate image sizes first).
     pub fn build(&mut self, planes: &[&[f64]], height: usize, width: usize) {
+        self.build_on(planes, height, width, height * width >= PAR_MIN_PIXELS);
+    }
+
+    /// [`build`](GridGraph::build), row-parallel or not (tests use both).
+    fn build_on(&mut self, planes: &[&[f64]], height: usize, width: usize, parallel: bool) {
         let n = height * width;
         assert!(planes.len() == 1 || planes.len() == 3, "1 or 3 planes");
         assert!(planes.iter().all(|p| p.len() == n), "plane size");
@@ -133,7 +139,7 @@ impl GridGraph {
         self.height = height;
         self.keys.resize(DIRECTIONS * n, MISSING);
         let row = |buf: &mut Vec<u32>, (y, out): (usize, &mut [u32])| key_row(planes, height, width, y, buf, out);
-        let max = if n >= PAR_MIN_PIXELS {
+        let max = if parallel {
             self.keys
                 .par_chunks_mut(DIRECTIONS * width)
                 .enumerate()
@@ -334,9 +340,12 @@ mod tests {
         let (h, w) = (260, 300);
         let vals: Vec<f64> = (0..h * w).map(|i| ((i * 7919) % 251) as f64).collect();
         let a = graph_of(&vals, h, w);
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-        let b = pool.install(|| graph_of(&vals, h, w));
-        assert_eq!(a.keys(), b.keys());
-        assert_eq!(a.max_key(), b.max_key());
+        for threads in [1, 2, 4] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let mut b = GridGraph::default();
+            pool.install(|| b.build_on(&[&vals], h, w, true));
+            assert_eq!(a.keys(), b.keys());
+            assert_eq!(a.max_key(), b.max_key());
+        }
     }
 }
