@@ -10,7 +10,9 @@ use pyo3::prelude::*;
 mod arrays;
 #[allow(dead_code)]
 mod errors;
+mod camera;
 mod felzenszwalb;
+mod footprint;
 mod pool;
 
 /// The compiled core of travrs.
@@ -19,5 +21,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     pool::register(m)?;
     felzenszwalb::register(m)?;
+    camera::register(m)?;
+    footprint::register(m)?;
     Ok(())
 }
