@@ -171,7 +171,9 @@ pub fn bool_mask<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<MaskArg<'
     let (height, width) = (shape[0], shape[1]);
     if let Ok(b) = untyped.cast::<numpy::PyArray2<bool>>() {
         let ro = b.readonly();
-        if ro.as_slice().is_ok() {
+        // C order only: `as_slice` also accepts Fortran-ordered masks, whose
+        // memory order is not row-major.
+        if b.is_c_contiguous() {
             return Ok(MaskArg { array: Some(ro), owned: None, height, width });
         }
         let owned = ro.as_array().iter().copied().collect();
