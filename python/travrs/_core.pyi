@@ -81,3 +81,13 @@ def patch_coverage(mask: NDArray[Any], grid_shape: Tuple[int, int]) -> NDArray[n
 def patch_mask(mask: NDArray[Any], grid_shape: Tuple[int, int], threshold: float = 0.5) -> NDArray[np.bool_]: ...
 def masked_mean(features: NDArray[Any], mask: NDArray[Any]) -> Optional[NDArray[np.float32]]: ...
 def check_rigid_transform(T: ArrayLike, name: str = "T") -> NDArray[np.float64]: ...
+
+# --- superpixels (crates/trav-py/src/felzenszwalb.rs) ---
+
+def felzenszwalb(
+    image: NDArray[np.uint8],
+    sigma: float = 0.5,
+    k: float = 100.0,
+    min_size: int = 100,
+    grey: bool = False,
+) -> NDArray[np.int32]: ...

@@ -11,6 +11,7 @@ mod arrays;
 #[allow(dead_code)]
 mod errors;
 mod camera;
+mod felzenszwalb;
 mod footprint;
 mod pool;
 
@@ -19,6 +20,7 @@ mod pool;
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     pool::register(m)?;
+    felzenszwalb::register(m)?;
     camera::register(m)?;
     footprint::register(m)?;
     Ok(())
