@@ -149,9 +149,17 @@ class GenerativePipeline:
         seed: int = 0,
         temporal: bool = False,
         temporal_steps: int = 1,
+        superpixels: str = "felzenszwalb",
+        sigma: float = 0.5,
+        k: float = 100.0,
+        min_size: int = 100,
+        grey: bool = False,
     ) -> GenerativePipeline: ...
     def run(
-        self, image: NDArray[np.uint8], labels: NDArray[np.integer[Any]], superpixel_seconds: float = 0.0
+        self,
+        image: NDArray[np.uint8],
+        labels: Optional[NDArray[np.integer[Any]]] = None,
+        superpixel_seconds: float = 0.0,
     ) -> Dict[str, Any]: ...
     def reset(self) -> None: ...
     @property
@@ -159,3 +167,13 @@ class GenerativePipeline:
     def set_state(
         self, rates: Optional[ArrayLike] = None, g_max: Optional[ArrayLike] = None, lam: Optional[float] = None
     ) -> None: ...
+
+# --- superpixels (crates/trav-py/src/felzenszwalb.rs) ---
+
+def felzenszwalb(
+    image: NDArray[np.uint8],
+    sigma: float = 0.5,
+    k: float = 100.0,
+    min_size: int = 100,
+    grey: bool = False,
+) -> NDArray[np.int32]: ...

@@ -204,6 +204,8 @@ class GenerativeSegmenter:
             post_filter_size=int(post_filter_size),
         )
         p = self._params
+        self._check_superpixel_params()
+        fused = superpixels == "felzenszwalb"
         self._pipeline = _core.GenerativePipeline(
             cues=cue_list,
             safe_window=p["safe_window"],
@@ -216,8 +218,9 @@ class GenerativeSegmenter:
             seed=p["seed"],
             temporal=p["temporal"],
             temporal_steps=p["temporal_steps"],
+            **(dict(sigma=p["sigma"], k=p["k"], min_size=p["min_size"], grey=p["grey"]) if fused else {}),
         )
-        self._check_superpixel_params()
+        self._fused = fused
 
     def _check_superpixel_params(self) -> None:
         p = self._params
@@ -285,14 +288,19 @@ class GenerativeSegmenter:
                 (fewer than 3 columns or 8 rows) or a safe window outside it.
         """
         t0 = time.perf_counter()
-        if labels is None:
-            lab = self.superpixels(image)
+        if labels is None and self._fused:
+            # One call: the superpixels are computed in Rust.
+            r = self._pipeline.run(image)
+            lab = r["labels"]
         else:
-            lab = np.asarray(labels)
-            if lab.dtype != np.int32:
-                lab = lab.astype(np.int32) if np.issubdtype(lab.dtype, np.integer) else lab
-        t_sp = time.perf_counter() - t0 if labels is None else 0.0
-        r = self._pipeline.run(image, lab, t_sp)
+            if labels is None:
+                lab = self.superpixels(image)
+            else:
+                lab = np.asarray(labels)
+                if lab.dtype != np.int32 and np.issubdtype(lab.dtype, np.integer):
+                    lab = lab.astype(np.int32)
+            t_sp = time.perf_counter() - t0 if labels is None else 0.0
+            r = self._pipeline.run(image, lab, t_sp)
         t1 = time.perf_counter()
         mask = r["mask"]
         if self._params["post_filter"] == "morphology":

@@ -18,6 +18,7 @@ pub mod dissimilarity;
 pub mod error;
 pub mod footprint;
 pub mod generative;
+pub mod gaussian;
 pub mod image;
 pub mod labels;
 pub mod safe_window;

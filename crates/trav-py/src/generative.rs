@@ -8,7 +8,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use trav_core::descriptors::{Cue, N_CUES};
 use trav_core::generative::em::{self, EmOptions, EmWorkspace, FitReport, Init, ObstacleRate, SplitMix64, Truncation};
-use trav_core::generative::pipeline::{GenerativePipeline, Outcome, PipelineParams, WindowSpec};
+use trav_core::generative::pipeline::{GenerativePipeline, Outcome, PipelineParams, Superpixels, WindowSpec};
+use trav_core::superpixels::felzenszwalb::FelzenszwalbParams;
 use trav_core::generative::posterior::{self, CueData, Prior};
 use trav_core::generative::prior::RowPrior;
 use trav_core::generative::Model;
@@ -385,7 +386,8 @@ type StateTuple<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>, f6
 ///
 /// ``GenerativePipeline(*, cues=None, safe_window=None, floor=1e-6,
 /// max_iter=10, tol=1e-3, truncation="mle", obstacle_rate="free",
-/// init="fixed", seed=0, temporal=False, temporal_steps=1)``
+/// init="fixed", seed=0, temporal=False, temporal_steps=1,
+/// superpixels="felzenszwalb", sigma=0.5, k=100.0, min_size=100, grey=False)``
 #[pyclass(module = "travrs._core", name = "GenerativePipeline")]
 pub struct PyGenerativePipeline {
     inner: GenerativePipeline,
@@ -395,7 +397,8 @@ pub struct PyGenerativePipeline {
 impl PyGenerativePipeline {
     #[new]
     #[pyo3(signature = (*, cues=None, safe_window=None, floor=1e-6, max_iter=10, tol=1e-3, truncation="mle",
-                        obstacle_rate="free", init="fixed", seed=0, temporal=false, temporal_steps=1))]
+                        obstacle_rate="free", init="fixed", seed=0, temporal=false, temporal_steps=1,
+                        superpixels="felzenszwalb", sigma=0.5, k=100.0, min_size=100, grey=false))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         cues: Option<Vec<String>>,
@@ -409,6 +412,11 @@ impl PyGenerativePipeline {
         seed: u64,
         temporal: bool,
         temporal_steps: usize,
+        superpixels: &str,
+        sigma: f64,
+        k: f64,
+        min_size: usize,
+        grey: bool,
     ) -> PyResult<Self> {
         let window = match safe_window {
             None => WindowSpec::Paper,
@@ -430,22 +438,37 @@ impl PyGenerativePipeline {
             temporal,
             temporal_steps,
         };
-        Ok(Self { inner: GenerativePipeline::new(params).py()? })
+        let method = match superpixels {
+            "felzenszwalb" => Superpixels::Felzenszwalb(FelzenszwalbParams { sigma, k, min_size, grey }),
+            _ => return Err(PyValueError::new_err(format!("superpixels: expected 'felzenszwalb', got {superpixels:?}"))),
+        };
+        Ok(Self { inner: GenerativePipeline::with_superpixels(params, method).py()? })
     }
 
-    /// Runs one frame on given superpixel labels; returns a dict of the
-    /// painted maps, the per-superpixel arrays, the fitted parameters and
-    /// the stage timings (see ``travrs.GenerativeResult``).
-    #[pyo3(signature = (image, labels, superpixel_seconds=0.0))]
-    fn run<'py>(&mut self, py: Python<'py>, image: &Bound<'py, PyAny>, labels: &Bound<'py, PyAny>, superpixel_seconds: f64) -> PyResult<Bound<'py, PyDict>> {
+    /// Runs one frame: the pipeline's superpixels, or the given ``labels``;
+    /// returns a dict of the painted maps, the per-superpixel arrays, the
+    /// fitted parameters and the stage timings (see
+    /// ``travrs.GenerativeResult``; ``labels`` is in it only when computed).
+    #[pyo3(signature = (image, labels=None, superpixel_seconds=0.0))]
+    fn run<'py>(&mut self, py: Python<'py>, image: &Bound<'py, PyAny>, labels: Option<&Bound<'py, PyAny>>, superpixel_seconds: f64) -> PyResult<Bound<'py, PyDict>> {
         let img = arrays::image_u8(image, "image", true)?;
         let view = img.view()?;
         let (h, w) = (img.height(), img.width());
-        let lab = labels_i32(labels, "labels", (h, w))?;
-        let values = lab.values();
         let inner = &mut self.inner;
-        py.detach(|| pool::install(|| inner.run_with_labels(view, values, superpixel_seconds))).py()?;
-        self.result(py)
+        match labels {
+            Some(labels) => {
+                let lab = labels_i32(labels, "labels", (h, w))?;
+                let values = lab.values();
+                py.detach(|| pool::install(|| inner.run_with_labels(view, values, superpixel_seconds))).py()?;
+                self.result(py)
+            }
+            None => {
+                py.detach(|| pool::install(|| inner.run(view))).py()?;
+                let d = self.result(py)?;
+                d.set_item("labels", arrays::array2_from_vec(py, (h, w), self.inner.labels().to_vec())?)?;
+                Ok(d)
+            }
+        }
     }
 
     /// Forgets the carried parameters (temporal mode) and restarts the

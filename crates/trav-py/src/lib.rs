@@ -13,6 +13,7 @@ mod errors;
 mod camera;
 mod descriptors;
 mod dissimilarity;
+mod felzenszwalb;
 mod footprint;
 mod generative;
 mod pool;
@@ -22,6 +23,7 @@ mod pool;
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     pool::register(m)?;
+    felzenszwalb::register(m)?;
     camera::register(m)?;
     footprint::register(m)?;
     descriptors::register(m)?;

@@ -53,6 +53,7 @@ use crate::error::{Result, TravError};
 use crate::image::ImageU8;
 use crate::labels::count_labels;
 use crate::safe_window::Rect;
+use crate::superpixels::felzenszwalb::{Felzenszwalb, FelzenszwalbParams};
 
 /// Log posterior ratio painted where the answer is certain by definition
 /// (the clamp of the prior odds).
@@ -161,11 +162,47 @@ pub struct Timings {
     pub total: f64,
 }
 
+/// How [`GenerativePipeline::run`] segments a frame into superpixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Superpixels {
+    /// Felzenszwalb–Huttenlocher (the paper's, σ = 0.5, k = 100, min = 100).
+    Felzenszwalb(FelzenszwalbParams),
+}
+
+impl Default for Superpixels {
+    fn default() -> Self {
+        Superpixels::Felzenszwalb(FelzenszwalbParams::default())
+    }
+}
+
+/// A superpixel segmenter that keeps its buffers.
+#[derive(Debug, Clone)]
+enum Segmenter {
+    Felzenszwalb(Box<Felzenszwalb>),
+}
+
+impl Segmenter {
+    fn new(method: &Superpixels) -> Result<Self> {
+        Ok(match method {
+            Superpixels::Felzenszwalb(p) => Segmenter::Felzenszwalb(Box::new(Felzenszwalb::new(*p)?)),
+        })
+    }
+
+    fn segment_into(&mut self, image: ImageU8<'_>, labels: &mut Vec<i32>) -> Result<()> {
+        labels.resize(image.len(), 0);
+        match self {
+            Segmenter::Felzenszwalb(f) => f.segment_into(image, labels).map(|_| ()),
+        }
+    }
+}
+
 /// The generative model's per-frame pipeline, with its buffers and (in
 /// temporal mode) the parameters carried between frames.
 #[derive(Debug, Clone)]
 pub struct GenerativePipeline {
     params: PipelineParams,
+    segmenter: Segmenter,
+    labels: Vec<i32>,
     bins: PixelBins,
     hists: Histograms,
     em_ws: EmWorkspace,
@@ -190,18 +227,31 @@ pub struct GenerativePipeline {
 }
 
 impl GenerativePipeline {
-    /// A pipeline with validated parameters.
+    /// A pipeline with validated parameters, segmenting frames with the
+    /// paper's Felzenszwalb superpixels.
     ///
     /// # Errors
     /// As [`PipelineParams::validate`].
     pub fn new(params: PipelineParams) -> Result<Self> {
+        Self::with_superpixels(params, Superpixels::default())
+    }
+
+    /// A pipeline with validated parameters and superpixel method.
+    ///
+    /// # Errors
+    /// As [`PipelineParams::validate`] and the superpixel method's
+    /// parameter checks.
+    pub fn with_superpixels(params: PipelineParams, superpixels: Superpixels) -> Result<Self> {
         params.validate()?;
+        let segmenter = Segmenter::new(&superpixels)?;
         let seed = match params.init {
             Init::Random { seed } => seed,
             Init::Fixed | Init::Uniform => 0,
         };
         Ok(Self {
             params,
+            segmenter,
+            labels: Vec::new(),
             bins: PixelBins::new(),
             hists: Histograms::new(),
             em_ws: EmWorkspace::new(),
@@ -256,9 +306,31 @@ impl GenerativePipeline {
         Ok(())
     }
 
+    /// Runs one frame: superpixels (the pipeline's method), then everything
+    /// else as [`GenerativePipeline::run_with_labels`].
+    ///
+    /// # Errors
+    /// As the superpixel method and [`GenerativePipeline::run_with_labels`].
+    pub fn run(&mut self, image: ImageU8<'_>) -> Result<()> {
+        let t0 = Instant::now();
+        // The safe window is checked before the segmentation's work.
+        self.params.window.resolve(image.height(), image.width())?;
+        let mut labels = std::mem::take(&mut self.labels);
+        let seg = self.segmenter.segment_into(image, &mut labels);
+        let out = seg.and_then(|_| self.run_with_labels(image, &labels, t0.elapsed().as_secs_f64()));
+        self.labels = labels;
+        out
+    }
+
+    /// The superpixel labels of the last [`GenerativePipeline::run`].
+    pub fn labels(&self) -> &[i32] {
+        &self.labels
+    }
+
     /// Runs one frame on given superpixels: `labels` (row-major, one per
     /// pixel; negative for "no superpixel"), `superpixel_seconds` the time
-    /// they took (reported in [`Timings`]).
+    /// they took (reported in [`Timings`]). [`GenerativePipeline::labels`]
+    /// is left as it was.
     ///
     /// # Errors
     /// [`TravError`] for a label map that does not match the image, a safe
