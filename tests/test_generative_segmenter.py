@@ -13,6 +13,7 @@ from travrs.datasets import load_labelled
 
 HAS_FH = hasattr(travrs._core, "felzenszwalb")
 needs_fh = pytest.mark.skipif(not HAS_FH, reason="travrs.felzenszwalb is not in this build")
+HAS_SLIC = hasattr(travrs._core, "slic")
 
 
 def grid_labels(h, w, step=16):
@@ -79,6 +80,36 @@ def test_result_fields_and_consistency(rng):
     np.testing.assert_allclose(fit["log_ratio"], r.superpixel_log_ratio, rtol=1e-12)
     lr = travrs.generative_log_ratio(r.cues, r.params["rates"], r.params["g_max"], hs["rows"], h, r.params["lambda"])
     np.testing.assert_allclose(lr, r.superpixel_log_ratio, rtol=1e-9, atol=1e-9)
+
+
+@needs_fh
+def test_own_superpixels_in_one_call(shared_data):
+    """segment(image) runs Felzenszwalb inside the fused pipeline: the same
+    labels as travrs.felzenszwalb, the same result as passing them."""
+    img = next(iter(static_images(shared_data))).image
+    for kw in [{}, dict(grey=True, k=150.0, min_size=50, sigma=0.8)]:
+        seg = travrs.GenerativeSegmenter(**kw)
+        r = seg.segment(img)
+        p = seg.params
+        labels = travrs.felzenszwalb(img, sigma=p["sigma"], k=p["k"], min_size=p["min_size"], grey=p["grey"])
+        np.testing.assert_array_equal(r.labels, labels)
+        np.testing.assert_array_equal(seg.superpixels(img), labels)
+        again = travrs.GenerativeSegmenter(**kw).segment(img, labels=labels)
+        np.testing.assert_array_equal(r.log_ratio, again.log_ratio)
+        assert r.timings["superpixels"] > 0
+
+
+@needs_fh
+def test_bad_image_with_own_superpixels():
+    seg = travrs.GenerativeSegmenter()
+    with pytest.raises(ValueError, match="safe window"):
+        seg.segment(np.zeros((5, 5, 3), np.uint8))
+    with pytest.raises(TypeError, match="image"):
+        seg.segment(np.zeros((20, 20, 3), np.float32))
+    with pytest.raises(ValueError, match="safe_window"):
+        travrs.GenerativeSegmenter(safe_window=(0, 0, 500, 5)).segment(np.zeros((20, 20, 3), np.uint8))
+    r = seg.segment(np.full((120, 160, 3), 50, np.uint8))
+    assert r.params["outcome"] == "all_traversable" and r.mask.all()
 
 
 def test_cue_subset(rng):
@@ -327,3 +358,24 @@ def test_initialisation_experiment_is_stable(shared_data):
     print(f"\n{stable}/{len(images)} images converge to <= 2 results; mean accuracy {100 * np.mean(accs):.2f}%")
     assert stable >= 5
     assert np.mean(accs) > 0.8
+
+
+@needs_fh
+def test_temporal_mode_on_the_corridor_video(shared_data):
+    """The paper's video mode on the robot's own corridor run (no labels):
+    one EM step per frame after the first, finite outputs, the floor in
+    front of the robot traversable, the top of the frame (walls) not."""
+    cap = cv2.VideoCapture(str(shared_data / "corridor-video" / "corridor_160x120.avi"))
+    seg = travrs.GenerativeSegmenter(temporal=True)
+    bottom, top = [], []
+    for i in range(100):
+        ok, frame = cap.read()
+        assert ok
+        r = seg.segment(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB))
+        assert r.params["iterations"] == (1 if i else r.params["iterations"])
+        assert np.all(np.isfinite(r.log_ratio))
+        x, y, w, h = r.safe_window
+        bottom.append(r.mask[y : y + h, x : x + w].mean())
+        top.append(r.mask[:10].mean())
+    cap.release()
+    assert np.mean(bottom) > 0.85 and np.mean(top) < 0.2
