@@ -34,7 +34,7 @@
 //! only mildly dissimilar — the constrained maximum-likelihood fit is the
 //! uniform density, which puts too little mass on low dissimilarities; every
 //! weakly informative cue then votes "traversable" for most superpixels and
-//! their product overrides the row prior (mean accuracy 83% instead of 91%
+//! their product overrides the row prior (mean accuracy 82% instead of 91%
 //! on the static set, see `docs/generative.md`). The truncated exponential
 //! family on `[0, g]` contains decreasing members too; fitting `α₂` without
 //! the sign constraint is the maximum-likelihood estimate within that family
