@@ -2,6 +2,11 @@
 //! descriptors (Table 1) → cues (G-statistic) → EM → posterior → painted
 //! maps, every buffer kept between frames.
 //!
+//! [`GenerativePipeline::run`] segments the frame with the core's
+//! buffer-reusing Felzenszwalb segmenter (the paper's superpixels);
+//! [`GenerativePipeline::run_with_labels`] takes superpixels from the caller
+//! (any method; negative labels mark pixels of no superpixel).
+//!
 //! # Modes
 //!
 //! * **Single image** (the default): every frame is fitted from the
