@@ -6,7 +6,8 @@
 //! Data flows one way, and the modules follow that flow:
 //!
 //! image ([`image`]) → superpixels ([`superpixels`]) → per-region features →
-//! scores → mask.
+//! scores → mask. TARTS' matching of backbone features to superpixels is in
+//! [`prototype`].
 //!
 //! Every fallible function returns [`error::TravError`], whose variants name
 //! the offending argument and what was expected, so that bindings can turn
@@ -16,6 +17,7 @@ pub mod color;
 pub mod error;
 pub mod image;
 pub mod labels;
+pub mod prototype;
 pub mod superpixels;
 
 pub use error::{Result, TravError};

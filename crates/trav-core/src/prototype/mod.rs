@@ -1,0 +1,28 @@
+//! Prototype matching of TARTS (Shi & Zeng 2026, §3.3–3.4): a reference
+//! prototype, patch-level alignment of the backbone's feature grid to
+//! superpixels, cosine similarity, adaptive thresholds.
+//!
+//! One idea per module, in the order data flows:
+//!
+//! * [`grid`]: the `h × w × D` feature grid and its geometry over the image;
+//! * [`reference`]: the prototype `p₀` (eq. 2), or several by k-means;
+//! * [`alignment`]: superpixel features from patches (coverage rule, the
+//!   authors' code rule, bilinear upsampling; Table 4);
+//! * [`similarity`]: cosine similarity, min–max normalised;
+//! * [`threshold`]: median, mean, Otsu, valley-emphasis Otsu (Table 3);
+//! * [`paint`]: per-superpixel values onto pixels;
+//! * [`segment`]: all of the above for one frame, in one call.
+
+pub mod alignment;
+pub mod grid;
+pub mod paint;
+pub mod reference;
+pub mod segment;
+pub mod similarity;
+pub mod threshold;
+
+pub use alignment::Alignment;
+pub use grid::{FeatureGrid, PatchGrid};
+pub use segment::{match_frame, FrameMatch, MatchParams, StageTimes};
+pub use similarity::Prototypes;
+pub use threshold::{ThresholdMethod, Weighting};

@@ -1,0 +1,188 @@
+//! One frame of TARTS segmentation inference (§3.4) after the backbone:
+//! superpixel alignment → cosine similarity → min–max normalisation →
+//! threshold → painted mask and similarity map, in one call.
+
+use std::time::Instant;
+
+use crate::error::{Result, TravError};
+use crate::prototype::alignment::{aggregate, align, count_regions, Alignment};
+use crate::prototype::grid::{FeatureGrid, PatchGrid};
+use crate::prototype::paint::paint;
+use crate::prototype::similarity::{cosine_scores, min_max_normalise, Prototypes};
+use crate::prototype::threshold::{threshold, ThresholdMethod, Weighting};
+
+/// The choices of the matching stage.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MatchParams {
+    pub alignment: Alignment,
+    pub threshold: ThresholdMethod,
+    pub weighting: Weighting,
+}
+
+/// Wall time of each stage, in seconds (SLIC is filled in by callers that run it).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StageTimes {
+    pub slic: f64,
+    pub alignment: f64,
+    pub similarity: f64,
+    pub threshold: f64,
+    pub paint: f64,
+}
+
+/// The outcome of one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameMatch {
+    /// Raw cosine similarity of each label (0 for labels without pixels).
+    pub cosine: Vec<f64>,
+    /// Min–max normalised score of each label, in `[0, 1]`.
+    pub scores: Vec<f32>,
+    /// Whether each label is traversable.
+    pub positive: Vec<bool>,
+    /// The threshold `τ` (1.0 when there is no contrast).
+    pub threshold: f64,
+    /// False when all superpixels scored the same (see [`match_frame`]).
+    pub contrast: bool,
+    /// `H × W` traversability mask.
+    pub mask: Vec<bool>,
+    /// `H × W` normalised similarity of each pixel's superpixel.
+    pub similarity: Vec<f32>,
+    pub times: StageTimes,
+}
+
+/// Matches one frame's superpixels against the prototype(s).
+///
+/// `labels` is the `height × width` superpixel map (values in
+/// `[0, height·width)`; labels without pixels are ignored), `features` the
+/// backbone's `h × w × D` grid for the same frame (any `1 ≤ h ≤ height`,
+/// `1 ≤ w ≤ width`; see [`PatchGrid`] for the geometry).
+///
+/// **No contrast.** When every superpixel has the same cosine similarity
+/// (within `1e-6`; e.g. one superpixel, a blank image, or a prototype
+/// equally unlike everything: the paper's "target absent" case, §5), the
+/// normalised scores are undefined. The result is then defined as: nothing
+/// traversable, every score 0, `threshold = 1.0`, `contrast = false`.
+///
+/// # Errors
+/// [`TravError::InvalidShape`] for a label map of the wrong size, a grid
+/// finer than the image or a dimension that differs from the prototypes';
+/// [`TravError::InvalidData`] for bad labels or NaN / infinite features.
+pub fn match_frame(
+    labels: &[i32],
+    height: usize,
+    width: usize,
+    features: &FeatureGrid,
+    prototypes: &Prototypes,
+    params: &MatchParams,
+) -> Result<FrameMatch> {
+    let t0 = Instant::now();
+    let n = count_regions(labels, height, width)?;
+    if features.dim() != prototypes.dim() {
+        return Err(TravError::shape(
+            "features",
+            format!("feature dimension {} (the prototype's)", prototypes.dim()),
+            features.dim(),
+        ));
+    }
+    features.require_finite("features")?;
+    let grid = PatchGrid::new(features.rows(), features.cols(), height, width)?;
+    let weights = align(labels, n, &grid, params.alignment)?;
+    let regions = aggregate(&weights, features);
+    let t1 = Instant::now();
+    let cosine = cosine_scores(&regions, prototypes)?;
+    let present: Vec<bool> = weights.pixels.iter().map(|&p| p > 0).collect();
+    let normalised = min_max_normalise(&cosine, &present);
+    let t2 = Instant::now();
+    let (scores, positive, tau, contrast) = match normalised {
+        None => (vec![0f32; n], vec![false; n], 1.0, false),
+        Some(s) => {
+            let w: Vec<f64> = match params.weighting {
+                Weighting::Superpixel => present.iter().map(|&p| p as u8 as f64).collect(),
+                Weighting::Pixel => weights.pixels.iter().map(|&p| p as f64).collect(),
+            };
+            let t = threshold(&s, &w, params.threshold)?;
+            let pos = s.iter().zip(&present).map(|(&c, &p)| p && t.accepts(c)).collect();
+            (s.iter().map(|&c| c as f32).collect(), pos, t.value, true)
+        }
+    };
+    let t3 = Instant::now();
+    let mut mask = vec![false; labels.len()];
+    let mut similarity = vec![0f32; labels.len()];
+    paint(labels, &positive, width, &mut mask);
+    paint(labels, &scores, width, &mut similarity);
+    let t4 = Instant::now();
+    let times = StageTimes {
+        slic: 0.0,
+        alignment: (t1 - t0).as_secs_f64(),
+        similarity: (t2 - t1).as_secs_f64(),
+        threshold: (t3 - t2).as_secs_f64(),
+        paint: (t4 - t3).as_secs_f64(),
+    };
+    Ok(FrameMatch { cosine, scores, positive, threshold: tau, contrast, mask, similarity, times })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two halves: left patches along x, right along y; labels = halves.
+    fn halves() -> (Vec<i32>, Vec<f32>) {
+        let (h, w) = (4usize, 8usize);
+        let labels: Vec<i32> = (0..h * w).map(|i| ((i % w) / 2) as i32).collect(); // 4 vertical strips
+        // 2x4 grid of 2x2-pixel patches; columns 0-1 along x, 2-3 along y
+        let mut f = Vec::new();
+        for _r in 0..2 {
+            for c in 0..4 {
+                let v = if c < 2 { [1.0f32, 0.1 * c as f32] } else { [0.2 * c as f32, 1.0] };
+                f.extend_from_slice(&v);
+            }
+        }
+        (labels, f)
+    }
+
+    #[test]
+    fn separates_the_two_halves() {
+        let (labels, f) = halves();
+        let g = FeatureGrid::new(&f, 2, 4, 2).unwrap();
+        let p = [1.0f32, 0.0];
+        let protos = Prototypes::new(&p, 1, 2).unwrap();
+        for m in [ThresholdMethod::Otsu, ThresholdMethod::Valley, ThresholdMethod::Mean] {
+            let params = MatchParams { threshold: m, ..Default::default() };
+            let r = match_frame(&labels, 4, 8, &g, &protos, &params).unwrap();
+            assert!(r.contrast);
+            assert_eq!(r.positive, vec![true, true, false, false], "{m:?}");
+            assert_eq!(r.mask[0..8], [true, true, true, true, false, false, false, false]);
+            assert_eq!(r.scores[0], 1.0);
+            assert!(r.similarity.iter().all(|v| (0.0..=1.0).contains(v)));
+        }
+    }
+
+    #[test]
+    fn constant_similarity_has_a_defined_answer() {
+        let labels = vec![0i32; 16];
+        let f = vec![1.0f32; 2 * 2 * 3];
+        let g = FeatureGrid::new(&f, 2, 2, 3).unwrap();
+        let p = [0.0f32, 1.0, 0.0];
+        let protos = Prototypes::new(&p, 1, 3).unwrap();
+        let r = match_frame(&labels, 4, 4, &g, &protos, &MatchParams::default()).unwrap();
+        assert!(!r.contrast);
+        assert_eq!(r.threshold, 1.0);
+        assert!(r.mask.iter().all(|&m| !m) && r.similarity.iter().all(|&s| s == 0.0));
+    }
+
+    #[test]
+    fn bad_features_are_errors() {
+        let labels = vec![0i32; 16];
+        let mut f = vec![1.0f32; 12];
+        let p = [0.0f32, 1.0, 0.0];
+        let protos = Prototypes::new(&p, 1, 3).unwrap();
+        f[4] = f32::NAN;
+        let g = FeatureGrid::new(&f, 2, 2, 3).unwrap();
+        assert!(match_frame(&labels, 4, 4, &g, &protos, &MatchParams::default()).is_err());
+        let f = vec![1.0f32; 12];
+        let g = FeatureGrid::new(&f, 2, 2, 3).unwrap();
+        let p2 = [1.0f32, 0.0];
+        let protos2 = Prototypes::new(&p2, 1, 2).unwrap();
+        assert!(match_frame(&labels, 4, 4, &g, &protos2, &MatchParams::default()).is_err());
+        assert!(match_frame(&labels, 2, 8, &FeatureGrid::new(&f, 4, 1, 3).unwrap(), &protos, &MatchParams::default()).is_err());
+    }
+}
