@@ -17,6 +17,7 @@ pub mod color;
 pub mod error;
 pub mod image;
 pub mod labels;
+pub mod patch_features;
 pub mod prototype;
 pub mod superpixels;
 
