@@ -14,9 +14,15 @@ Images are NumPy arrays, ``H×W×3`` uint8 RGB (the NumPy/PIL convention).
 from __future__ import annotations
 
 from ._core import __version__, get_num_threads, set_num_threads
+from .backbones import HandcraftedBackbone, OnnxBackbone
+from .prototype import PrototypeResult, PrototypeSegmenter
 
 __all__ = [
     "__version__",
+    "HandcraftedBackbone",
+    "OnnxBackbone",
+    "PrototypeResult",
+    "PrototypeSegmenter",
     "get_num_threads",
     "set_num_threads",
 ]

@@ -108,3 +108,45 @@ pub fn array2_from_vec<'py, T: numpy::Element>(
         .map(|a| a.into_pyarray(py))
         .map_err(|_| PyValueError::new_err(format!("internal error: {n} values do not fill shape {shape:?}")))
 }
+
+/// A borrowed (or, for non-contiguous input, copied) numeric array argument.
+pub struct ArrayArg<'py, T: numpy::Element> {
+    array: PyReadonlyArrayDyn<'py, T>,
+    owned: Option<Vec<T>>,
+    /// The array's shape.
+    pub shape: Vec<usize>,
+}
+
+impl<T: numpy::Element + Copy> ArrayArg<'_, T> {
+    /// The values in C order.
+    pub fn slice(&self) -> &[T] {
+        match &self.owned {
+            Some(v) => v.as_slice(),
+            None => self.array.as_slice().unwrap_or(&[]),
+        }
+    }
+}
+
+/// Extracts an array argument of element type `T` with one of the numbers
+/// of dimensions in `ndims`; `what` describes it for error messages
+/// (`"a float32 array of shape (h, w, D)"`).
+///
+/// # Errors
+/// `TypeError` for a non-array or another dtype; `ValueError` for another
+/// number of dimensions.
+pub fn array_arg<'py, T: numpy::Element + Copy>(
+    obj: &Bound<'py, PyAny>,
+    name: &'static str,
+    ndims: &[usize],
+    what: &str,
+) -> PyResult<ArrayArg<'py, T>> {
+    let err = || PyTypeError::new_err(format!("{name}: expected {what}, got {}", describe(obj)));
+    let typed = obj.cast::<PyUntypedArray>().map_err(|_| err())?.cast::<PyArrayDyn<T>>().map_err(|_| err())?;
+    let shape = typed.shape().to_vec();
+    if !ndims.contains(&shape.len()) {
+        return Err(PyValueError::new_err(format!("{name}: expected {what}, got shape {shape:?}")));
+    }
+    let array = typed.readonly();
+    let owned = if array.as_slice().is_ok() { None } else { Some(array.as_array().iter().copied().collect()) };
+    Ok(ArrayArg { array, owned, shape })
+}

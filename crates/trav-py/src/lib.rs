@@ -11,11 +11,13 @@ mod arrays;
 #[allow(dead_code)]
 mod errors;
 mod pool;
+mod prototype;
 
 /// The compiled core of travrs.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     pool::register(m)?;
+    prototype::register(m)?;
     Ok(())
 }
