@@ -88,7 +88,9 @@ pub fn image_u8<'py>(obj: &Bound<'py, PyAny>, name: &'static str, allow_grey: bo
         )));
     }
     let array = typed.readonly();
-    let owned = if array.as_slice().is_ok() {
+    // is_c_contiguous, not as_slice().is_ok(): a Fortran-ordered array is
+    // "contiguous" too, and its slice is not in row-major order.
+    let owned = if typed.is_c_contiguous() {
         None
     } else {
         Some(array.as_array().iter().copied().collect())
@@ -147,6 +149,6 @@ pub fn array_arg<'py, T: numpy::Element + Copy>(
         return Err(PyValueError::new_err(format!("{name}: expected {what}, got shape {shape:?}")));
     }
     let array = typed.readonly();
-    let owned = if array.as_slice().is_ok() { None } else { Some(array.as_array().iter().copied().collect()) };
+    let owned = if typed.is_c_contiguous() { None } else { Some(array.as_array().iter().copied().collect()) };
     Ok(ArrayArg { array, owned, shape })
 }
