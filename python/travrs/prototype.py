@@ -212,8 +212,9 @@ class PrototypeSegmenter:
             cos = P @ f / (np.linalg.norm(P, axis=1) * (fn if fn > 0 else 1.0))
             j = int(np.argmax(cos))
         new = m * P[j] + (1.0 - m) * f
-        if not np.any(new):
-            raise ValueError("feature: this update would make the prototype the zero vector")
+        # a (numerically) zero prototype has no direction: cosine is undefined
+        if np.linalg.norm(new) <= 1e-6 * max(np.linalg.norm(P[j]), np.linalg.norm(f)):
+            raise ValueError("feature: this update would make the prototype (numerically) the zero vector")
         change = float(np.linalg.norm(new - P[j]))
         self._prototypes = self._prototypes.copy()
         self._prototypes[j] = new.astype(np.float32)
