@@ -95,9 +95,9 @@ pub fn patch_features(image: ImageU8, rows: usize, cols: usize) -> Result<Vec<f3
                     let s = &mut cells[col_of[x]];
                     let p = lab[y * w + x];
                     s.n += 1.0;
-                    for k in 0..3 {
-                        s.sum[k] += p[k] as f64;
-                        s.sq[k] += (p[k] as f64) * (p[k] as f64);
+                    for ((sum, sq), &v) in s.sum.iter_mut().zip(s.sq.iter_mut()).zip(p.iter()) {
+                        *sum += v as f64;
+                        *sq += (v as f64) * (v as f64);
                     }
                     // Sobel, normalised to L units per pixel
                     // differences first, so that a flat image gives exactly 0

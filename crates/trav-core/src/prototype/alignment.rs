@@ -216,7 +216,8 @@ pub fn align(labels: &[i32], n_labels: usize, grid: &PatchGrid, alignment: Align
 
 /// The two coverage rules; `eta = None` is the authors' code rule.
 fn coverage(labels: &[i32], n_labels: usize, grid: &PatchGrid, eta: Option<f64>) -> AlignWeights {
-    let per_cell: Vec<Vec<(u32, (f64, f64, f64))>> = cell_overlaps(labels, grid)
+    type Entry = (u32, (f64, f64, f64));
+    let per_cell: Vec<Vec<Entry>> = cell_overlaps(labels, grid)
         .into_iter()
         .map(|v| v.into_iter().map(|s| (s.label, (s.area, s.sx, s.sy))).collect())
         .collect();
@@ -323,7 +324,7 @@ fn bilinear(labels: &[i32], n_labels: usize, grid: &PatchGrid) -> AlignWeights {
                     }
                     let a = &mut acc[last];
                     a.2 += 1;
-                    let slot = |r: usize, c: usize| ((r + 1 - br) * 3 + (c + 1 - bc)) as usize;
+                    let slot = |r: usize, c: usize| (r + 1 - br) * 3 + (c + 1 - bc);
                     a.1[slot(r0, c0)] += (1.0 - ly) * (1.0 - lx);
                     a.1[slot(r0, c1)] += (1.0 - ly) * lx;
                     a.1[slot(r1, c0)] += ly * (1.0 - lx);
@@ -333,7 +334,8 @@ fn bilinear(labels: &[i32], n_labels: usize, grid: &PatchGrid) -> AlignWeights {
             acc
         })
         .collect();
-    let per_cell: Vec<Vec<(u32, ([f64; 9], u64))>> =
+    type Entry = (u32, ([f64; 9], u64));
+    let per_cell: Vec<Vec<Entry>> =
         per_block.into_iter().map(|v| v.into_iter().map(|(l, a, n)| (l, (a, n))).collect()).collect();
     let (offsets, entries) = by_label(&per_cell, n_labels);
     let chosen: Vec<_> = (0..n_labels)

@@ -112,7 +112,8 @@ pub fn min_max_normalise(scores: &[f64], present: &[bool]) -> Option<Vec<f64>> {
             hi = hi.max(s);
         }
     }
-    if !(hi - lo > MIN_RANGE) {
+    // written so that NaN (no present label) also means "no contrast"
+    if hi - lo <= MIN_RANGE || (hi - lo).is_nan() {
         return None;
     }
     let r = hi - lo;

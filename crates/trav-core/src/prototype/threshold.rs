@@ -110,15 +110,15 @@ fn best_split(hist: &[f64], criterion: impl Fn(f64, f64, f64, f64, f64) -> f64) 
     let total_moment: f64 = hist.iter().enumerate().map(|(i, &p)| i as f64 * p).sum();
     let (mut w1, mut m1) = (0.0, 0.0);
     let mut best: Option<(usize, f64)> = None;
-    for t in 0..b.saturating_sub(1) {
-        w1 += hist[t];
-        m1 += t as f64 * hist[t];
+    for (t, &p) in hist.iter().enumerate().take(b.saturating_sub(1)) {
+        w1 += p;
+        m1 += t as f64 * p;
         let w2 = total_mass - w1;
         if w1 <= 0.0 || w2 <= 1e-15 {
             continue;
         }
         let (mu1, mu2) = (m1 / w1, (total_moment - m1) / w2);
-        let v = criterion(w1, w2, mu1, mu2, hist[t]);
+        let v = criterion(w1, w2, mu1, mu2, p);
         if best.map_or(true, |(_, bv)| v > bv) {
             best = Some((t, v));
         }
@@ -174,7 +174,7 @@ pub fn threshold(scores: &[f64], weights: &[f64], method: ThresholdMethod) -> Re
         return Err(TravError::data("scores", "expected normalised scores in [0, 1]"));
     }
     let total: f64 = weights.iter().filter(|&&w| w > 0.0).sum();
-    if !(total > 0.0) {
+    if total <= 0.0 || total.is_nan() {
         return Err(TravError::data("scores", "no superpixel to threshold"));
     }
     let hist_method = |bins: usize, split: fn(&[f64]) -> Option<usize>| {
