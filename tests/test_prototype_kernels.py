@@ -379,8 +379,11 @@ def test_kmeans_prototypes_find_clusters(rng):
 def test_handcrafted_features_against_numpy(rng):
     H, W, h, w = 40, 56, 3, 4  # fractional cells: 13.33 x 14 px
     img = cv2.GaussianBlur(rng.integers(0, 256, (H, W, 3), dtype=np.uint8), (5, 5), 1.5)
-    f = _core.handcrafted_features(img, h, w)
+    f = _core.handcrafted_features(img, h, w, standardise=False)
     assert f.shape == (h, w, 25) and f.dtype == np.float32
+    z = _core.handcrafted_features(img, h, w)  # standardised by the calibration statistics
+    mu, sd = np.array(_core.HANDCRAFTED_MEAN), np.array(_core.HANDCRAFTED_STD)
+    np.testing.assert_allclose(z, (f - mu) / sd, rtol=1e-5, atol=1e-5)
     lab = rgb2lab(img)
     L = lab[..., 0].astype(np.float32)
     row = np.minimum(((np.arange(H) + 0.5) * h / H).astype(int), h - 1)

@@ -13,6 +13,8 @@ import numpy as np
 import numpy.typing as npt
 
 HANDCRAFTED_DIM: int
+HANDCRAFTED_MEAN: list[float]
+HANDCRAFTED_STD: list[float]
 
 def match_superpixels(
     labels: npt.NDArray[np.int32],
@@ -32,4 +34,6 @@ def superpixel_features(
 def reference_prototypes(
     grids: Sequence[npt.NDArray[np.float32]], n_prototypes: int = 1, max_iter: int = 100
 ) -> npt.NDArray[np.float32]: ...
-def handcrafted_features(image: npt.NDArray[np.uint8], rows: int, cols: int) -> npt.NDArray[np.float32]: ...
+def handcrafted_features(
+    image: npt.NDArray[np.uint8], rows: int, cols: int, standardise: bool = True
+) -> npt.NDArray[np.float32]: ...

@@ -81,9 +81,11 @@ class HandcraftedBackbone:
     mean (3) and standard deviation (3), an 8-bin magnitude-weighted
     gradient-orientation histogram of ``L`` (Sobel), the mean gradient
     magnitude (1) and a 10-class rotation-invariant uniform LBP histogram,
-    each affinely scaled to be roughly zero-centred (cosine similarity is
-    blind to a common offset otherwise); docs/tarts.md has the table. No
-    resizing: the cells are real-valued rectangles of the original image.
+    then standardised per dimension with fixed statistics measured on a
+    calibration set (the static-traversability images), so that no
+    dimension dominates the cosine and no common offset remains;
+    docs/tarts.md has the table. No resizing: the cells are real-valued
+    rectangles of the original image.
 
     It stands in for the DINO ViT of TARTS §3.2 so that the pipeline, its
     tests and its benchmarks run with no model.

@@ -13,8 +13,12 @@
 //! | 14 | mean Sobel gradient magnitude `m̄` of `L` (per pixel) | `ln(1 + m̄)/ln(11) − 0.5` |
 //! | 15–24 | rotation-invariant uniform LBP (8 neighbours at radius 1, bit set when neighbour `≥` centre; codes 0–8 = number of set bits of a uniform pattern, 9 = non-uniform), L1-normalised | minus `0.1` |
 //!
-//! The affine scalings roughly centre each value on natural images: cosine
-//! similarity, the score of TARTS, is blind to a common offset otherwise.
+//! The affine scalings roughly centre each value on natural images; then
+//! (by default) each dimension is standardised with its mean and standard
+//! deviation over a calibration set ([`CALIBRATION_MEAN`],
+//! [`CALIBRATION_STD`]), so that no dimension dominates and no common offset
+//! remains: cosine similarity, the score of TARTS, weighs dimensions by their
+//! spread and is blind to a shared offset.
 //! Borders replicate the edge pixels. `L, a, b` follow
 //! [`crate::color::rgb_to_lab`] (scikit-image's `rgb2lab`).
 
@@ -52,12 +56,21 @@ pub fn lbp_riu2(bits: u8) -> usize {
     }
 }
 
-/// The `rows × cols × DIM` descriptors of an RGB image (see the module docs).
+/// Per-dimension mean of the scaled descriptors over the 50 images of the
+/// static-traversability set (`benches/calibrate_handcrafted.py`), a
+/// calibration set that the TARTS benchmarks do not evaluate on.
+pub const CALIBRATION_MEAN: [f32; DIM] = [0.00382, 0.05058, 0.2282, 0.2227, 0.258, 0.4495, 0.01484, -0.04882, -0.03323, 0.05666, 0.06897, -0.02707, -0.04536, 0.01402, 0.1137, -0.04881, -0.01394, -0.04897, -0.009694, 0.05519, 0.004661, -0.03949, -0.006708, -0.02523, 0.133];
+/// Per-dimension standard deviation, same images.
+pub const CALIBRATION_STD: [f32; DIM] = [0.3704, 0.1826, 0.3179, 0.2912, 0.3973, 0.4976, 0.1343, 0.06965, 0.0795, 0.1426, 0.1589, 0.08815, 0.07288, 0.1312, 0.2678, 0.02438, 0.03117, 0.02128, 0.04032, 0.09133, 0.05805, 0.02502, 0.02883, 0.04655, 0.08879];
+
+/// The `rows × cols × DIM` descriptors of an RGB image (see the module
+/// docs); with `standardise`, each value `v` becomes
+/// `(v − CALIBRATION_MEAN) / CALIBRATION_STD`.
 ///
 /// # Errors
 /// [`TravError::InvalidShape`] for a grey image or a grid finer than the
 /// image (`rows > H` or `cols > W`).
-pub fn patch_features(image: ImageU8, rows: usize, cols: usize) -> Result<Vec<f32>> {
+pub fn patch_features(image: ImageU8, rows: usize, cols: usize, standardise: bool) -> Result<Vec<f32>> {
     if !image.is_rgb() {
         return Err(TravError::shape("image", "an RGB image (H, W, 3)", "a grey image"));
     }
@@ -157,6 +170,13 @@ pub fn patch_features(image: ImageU8, rows: usize, cols: usize) -> Result<Vec<f3
             }
         }
     }
+    if standardise {
+        for cell in out.chunks_mut(DIM) {
+            for ((v, m), sd) in cell.iter_mut().zip(CALIBRATION_MEAN).zip(CALIBRATION_STD) {
+                *v = (*v - m) / sd;
+            }
+        }
+    }
     Ok(out)
 }
 
@@ -177,7 +197,7 @@ mod tests {
     fn flat_image_has_flat_texture() {
         let buf = vec![128u8; 32 * 48 * 3];
         let img = ImageU8::new(&buf, 32, 48, 3).unwrap();
-        let f = patch_features(img, 2, 3).unwrap();
+        let f = patch_features(img, 2, 3, false).unwrap();
         assert_eq!(f.len(), 6 * DIM);
         let lab = rgb_to_lab(128, 128, 128);
         for cell in f.chunks(DIM) {
@@ -200,8 +220,8 @@ mod tests {
             }
         }
         let img = ImageU8::new(&buf, h, w, 3).unwrap();
-        let f = patch_features(img, 1, 1).unwrap();
+        let f = patch_features(img, 1, 1, false).unwrap();
         assert!((f[6] - (1.0 - 0.125)).abs() < 1e-6, "{:?}", &f[6..14]);
-        assert!(patch_features(img, 17, 1).is_err());
+        assert!(patch_features(img, 17, 1, false).is_err());
     }
 }

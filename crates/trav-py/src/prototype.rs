@@ -212,7 +212,10 @@ fn reference_prototypes<'py>(
 /// Weights-free patch descriptors of an RGB image on a ``rows×cols`` grid:
 /// CIELAB mean and spread, a gradient-orientation histogram, gradient
 /// magnitude and a rotation-invariant LBP histogram, D = 25 (the features of
-/// ``travrs.HandcraftedBackbone``; the table is in docs/tarts.md).
+/// ``travrs.HandcraftedBackbone``; the table is in docs/tarts.md). With
+/// ``standardise`` (default) each dimension ``v`` is replaced by
+/// ``(v - HANDCRAFTED_MEAN) / HANDCRAFTED_STD``, calibration statistics of
+/// the static-traversability images.
 ///
 /// Returns:
 ///     ``rows×cols×25`` float32 array.
@@ -221,16 +224,18 @@ fn reference_prototypes<'py>(
 ///     TypeError / ValueError: not an ``H×W×3`` uint8 image, or a grid finer
 ///     than the image.
 #[pyfunction]
+#[pyo3(signature = (image, rows, cols, standardise=true))]
 fn handcrafted_features<'py>(
     py: Python<'py>,
     image: &Bound<'py, PyAny>,
     rows: usize,
     cols: usize,
+    standardise: bool,
 ) -> PyResult<Bound<'py, numpy::PyArray3<f32>>> {
     let img = arrays::image_u8(image, "image", false)?;
     let view = img.view()?;
     let f = py
-        .detach(|| pool::install(|| trav_core::patch_features::patch_features(view, rows, cols)))
+        .detach(|| pool::install(|| trav_core::patch_features::patch_features(view, rows, cols, standardise)))
         .py()?;
     Array3::from_shape_vec((rows, cols, trav_core::patch_features::DIM), f)
         .map(|a| a.into_pyarray(py))
@@ -243,5 +248,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(reference_prototypes, m)?)?;
     m.add_function(wrap_pyfunction!(handcrafted_features, m)?)?;
     m.add("HANDCRAFTED_DIM", trav_core::patch_features::DIM)?;
+    m.add("HANDCRAFTED_MEAN", trav_core::patch_features::CALIBRATION_MEAN.to_vec())?;
+    m.add("HANDCRAFTED_STD", trav_core::patch_features::CALIBRATION_STD.to_vec())?;
     Ok(())
 }
