@@ -156,7 +156,7 @@ def table(emit, headers, rows) -> None:
     emit("")
 
 
-def timing(repeat: int) -> None:
+def timing(repeat: int, threads: int = 0) -> None:
     import cv2
     from fast_slic.avx2 import SlicAvx2
 
@@ -171,10 +171,11 @@ def timing(repeat: int) -> None:
     feats[15:] += 1.0
     proto = feats[20:].reshape(-1, 384).mean(0)
     fused = getattr(_core, "segment_frame", None)
-    lab_fast = SlicAvx2(num_components=K, compactness=COMPACTNESS).iterate(img).astype(np.int32)
+    nt = threads if threads > 0 else -1
+    lab_fast = SlicAvx2(num_components=K, compactness=COMPACTNESS, num_threads=nt).iterate(img).astype(np.int32)
 
     def fast_slic() -> None:
-        SlicAvx2(num_components=K, compactness=COMPACTNESS).iterate(img)
+        SlicAvx2(num_components=K, compactness=COMPACTNESS, num_threads=nt).iterate(img)
 
     stage_runs: List[Dict[str, float]] = []
     if fused is not None:
@@ -186,7 +187,8 @@ def timing(repeat: int) -> None:
             stage_runs.append(_core.match_superpixels(lab_fast, feats, proto)["times"])
         label = "travrs matching only (travrs.slic not in this build; fast-slic labels)"
     t_fast, t_ours = interleaved_times([fast_slic, ours], repeat=repeat)
-    print(f"640x480, K={K}, grid 40x30, D=384, {travrs.get_num_threads()} threads, median of {repeat}")
+    print(f"640x480, K={K}, grid 40x30, D=384, {travrs.get_num_threads()} travrs threads, fast-slic "
+          f"num_threads={nt}, median of {repeat}, interleaved")
     rows = [["fast-slic AVX2 SLIC alone", 1e3 * t_fast, 1.0], [label, 1e3 * t_ours, t_ours / t_fast]]
     print_table(["what", "ms", "ratio to fast-slic"], rows)
     print()
@@ -228,11 +230,14 @@ def main() -> None:
     a.add_argument("--out", type=Path, default=None)
     t = sub.add_parser("timing")
     t.add_argument("--repeat", type=int, default=30)
+    t.add_argument("--threads", type=int, default=0, help="travrs threads (0: one per core)")
     args = ap.parse_args()
+    if getattr(args, "threads", 0):
+        travrs.set_num_threads(args.threads)
     if args.what == "accuracy":
         accuracy(args.out)
     else:
-        timing(args.repeat)
+        timing(args.repeat, args.threads)
 
 
 if __name__ == "__main__":
