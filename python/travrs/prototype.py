@@ -170,8 +170,10 @@ class PrototypeSegmenter:
 
     @property
     def prototype(self) -> np.ndarray:
-        """The prototype, float32 ``(D,)``, or ``(k, D)`` when several are kept."""
-        return self._prototypes[0] if self._prototypes.shape[0] == 1 else self._prototypes
+        """The prototype, float32 ``(D,)``, or ``(k, D)`` when several are kept
+        (a copy: change it through :meth:`update`)."""
+        p = self._prototypes.copy()
+        return p[0] if p.shape[0] == 1 else p
 
     @property
     def dim(self) -> int:

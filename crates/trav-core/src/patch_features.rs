@@ -84,11 +84,18 @@ pub fn patch_features(image: ImageU8, rows: usize, cols: usize, standardise: boo
             *o = rgb_to_lab(src[3 * x], src[3 * x + 1], src[3 * x + 2]);
         }
     });
-    let l_at = |x: isize, y: isize| -> f32 {
-        let xc = x.clamp(0, w as isize - 1) as usize;
-        let yc = y.clamp(0, h as isize - 1) as usize;
-        lab[yc * w + xc][0]
-    };
+    // L with a one-pixel replicated border, so that neighbours need no clamping
+    let pw = w + 2;
+    let mut lpad = vec![0f32; (h + 2) * pw];
+    for yp in 0..h + 2 {
+        let y = yp.saturating_sub(1).min(h - 1);
+        for xp in 0..pw {
+            let x = xp.saturating_sub(1).min(w - 1);
+            lpad[yp * pw + xp] = lab[y * w + x][0];
+        }
+    }
+    // pixel (x, y) is lpad[(y + 1) * pw + x + 1]; offsets dx, dy in -1..=1
+    let l_at = |x: isize, y: isize| -> f32 { lpad[((y + 1) as usize) * pw + (x + 1) as usize] };
     // rows of pixels of each cell row
     let mut bands = vec![(usize::MAX, 0usize); rows];
     for y in 0..h {
