@@ -141,7 +141,7 @@ def export_dino(
         raise ValueError(f"checkpoint: expected a Hugging Face model directory or a state dict {_STATE_SUFFIXES}, got {src}")
     model.eval()
 
-    class Tokens(torch.nn.Module):
+    class Tokens(torch.nn.Module):  # type: ignore[name-defined,misc]
         def __init__(self, m: Any) -> None:
             super().__init__()
             self.m = m
