@@ -217,6 +217,18 @@ mod tests {
     }
 
     #[test]
+    fn same_result_on_any_thread_count() {
+        let (h, w) = (45usize, 70usize);
+        let buf: Vec<u8> = (0..h * w * 3).map(|i| ((i * 2654435761usize) >> 7) as u8).collect();
+        let img = ImageU8::new(&buf, h, w, 3).unwrap();
+        let run = |t: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap();
+            pool.install(|| patch_features(img, 3, 4, true).unwrap())
+        };
+        assert_eq!(run(1), run(4));
+    }
+
+    #[test]
     fn vertical_edge_orients_horizontally() {
         // left half black, right half white: gradient along x, theta = 0 -> bin 0
         let (h, w) = (16usize, 16usize);

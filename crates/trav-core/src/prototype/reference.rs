@@ -168,6 +168,17 @@ mod tests {
     }
 
     #[test]
+    fn kmeans_is_deterministic_on_any_thread_count() {
+        let f: Vec<f32> = (0..12 * 10 * 8).map(|i| ((i * 7919) % 101) as f32 / 50.0 - 1.0).collect();
+        let g = FeatureGrid::new(&f, 12, 10, 8).unwrap();
+        let run = |t: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap();
+            pool.install(|| kmeans_prototypes(&[g], 4, 100).unwrap())
+        };
+        assert_eq!(run(1), run(5));
+    }
+
+    #[test]
     fn kmeans_separates_two_directions() {
         // three patches along x, two along y
         let f = [1.0f32, 0.1, 2.0, 0.0, 1.0, -0.1, 0.0, 1.0, 0.1, 3.0];

@@ -170,6 +170,28 @@ mod tests {
     }
 
     #[test]
+    fn same_result_on_any_thread_count() {
+        let (h, w) = (61usize, 83usize);
+        let labels: Vec<i32> = (0..h * w).map(|i| (((i / w) / 9) * 10 + (i % w) / 9) as i32).collect();
+        let f: Vec<f32> = (0..5 * 7 * 16).map(|i| ((i * 7919) % 113) as f32 / 37.0 - 1.4).collect();
+        let g = FeatureGrid::new(&f, 5, 7, 16).unwrap();
+        let p: Vec<f32> = f[..32].to_vec();
+        let protos = Prototypes::new(&p, 2, 16).unwrap();
+        for alignment in [Alignment::default(), Alignment::CodeCoverage, Alignment::Bilinear] {
+            let params = MatchParams { alignment, ..Default::default() };
+            let run = |t: usize| {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap();
+                let mut r = pool.install(|| match_frame(&labels, h, w, &g, &protos, &params).unwrap());
+                r.times = StageTimes::default();
+                r
+            };
+            let one = run(1);
+            assert_eq!(one, run(3));
+            assert_eq!(one, run(8));
+        }
+    }
+
+    #[test]
     fn bad_features_are_errors() {
         let labels = vec![0i32; 16];
         let mut f = vec![1.0f32; 12];
