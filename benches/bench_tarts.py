@@ -1,4 +1,5 @@
-"""TARTS benchmarks: accuracy of each threshold and alignment choice (the
+"""TARTS benchmarks: accuracy (mean over images of precision, recall,
+F-score, IoU with its standard deviation, pixel accuracy; percent) of each threshold and alignment choice (the
 paper's Tables 3-4, on YCOR and CamVid with HandcraftedBackbone), single vs
 several prototypes, and per-stage timings at 640x480 beside fast-slic.
 
@@ -118,32 +119,41 @@ def accuracy(out: Optional[Path]) -> None:
                 r = _core.match_superpixels(labels[i], feats[i], P, alignment, 0.85, threshold, weighting)
                 scores.append(metrics.binary_scores(r["mask"], f.positive, f.valid))
             s = metrics.summarize(scores)
-            return {k: 100 * s[k]["mean"] for k in ("precision", "recall", "f_score", "iou")}
+            out = {k: 100 * s[k]["mean"] for k in ("precision", "recall", "f_score", "iou", "accuracy")}
+            out["iou_sd"] = 100 * s["iou"]["std"]
+            return out
 
         emit("### Thresholds (Table 3), alignment = coverage, one prototype")
         rows = []
         for t in THRESHOLDS:
             m = run(1, "coverage", t)
-            rows.append([t, m["precision"], m["recall"], m["f_score"], m["iou"]])
+            rows.append([t] + cols(m))
         m = run(1, "coverage", "valley", "pixel")
-        rows.append(["valley, pixel-weighted", m["precision"], m["recall"], m["f_score"], m["iou"]])
-        table(emit, ["threshold", "P", "R", "F", "IoU"], rows)
+        rows.append(["valley, pixel-weighted"] + cols(m))
+        table(emit, ["threshold"] + HEAD, rows)
         emit("### Alignment (Table 4), threshold = valley, one prototype")
         rows = []
         for a in ALIGNMENTS:
             m = run(1, a, "valley")
-            rows.append([a, m["precision"], m["recall"], m["f_score"], m["iou"]])
-        table(emit, ["alignment", "P", "R", "F", "IoU"], rows)
+            rows.append([a] + cols(m))
+        table(emit, ["alignment"] + HEAD, rows)
         emit("### Single vs several prototypes (k-means), coverage + valley")
         rows = []
         for k in (1, 2, 3, 5):
             m = run(k, "coverage", "valley")
-            rows.append([k, m["precision"], m["recall"], m["f_score"], m["iou"]])
-        table(emit, ["prototypes", "P", "R", "F", "IoU"], rows)
+            rows.append([k] + cols(m))
+        table(emit, ["prototypes"] + HEAD, rows)
     if out is not None:
         from travrs.io import write_text_atomic
 
         write_text_atomic(out, "\n".join(lines) + "\n")
+
+
+HEAD = ["P", "R", "F", "IoU", "IoU sd", "Acc"]
+
+
+def cols(m: Dict[str, float]) -> List[float]:
+    return [m["precision"], m["recall"], m["f_score"], m["iou"], m["iou_sd"], m["accuracy"]]
 
 
 def table(emit, headers, rows) -> None:
