@@ -6,8 +6,8 @@
 //! Data flows one way, and the modules follow that flow:
 //!
 //! image ([`image`]) → superpixels ([`superpixels`]) → per-region features →
-//! scores → mask. TARTS' matching of backbone features to superpixels is in
-//! [`prototype`].
+//! scores → mask; [`footprint`] feeds the robot's own path back as supervision.
+//! TARTS' matching of backbone features to superpixels is in [`prototype`].
 //!
 //! Every fallible function returns [`error::TravError`], whose variants name
 //! the offending argument and what was expected, so that bindings can turn
@@ -15,6 +15,7 @@
 
 pub mod color;
 pub mod error;
+pub mod footprint;
 pub mod image;
 pub mod labels;
 pub mod patch_features;

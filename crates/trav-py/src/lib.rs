@@ -10,6 +10,8 @@ use pyo3::prelude::*;
 mod arrays;
 #[allow(dead_code)]
 mod errors;
+mod camera;
+mod footprint;
 mod pool;
 mod prototype;
 
@@ -19,5 +21,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     pool::register(m)?;
     prototype::register(m)?;
+    camera::register(m)?;
+    footprint::register(m)?;
     Ok(())
 }

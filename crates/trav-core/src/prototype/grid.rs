@@ -7,7 +7,9 @@
 //! boundaries. Pixel `(x, y)` is the unit square `[x, x+1) × [y, y+1)`.
 //!
 //! This is the mapping of TARTS §3.4.1 ("map its spatial extent onto the
-//! h × w patch grid") and of the footprint downsampling of §3.5.2.
+//! h × w patch grid") and of the footprint downsampling of §3.5.2
+//! ([`crate::footprint::patch_grid`], which computes the same overlaps from
+//! floating-point extents; a test below checks that the two agree).
 
 use crate::error::{Result, TravError};
 
@@ -249,6 +251,30 @@ mod tests {
         assert_eq!(g.col_of_pixel(2), 0);
         assert_eq!(g.col_of_pixel(3), 1);
         assert_eq!(g.cell_centre(0, 0), (1.5, 1.25));
+    }
+
+    #[test]
+    fn agrees_with_the_footprint_patch_coverage() {
+        // the coverage of a mask computed from these shares equals
+        // footprint::patch_grid::patch_coverage on the same geometry
+        for (hh, ww, h, w) in [(48usize, 64usize, 3usize, 4usize), (45, 61, 4, 5), (37, 29, 37, 29)] {
+            let mask: Vec<bool> = (0..hh * ww).map(|i| (i * 2654435761usize >> 5) % 3 == 0).collect();
+            let g = PatchGrid::new(h, w, hh, ww).unwrap();
+            let theirs = crate::footprint::patch_grid::patch_coverage(&mask, hh, ww, (h, w)).unwrap();
+            for r in 0..h {
+                for c in 0..w {
+                    let mut a = 0.0;
+                    for &(y, fy) in &g.row_shares(r) {
+                        for &(x, fx) in &g.col_shares(c) {
+                            if mask[y * ww + x] {
+                                a += fy * fx;
+                            }
+                        }
+                    }
+                    assert!((a / g.cell_area() - theirs[r * w + c]).abs() < 1e-9, "{hh}x{ww} / {h}x{w} at ({r}, {c})");
+                }
+            }
+        }
     }
 
     #[test]
