@@ -258,7 +258,7 @@ mod tests {
         // the coverage of a mask computed from these shares equals
         // footprint::patch_grid::patch_coverage on the same geometry
         for (hh, ww, h, w) in [(48usize, 64usize, 3usize, 4usize), (45, 61, 4, 5), (37, 29, 37, 29)] {
-            let mask: Vec<bool> = (0..hh * ww).map(|i| (i * 2654435761usize >> 5) % 3 == 0).collect();
+            let mask: Vec<bool> = (0..hh * ww).map(|i| ((i * 2654435761usize) >> 5) % 3 == 0).collect();
             let g = PatchGrid::new(h, w, hh, ww).unwrap();
             let theirs = crate::footprint::patch_grid::patch_coverage(&mask, hh, ww, (h, w)).unwrap();
             for r in 0..h {
