@@ -308,6 +308,20 @@ def test_bad_inputs_raise_clear_errors():
         _core.match_superpixels(lab, f, p, weighting="area")
 
 
+@pytest.mark.skipif(not hasattr(_core, "segment_frame"), reason="travrs.slic is not in this build yet")
+def test_segment_frame_checks_features_before_slic(rng):
+    img = rng.integers(0, 256, (32, 32, 3), dtype=np.uint8)
+    p = np.ones(4, np.float32)
+    with pytest.raises(ValueError, match="NaN or infinite"):
+        _core.segment_frame(img, np.full((2, 2, 4), np.nan, np.float32), p)
+    with pytest.raises(ValueError, match="at most 32x32 cells"):
+        _core.segment_frame(img, np.ones((33, 2, 4), np.float32), p)
+    with pytest.raises(ValueError, match="n_segments"):
+        _core.segment_frame(img, np.ones((2, 2, 4), np.float32), p, n_segments=0)
+    with pytest.raises(ValueError, match=r"shape \(H, W, 3\)"):
+        _core.segment_frame(img[..., 0], np.ones((2, 2, 4), np.float32), p)
+
+
 def test_non_contiguous_inputs_give_the_same_answer(rng):
     lab = blocks(40, 60, 4, 6, rng)
     f = rng.standard_normal((4, 6, 8)).astype(np.float32)

@@ -74,13 +74,20 @@ def test_with_slic_superpixels(rng, backbone):
     assert iou(seg.segment(img).mask, truth) > 0.85
 
 
-@pytest.mark.skipif(not hasattr(_core, "slic"), reason="travrs.slic is not in this build yet")
-def test_built_in_slic(rng, backbone):  # pragma: no cover - depends on the slic branch
+@pytest.mark.skipif(not hasattr(_core, "segment_frame"), reason="travrs.slic is not in this build yet")
+def test_built_in_slic_in_one_call(rng, backbone):
     seg = travrs.PrototypeSegmenter(backbone, reference_crop(rng), n_segments=100)
     img, truth = scene(rng)
     r = seg.segment(img)
     assert iou(r.mask, truth) > 0.85
-    assert r.labels.max() + 1 <= 4 * 100
+    assert r.times["slic"] > 0.0
+    # the fused call is travrs.slic followed by match_superpixels
+    labels = travrs.slic(img, 100, 30.0)
+    np.testing.assert_array_equal(r.labels, labels)
+    m = _core.match_superpixels(labels, r.features, np.atleast_2d(seg.prototype))
+    np.testing.assert_array_equal(r.mask, m["mask"])
+    np.testing.assert_array_equal(r.similarity, m["similarity"])
+    assert r.threshold == m["threshold"]
 
 
 def test_reference_forms(rng, backbone):

@@ -101,7 +101,8 @@ class PrototypeSegmenter:
             seeding) and score each superpixel by its best match; 1 is the
             paper's single mean prototype. Ignored for a precomputed prototype.
         superpixels: optional callable ``image -> H×W int labels`` replacing
-            the built-in SLIC (e.g. ``fast_slic``); the matching is then a
+            the built-in SLIC (``travrs.slic``, run in the same Rust call as
+            the matching), e.g. ``fast_slic``; the matching is then a
             separate Rust call.
 
     Raises:
@@ -225,18 +226,14 @@ class PrototypeSegmenter:
     # -- segmentation ------------------------------------------------------
 
     def _labels(self, image: np.ndarray) -> np.ndarray:
-        if self.superpixels is not None:
-            lab = np.asarray(self.superpixels(image))
-            if lab.shape != image.shape[:2] or not np.issubdtype(lab.dtype, np.integer):
-                raise ValueError(
-                    f"superpixels: expected an integer label map of shape {image.shape[:2]}, got "
-                    f"{lab.dtype} array of shape {lab.shape}"
-                )
-            return np.ascontiguousarray(lab, dtype=np.int32)
-        slic = getattr(_core, "slic", None)
-        if slic is None:  # pragma: no cover - until travrs.slic is part of the build
-            raise RuntimeError("travrs.slic is not available in this build; pass superpixels=")
-        return slic(image, self.n_segments, self.compactness)
+        assert self.superpixels is not None
+        lab = np.asarray(self.superpixels(image))
+        if lab.shape != image.shape[:2] or not np.issubdtype(lab.dtype, np.integer):
+            raise ValueError(
+                f"superpixels: expected an integer label map of shape {image.shape[:2]}, got "
+                f"{lab.dtype} array of shape {lab.shape}"
+            )
+        return np.ascontiguousarray(lab, dtype=np.int32)
 
     def segment(self, image: np.ndarray) -> PrototypeResult:
         """Segments one frame (TARTS §3.4): SLIC, alignment, cosine to the
@@ -258,10 +255,20 @@ class PrototypeSegmenter:
             raise ValueError(
                 f"features: the backbone returned D = {feats.shape[2]}, but the prototype has D = {self.dim}"
             )
-        labels = self._labels(img)
-        r = _core.match_superpixels(
-            labels, feats, self._prototypes, self.alignment, self.eta, self.threshold, self.weighting
-        )
+        if self.superpixels is None:  # SLIC and matching in one Rust call
+            fused = getattr(_core, "segment_frame", None)
+            if fused is None:  # pragma: no cover - until travrs.slic is part of the build
+                raise RuntimeError("travrs.slic is not available in this build; pass superpixels=")
+            r = fused(
+                img, feats, self._prototypes, self.n_segments, self.compactness,
+                self.alignment, self.eta, self.threshold, self.weighting,
+            )
+            labels = r["labels"]
+        else:
+            labels = self._labels(img)
+            r = _core.match_superpixels(
+                labels, feats, self._prototypes, self.alignment, self.eta, self.threshold, self.weighting
+            )
         return PrototypeResult(
             mask=r["mask"],
             similarity=r["similarity"],

@@ -11,7 +11,8 @@
 //! * [`similarity`]: cosine similarity, min–max normalised;
 //! * [`threshold`]: median, mean, Otsu, valley-emphasis Otsu (Table 3);
 //! * [`paint`]: per-superpixel values onto pixels;
-//! * [`segment`]: all of the above for one frame, in one call.
+//! * [`segment`]: all of the above for one frame, in one call, optionally
+//!   after the superpixels ([`segment_frame`]).
 
 pub mod alignment;
 pub mod grid;
@@ -23,6 +24,6 @@ pub mod threshold;
 
 pub use alignment::Alignment;
 pub use grid::{FeatureGrid, PatchGrid};
-pub use segment::{match_frame, FrameMatch, MatchParams, StageTimes};
+pub use segment::{match_frame, segment_frame, FrameMatch, MatchParams, StageTimes};
 pub use similarity::Prototypes;
 pub use threshold::{ThresholdMethod, Weighting};

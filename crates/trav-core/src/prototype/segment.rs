@@ -5,6 +5,7 @@
 use std::time::Instant;
 
 use crate::error::{Result, TravError};
+use crate::image::ImageU8;
 use crate::prototype::alignment::{aggregate, align, count_regions, Alignment};
 use crate::prototype::grid::{FeatureGrid, PatchGrid};
 use crate::prototype::paint::paint;
@@ -120,6 +121,43 @@ pub fn match_frame(
     Ok(FrameMatch { cosine, scores, positive, threshold: tau, contrast, mask, similarity, times })
 }
 
+/// Superpixels of `image` (TARTS §3.4.1: SLIC, K = 400, compactness 30;
+/// the bindings pass [`crate::superpixels`]' SLIC) followed by
+/// [`match_frame`]: the whole of TARTS' segmentation inference after the
+/// backbone, in one call. Returns the label map and the match;
+/// `times.slic` is the superpixel time.
+///
+/// # Errors
+/// Those of `superpixels` and of [`match_frame`]; the features and
+/// prototypes are checked before the superpixels are computed.
+pub fn segment_frame<F>(
+    image: ImageU8,
+    features: &FeatureGrid,
+    prototypes: &Prototypes,
+    params: &MatchParams,
+    superpixels: F,
+) -> Result<(Vec<i32>, FrameMatch)>
+where
+    F: FnOnce(ImageU8) -> Result<Vec<i32>>,
+{
+    let (height, width) = (image.height(), image.width());
+    if features.dim() != prototypes.dim() {
+        return Err(TravError::shape(
+            "features",
+            format!("feature dimension {} (the prototype's)", prototypes.dim()),
+            features.dim(),
+        ));
+    }
+    PatchGrid::new(features.rows(), features.cols(), height, width)?;
+    features.require_finite("features")?;
+    let t0 = Instant::now();
+    let labels = superpixels(image)?;
+    let t_slic = t0.elapsed().as_secs_f64();
+    let mut r = match_frame(&labels, height, width, features, prototypes, params)?;
+    r.times.slic = t_slic;
+    Ok((labels, r))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -154,6 +192,50 @@ mod tests {
             assert_eq!(r.scores[0], 1.0);
             assert!(r.similarity.iter().all(|v| (0.0..=1.0).contains(v)));
         }
+    }
+
+    #[test]
+    fn segment_frame_runs_superpixels_then_matches() {
+        // left half red, right half blue; features follow the halves
+        let (h, w) = (32usize, 64usize);
+        let mut img = vec![0u8; h * w * 3];
+        for y in 0..h {
+            for x in 0..w {
+                let px = if x < w / 2 { [200, 30, 30] } else { [30, 30, 200] };
+                img[(y * w + x) * 3..(y * w + x) * 3 + 3].copy_from_slice(&px);
+            }
+        }
+        let view = ImageU8::new(&img, h, w, 3).unwrap();
+        let mut f = Vec::new();
+        for _ in 0..2 {
+            for c in 0..4 {
+                f.extend_from_slice(if c < 2 { &[1.0f32, 0.0] } else { &[0.0f32, 1.0] });
+            }
+        }
+        let g = FeatureGrid::new(&f, 2, 4, 2).unwrap();
+        let p = [1.0f32, 0.1];
+        let protos = Prototypes::new(&p, 1, 2).unwrap();
+        // 8x8-pixel blocks as superpixels
+        let blocks = |im: ImageU8| -> Result<Vec<i32>> {
+            let (h, w) = (im.height(), im.width());
+            Ok((0..h * w).map(|i| ((i / w / 8) * (w / 8) + (i % w) / 8) as i32).collect())
+        };
+        let (labels, r) = segment_frame(view, &g, &protos, &MatchParams::default(), blocks).unwrap();
+        assert_eq!(labels.len(), h * w);
+        assert!(r.contrast);
+        for y in 0..h {
+            for x in 0..w {
+                assert_eq!(r.mask[y * w + x], x < w / 2, "({x}, {y})");
+            }
+        }
+        let bad = vec![1.0f32; 3 * 4 * 2];
+        let g = FeatureGrid::new(&bad, 3, 4, 2).unwrap();
+        let three = Prototypes::new(&[1.0, 0.0, 0.0], 1, 3).unwrap();
+        let never = |_: ImageU8| -> Result<Vec<i32>> { panic!("superpixels must not run on bad features") };
+        assert!(segment_frame(view, &g, &three, &MatchParams::default(), never).is_err());
+        let failing = |_: ImageU8| -> Result<Vec<i32>> { Err(TravError::param("n_segments", "an integer >= 1", 0)) };
+        let g = FeatureGrid::new(&f, 2, 4, 2).unwrap();
+        assert!(segment_frame(view, &g, &protos, &MatchParams::default(), failing).is_err());
     }
 
     #[test]
