@@ -424,3 +424,23 @@ def test_handcrafted_features_against_numpy(rng):
         np.testing.assert_allclose(got[6:14], hist / hist.sum() - 1 / 8, atol=2e-3)
         np.testing.assert_allclose(got[14], np.log1p(mag[m].mean()) / np.log(11) - 0.5, atol=1e-3)
         np.testing.assert_allclose(got[15:], np.bincount(lbp[m], minlength=10) / m.sum() - 0.1, atol=0.03)
+
+
+def test_random_inputs_never_panic_or_give_nan(rng):
+    """Odd sizes, grids from 1x1 to one patch per pixel, labels from one to one
+    per pixel, zero features: always a finite answer in [0, 1]."""
+    for trial in range(40):
+        H, W = int(rng.integers(1, 40)), int(rng.integers(1, 40))
+        h, w = int(rng.integers(1, H + 1)), int(rng.integers(1, W + 1))
+        n = int(rng.integers(1, H * W + 1))
+        lab = rng.integers(0, n, (H, W)).astype(np.int32)
+        feats = rng.standard_normal((h, w, 3)).astype(np.float32)
+        if trial % 5 == 0:
+            feats[rng.random((h, w)) < 0.5] = 0.0  # zero vectors: cosine 0
+        for a in ("coverage", "code", "bilinear"):
+            for t in ("valley", "otsu", "mean", "median", "valley-code"):
+                r = _core.match_superpixels(lab, feats, np.ones(3, np.float32), a, 0.85, t)
+                assert r["mask"].shape == (H, W) and r["mask"].dtype == bool
+                s = r["similarity"]
+                assert np.isfinite(s).all() and s.min() >= 0.0 and s.max() <= 1.0
+                assert np.isfinite(r["threshold"])
