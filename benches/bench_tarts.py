@@ -17,6 +17,7 @@ hold nothing else, and the largest one gives the most patches to average.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -26,6 +27,12 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+# fast-slic runs on OpenMP, whose idle threads by default spin for a while
+# after each call and steal the cores from whatever runs next (here travrs'
+# rayon threads, in the interleaved timing). Passive waiting makes the
+# side-by-side fair (it also speeds fast-slic up on a loaded machine). Must be
+# set before the OpenMP runtime loads.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from common import data_dir, interleaved_times, print_table  # noqa: E402
 
