@@ -210,6 +210,14 @@ class OnnxBackbone:
             self.session = ort.InferenceSession(str(self.path), sess_options=opts, providers=self.providers)
         except Exception as e:  # onnxruntime raises its own pybind exception types
             raise ValueError(f"{self.path}: not an ONNX model that onnxruntime can load ({type(e).__name__}: {e})") from None
+        requested = [p[0] if isinstance(p, tuple) else p for p in self.providers]
+        active = list(self.session.get_providers())
+        missing = [p for p in requested if p != "CPUExecutionProvider" and p not in active]
+        if missing:  # onnxruntime falls back to the CPU silently when a provider fails to start
+            raise ValueError(
+                f"providers: {', '.join(missing)} is available in this onnxruntime but could not be started for "
+                f"{self.path} (session runs on {active}); check the CUDA / cuDNN versions its release needs"
+            )
         self._input = self._pick(self.session.get_inputs(), input_name, "input")
         self._output = self._pick(self.session.get_outputs(), output_name, "output")
         self.input_name, self.output_name = self._input.name, self._output.name
