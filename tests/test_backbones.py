@@ -180,3 +180,17 @@ def test_handcrafted_backbone_grid():
         b(np.zeros((8, 480, 3), np.uint8))
     with pytest.raises(ValueError, match="patch_size"):
         travrs.HandcraftedBackbone(0)
+
+
+def test_provider_that_fails_to_start_is_an_error(tmp_path, monkeypatch):
+    """onnxruntime lists CUDA but silently runs on the CPU when it cannot start
+    it (missing CUDA libraries): that is reported, not hidden."""
+    import onnxruntime as ort
+
+    if "CUDAExecutionProvider" in ort.get_available_providers():
+        pytest.skip("this onnxruntime has a working CUDA provider")
+    path = om.patch_mean_model(tmp_path / "m.onnx")
+    real = ort.get_available_providers()
+    monkeypatch.setattr(ort, "get_available_providers", lambda: ["CUDAExecutionProvider"] + list(real))
+    with pytest.raises(ValueError, match="could not be started.*CPUExecutionProvider"):
+        travrs.OnnxBackbone(path, providers="cuda")
