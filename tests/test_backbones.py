@@ -182,6 +182,7 @@ def test_handcrafted_backbone_grid():
         travrs.HandcraftedBackbone(0)
 
 
+@pytest.mark.filterwarnings("ignore:Specified provider:UserWarning")  # onnxruntime's own fallback warning
 def test_provider_that_fails_to_start_is_an_error(tmp_path, monkeypatch):
     """onnxruntime lists CUDA but silently runs on the CPU when it cannot start
     it (missing CUDA libraries): that is reported, not hidden."""

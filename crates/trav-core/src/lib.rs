@@ -16,6 +16,7 @@
 pub mod color;
 pub mod error;
 pub mod footprint;
+pub mod gaussian;
 pub mod image;
 pub mod labels;
 pub mod patch_features;

@@ -11,6 +11,7 @@ mod arrays;
 #[allow(dead_code)]
 mod errors;
 mod camera;
+mod felzenszwalb;
 mod footprint;
 mod pool;
 mod prototype;
@@ -21,6 +22,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     pool::register(m)?;
     prototype::register(m)?;
+    felzenszwalb::register(m)?;
     camera::register(m)?;
     footprint::register(m)?;
     Ok(())
