@@ -7,6 +7,7 @@
 //!
 //! image ([`image`]) → superpixels ([`superpixels`]) → per-region features →
 //! scores → mask; [`footprint`] feeds the robot's own path back as supervision.
+//! TARTS' matching of backbone features to superpixels is in [`prototype`].
 //!
 //! Every fallible function returns [`error::TravError`], whose variants name
 //! the offending argument and what was expected, so that bindings can turn
@@ -18,6 +19,8 @@ pub mod footprint;
 pub mod gaussian;
 pub mod image;
 pub mod labels;
+pub mod patch_features;
+pub mod prototype;
 pub mod superpixels;
 
 pub use error::{Result, TravError};
