@@ -17,12 +17,14 @@ mod felzenszwalb;
 mod footprint;
 mod generative;
 mod pool;
+mod prototype;
 
 /// The compiled core of travrs.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     pool::register(m)?;
+    prototype::register(m)?;
     felzenszwalb::register(m)?;
     camera::register(m)?;
     footprint::register(m)?;
