@@ -94,6 +94,44 @@ pub fn check_label_map(labels: &[i32], height: usize, width: usize, connectivity
     Ok(n)
 }
 
+/// Paints per-region values onto pixels: `out[i] = values[labels[i]]`, and
+/// `fill` where the label is negative (no region). Rows of `width` pixels are
+/// painted in parallel (the result does not depend on the thread count).
+///
+/// # Errors
+/// [`TravError::InvalidShape`] when `labels` and `out` differ in length;
+/// [`TravError::InvalidData`] for a label `>= values.len()` (nothing is
+/// guaranteed about `out` then).
+pub fn paint<T: Copy + Send + Sync>(labels: &[i32], values: &[T], fill: T, width: usize, out: &mut [T]) -> Result<()> {
+    use rayon::prelude::*;
+    if labels.len() != out.len() {
+        return Err(TravError::shape("labels", format!("{} labels", out.len()), labels.len()));
+    }
+    let n = values.len();
+    let w = width.max(1);
+    let bad = out
+        .par_chunks_mut(w)
+        .zip(labels.par_chunks(w))
+        .map(|(o, l)| {
+            for (o, &l) in o.iter_mut().zip(l) {
+                *o = if l < 0 {
+                    fill
+                } else {
+                    match values.get(l as usize) {
+                        Some(&v) => v,
+                        None => return Some(l),
+                    }
+                };
+            }
+            None
+        })
+        .reduce(|| None, |a, b| a.or(b));
+    match bad {
+        Some(l) => Err(TravError::data("labels", format!("label {l} has no value ({n} regions)"))),
+        None => Ok(()),
+    }
+}
+
 fn neighbour_offsets(c: Connectivity) -> &'static [(isize, isize)] {
     const FOUR: [(isize, isize); 4] = [(-1, 0), (1, 0), (0, -1), (0, 1)];
     const EIGHT: [(isize, isize); 8] = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)];
@@ -121,6 +159,15 @@ mod tests {
         let l = vec![0, 1, 1, 0];
         assert!(check_label_map(&l, 2, 2, Connectivity::Four).is_err());
         assert_eq!(check_label_map(&l, 2, 2, Connectivity::Eight).unwrap(), 2);
+    }
+
+    #[test]
+    fn paint_fills_and_checks_labels() {
+        let mut out = [0.0f32; 4];
+        paint(&[0, 1, -1, 1], &[0.25f32, 0.75], 9.0, 2, &mut out).unwrap();
+        assert_eq!(out, [0.25, 0.75, 9.0, 0.75]);
+        assert!(paint(&[0, 2, 0, 0], &[0.25f32, 0.75], 9.0, 2, &mut out).is_err());
+        assert!(paint(&[0, 1], &[0.25f32, 0.75], 9.0, 2, &mut out).is_err());
     }
 
     #[test]

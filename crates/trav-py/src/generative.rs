@@ -353,7 +353,7 @@ fn paint_superpixels<'py>(py: Python<'py>, labels: &Bound<'py, PyAny>, values: &
     let lab = labels_i32(labels, "labels", (shape[0], shape[1]))?;
     let v = vector(values, "values", None)?;
     let mut out = vec![0.0; shape[0] * shape[1]];
-    posterior::paint(lab.values(), &v, fill, &mut out).py()?;
+    trav_core::labels::paint(lab.values(), &v, fill, shape[1], &mut out).py()?;
     arrays::array2_from_vec(py, (shape[0], shape[1]), out)
 }
 

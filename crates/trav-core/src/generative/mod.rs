@@ -5,8 +5,7 @@
 //! * [`truncexp`] — the likelihoods (eq. 5–6) and their rate estimates
 //!   (eq. 7–8);
 //! * [`prior`] — the row prior (eq. 3–4);
-//! * [`posterior`] — the posterior and the MAP decision (eq. 1–2), painted
-//!   back to pixels;
+//! * [`posterior`] — the posterior and the MAP decision (eq. 1–2);
 //! * [`em`] — the EM fit (§2.6);
 //! * [`pipeline`] — the fused per-frame pipeline (superpixels → descriptors
 //!   → cues → EM → posterior), single-image and video (temporal) modes.

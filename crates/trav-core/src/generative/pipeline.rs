@@ -49,14 +49,14 @@
 use std::time::Instant;
 
 use super::em::{fit, initial_model, EmOptions, EmWorkspace, FitReport, Init, Note, SplitMix64};
-use super::posterior::{paint, probability, CueData, Prior};
+use super::posterior::{probability, CueData, Prior};
 use super::prior::MAX_LOG_ODDS;
 use super::Model;
 use crate::descriptors::{Cue, Histograms, PixelBins, N_CUES};
 use crate::dissimilarity::{check_floor, cue_matrix, DEFAULT_FLOOR};
 use crate::error::{Result, TravError};
 use crate::image::ImageU8;
-use crate::labels::count_labels;
+use crate::labels::{count_labels, paint};
 use crate::safe_window::Rect;
 use crate::superpixels::felzenszwalb::{Felzenszwalb, FelzenszwalbParams};
 
@@ -433,9 +433,10 @@ impl GenerativePipeline {
         self.log_ratio_map.resize(n, 0.0);
         self.probability.resize(n, 0.0);
         self.mask.resize(n, false);
-        paint(labels, &lr32, -CERTAIN as f32, &mut self.log_ratio_map)?;
-        paint(labels, &p32, 0.0, &mut self.probability)?;
-        paint(labels, &trav, false, &mut self.mask)?;
+        let w = self.width;
+        paint(labels, &lr32, -CERTAIN as f32, w, &mut self.log_ratio_map)?;
+        paint(labels, &p32, 0.0, w, &mut self.probability)?;
+        paint(labels, &trav, false, w, &mut self.mask)?;
         Ok(())
     }
 

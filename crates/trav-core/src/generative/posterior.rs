@@ -174,30 +174,6 @@ pub fn probability(log_ratio: f64) -> f64 {
     }
 }
 
-/// Paints per-superpixel values onto pixels: `out[i] = values[labels[i]]`,
-/// `fill` where the label is negative (no superpixel).
-///
-/// # Errors
-/// [`TravError::InvalidShape`] for a length mismatch;
-/// [`TravError::InvalidData`] for a label `>= values.len()`.
-pub fn paint<T: Copy>(labels: &[i32], values: &[T], fill: T, out: &mut [T]) -> Result<()> {
-    if labels.len() != out.len() {
-        return Err(TravError::shape("labels", format!("{} labels", out.len()), labels.len()));
-    }
-    let n = values.len();
-    for (o, &l) in out.iter_mut().zip(labels) {
-        *o = if l < 0 {
-            fill
-        } else {
-            match values.get(l as usize) {
-                Some(&v) => v,
-                None => return Err(TravError::data("labels", format!("label {l} has no value ({n} superpixels)"))),
-            }
-        };
-    }
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -226,14 +202,5 @@ mod tests {
         assert!((out[0] - (f1 / f2).ln()).abs() < 1e-12);
         log_ratios(&data, &Prior::Fixed { traversable: &p }, &model, &[false], &mut out);
         assert_eq!(out[0], 0.0);
-    }
-
-    #[test]
-    fn paint_checks_labels() {
-        let mut out = [0.0f32; 4];
-        paint(&[0, 1, -1, 1], &[0.25f32, 0.75], 9.0, &mut out).unwrap();
-        assert_eq!(out, [0.25, 0.75, 9.0, 0.75]);
-        assert!(paint(&[0, 2, 0, 0], &[0.25f32, 0.75], 9.0, &mut out).is_err());
-        assert!(paint(&[0, 1], &[0.25f32, 0.75], 9.0, &mut out).is_err());
     }
 }
