@@ -11,8 +11,11 @@ mod arrays;
 #[allow(dead_code)]
 mod errors;
 mod camera;
+mod descriptors;
+mod dissimilarity;
 mod felzenszwalb;
 mod footprint;
+mod generative;
 mod pool;
 mod prototype;
 
@@ -25,5 +28,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     felzenszwalb::register(m)?;
     camera::register(m)?;
     footprint::register(m)?;
+    descriptors::register(m)?;
+    dissimilarity::register(m)?;
+    generative::register(m)?;
     Ok(())
 }
