@@ -342,8 +342,12 @@ def test_extreme_but_valid_parameters(img):
 
 
 def test_bad_mask(img):
+    # uint8 masks are read as != 0, like every mask argument of the package
+    m = np.zeros((20, 30), np.uint8)
+    m[:, :15] = 7
+    np.testing.assert_array_equal(travrs.slic(img, 10, mask=m), travrs.slic(img, 10, mask=m != 0))
     with pytest.raises(TypeError, match="mask"):
-        travrs.slic(img, 10, mask=np.ones((20, 30), np.uint8))
+        travrs.slic(img, 10, mask=np.ones((20, 30), np.float32))
     with pytest.raises(TypeError, match="mask"):
         travrs.slic(img, 10, mask=[[True] * 30] * 20)
     with pytest.raises(ValueError, match="mask"):

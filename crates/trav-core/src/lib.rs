@@ -6,7 +6,11 @@
 //! Data flows one way, and the modules follow that flow:
 //!
 //! image ([`image`]) → superpixels ([`superpixels`]) → per-region features →
-//! scores → mask.
+//! scores → mask; [`footprint`] feeds the robot's own path back as supervision.
+//! TARTS' matching of backbone features to superpixels is in [`prototype`];
+//! the generative model's histograms, G-statistic cues and EM are in
+//! [`descriptors`], [`dissimilarity`] and [`generative`] (safe window:
+//! [`safe_window`]).
 //!
 //! Every fallible function returns [`error::TravError`], whose variants name
 //! the offending argument and what was expected, so that bindings can turn
@@ -14,9 +18,17 @@
 
 pub mod buffers;
 pub mod color;
+pub mod descriptors;
+pub mod dissimilarity;
 pub mod error;
+pub mod footprint;
+pub mod gaussian;
+pub mod generative;
 pub mod image;
 pub mod labels;
+pub mod patch_features;
+pub mod prototype;
+pub mod safe_window;
 pub mod simd;
 pub mod superpixels;
 

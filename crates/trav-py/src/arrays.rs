@@ -4,7 +4,7 @@
 //! step, a transposed or Fortran-ordered array) is copied once into a
 //! C-contiguous buffer before the GIL is released; results are the same.
 
-use numpy::{PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods};
+use numpy::{PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use trav_core::ImageU8;
@@ -88,9 +88,9 @@ pub fn image_u8<'py>(obj: &Bound<'py, PyAny>, name: &'static str, allow_grey: bo
         )));
     }
     let array = typed.readonly();
-    // `as_slice` also succeeds on Fortran-ordered arrays, whose memory is
-    // not row-major: only a C-contiguous array is read in place.
-    let owned = if typed.is_c_contiguous() && array.as_slice().is_ok() {
+    // `as_slice` also succeeds on Fortran-ordered arrays (their memory is
+    // contiguous too), which would be read in the wrong order: ask for C order.
+    let owned = if typed.is_c_contiguous() {
         None
     } else {
         Some(array.as_array().iter().copied().collect())
@@ -111,50 +111,173 @@ pub fn array2_from_vec<'py, T: numpy::Element>(
         .map_err(|_| PyValueError::new_err(format!("internal error: {n} values do not fill shape {shape:?}")))
 }
 
-/// A borrowed (or, for non-contiguous input, copied) bool mask.
-pub struct MaskArg<'py> {
-    array: PyReadonlyArrayDyn<'py, bool>,
-    owned: Option<Vec<bool>>,
+/// A label-map argument: an integer array of shape `(height, width)`, read
+/// in place when it is C-contiguous int32, otherwise copied once (values
+/// must fit int32).
+pub struct LabelsArg<'py> {
+    array: Option<numpy::PyReadonlyArray2<'py, i32>>,
+    owned: Option<Vec<i32>>,
 }
 
-impl MaskArg<'_> {
-    /// The mask, row-major; valid while `self` lives.
-    pub fn as_slice(&self) -> PyResult<&[bool]> {
-        match &self.owned {
-            Some(v) => Ok(v.as_slice()),
-            None => self
-                .array
-                .as_slice()
-                .map_err(|_| PyValueError::new_err("mask: internal error, lost contiguity")),
+impl LabelsArg<'_> {
+    /// The labels, row-major.
+    pub fn values(&self) -> &[i32] {
+        match (&self.owned, &self.array) {
+            (Some(v), _) => v,
+            (None, Some(a)) => a.as_slice().unwrap_or(&[]),
+            (None, None) => &[],
         }
     }
 }
 
-/// Extracts a bool mask of shape `shape` (zero-copy when C-contiguous, one
-/// copy otherwise).
+/// Reads a label map of shape `shape` (any integer dtype).
 ///
 /// # Errors
-/// `TypeError` for a non-array or a dtype other than bool; `ValueError` for
-/// another shape.
-pub fn mask_bool<'py>(obj: &Bound<'py, PyAny>, name: &'static str, shape: (usize, usize)) -> PyResult<MaskArg<'py>> {
-    let (h, w) = shape;
-    let expected = format!("a bool array of shape ({h}, {w}) (the image's height and width)");
-    let typed = obj
+/// `TypeError` for a non-array or a non-integer dtype; `ValueError` for
+/// another shape or a value outside int32.
+pub fn labels_i32<'py>(obj: &Bound<'py, PyAny>, name: &str, shape: (usize, usize)) -> PyResult<LabelsArg<'py>> {
+    let expected = format!("an integer array of shape ({}, {})", shape.0, shape.1);
+    let untyped = obj
         .cast::<PyUntypedArray>()
-        .ok()
-        .and_then(|a| a.cast::<PyArrayDyn<bool>>().ok())
-        .ok_or_else(|| PyTypeError::new_err(format!("{name}: expected {expected}, got {}", describe(obj))))?;
-    if typed.shape() != [h, w] {
-        return Err(PyValueError::new_err(format!(
-            "{name}: expected {expected}, got shape {:?}",
-            typed.shape()
-        )));
+        .map_err(|_| PyTypeError::new_err(format!("{name}: expected {expected}, got {}", describe(obj))))?;
+    if untyped.shape() != [shape.0, shape.1] {
+        return Err(PyValueError::new_err(format!("{name}: expected {expected}, got shape {:?}", untyped.shape())));
+    }
+    if let Ok(a) = untyped.cast::<numpy::PyArray2<i32>>() {
+        let ro = a.readonly();
+        if ro.as_slice().is_ok() {
+            return Ok(LabelsArg { array: Some(ro), owned: None });
+        }
+        return Ok(LabelsArg { array: None, owned: Some(ro.as_array().iter().copied().collect()) });
+    }
+    if !matches!(untyped.dtype().kind(), b'i' | b'u') {
+        return Err(PyTypeError::new_err(format!("{name}: expected {expected}, got {}", describe(obj))));
+    }
+    let np = obj.py().import("numpy")?;
+    let wide = np.call_method1("asarray", (obj, "int64"))?;
+    let wide = wide.cast::<numpy::PyArray2<i64>>().map_err(|_| PyTypeError::new_err(format!("{name}: expected {expected}")))?;
+    let ro = wide.readonly();
+    let mut owned = Vec::with_capacity(shape.0 * shape.1);
+    for &v in ro.as_array().iter() {
+        let v32 = i32::try_from(v).map_err(|_| PyValueError::new_err(format!("{name}: expected labels that fit int32, got {v}")))?;
+        owned.push(v32);
+    }
+    Ok(LabelsArg { array: None, owned: Some(owned) })
+}
+
+/// Reads a real-valued array argument (an array of any real dtype, a list
+/// or a tuple; converted by `numpy.asarray(obj, dtype=float64)`) as its
+/// shape and its values in row-major order.
+///
+/// # Errors
+/// `TypeError` naming `name` and `expected` when `obj` is not numeric.
+pub fn f64_values(obj: &Bound<'_, PyAny>, name: &str, expected: &str) -> PyResult<(Vec<usize>, Vec<f64>)> {
+    let py = obj.py();
+    let type_error = || PyTypeError::new_err(format!("{name}: expected {expected}, got {}", describe(obj)));
+    if let Ok(a) = obj.cast::<PyUntypedArray>() {
+        let kind = a.dtype().kind();
+        if !matches!(kind, b'f' | b'i' | b'u') {
+            return Err(type_error());
+        }
+    }
+    let np = py.import("numpy")?;
+    let arr = np
+        .call_method1("asarray", (obj, "float64"))
+        .map_err(|_| type_error())?;
+    let arr = arr.cast::<PyArrayDyn<f64>>().map_err(|_| type_error())?;
+    let ro = arr.readonly();
+    let view = ro.as_array();
+    Ok((view.shape().to_vec(), view.iter().copied().collect()))
+}
+
+/// A 2-D mask argument: a bool array read in place when C-contiguous,
+/// otherwise (or for uint8 input, read as `!= 0`) copied once.
+pub struct MaskArg<'py> {
+    array: Option<numpy::PyReadonlyArray2<'py, bool>>,
+    owned: Option<Vec<bool>>,
+    pub height: usize,
+    pub width: usize,
+}
+
+impl MaskArg<'_> {
+    /// The values, row-major.
+    pub fn values(&self) -> &[bool] {
+        match (&self.owned, &self.array) {
+            (Some(v), _) => v,
+            (None, Some(a)) => a.as_slice().unwrap_or(&[]),
+            (None, None) => &[],
+        }
+    }
+}
+
+/// Reads a 2-D mask argument: a bool array, or a uint8 array read as `!= 0`.
+///
+/// # Errors
+/// `TypeError` for anything else; `ValueError` for a wrong number of dimensions.
+pub fn bool_mask<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<MaskArg<'py>> {
+    let expected = "a 2-D bool (or uint8 0/1) array";
+    let err = || PyTypeError::new_err(format!("{name}: expected {expected}, got {}", describe(obj)));
+    let untyped = obj.cast::<PyUntypedArray>().map_err(|_| err())?;
+    let shape = untyped.shape().to_vec();
+    if shape.len() != 2 {
+        return Err(PyValueError::new_err(format!("{name}: expected {expected}, got shape {shape:?}")));
+    }
+    let (height, width) = (shape[0], shape[1]);
+    if let Ok(b) = untyped.cast::<numpy::PyArray2<bool>>() {
+        let ro = b.readonly();
+        // C order only: `as_slice` also accepts Fortran-ordered masks, whose
+        // memory order is not row-major.
+        if b.is_c_contiguous() {
+            return Ok(MaskArg { array: Some(ro), owned: None, height, width });
+        }
+        let owned = ro.as_array().iter().copied().collect();
+        Ok(MaskArg { array: None, owned: Some(owned), height, width })
+    } else if let Ok(u) = untyped.cast::<numpy::PyArray2<u8>>() {
+        let owned = u.readonly().as_array().iter().map(|&v| v != 0).collect();
+        Ok(MaskArg { array: None, owned: Some(owned), height, width })
+    } else {
+        Err(err())
+    }
+}
+
+/// A borrowed (or, for non-contiguous input, copied) numeric array argument.
+pub struct ArrayArg<'py, T: numpy::Element> {
+    array: PyReadonlyArrayDyn<'py, T>,
+    owned: Option<Vec<T>>,
+    /// The array's shape.
+    pub shape: Vec<usize>,
+}
+
+impl<T: numpy::Element + Copy> ArrayArg<'_, T> {
+    /// The values in C order.
+    pub fn slice(&self) -> &[T] {
+        match &self.owned {
+            Some(v) => v.as_slice(),
+            None => self.array.as_slice().unwrap_or(&[]),
+        }
+    }
+}
+
+/// Extracts an array argument of element type `T` with one of the numbers
+/// of dimensions in `ndims`; `what` describes it for error messages
+/// (`"a float32 array of shape (h, w, D)"`).
+///
+/// # Errors
+/// `TypeError` for a non-array or another dtype; `ValueError` for another
+/// number of dimensions.
+pub fn array_arg<'py, T: numpy::Element + Copy>(
+    obj: &Bound<'py, PyAny>,
+    name: &'static str,
+    ndims: &[usize],
+    what: &str,
+) -> PyResult<ArrayArg<'py, T>> {
+    let err = || PyTypeError::new_err(format!("{name}: expected {what}, got {}", describe(obj)));
+    let typed = obj.cast::<PyUntypedArray>().map_err(|_| err())?.cast::<PyArrayDyn<T>>().map_err(|_| err())?;
+    let shape = typed.shape().to_vec();
+    if !ndims.contains(&shape.len()) {
+        return Err(PyValueError::new_err(format!("{name}: expected {what}, got shape {shape:?}")));
     }
     let array = typed.readonly();
-    let owned = if typed.is_c_contiguous() && array.as_slice().is_ok() {
-        None
-    } else {
-        Some(array.as_array().iter().copied().collect())
-    };
-    Ok(MaskArg { array, owned })
+    let owned = if typed.is_c_contiguous() { None } else { Some(array.as_array().iter().copied().collect()) };
+    Ok(ArrayArg { array, owned, shape })
 }

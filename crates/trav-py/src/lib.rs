@@ -9,8 +9,15 @@ use pyo3::prelude::*;
 #[allow(dead_code)] // helpers used by the kernel modules as they land
 mod arrays;
 #[allow(dead_code)]
+mod camera;
+mod descriptors;
+mod dissimilarity;
 mod errors;
+mod felzenszwalb;
+mod footprint;
+mod generative;
 mod pool;
+mod prototype;
 mod slic;
 
 /// The compiled core of travrs.
@@ -19,5 +26,12 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     pool::register(m)?;
     slic::register(m)?;
+    prototype::register(m)?;
+    felzenszwalb::register(m)?;
+    camera::register(m)?;
+    footprint::register(m)?;
+    descriptors::register(m)?;
+    dissimilarity::register(m)?;
+    generative::register(m)?;
     Ok(())
 }

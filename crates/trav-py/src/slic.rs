@@ -110,13 +110,19 @@ fn slic<'py>(
     let max_iter =
         usize::try_from(max_iter).map_err(|_| TravError::param("max_iter", "an integer >= 1", max_iter)).py()?;
     let mask = match mask {
-        Some(m) if !m.is_none() => Some(arrays::mask_bool(m, "mask", (h, w))?),
+        Some(m) if !m.is_none() => {
+            let m = arrays::bool_mask(m, "mask")?;
+            if (m.height, m.width) != (h, w) {
+                return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                    "mask: expected shape ({h}, {w}) (the image's height and width), got ({}, {})",
+                    m.height, m.width
+                )));
+            }
+            Some(m)
+        }
         _ => None,
     };
-    let mask_slice = match &mask {
-        Some(m) => Some(m.as_slice()?),
-        None => None,
-    };
+    let mask_slice = mask.as_ref().map(|m| m.values());
     let subsample =
         usize::try_from(subsample).map_err(|_| TravError::param("subsample", "an integer >= 1", subsample)).py()?;
     let distance = match distance {

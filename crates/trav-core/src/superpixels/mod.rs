@@ -4,5 +4,9 @@
 //! from 0 (see [`crate::labels`]).
 
 pub mod connectivity;
+pub mod edge_order;
+pub mod felzenszwalb;
+pub mod grid_graph;
 pub mod runs;
 pub mod slic;
+pub mod union_find;
