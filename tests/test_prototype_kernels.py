@@ -308,7 +308,6 @@ def test_bad_inputs_raise_clear_errors():
         _core.match_superpixels(lab, f, p, weighting="area")
 
 
-@pytest.mark.skipif(not hasattr(_core, "segment_frame"), reason="travrs.slic is not in this build yet")
 def test_segment_frame_checks_features_before_slic(rng):
     img = rng.integers(0, 256, (32, 32, 3), dtype=np.uint8)
     p = np.ones(4, np.float32)

@@ -74,7 +74,6 @@ def test_with_slic_superpixels(rng, backbone):
     assert iou(seg.segment(img).mask, truth) > 0.85
 
 
-@pytest.mark.skipif(not hasattr(_core, "segment_frame"), reason="travrs.slic is not in this build yet")
 def test_built_in_slic_in_one_call(rng, backbone):
     seg = travrs.PrototypeSegmenter(backbone, reference_crop(rng), n_segments=100)
     img, truth = scene(rng)

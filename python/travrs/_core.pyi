@@ -24,6 +24,17 @@ def match_superpixels(
     threshold: str = "valley",
     weighting: str = "superpixel",
 ) -> dict[str, Any]: ...
+def segment_frame(
+    image: npt.NDArray[np.uint8],
+    features: npt.NDArray[np.float32],
+    prototypes: npt.NDArray[np.float32],
+    n_segments: int = 400,
+    compactness: float = 30.0,
+    alignment: str = "coverage",
+    eta: float = 0.85,
+    threshold: str = "valley",
+    weighting: str = "superpixel",
+) -> dict[str, Any]: ...
 def superpixel_features(
     labels: npt.NDArray[np.int32],
     features: npt.NDArray[np.float32],

@@ -256,10 +256,7 @@ class PrototypeSegmenter:
                 f"features: the backbone returned D = {feats.shape[2]}, but the prototype has D = {self.dim}"
             )
         if self.superpixels is None:  # SLIC and matching in one Rust call
-            fused = getattr(_core, "segment_frame", None)
-            if fused is None:  # pragma: no cover - until travrs.slic is part of the build
-                raise RuntimeError("travrs.slic is not available in this build; pass superpixels=")
-            r = fused(
+            r = _core.segment_frame(
                 img, feats, self._prototypes, self.n_segments, self.compactness,
                 self.alignment, self.eta, self.threshold, self.weighting,
             )

@@ -8,7 +8,10 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PySequence};
 use trav_core::prototype::alignment::{aggregate, align, count_regions, Alignment};
 use trav_core::prototype::reference::kmeans_prototypes;
-use trav_core::prototype::{match_frame, FeatureGrid, MatchParams, PatchGrid, Prototypes, ThresholdMethod, Weighting};
+use trav_core::prototype::{
+    match_frame, segment_frame as segment_frame_core, FeatureGrid, MatchParams, PatchGrid, Prototypes, ThresholdMethod, Weighting,
+};
+use trav_core::superpixels::slic::{slic, SlicParams};
 
 use crate::arrays::{self, array_arg, ArrayArg};
 use crate::errors::IntoPyResult;
@@ -143,6 +146,58 @@ fn match_superpixels<'py>(
     frame_dict(py, r, h, w)
 }
 
+/// TARTS segmentation inference after the backbone (§3.4), one call: SLIC
+/// superpixels of ``image`` (as :func:`travrs.slic` with ``n_segments``,
+/// ``compactness``; paper: 400, 30), then :func:`match_superpixels`.
+///
+/// Args:
+///     image: ``H×W×3`` uint8 RGB frame.
+///     features: ``h×w×D`` float32 patch grid of this frame.
+///     prototypes, alignment, eta, threshold, weighting: as in
+///         :func:`match_superpixels`.
+///
+/// Returns:
+///     the dict of :func:`match_superpixels` plus ``labels`` (``H×W`` int32);
+///     ``times["slic"]`` is the SLIC time.
+///
+/// Raises:
+///     TypeError / ValueError: as :func:`travrs.slic` and
+///     :func:`match_superpixels`; features and prototypes are checked first.
+#[pyfunction]
+#[pyo3(signature = (image, features, prototypes, n_segments=400, compactness=30.0, alignment="coverage", eta=0.85, threshold="valley", weighting="superpixel"))]
+#[allow(clippy::too_many_arguments)]
+fn segment_frame<'py>(
+    py: Python<'py>,
+    image: &Bound<'py, PyAny>,
+    features: &Bound<'py, PyAny>,
+    prototypes: &Bound<'py, PyAny>,
+    n_segments: usize,
+    compactness: f64,
+    alignment: &str,
+    eta: f64,
+    threshold: &str,
+    weighting: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let params = MatchParams {
+        alignment: parse_alignment(alignment, eta)?,
+        threshold: parse_threshold(threshold)?,
+        weighting: parse_weighting(weighting)?,
+    };
+    let img = arrays::image_u8(image, "image", false)?;
+    let view = img.view()?;
+    let (h, w) = (img.height(), img.width());
+    let f = array_arg::<f32>(features, "features", &[3], FEATURES)?;
+    let p = array_arg::<f32>(prototypes, "prototypes", &[1, 2], PROTOS)?;
+    let (grid, protos) = (grid_of(&f)?, protos_of(&p)?);
+    let sp = SlicParams { n_segments, compactness, ..Default::default() };
+    let (labels, r) = py
+        .detach(|| pool::install(|| segment_frame_core(view, &grid, &protos, &params, |im| slic(im, None, &sp))))
+        .py()?;
+    let d = frame_dict(py, r, h, w)?;
+    d.set_item("labels", arrays::array2_from_vec(py, (h, w), labels)?)?;
+    Ok(d)
+}
+
 /// The aligned feature ``v_k`` of every superpixel (TARTS §3.4.1
 /// ``AlignAndAggregate``), as a ``K×D`` float32 array, ``K = labels.max() + 1``
 /// (labels without pixels get zeros). Arguments as in
@@ -244,6 +299,7 @@ fn handcrafted_features<'py>(
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(match_superpixels, m)?)?;
+    m.add_function(wrap_pyfunction!(segment_frame, m)?)?;
     m.add_function(wrap_pyfunction!(superpixel_features, m)?)?;
     m.add_function(wrap_pyfunction!(reference_prototypes, m)?)?;
     m.add_function(wrap_pyfunction!(handcrafted_features, m)?)?;
