@@ -5,7 +5,6 @@ __version__: str
 
 def set_num_threads(n: int) -> None: ...
 def get_num_threads() -> int: ...
-
 # TARTS matching (crates/trav-py/src/prototype.rs)
 from typing import Any, Sequence
 
@@ -20,6 +19,17 @@ def match_superpixels(
     labels: npt.NDArray[np.int32],
     features: npt.NDArray[np.float32],
     prototypes: npt.NDArray[np.float32],
+    alignment: str = "coverage",
+    eta: float = 0.85,
+    threshold: str = "valley",
+    weighting: str = "superpixel",
+) -> dict[str, Any]: ...
+def segment_frame(
+    image: npt.NDArray[np.uint8],
+    features: npt.NDArray[np.float32],
+    prototypes: npt.NDArray[np.float32],
+    n_segments: int = 400,
+    compactness: float = 30.0,
     alignment: str = "coverage",
     eta: float = 0.85,
     threshold: str = "valley",
@@ -199,7 +209,7 @@ class GenerativePipeline:
         self, rates: Optional[ArrayLike] = None, g_max: Optional[ArrayLike] = None, lam: Optional[float] = None
     ) -> None: ...
 
-# --- superpixels (crates/trav-py/src/felzenszwalb.rs) ---
+# --- superpixels (crates/trav-py/src/felzenszwalb.rs, slic.rs) ---
 
 def felzenszwalb(
     image: NDArray[np.uint8],
@@ -207,4 +217,17 @@ def felzenszwalb(
     k: float = 100.0,
     min_size: int = 100,
     grey: bool = False,
+) -> NDArray[np.int32]: ...
+def slic(
+    image: NDArray[np.uint8],
+    n_segments: int = 400,
+    compactness: float = 30.0,
+    max_iter: int = 10,
+    enforce_connectivity: bool = True,
+    *,
+    mask: Optional[NDArray[np.bool_] | NDArray[np.uint8]] = None,
+    min_size_factor: float = 0.5,
+    distance: str = "euclidean",
+    subsample: int = 4,
+    merge: str = "earlier",
 ) -> NDArray[np.int32]: ...

@@ -166,6 +166,165 @@ pub fn rgb_to_lab(r: u8, g: u8, b: u8) -> [f32; 3] {
     [l, 500.0 * (fx - fy), 200.0 * (fy - fz)]
 }
 
+/// A CIELAB image stored as three planes (row-major `height × width` each).
+///
+/// Produced by [`lab_planes`]; planar storage lets per-pixel kernels (SLIC's
+/// distance, histograms) read one channel as a contiguous `f32` slice.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LabPlanes {
+    /// Lightness L, in [0, 100].
+    pub l: Vec<f32>,
+    /// Green–red axis a.
+    pub a: Vec<f32>,
+    /// Blue–yellow axis b.
+    pub b: Vec<f32>,
+    /// Image width in pixels.
+    pub width: usize,
+    /// Image height in pixels.
+    pub height: usize,
+}
+
+impl LabPlanes {
+    /// Hands the planes' memory back to [`crate::buffers`] for the next
+    /// image.
+    pub fn recycle(self) {
+        crate::buffers::give(self.l);
+        crate::buffers::give(self.a);
+        crate::buffers::give(self.b);
+    }
+
+    /// Row `y` of the three planes.
+    #[inline]
+    pub fn row(&self, y: usize) -> (&[f32], &[f32], &[f32]) {
+        let r = y * self.width..(y + 1) * self.width;
+        (&self.l[r.clone()], &self.a[r.clone()], &self.b[r])
+    }
+}
+
+/// Converts a whole 8-bit image to planar CIELAB, rows in parallel (rayon).
+///
+/// RGB pixels get the formula of [`rgb_to_lab`] (scikit-image's `rgb2lab`,
+/// D65, 2°) evaluated with a vectorisable cube root (values agree with
+/// [`rgb_to_lab`] to about 1e-3); a grey image is treated
+/// as `R = G = B`. Pixels with `R = G = B` get `a = b = 0` exactly (the
+/// formula leaves a residue of about 0.005 from the rounding of the sRGB
+/// matrix), so a grey image and its three-channel copy convert to identical
+/// planes.
+pub fn lab_planes(image: &crate::ImageU8<'_>) -> LabPlanes {
+    use rayon::prelude::*;
+    let (w, h) = (image.width(), image.height());
+    let n = w * h;
+    let channels = image.channels();
+    let data = image.data();
+    // The planes are written exactly once, so they are not zeroed first.
+    let (mut l, mut a, mut b) = (crate::buffers::take(n), crate::buffers::take(n), crate::buffers::take(n));
+    // Rows in blocks, so that each task amortises its scratch buffers.
+    const ROWS: usize = 8;
+    l.spare_capacity_mut()[..n]
+        .par_chunks_mut(ROWS * w)
+        .zip(a.spare_capacity_mut()[..n].par_chunks_mut(ROWS * w))
+        .zip(b.spare_capacity_mut()[..n].par_chunks_mut(ROWS * w))
+        .enumerate()
+        .for_each(|(blk, ((lo, ao), bo))| {
+            let mut lin = vec![0f32; 3 * w];
+            let rows = lo.len() / w;
+            for r in 0..rows {
+                let y = blk * ROWS + r;
+                let src = &data[y * w * channels..(y + 1) * w * channels];
+                let o = r * w..(r + 1) * w;
+                lab_row(src, channels, &mut lin, &mut lo[o.clone()], &mut ao[o.clone()], &mut bo[o]);
+            }
+        });
+    // SAFETY: the loop above wrote all n elements of each plane (every row
+    // of every block, every column of every row).
+    unsafe {
+        l.set_len(n);
+        a.set_len(n);
+        b.set_len(n);
+    }
+    LabPlanes { l, a, b, width: w, height: h }
+}
+
+/// An output value not written yet.
+type Uninit = std::mem::MaybeUninit<f32>;
+
+/// One row: bytes → linear RGB planes (table look-up) → Lab (vector code),
+/// written once into every output element.
+fn lab_row(src: &[u8], channels: usize, lin: &mut [f32], l: &mut [Uninit], a: &mut [Uninit], b: &mut [Uninit]) {
+    let lut = srgb_to_linear_lut();
+    let w = l.len();
+    let (lr, rest) = lin.split_at_mut(w);
+    let (lg, lb) = rest.split_at_mut(w);
+    if channels == 3 {
+        for (((p, r), g), bb) in src.chunks_exact(3).zip(lr.iter_mut()).zip(lg.iter_mut()).zip(lb.iter_mut()) {
+            *r = lut[p[0] as usize];
+            *g = lut[p[1] as usize];
+            *bb = lut[p[2] as usize];
+        }
+    } else {
+        for (((&p, r), g), bb) in src.iter().zip(lr.iter_mut()).zip(lg.iter_mut()).zip(lb.iter_mut()) {
+            let v = lut[p as usize];
+            *r = v;
+            *g = v;
+            *bb = v;
+        }
+    }
+    linear_to_lab_row(lr, lg, lb, l, a, b);
+}
+
+/// Cube root of `t` in about [0.008, 2] without a libm call or a division,
+/// so that loops vectorise: an exponent-bit first guess of `t^(-1/3)` (3.5%
+/// off at worst), three Newton steps `y ← y (4/3 − t y³ / 3)` (relative
+/// error below 5e-7, the rounding of f32), then `t^(1/3) = t y²`.
+#[inline(always)]
+fn cbrt_fast(t: f32) -> f32 {
+    // Integer arithmetic on the bits (a float-to-int `as` would saturate,
+    // which compilers do not vectorise).
+    const MAGIC: u32 = 0x54a2_3400;
+    let mut y = f32::from_bits(MAGIC - t.to_bits() / 3);
+    let t3 = t * (1.0 / 3.0);
+    for _ in 0..3 {
+        y *= 4.0 / 3.0 - t3 * (y * y * y);
+    }
+    t * (y * y)
+}
+
+#[inline(always)]
+fn lab_f_fast(t: f32) -> f32 {
+    // Both branches are computed, so that the loop has no branch; below the
+    // threshold the cube root's value is unused.
+    let c = cbrt_fast(t.max(0.008));
+    if t > 0.008_856 {
+        c
+    } else {
+        7.787 * t + 16.0 / 116.0
+    }
+}
+
+crate::simd::multiversion! {
+/// Linear RGB planes → Lab planes (baseline and AVX2 copies).
+fn linear_to_lab_row(lr: &[f32], lg: &[f32], lb: &[f32], l: &mut [Uninit], a: &mut [Uninit], b: &mut [Uninit]) {
+    // The matrix with the white point divided out, so the loop multiplies.
+    let mut m = RGB_TO_XYZ;
+    for (row, white) in m.iter_mut().zip(WHITE_D65) {
+        for v in row.iter_mut() {
+            *v /= white;
+        }
+    }
+    let it = lr.iter().zip(lg).zip(lb).zip(l.iter_mut().zip(a.iter_mut()).zip(b.iter_mut()));
+    for (((&r, &g), &bl), ((lo, ao), bo)) in it {
+        let x = m[0][0] * r + m[0][1] * g + m[0][2] * bl;
+        let y = m[1][0] * r + m[1][1] * g + m[1][2] * bl;
+        let z = m[2][0] * r + m[2][1] * g + m[2][2] * bl;
+        let (fx, fy, fz) = (lab_f_fast(x), lab_f_fast(y), lab_f_fast(z));
+        lo.write(if y > 0.008_856 { 116.0 * fy - 16.0 } else { 903.3 * y });
+        let grey = r == g && g == bl;
+        ao.write(if grey { 0.0 } else { 500.0 * (fx - fy) });
+        bo.write(if grey { 0.0 } else { 200.0 * (fy - fz) });
+    }
+}
+}
+
 /// The a* coordinate of CIELAB alone (the formula of [`rgb_to_lab`], two cube
 /// roots instead of three); exactly 0 for grey pixels (`R = G = B`), where
 /// the rounded sRGB matrix would leave a residue of about 0.005.
@@ -179,22 +338,6 @@ pub fn lab_a(r: u8, g: u8, b: u8) -> f32 {
     let x = (RGB_TO_XYZ[0][0] * r + RGB_TO_XYZ[0][1] * g + RGB_TO_XYZ[0][2] * b) / WHITE_D65[0];
     let y = (RGB_TO_XYZ[1][0] * r + RGB_TO_XYZ[1][1] * g + RGB_TO_XYZ[1][2] * b) / WHITE_D65[1];
     500.0 * (lab_f(x) - lab_f(y))
-}
-
-/// Cube root of `x ≥ 0` in vectorisable arithmetic: an exponent-halving
-/// guess refined by three Newton steps (relative error below 1e-6).
-#[inline(always)]
-fn cbrt_fast(x: f32) -> f32 {
-    let guess = f32::from_bits(x.to_bits() / 3 + 709_921_077);
-    let mut y = guess;
-    for _ in 0..3 {
-        y = (2.0 * y + x / (y * y)) * (1.0 / 3.0);
-    }
-    if x > 0.0 {
-        y
-    } else {
-        0.0
-    }
 }
 
 /// [`lab_a`] for a row of interleaved pixels (`channels` = 3, or 1 for grey,
@@ -222,13 +365,8 @@ pub fn lab_a_row(pixels: &[u8], channels: usize, out: &mut [f32]) {
             fx[i] = kx[0] * r + kx[1] * g + kx[2] * b;
             fy[i] = ky[0] * r + ky[1] * g + ky[2] * b;
         }
-        for t in fx.iter_mut() {
-            let c = cbrt_fast(*t);
-            *t = if *t > 0.008_856 { c } else { 7.787 * *t + 16.0 / 116.0 };
-        }
-        for t in fy.iter_mut() {
-            let c = cbrt_fast(*t);
-            *t = if *t > 0.008_856 { c } else { 7.787 * *t + 16.0 / 116.0 };
+        for t in fx.iter_mut().chain(fy.iter_mut()) {
+            *t = lab_f_fast(*t);
         }
         for i in 0..n {
             o[i] = if grey[i] { 0.0 } else { 500.0 * (fx[i] - fy[i]) };
@@ -315,5 +453,68 @@ mod tests {
         assert!(close(rgb_to_lab(255, 0, 0), [53.2406, 80.0923, 67.2028], 1e-2));
         assert!(close(rgb_to_lab(0, 255, 0), [87.7351, -86.1830, 83.1797], 1e-2));
         assert!(close(rgb_to_lab(0, 0, 255), [32.2957, 79.1856, -107.8573], 1e-2));
+    }
+
+    /// Every pixel of a pseudo-random image, and every grey level, against
+    /// the scalar reference formula.
+    #[test]
+    fn bulk_conversion_matches_scalar_formula() {
+        let (w, h) = (37, 29);
+        let mut state = 0x1234_5678u32;
+        let mut data: Vec<u8> = (0..w * h * 3)
+            .map(|_| {
+                state ^= state << 13;
+                state ^= state >> 17;
+                state ^= state << 5;
+                (state >> 24) as u8
+            })
+            .collect();
+        // The first 256 pixels: every grey level (a and b must be exactly 0).
+        for g in 0..256 {
+            data[3 * g..3 * g + 3].copy_from_slice(&[g as u8; 3]);
+        }
+        let img = crate::ImageU8::new(&data, h, w, 3).unwrap();
+        let lab = lab_planes(&img);
+        for i in 0..w * h {
+            let p = &data[3 * i..3 * i + 3];
+            let want = rgb_to_lab(p[0], p[1], p[2]);
+            let got = [lab.l[i], lab.a[i], lab.b[i]];
+            assert!(close(got, want, 2e-3) || (p[0] == p[1] && p[1] == p[2]), "pixel {p:?}: {got:?} vs {want:?}");
+            if p[0] == p[1] && p[1] == p[2] {
+                assert_eq!((got[1], got[2]), (0.0, 0.0));
+                assert!((got[0] - want[0]).abs() < 2e-3, "grey {p:?}: {got:?} vs {want:?}");
+                assert!(want[1].abs() < 0.01 && want[2].abs() < 0.01, "grey residue {want:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn baseline_and_avx2_conversions_agree() {
+        let data: Vec<u8> = (0..97 * 13 * 3).map(|i| ((i * 7919) % 256) as u8).collect();
+        let img = crate::ImageU8::new(&data, 13, 97, 3).unwrap();
+        crate::simd::force_portable(true);
+        let portable = lab_planes(&img);
+        crate::simd::force_portable(false);
+        assert_eq!(portable, lab_planes(&img));
+    }
+
+    #[test]
+    fn fast_cube_root_is_accurate() {
+        let mut t = 0.008f32;
+        while t < 2.0 {
+            let e = (cbrt_fast(t) as f64 / (t as f64).cbrt() - 1.0).abs();
+            assert!(e < 1e-6, "cbrt({t}): relative error {e}");
+            t *= 1.0001;
+        }
+    }
+
+    #[test]
+    fn grey_image_converts_like_its_rgb_copy() {
+        let grey: Vec<u8> = (0..=255u8).chain((0..=255u8).rev()).collect();
+        let rgb: Vec<u8> = grey.iter().flat_map(|&g| [g, g, g]).collect();
+        let a = lab_planes(&crate::ImageU8::new(&grey, 2, 256, 1).unwrap());
+        let b = lab_planes(&crate::ImageU8::new(&rgb, 2, 256, 3).unwrap());
+        assert_eq!(a, b);
+        assert!(a.a.iter().chain(a.b.iter()).all(|&v| v == 0.0));
     }
 }

@@ -16,18 +16,20 @@
 //! the offending argument and what was expected, so that bindings can turn
 //! them into precise Python exceptions instead of panicking.
 
+pub mod buffers;
 pub mod color;
 pub mod descriptors;
 pub mod dissimilarity;
 pub mod error;
 pub mod footprint;
-pub mod generative;
 pub mod gaussian;
+pub mod generative;
 pub mod image;
 pub mod labels;
 pub mod patch_features;
 pub mod prototype;
 pub mod safe_window;
+pub mod simd;
 pub mod superpixels;
 
 pub use error::{Result, TravError};
