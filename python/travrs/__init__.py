@@ -20,3 +20,7 @@ __all__ = [
     "get_num_threads",
     "set_num_threads",
 ]
+
+from . import synth  # noqa: E402  (NumPy only; synthetic sequences)
+
+__all__ += ["synth"]
