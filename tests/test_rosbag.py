@@ -1,0 +1,263 @@
+"""travrs.rosbag: frames from ROS 1 and ROS 2 (sqlite3, mcap) bags written by
+rosbags' own writers from a synthetic sequence (tests/bag_helpers.py)."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rosbags")
+
+import travrs  # noqa: E402
+from travrs import rosbag, synth  # noqa: E402
+
+import bag_helpers as bh  # noqa: E402
+
+KINDS = ["ros1", "sqlite3", "mcap"]
+
+
+@pytest.fixture(scope="module")
+def seq():
+    return synth.default_sequence(12, width=64, height=48, distortion=(-0.1, 0.01, 0.0, 0.0, 0.0))
+
+
+@pytest.fixture(scope="module")
+def frames(seq):
+    return list(seq)
+
+
+@pytest.fixture(autouse=True)
+def camera_class(monkeypatch):
+    """travrs.Camera comes from the footprint branch; until it is merged,
+    a stand-in with its documented constructor and from_camera_info."""
+    if hasattr(travrs, "Camera"):
+        return travrs.Camera
+
+    class StubCamera:
+        def __init__(self, K, width, height, distortion=None, model="pinhole"):
+            self.K = np.asarray(K, np.float64).reshape(3, 3)
+            self.width, self.height = int(width), int(height)
+            self.distortion = np.asarray(distortion if distortion is not None else [], np.float64)
+            self.model = model
+
+        @classmethod
+        def from_camera_info(cls, msg):
+            K = getattr(msg, "k", None)
+            K = K if K is not None else msg.K
+            D = getattr(msg, "d", None)
+            D = D if D is not None else msg.D
+            model = {"plumb_bob": "pinhole", "rational_polynomial": "pinhole", "equidistant": "fisheye"}[
+                msg.distortion_model]
+            return cls(K, msg.width, msg.height, D, model)
+
+    monkeypatch.setattr(travrs, "Camera", StubCamera, raising=False)
+    return StubCamera
+
+
+def write(tmp_path, frames, seq, kind, **kw):
+    return bh.write_bag(tmp_path / f"bag_{kind}", frames, kind, T_base_camera=seq.T_base_camera, **kw)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_frames_round_trip_through_each_bag_generation(tmp_path, seq, frames, kind):
+    """Images, poses, cameras and T_world_camera come back as written; the
+    extrinsic is composed from the three static transforms."""
+    path = write(tmp_path, frames, seq, kind)
+    bag = rosbag.BagSequence(path, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, bh.INFO_TOPIC, base_frame="base_footprint")
+    np.testing.assert_allclose(bag.T_base_camera, seq.T_base_camera, atol=1e-9)
+    out = bag.frames()
+    assert len(out) == len(frames) and not bag.skipped
+    for f, g in zip(frames, out):
+        np.testing.assert_array_equal(g.image, f.image)
+        np.testing.assert_allclose(g.pose, f.pose, atol=1e-9)
+        np.testing.assert_allclose(g.T_world_camera, f.T_world_camera, atol=1e-9)
+        assert g.stamp == pytest.approx(f.stamp, abs=1e-9)
+        assert g.pose_match == "exact"
+        np.testing.assert_allclose(g.camera.K, np.asarray(f.camera.K))
+        assert (g.camera.width, g.camera.height) == (64, 48)
+    # One camera object for the unchanged calibration.
+    assert len({id(g.camera) for g in out}) == 1
+
+
+def test_odometry_child_frame_is_the_default_base(tmp_path, seq, frames):
+    path = write(tmp_path, frames[:3], seq, "ros1", odom_child="base_footprint")
+    bag = rosbag.BagSequence(path, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, bh.INFO_TOPIC)
+    assert bag.base_frame == "base_footprint" and bag.camera_frame == "camera_color_optical_frame"
+    np.testing.assert_allclose(bag.T_base_camera, seq.T_base_camera, atol=1e-9)
+    # Starting from the elevated base_link instead gives the camera 0.1 m lower.
+    bag2 = rosbag.BagSequence(path, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, bh.INFO_TOPIC, base_frame="base_link")
+    np.testing.assert_allclose(bag2.T_base_camera[2, 3], seq.T_base_camera[2, 3] - 0.1, atol=1e-9)
+
+
+@pytest.mark.parametrize("encoding", ["rgb8", "bgr8", "rgba8", "bgra8", "mono8", "mono16", "rgb16", "bayer_rggb8"])
+def test_image_encodings(tmp_path, seq, frames, encoding):
+    path = write(tmp_path, frames[:2], seq, "sqlite3", encoding=encoding, row_padding=3)
+    out = rosbag.BagSequence(path, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, bh.INFO_TOPIC).frames()
+    ref = frames[1].image
+    got = out[1].image
+    assert got.shape == ref.shape and got.dtype == np.uint8
+    if encoding.startswith("mono"):
+        np.testing.assert_array_equal(got, np.repeat(ref[:, :, 1:2], 3, axis=2))
+    elif encoding.startswith("bayer"):
+        # Bilinear demosaicing (interior pixels): the sampled values are the
+        # originals (R at even/even, B at odd/odd for RGGB) and green at a red
+        # site is the mean of its four green neighbours.
+        assert np.all(got[2:-2:2, 2:-2:2, 0] == ref[2:-2:2, 2:-2:2, 0])
+        assert np.all(got[3:-2:2, 3:-2:2, 2] == ref[3:-2:2, 3:-2:2, 2])
+        g = ref[:, :, 1].astype(float)
+        mean4 = (g[1:-3:2, 2:-2:2] + g[3:-1:2, 2:-2:2] + g[2:-2:2, 1:-3:2] + g[2:-2:2, 3:-1:2]) / 4
+        assert np.abs(got[2:-2:2, 2:-2:2, 1] - mean4).max() <= 1.0
+    else:
+        np.testing.assert_array_equal(got, ref)
+
+
+@pytest.mark.parametrize("kind", ["ros1", "mcap"])
+@pytest.mark.parametrize("fmt", ["png", "jpeg"])
+def test_compressed_images(tmp_path, seq, frames, kind, fmt):
+    path = write(tmp_path, frames[:3], seq, kind, compressed=fmt)
+    out = rosbag.BagSequence(path, bh.COMPRESSED_TOPIC, bh.ODOM_TOPIC, bh.INFO_TOPIC).frames()
+    assert len(out) == 3
+    diff = np.abs(out[2].image.astype(int) - frames[2].image.astype(int))
+    if fmt == "png":
+        assert diff.max() == 0
+    else:
+        assert diff.mean() < 6  # JPEG is lossy; channel order must be right
+
+
+def test_decode_image_big_endian_16_bit():
+    v = np.array([[0, 257 * 7], [65535, 257 * 200]], np.uint16)
+    msg = SimpleNamespace(encoding="mono16", height=2, width=2, step=4, is_bigendian=1,
+                          data=v.astype(">u2").tobytes())
+    np.testing.assert_array_equal(rosbag.decode_image(msg)[:, :, 0], [[0, 7], [255, 200]])
+
+
+def test_pose_interpolation_between_odometry_messages(tmp_path, seq, frames):
+    """Odometry offset by a quarter of a frame interval: image stamps fall
+    between messages and the pose is interpolated (here, as the messages lie
+    on straight segments between frame poses, exactly the frame pose)."""
+    path = write(tmp_path, frames, seq, "ros1", odom_per_frame=2, odom_offset=-0.025)
+    bag = rosbag.BagSequence(path, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, bh.INFO_TOPIC, base_frame="base_footprint")
+    out = bag.frames()
+    inner = [g for g in out if 0 < g.index < len(frames) - 1]
+    assert inner and all(g.pose_match == "interpolated" for g in inner)
+    # At frame i the bracketing messages are at t_i - 0.025 (on segment i-1 → i,
+    # at s = 0.75) and t_i + 0.025 (segment i → i+1, s = 0.25 … of the messages'
+    # own interpolation); compare with a NumPy reimplementation.
+    P = np.array([f.pose for f in frames])
+    for g in inner:
+        i = g.index
+        a = P[i - 1] + 0.75 * (P[i] - P[i - 1])
+        b = P[i] + 0.25 * (P[i + 1] - P[i])
+        expect = 0.5 * (a + b)
+        np.testing.assert_allclose(g.pose[:2], expect[:2], atol=1e-9)
+        assert math.remainder(g.pose[2] - expect[2], 2 * math.pi) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_interpolate_pose_rules():
+    st = np.array([0, 1_000_000_000], np.int64)
+    P = np.array([[0.0, 0.0, 3.1], [1.0, 2.0, -3.1]])
+    p, how = rosbag.interpolate_pose(st, P, 250_000_000, max_gap=1.0)
+    assert how == "interpolated"
+    np.testing.assert_allclose(p[:2], [0.25, 0.5])
+    # The shorter arc through ±π: 3.1 + 0.25 · (2π − 6.2).
+    assert p[2] == pytest.approx(math.remainder(3.1 + 0.25 * (2 * math.pi - 6.2), 2 * math.pi))
+    # Gap too long: nearest within tolerance, else none with the reason.
+    p, how = rosbag.interpolate_pose(st, P, 20_000_000, max_gap=0.5, tolerance=0.05)
+    assert how == "nearest" and p[0] == 0.0
+    p, how = rosbag.interpolate_pose(st, P, 500_000_000, max_gap=0.5, tolerance=0.05)
+    assert p is None and "max_gap" in how
+    p, how = rosbag.interpolate_pose(st, P, 1_100_000_000, tolerance=0.05)
+    assert p is None and "nearest 0.100 s" in how
+    p, how = rosbag.interpolate_pose(st, P, 1_030_000_000, tolerance=0.05)
+    assert how == "nearest" and p[0] == 1.0
+
+
+def test_frames_without_odometry_are_skipped_with_the_reason(tmp_path, seq, frames):
+    """Odometry that starts late: the first frames have no pose."""
+    path = write(tmp_path, frames[:6], seq, "sqlite3", odom_offset=0.35, odom_per_frame=1)
+    bag = rosbag.BagSequence(path, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, bh.INFO_TOPIC, tolerance=0.02)
+    out = bag.frames()
+    assert [s.index for s in bag.skipped] == [0, 1, 2, 3]
+    assert all("no odometry within 0.02 s" in s.reason for s in bag.skipped)
+    assert [g.index for g in out] == [4, 5]
+
+
+def test_nan_odometry_messages_are_dropped(tmp_path, seq, frames):
+    path = write(tmp_path, frames[:5], seq, "ros1", odom_per_frame=2, nan_odometry_at=[4])
+    bag = rosbag.BagSequence(path, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, bh.INFO_TOPIC, base_frame="base_footprint",
+                             tolerance=0.01)
+    assert bag.bad_odometry == 1
+    out = bag.frames()
+    assert all(np.all(np.isfinite(g.pose)) for g in out)
+    # Frame 2's own message (index 4) was NaN: its neighbours (0.05 s away on
+    # each side, half-way along the segments 1→2 and 2→3) bracket it within
+    # max_gap, and the pose is their mean.
+    g2 = [g for g in out if g.index == 2][0]
+    assert g2.pose_match == "interpolated"
+    P = np.array([f.pose for f in frames])
+    np.testing.assert_allclose(g2.pose[:2], (0.25 * P[1] + 0.5 * P[2] + 0.25 * P[3])[:2], atol=1e-9)
+
+
+def test_user_camera_and_extrinsic(tmp_path, seq, frames, camera_class):
+    path = write(tmp_path, frames[:2], seq, "mcap", with_info=False, with_tf=False)
+    cam = camera_class(np.asarray(frames[0].camera.K), 64, 48)
+    T = np.eye(4)
+    T[2, 3] = 1.0
+    out = rosbag.BagSequence(path, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, camera=cam, T_base_camera=T).frames()
+    assert out[0].camera is cam
+    np.testing.assert_allclose(out[1].T_world_camera, synth.pose_matrix(frames[1].pose) @ T, atol=1e-9)
+    with pytest.raises(ValueError, match="calibrated for 80×60"):
+        rosbag.BagSequence(path, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, camera=camera_class(np.eye(3), 80, 60),
+                           T_base_camera=T).frames()
+
+
+def test_missing_topics_are_named_with_the_topics_present(tmp_path, seq, frames):
+    path = write(tmp_path, frames[:2], seq, "ros1")
+    with pytest.raises(ValueError, match=r"'/front/image'.*topics in the bag: .*/camera/color/image_raw \(sensor_msgs"):
+        rosbag.BagSequence(path, "/front/image", bh.ODOM_TOPIC, bh.INFO_TOPIC)
+    with pytest.raises(ValueError, match="odometry_topic: topic '/odometry/filtered'"):
+        rosbag.BagSequence(path, bh.IMAGE_TOPIC, "/odometry/filtered", bh.INFO_TOPIC)
+    with pytest.raises(ValueError, match="carries nav_msgs/msg/Odometry, expected sensor_msgs/msg/Image"):
+        rosbag.BagSequence(path, bh.ODOM_TOPIC, bh.ODOM_TOPIC, bh.INFO_TOPIC)
+    assert rosbag.list_topics(path)[bh.IMAGE_TOPIC] == ("sensor_msgs/msg/Image", 2)
+
+
+def test_missing_camera_info_or_extrinsic(tmp_path, seq, frames):
+    path = write(tmp_path, frames[:2], seq, "sqlite3", with_info=False, with_tf=False)
+    with pytest.raises(ValueError, match="no camera given and no camera_info_topic"):
+        rosbag.BagSequence(path, bh.IMAGE_TOPIC, bh.ODOM_TOPIC)
+    with pytest.raises(ValueError, match="camera_info_topic: topic '/camera/color/camera_info' is not in"):
+        rosbag.BagSequence(path, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, bh.INFO_TOPIC)
+    with pytest.raises(ValueError, match="no static transforms on '/tf_static'"):
+        rosbag.BagSequence(path, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, camera=travrs.Camera(np.eye(3), 64, 48))
+    (tmp_path / "b").mkdir()
+    path2 = write(tmp_path / "b", frames[:2], seq, "ros1")
+    with pytest.raises(ValueError, match="camera frame 'cam_optical' is not in the static transforms"):
+        rosbag.BagSequence(path2, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, bh.INFO_TOPIC, camera_frame="cam_optical")
+
+
+def test_unknown_encoding_is_a_clear_error(tmp_path, seq, frames):
+    path = write(tmp_path, frames[:2], seq, "ros1", encoding="32FC1")
+    bag = rosbag.BagSequence(path, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, bh.INFO_TOPIC)
+    with pytest.raises(ValueError, match=r"encoding '32FC1' is not supported \(a depth.*supported: rgb8, bgr8"):
+        bag.frames()
+    with pytest.raises(ValueError, match="expected step >= 12"):
+        rosbag.decode_image(SimpleNamespace(encoding="rgb8", height=2, width=4, step=12, is_bigendian=0,
+                                            data=bytes(20)))
+    with pytest.raises(ValueError, match="compressedDepth"):
+        rosbag.decode_image(SimpleNamespace(format="16UC1; compressedDepth png", data=b"\x00"))
+    with pytest.raises(ValueError, match="cannot decode"):
+        rosbag.decode_image(SimpleNamespace(format="jpeg", data=b"not a jpeg"))
+
+
+def test_quaternion_matrix_matches_scipy(rng):
+    from scipy.spatial.transform import Rotation
+
+    q = rng.normal(size=(20, 4))
+    for v in q:
+        np.testing.assert_allclose(rosbag.quaternion_matrix(*v), Rotation.from_quat(v).as_matrix(), atol=1e-12)
+    with pytest.raises(ValueError, match="quaternion"):
+        rosbag.quaternion_matrix(0, 0, 0, 0)
