@@ -1,0 +1,339 @@
+"""The online adaptation loop of TARTS (§3.5): footprint-supervised EMA
+updates of the traversability prototype while the robot drives.
+
+:class:`OnlineAdapter` wraps a segmenter (:class:`travrs.PrototypeSegmenter`
+or anything with its ``segment`` / ``update`` / ``prototype`` interface).
+Each :meth:`OnlineAdapter.step` segments the frame (§3.4) and stores the
+frame's patch features with its pose and camera in a
+:class:`travrs.TrajectoryMemory` (§3.5.1: a FIFO of L nodes, one every d
+metres). Every ``update_every`` metres travelled (d_extract) it
+
+1. takes the footprint of the path driven since the last update (the poses
+   passed to ``step`` from the last update to now, inclusive; the robot's
+   ``width`` and body ``length``);
+2. chooses a past view older than that path which sees at least ``rho`` of
+   the footprint (:meth:`TrajectoryMemory.select_viewpoint`, §3.5.1);
+3. projects the footprint into it (:func:`travrs.project_footprint`),
+   downsamples the mask to the patch grid by majority
+   (:func:`travrs.patch_mask`, §3.5.2) and averages the view's stored
+   features under it (:func:`travrs.masked_mean`, the f_new of §3.5.2);
+4. applies the EMA ``p ← α·p + (1 − α)·f_new`` (``segmenter.update``,
+   §3.5.2, α = ``momentum``).
+
+Every due update is logged as an :class:`AdapterUpdate` in
+:attr:`OnlineAdapter.updates`: which node, its visible fraction, the number
+of patches, the prototype's change — or why no update happened.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, List, Optional
+
+import numpy as np
+
+from . import _core
+from .trajectory import TrajectoryMemory, world_from_base
+
+__all__ = ["OnlineAdapter", "AdapterUpdate", "NORMALIZATIONS", "VIEWPOINT_RULES"]
+
+#: ``normalize`` options: "none" (the paper's eq. 5) or "l2" (the authors' code).
+NORMALIZATIONS = ("none", "l2")
+#: ``viewpoint`` options: "nearest" (default) or "authors" (≥ 1 m from the footprint, nearest first).
+VIEWPOINT_RULES = ("nearest", "authors")
+
+
+@dataclass(frozen=True)
+class AdapterUpdate:
+    """One entry of the adaptation log: an update that was due (or a frame
+    that could not be used), and what came of it.
+
+    Attributes:
+        step: the ``step()`` call (0-based) at which it happened.
+        stamp: that frame's time stamp (None if not given).
+        applied: whether the prototype was updated.
+        reason: "" when applied, else why not.
+        travelled: metres driven since the previous update (the path's length).
+        path_poses: poses in the footprint's path.
+        node: index of the chosen trajectory node (None when none was chosen).
+        node_stamp: that node's time stamp.
+        visible_fraction: share of the footprint's sample points the chosen
+            view sees (when no view qualifies: the best share among the
+            candidates, 0 when there is none).
+        distance: metres from the chosen view's camera to the footprint centre.
+        mask_pixels: footprint pixels in the chosen view.
+        patches: patches positive by majority (|M_patch+| of §3.5.2).
+        change: L2 norm of the prototype's change (for ``normalize="l2"``,
+            of the unit-norm prototype's change).
+    """
+
+    step: int
+    stamp: Optional[float]
+    applied: bool
+    reason: str
+    travelled: float = 0.0
+    path_poses: int = 0
+    node: Optional[int] = None
+    node_stamp: Optional[float] = None
+    visible_fraction: float = 0.0
+    distance: float = float("nan")
+    mask_pixels: int = 0
+    patches: int = 0
+    change: float = 0.0
+
+
+def _choice(name: str, value: str, options: Any) -> str:
+    if value not in options:
+        raise ValueError(f"{name}: expected one of {', '.join(repr(o) for o in options)}, got {value!r}")
+    return value
+
+
+def _positive(name: str, v: Any, allow_zero: bool = False) -> float:
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name}: expected a number, got {v!r}") from None
+    if not math.isfinite(f) or f < 0 or (f == 0 and not allow_zero):
+        raise ValueError(f"{name}: expected a finite number {'>=' if allow_zero else '>'} 0, got {v!r}")
+    return f
+
+
+class OnlineAdapter:
+    """TARTS online prototype adaptation (§3.5) around a segmenter.
+
+    Args:
+        segmenter: a :class:`travrs.PrototypeSegmenter` (``segment(image)``
+            returning ``.features``; ``update(feature, momentum)``;
+            ``prototype``).
+        T_base_camera: 4×4 extrinsic, camera optical frame → base frame.
+        width: robot width, metres (the footprint's width).
+        length: robot body length, metres (0: only the swept strip between
+            poses; > 0 adds the body rectangle at each pose).
+        update_every: d_extract, metres travelled between updates (paper: 0.5).
+        momentum: α of the EMA (paper: 0.9).
+        max_nodes: L, trajectory-memory length (paper: 30).
+        spacing: d, metres between stored nodes (paper: 0.1).
+        rho: ρ_proj, the share of the footprint a view must see (paper: 0.95).
+        camera: the default :class:`travrs.Camera` for ``step`` calls that
+            pass none.
+        viewpoint: "nearest" (the nearest older view that sees the footprint)
+            or "authors" (the authors' code: candidates at least 1 m from the
+            footprint centre, nearest first).
+        normalize: "none" (the paper's eq. 5 on raw features) or "l2" (the
+            authors' code: prototype and f_new L2-normalised before the EMA).
+        feature_dtype: storage type of the memory's feature grids,
+            "float16" (half the memory) or "float32".
+        majority: patch-mask threshold — a patch is positive when more than
+            this share of its area is footprint (0.5: the paper's majority).
+        max_jump: metres; a pose further than this from the previous one
+            (odometry reset, teleport) restarts the footprint path instead of
+            joining the two poses with a quadrilateral.
+        sample_spacing: metres between the footprint sample points used for
+            visibility (default width / 8, see ``project_footprint``).
+
+    Raises:
+        ValueError / TypeError: parameters out of range, a segmenter without
+        the interface, a non-rigid ``T_base_camera``.
+    """
+
+    def __init__(
+        self,
+        segmenter: Any,
+        T_base_camera: Any,
+        width: float,
+        length: float,
+        update_every: float = 0.5,
+        momentum: float = 0.9,
+        max_nodes: int = 30,
+        spacing: float = 0.1,
+        rho: float = 0.95,
+        *,
+        camera: Any = None,
+        viewpoint: str = "nearest",
+        normalize: str = "none",
+        feature_dtype: str = "float16",
+        majority: float = 0.5,
+        max_jump: float = 1.0,
+        sample_spacing: Optional[float] = None,
+    ) -> None:
+        for attr in ("segment", "update"):
+            if not callable(getattr(segmenter, attr, None)):
+                raise TypeError(f"segmenter: expected an object with segment() and update(), missing {attr}()")
+        self.segmenter = segmenter
+        self.T_base_camera = _core.check_rigid_transform(T_base_camera, "T_base_camera")
+        self.width = _positive("width", width)
+        self.length = _positive("length", length, allow_zero=True)
+        self.update_every = _positive("update_every", update_every)
+        m = float(momentum)
+        if not (math.isfinite(m) and 0.0 <= m <= 1.0):
+            raise ValueError(f"momentum: expected a number in [0, 1], got {momentum!r}")
+        self.momentum = m
+        r = float(rho)
+        if not (math.isfinite(r) and 0.0 <= r <= 1.0):
+            raise ValueError(f"rho: expected a number in [0, 1], got {rho!r}")
+        self.rho = r
+        mj = float(majority)
+        if not (math.isfinite(mj) and 0.0 <= mj < 1.0):
+            raise ValueError(f"majority: expected a number in [0, 1), got {majority!r}")
+        self.majority = mj
+        self.max_jump = _positive("max_jump", max_jump)
+        self.sample_spacing = None if sample_spacing is None else _positive("sample_spacing", sample_spacing)
+        self.viewpoint = _choice("viewpoint", viewpoint, VIEWPOINT_RULES)
+        self.normalize = _choice("normalize", normalize, NORMALIZATIONS)
+        self.camera = camera
+        self.memory = TrajectoryMemory(max_nodes, spacing, feature_dtype)
+        #: The adaptation log, oldest first.
+        self.updates: List[AdapterUpdate] = []
+        self.steps = 0
+        self._path: List[np.ndarray] = []  # poses since the last update (the first is the last update's)
+        self._path_start = 0  # memory index of the first node not older than the path
+        self._travelled = 0.0
+
+    # ------------------------------------------------------------------
+
+    def __repr__(self) -> str:
+        return (
+            f"OnlineAdapter(width={self.width}, length={self.length}, update_every={self.update_every}, "
+            f"momentum={self.momentum}, max_nodes={self.memory.max_nodes}, spacing={self.memory.spacing}, "
+            f"rho={self.rho}, viewpoint={self.viewpoint!r}, normalize={self.normalize!r}, "
+            f"steps={self.steps}, updates={sum(u.applied for u in self.updates)}/{len(self.updates)})"
+        )
+
+    @property
+    def applied(self) -> List[AdapterUpdate]:
+        """The log entries whose update was applied."""
+        return [u for u in self.updates if u.applied]
+
+    def reset_path(self) -> None:
+        """Forgets the path since the last update (e.g. after relocalisation);
+        the memory is kept."""
+        self._path = []
+        self._travelled = 0.0
+
+    def step(self, image: np.ndarray, pose: Any, camera: Any = None, stamp: Optional[float] = None) -> Any:
+        """Processes one frame: segments it and, when ``update_every`` metres
+        have been driven since the last update, updates the prototype.
+
+        Args:
+            image: H×W×3 uint8 RGB.
+            pose: the robot base pose ``(x, y, yaw)`` in the world frame when
+                the image was taken.
+            camera: the image's :class:`travrs.Camera` (default: the one given
+                to the constructor).
+            stamp: the frame's time stamp (kept in the memory and the log).
+
+        Returns:
+            The segmenter's result for this frame (segmented with the
+            prototype as it was before this step's update).
+
+        A pose with NaN or infinite values is not an error: the frame is
+        segmented, but not stored, the footprint path restarts, and the log
+        gets an entry saying so.
+
+        Raises:
+            ValueError: a pose that is not three numbers; no camera.
+        """
+        cam = camera if camera is not None else self.camera
+        if cam is None:
+            raise ValueError("camera: no camera given to step() and none to the constructor")
+        p = np.asarray(pose, dtype=np.float64)
+        if p.shape != (3,):
+            raise ValueError(f"pose: expected (x, y, yaw), shape (3,), got shape {p.shape}")
+        k = self.steps
+        self.steps += 1
+        result = self.segmenter.segment(image)
+        if not np.all(np.isfinite(p)):
+            self.reset_path()
+            self.updates.append(AdapterUpdate(k, stamp, False, f"pose is not finite: {p.tolist()}; frame not stored"))
+            return result
+        if cam.width != image.shape[1] or cam.height != image.shape[0]:
+            raise ValueError(
+                f"camera: calibrated for {cam.width}×{cam.height}, but the image is {image.shape[1]}×{image.shape[0]}"
+            )
+        T_wc = world_from_base(p) @ self.T_base_camera
+        if self._path:
+            jump = math.hypot(p[0] - self._path[-1][0], p[1] - self._path[-1][1])
+            if jump > self.max_jump:
+                self.updates.append(AdapterUpdate(
+                    k, stamp, False, f"pose jumped {jump:.2f} m (> max_jump {self.max_jump} m); footprint path restarted"))
+                self.reset_path()
+            else:
+                self._travelled += jump
+        if not self._path:
+            # The path starts here; only nodes stored before this frame are older than it.
+            self._path_start = self.memory.next_index
+        self._path.append(p)
+        # Due once update_every is reached, up to 1 µm of rounding (0.1 m steps
+        # summed five times give 0.49999999999999994).
+        due = self._travelled >= self.update_every - 1e-6
+        if due:
+            self.updates.append(self._update(k, stamp))
+            # The next path starts at this pose: views stored before this frame are older.
+            self._path = [p]
+            self._travelled = 0.0
+            self._path_start = self.memory.next_index
+        self.memory.add(p, T_wc, cam, result.features, stamp)
+        return result
+
+    # ------------------------------------------------------------------
+
+    def _update(self, k: int, stamp: Optional[float]) -> AdapterUpdate:
+        path = np.stack(self._path)
+        base = dict(step=k, stamp=stamp, travelled=self._travelled, path_poses=len(path))
+        sel = self.memory.select_viewpoint(
+            path, self.width, self.length, older_than=self._path_start, rho=self.rho, rule=self.viewpoint,
+            sample_spacing=self.sample_spacing,
+        )
+        if sel is None:
+            older = [n for n in self.memory if n.index < self._path_start]
+            if not older:
+                return AdapterUpdate(applied=False, reason="no stored view is older than the footprint", **base)
+            fr = [
+                _core.visible_fraction(n.camera, n.T_world_camera, path, self.width, self.length,
+                                       sample_spacing=self.sample_spacing)
+                for n in older
+            ]
+            j = int(np.argmax(fr))
+            return AdapterUpdate(
+                applied=False, node=None, visible_fraction=float(fr[j]),
+                reason=(f"no view sees >= {self.rho:g} of the footprint ({len(older)} older views; best "
+                        f"{fr[j]:.3f} at node {older[j].index})"
+                        + (" within the rule's distance" if self.viewpoint == "authors" else "")),
+                **base,
+            )
+        node = sel.node
+        info = dict(node=node.index, node_stamp=node.timestamp, visible_fraction=float(sel.visible_fraction),
+                    distance=float(sel.distance))
+        mask, _ = _core.project_footprint(node.camera, node.T_world_camera, path, self.width, self.length,
+                                          sample_spacing=self.sample_spacing)
+        npix = int(mask.sum())
+        h, w = node.features.shape[:2]
+        pm = _core.patch_mask(mask, (h, w), self.majority)
+        npatch = int(pm.sum())
+        f_new = _core.masked_mean(node.features, pm)
+        if f_new is None:
+            return AdapterUpdate(applied=False, mask_pixels=npix, reason=(
+                f"the footprint ({npix} pixels) covers no patch of the {h}×{w} grid by majority"), **info, **base)
+        try:
+            change = self._ema(np.asarray(f_new, np.float64))
+        except ValueError as e:
+            return AdapterUpdate(applied=False, mask_pixels=npix, patches=npatch, reason=f"update refused: {e}",
+                                 **info, **base)
+        return AdapterUpdate(applied=True, reason="", mask_pixels=npix, patches=npatch, change=change, **info, **base)
+
+    def _ema(self, f: np.ndarray) -> float:
+        """``segmenter.update`` with the chosen normalisation; returns the change."""
+        if self.normalize == "none":
+            return float(self.segmenter.update(f, self.momentum))
+        # "l2": the authors' p ← α p/|p| + (1 − α) f/|f|. Cosine scores do not
+        # depend on the prototype's scale, so updating p with |p|·f/|f| (the
+        # same EMA, scaled by |p|) gives the same direction without touching
+        # the segmenter's prototype; the change is reported on the unit scale.
+        nf = float(np.linalg.norm(f))
+        if not nf > 0:
+            raise ValueError("f_new is the zero vector; it has no direction to normalise")
+        P = np.atleast_2d(np.asarray(self.segmenter.prototype, np.float64))
+        norms = np.linalg.norm(P, axis=1)
+        j = int(np.argmax(P @ f / (norms * nf))) if len(P) > 1 else 0  # the prototype update() picks
+        return float(self.segmenter.update(norms[j] * f / nf, self.momentum)) / float(norms[j])
