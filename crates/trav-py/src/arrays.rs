@@ -4,7 +4,7 @@
 //! step, a transposed or Fortran-ordered array) is copied once into a
 //! C-contiguous buffer before the GIL is released; results are the same.
 
-use numpy::{PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods};
+use numpy::{PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use trav_core::ImageU8;
@@ -107,4 +107,77 @@ pub fn array2_from_vec<'py, T: numpy::Element>(
     numpy::ndarray::Array2::from_shape_vec(shape, data)
         .map(|a| a.into_pyarray(py))
         .map_err(|_| PyValueError::new_err(format!("internal error: {n} values do not fill shape {shape:?}")))
+}
+
+/// Reads a real-valued array argument (an array of any real dtype, a list
+/// or a tuple; converted by `numpy.asarray(obj, dtype=float64)`) as its
+/// shape and its values in row-major order.
+///
+/// # Errors
+/// `TypeError` naming `name` and `expected` when `obj` is not numeric.
+pub fn f64_values(obj: &Bound<'_, PyAny>, name: &str, expected: &str) -> PyResult<(Vec<usize>, Vec<f64>)> {
+    let py = obj.py();
+    let type_error = || PyTypeError::new_err(format!("{name}: expected {expected}, got {}", describe(obj)));
+    if let Ok(a) = obj.cast::<PyUntypedArray>() {
+        let kind = a.dtype().kind();
+        if !matches!(kind, b'f' | b'i' | b'u') {
+            return Err(type_error());
+        }
+    }
+    let np = py.import("numpy")?;
+    let arr = np
+        .call_method1("asarray", (obj, "float64"))
+        .map_err(|_| type_error())?;
+    let arr = arr.cast::<PyArrayDyn<f64>>().map_err(|_| type_error())?;
+    let ro = arr.readonly();
+    let view = ro.as_array();
+    Ok((view.shape().to_vec(), view.iter().copied().collect()))
+}
+
+/// A 2-D mask argument: a bool array read in place when C-contiguous,
+/// otherwise (or for uint8 input, read as `!= 0`) copied once.
+pub struct MaskArg<'py> {
+    array: Option<numpy::PyReadonlyArray2<'py, bool>>,
+    owned: Option<Vec<bool>>,
+    pub height: usize,
+    pub width: usize,
+}
+
+impl MaskArg<'_> {
+    /// The values, row-major.
+    pub fn values(&self) -> &[bool] {
+        match (&self.owned, &self.array) {
+            (Some(v), _) => v,
+            (None, Some(a)) => a.as_slice().unwrap_or(&[]),
+            (None, None) => &[],
+        }
+    }
+}
+
+/// Reads a 2-D mask argument: a bool array, or a uint8 array read as `!= 0`.
+///
+/// # Errors
+/// `TypeError` for anything else; `ValueError` for a wrong number of dimensions.
+pub fn bool_mask<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<MaskArg<'py>> {
+    let expected = "a 2-D bool (or uint8 0/1) array";
+    let err = || PyTypeError::new_err(format!("{name}: expected {expected}, got {}", describe(obj)));
+    let untyped = obj.cast::<PyUntypedArray>().map_err(|_| err())?;
+    let shape = untyped.shape().to_vec();
+    if shape.len() != 2 {
+        return Err(PyValueError::new_err(format!("{name}: expected {expected}, got shape {shape:?}")));
+    }
+    let (height, width) = (shape[0], shape[1]);
+    if let Ok(b) = untyped.cast::<numpy::PyArray2<bool>>() {
+        let ro = b.readonly();
+        if ro.as_slice().is_ok() {
+            return Ok(MaskArg { array: Some(ro), owned: None, height, width });
+        }
+        let owned = ro.as_array().iter().copied().collect();
+        Ok(MaskArg { array: None, owned: Some(owned), height, width })
+    } else if let Ok(u) = untyped.cast::<numpy::PyArray2<u8>>() {
+        let owned = u.readonly().as_array().iter().map(|&v| v != 0).collect();
+        Ok(MaskArg { array: None, owned: Some(owned), height, width })
+    } else {
+        Err(err())
+    }
 }
