@@ -36,17 +36,9 @@ PAPER = {  # TARTS Table 1 (RTSD, ORFD-All): P, R, F, IoU in %
 }
 
 
-def camera_of(seq):
-    spec = seq.camera
-    if isinstance(spec, travrs.Camera):
-        return spec
-    d = np.asarray(spec.distortion)
-    return travrs.Camera(np.asarray(spec.K), spec.width, spec.height, d if d.size else None, spec.model)
-
-
 def run(frames, seq, adapt, **kw):
     seg = travrs.PrototypeSegmenter(travrs.HandcraftedBackbone(16), seq.reference_image())
-    ad = travrs.OnlineAdapter(seg, seq.T_base_camera, 0.5, 0.0, camera=camera_of(seq), **kw) if adapt else None
+    ad = travrs.OnlineAdapter(seg, seq.T_base_camera, 0.5, 0.0, camera=seq.camera, **kw) if adapt else None
     scores, times, kinds = [], [], []
     for f in frames:
         n_before = len(ad.updates) if ad else 0

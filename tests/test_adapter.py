@@ -14,9 +14,8 @@ import pytest
 import travrs
 from travrs import synth
 
-if not hasattr(travrs, "OnlineAdapter"):  # until the footprint and tarts branches are merged
-    pytest.skip("travrs.OnlineAdapter needs TrajectoryMemory (footprint) and PrototypeSegmenter (tarts)",
-                allow_module_level=True)
+needs_tarts = pytest.mark.skipif(not hasattr(travrs, "PrototypeSegmenter"),
+                                 reason="needs travrs.PrototypeSegmenter (branch tarts, not merged yet)")
 
 
 class RecordingSegmenter:
@@ -54,14 +53,9 @@ def straight_sequence(n=60, width=320, height=240, pitch=25.0, yaw_deg=0.0, step
     """Straight road along +x (y = 0), poses every ``step`` m, yaw 0."""
     scene = synth.Scene(curves=((0.0, 30.0, 0.0),), obstacles=[], width_variation=0.0)
     poses = np.stack([np.arange(n) * step, np.zeros(n), np.zeros(n)], axis=1)
-    cam = synth.PinholeSpec.default(width, height, 70.0)
-    T = synth.camera_mount(height=0.8, pitch_deg=pitch, forward=0.2, yaw_deg=yaw_deg)
+    cam = synth.default_camera(width, height, 70.0)
+    T = travrs.forward_camera_mount(0.8, math.radians(pitch), x=0.2, yaw=math.radians(yaw_deg))
     return synth.SyntheticSequence(scene, poses, cam, T)
-
-
-def as_camera(spec):
-    return travrs.Camera(np.asarray(spec.K), spec.width, spec.height, np.asarray(spec.distortion) if len(spec.distortion) else None,
-                         spec.model)
 
 
 def reference_mask(spec, T_world_camera, x0, x1, half_width):
@@ -70,7 +64,7 @@ def reference_mask(spec, T_world_camera, x0, x1, half_width):
     straight path along x (an independent ray-cast reference)."""
     uu, vv = np.meshgrid(np.arange(spec.width, dtype=np.float64), np.arange(spec.height, dtype=np.float64))
     px = np.stack([uu.ravel(), vv.ravel()], axis=1).reshape(-1, 1, 2)
-    xy = cv2.undistortPoints(px, spec.matrix, None).reshape(-1, 2)
+    xy = cv2.undistortPoints(px, np.asarray(spec.K), None).reshape(-1, 2)
     rays = np.concatenate([xy, np.ones((len(xy), 1))], axis=1) @ T_world_camera[:3, :3].T
     o = T_world_camera[:3, 3]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -89,7 +83,7 @@ def reference_visibility(spec, T_world_camera, x0, x1, half_width, s):
     P = np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], axis=1)
     T_cw = np.linalg.inv(T_world_camera)
     pc = P @ T_cw[:3, :3].T + T_cw[:3, 3]
-    uv = cv2.projectPoints(P.reshape(-1, 1, 3), cv2.Rodrigues(T_cw[:3, :3])[0], T_cw[:3, 3], spec.matrix, None)[0]
+    uv = cv2.projectPoints(P.reshape(-1, 1, 3), cv2.Rodrigues(T_cw[:3, :3])[0], T_cw[:3, 3], np.asarray(spec.K), None)[0]
     uv = uv.reshape(-1, 2)
     ok = (pc[:, 2] > 0) & (uv[:, 0] >= -0.5) & (uv[:, 0] < spec.width - 0.5) & (uv[:, 1] >= -0.5) & (
         uv[:, 1] < spec.height - 0.5)
@@ -106,7 +100,7 @@ def drive(adapter, seq, frames=None):
 
 def test_each_update_matches_a_numpy_rederivation():
     seq = straight_sequence(40)
-    cam = as_camera(seq.camera)
+    cam = seq.camera
     seg = RecordingSegmenter()
     width = 0.6
     ad = travrs.OnlineAdapter(seg, seq.T_base_camera, width, 0.0, camera=cam, feature_dtype="float32")
@@ -152,7 +146,7 @@ def test_each_update_matches_a_numpy_rederivation():
 
 def test_authors_rule_and_l2_normalisation():
     seq = straight_sequence(40)
-    cam = as_camera(seq.camera)
+    cam = seq.camera
     seg = RecordingSegmenter()
     ad = travrs.OnlineAdapter(seg, seq.T_base_camera, 0.6, 0.0, camera=cam, viewpoint="authors", normalize="l2")
     drive(ad, seq)
@@ -181,7 +175,7 @@ def test_nodes_are_stored_every_spacing_and_capped():
     # Steps of 1/8 m (exact in binary: the memory compares distances with
     # spacing exactly, so 0.1 m steps would sometimes fall 1 ulp short).
     seq = straight_sequence(50, step=0.125)
-    ad = travrs.OnlineAdapter(RecordingSegmenter(), seq.T_base_camera, 0.6, 0.3, camera=as_camera(seq.camera),
+    ad = travrs.OnlineAdapter(RecordingSegmenter(), seq.T_base_camera, 0.6, 0.3, camera=seq.camera,
                               max_nodes=12, spacing=0.25)
     drive(ad, seq)
     nodes = ad.memory.nodes
@@ -199,7 +193,7 @@ def test_camera_looking_away_logs_why_nothing_was_updated():
     views: every due update is skipped, with the best visible share."""
     seq = straight_sequence(30, yaw_deg=180.0)
     seg = RecordingSegmenter()
-    ad = travrs.OnlineAdapter(seg, seq.T_base_camera, 0.6, 0.0, camera=as_camera(seq.camera))
+    ad = travrs.OnlineAdapter(seg, seq.T_base_camera, 0.6, 0.0, camera=seq.camera)
     drive(ad, seq)
     assert ad.updates and not ad.applied and not seg.calls
     later = ad.updates[1:]
@@ -209,7 +203,7 @@ def test_camera_looking_away_logs_why_nothing_was_updated():
 
 def test_bad_poses_and_inputs():
     seq = straight_sequence(20)
-    cam = as_camera(seq.camera)
+    cam = seq.camera
     seg = RecordingSegmenter()
     ad = travrs.OnlineAdapter(seg, seq.T_base_camera, 0.6, 0.0, camera=cam)
     img = seq[0].image
@@ -266,12 +260,13 @@ def iou(pred, gt):
     return (pred & gt).sum() / max(1, (pred | gt).sum())
 
 
+@needs_tarts
 def test_adaptation_raises_second_half_iou(changing_road):
     """HandcraftedBackbone, reference = the asphalt under the start: without
     adaptation the gravel half is lost; with it the prototype follows the
     road (TARTS vs TARTS- of Table 1, on synthetic data)."""
     seq, frames = changing_road
-    cam = as_camera(seq.camera)
+    cam = seq.camera
     ref = seq.reference_image()
     half = len(frames) // 2
     fixed = make_segmenter(ref)
@@ -288,6 +283,7 @@ def test_adaptation_raises_second_half_iou(changing_road):
     assert scores["authors"] > base + 0.05, (base, scores)
 
 
+@needs_tarts
 @pytest.mark.parametrize("kind", ["ros1", "sqlite3", "mcap"])
 def test_adapter_on_bags_matches_the_direct_run(tmp_path, changing_road, kind):
     """The same frames through a bag (rgb8 images, odometry, CameraInfo,
@@ -305,7 +301,7 @@ def test_adapter_on_bags_matches_the_direct_run(tmp_path, changing_road, kind):
     for source in ("direct", "bag"):
         seg = make_segmenter(ref)
         if source == "direct":
-            ad = travrs.OnlineAdapter(seg, seq.T_base_camera, 0.5, 0.0, camera=as_camera(seq.camera))
+            ad = travrs.OnlineAdapter(seg, seq.T_base_camera, 0.5, 0.0, camera=seq.camera)
             for f in frames:
                 ad.step(f.image, f.pose, stamp=f.stamp)
         else:

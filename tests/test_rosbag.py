@@ -29,32 +29,9 @@ def frames(seq):
     return list(seq)
 
 
-@pytest.fixture(autouse=True)
-def camera_class(monkeypatch):
-    """travrs.Camera comes from the footprint branch; until it is merged,
-    a stand-in with its documented constructor and from_camera_info."""
-    if hasattr(travrs, "Camera"):
-        return travrs.Camera
-
-    class StubCamera:
-        def __init__(self, K, width, height, distortion=None, model="pinhole"):
-            self.K = np.asarray(K, np.float64).reshape(3, 3)
-            self.width, self.height = int(width), int(height)
-            self.distortion = np.asarray(distortion if distortion is not None else [], np.float64)
-            self.model = model
-
-        @classmethod
-        def from_camera_info(cls, msg):
-            K = getattr(msg, "k", None)
-            K = K if K is not None else msg.K
-            D = getattr(msg, "d", None)
-            D = D if D is not None else msg.D
-            model = {"plumb_bob": "pinhole", "rational_polynomial": "pinhole", "equidistant": "fisheye"}[
-                msg.distortion_model]
-            return cls(K, msg.width, msg.height, D, model)
-
-    monkeypatch.setattr(travrs, "Camera", StubCamera, raising=False)
-    return StubCamera
+@pytest.fixture
+def camera_class():
+    return travrs.Camera
 
 
 def write(tmp_path, frames, seq, kind, **kw):
@@ -208,7 +185,7 @@ def test_user_camera_and_extrinsic(tmp_path, seq, frames, camera_class):
     T[2, 3] = 1.0
     out = rosbag.BagSequence(path, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, camera=cam, T_base_camera=T).frames()
     assert out[0].camera is cam
-    np.testing.assert_allclose(out[1].T_world_camera, synth.pose_matrix(frames[1].pose) @ T, atol=1e-9)
+    np.testing.assert_allclose(out[1].T_world_camera, travrs.world_from_base(frames[1].pose) @ T, atol=1e-9)
     with pytest.raises(ValueError, match="calibrated for 80×60"):
         rosbag.BagSequence(path, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, camera=camera_class(np.eye(3), 80, 60),
                            T_base_camera=T).frames()

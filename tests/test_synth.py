@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
+import travrs
 from travrs import synth
 
 
@@ -19,7 +20,7 @@ def project_world(points, T_world_camera, spec):
     rvec, _ = cv2.Rodrigues(T_cw[:3, :3])
     tvec = T_cw[:3, 3]
     pc = points @ T_cw[:3, :3].T + tvec
-    K = spec.matrix
+    K = np.asarray(spec.K)
     D = np.asarray(spec.distortion, np.float64)
     if spec.model == "fisheye":
         D4 = np.zeros(4)
@@ -74,7 +75,7 @@ def test_road_and_verge_points_land_on_the_mask(model, dist):
                 # Depth of the pixel = distance to the point, up to the ray
                 # length change over 0.5 px at the ground's grazing angle:
                 # dt ≈ 0.5 · t² / (f · camera height) per pixel.
-                f = fr.camera.matrix[0, 0]
+                f = fr.camera.K[0, 0]
                 h = fr.T_world_camera[2, 3]
                 tol = 0.6 * t * t / (f * h) + 1e-3
                 assert np.all(np.abs(fr.depth[vv, uu][seen] - t[seen]) <= tol[seen])
@@ -92,18 +93,18 @@ def test_level_camera_horizon_is_the_principal_row():
     """A level pinhole camera sees the ground exactly below row cy (rays with
     a downward component) and never above it."""
     scene = synth.Scene(obstacles=[])
-    cam = synth.PinholeSpec.default(160, 121, 60.0)
-    T = synth.pose_matrix((0.0, 0.0, 0.0)) @ synth.camera_mount(height=1.0, pitch_deg=0.0, forward=0.0)
+    cam = synth.default_camera(160, 121, 60.0)
+    T = travrs.forward_camera_mount(1.0)
     image, labels, depth = scene.render(cam, T)
     cy = 60
     ground = (labels == synth.ROAD) | (labels == synth.GRASS) | (labels == synth.ROUGH)
     assert not ground[: cy + 1].any()
     assert ground[cy + 1 :].all() or (labels[cy + 1 :] == synth.BACKGROUND).any()
     # Bottom row: depth of a ground hit = h / sin(angle below the horizon) along the ray.
-    f = cam.matrix[0, 0]
+    f = cam.K[0, 0]
     v = 120
     u = np.arange(160)
-    ray = np.stack([(u - cam.matrix[0, 2]) / f, np.full(160, (v - cy) / f), np.ones(160)], axis=1)
+    ray = np.stack([(u - cam.K[0, 2]) / f, np.full(160, (v - cy) / f), np.ones(160)], axis=1)
     ray /= np.linalg.norm(ray, axis=1, keepdims=True)
     np.testing.assert_allclose(depth[v], 1.0 / ray[:, 1], rtol=1e-5)
 
@@ -114,15 +115,19 @@ def test_obstacle_occludes_the_road_with_exact_depth():
     distance along each ray."""
     box = synth.Box(x=4.0, y=0.0, sx=0.5, sy=1.0, height=0.6, yaw=0.0)
     scene = synth.Scene(curves=((0.0, 30.0, 0.0),), obstacles=[box], width_variation=0.0)
-    cam = synth.PinholeSpec.default(160, 120, 60.0)
-    T = synth.pose_matrix((0.0, 0.0, 0.0)) @ synth.camera_mount(height=0.5, pitch_deg=5.0, forward=0.0)
+    cam = synth.default_camera(160, 120, 60.0)
+    T = travrs.forward_camera_mount(0.5, math.radians(5.0))
     image, labels, depth = scene.render(cam, T)
     # The front face's centre, x = 3.75, z = 0.3, projects here (OpenCV):
     px, pc = project_world(np.array([[3.75, 0.0, 0.3]]), T, cam)
     u, v = np.rint(px[0]).astype(int)
     assert labels[v, u] == synth.OBSTACLE and not (labels == synth.OBSTACLE)[labels == synth.ROAD].any()
     # Depth over the face: ray parameter to the plane x = 3.75.
-    rays, _ = cam.pixel_rays()
+    # Pixel rays from OpenCV (independent of the renderer's camera code).
+    uu, vv = np.meshgrid(np.arange(160.0), np.arange(120.0))
+    xy = cv2.undistortPoints(np.stack([uu.ravel(), vv.ravel()], 1).reshape(-1, 1, 2), np.asarray(cam.K), None)
+    rays = np.concatenate([xy.reshape(-1, 2), np.ones((160 * 120, 1))], axis=1)
+    rays /= np.linalg.norm(rays, axis=1, keepdims=True)
     d = rays @ T[:3, :3].T
     t_plane = ((3.75 - T[0, 3]) / d[:, 0]).reshape(120, 160)
     hit = T[:3, 3] + t_plane[..., None] * d.reshape(120, 160, 3)
@@ -140,13 +145,13 @@ def test_obstacle_occludes_the_road_with_exact_depth():
 def test_cylinder_depth_matches_the_closed_form():
     cyl = synth.Cylinder(x=3.0, y=0.0, radius=0.3, height=1.5)
     scene = synth.Scene(curves=((0.0, 30.0, 0.0),), obstacles=[cyl])
-    cam = synth.PinholeSpec.default(120, 90, 50.0)
-    T = synth.pose_matrix((0.0, 0.0, 0.0)) @ synth.camera_mount(height=0.6, pitch_deg=0.0, forward=0.0)
+    cam = synth.default_camera(120, 90, 50.0)
+    T = travrs.forward_camera_mount(0.6)
     _, labels, depth = scene.render(cam, T)
     # Central column, principal row: the ray along +x hits the cylinder at x = 2.7.
-    cx, cy = cam.matrix[0, 2], cam.matrix[1, 2]
+    cx, cy = cam.K[0, 2], cam.K[1, 2]
     u, v = int(round(cx)), int(round(cy))
-    ray = np.array([(u - cx) / cam.matrix[0, 0], (v - cy) / cam.matrix[1, 1], 1.0])
+    ray = np.array([(u - cx) / cam.K[0, 0], (v - cy) / cam.K[1, 1], 1.0])
     ray /= np.linalg.norm(ray)
     d = T[:3, :3] @ ray
     o = T[:3, 3]
@@ -183,19 +188,24 @@ def test_poses_follow_the_road_at_the_given_spacing():
     np.testing.assert_allclose(np.angle(np.exp(1j * (P[:-1, 2] - heading))), 0.0, atol=0.03)
     np.testing.assert_allclose(np.diff(seq.stamps), 0.1)
     fr = seq[17]
-    np.testing.assert_allclose(fr.T_world_camera, synth.pose_matrix(P[17]) @ seq.T_base_camera)
+    np.testing.assert_allclose(fr.T_world_camera, travrs.world_from_base(P[17]) @ seq.T_base_camera)
     assert fr.stamp == seq.stamps[17] and fr.index == 17
 
 
-def test_camera_mount_follows_the_optical_frame_convention():
-    T = synth.camera_mount(height=0.5, pitch_deg=0.0, forward=0.0)
-    np.testing.assert_allclose(T[:3, :3], np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]]), atol=1e-12)
-    np.testing.assert_allclose(T[:3, 3], [0, 0, 0.5])
-    T = synth.camera_mount(pitch_deg=30.0)
-    z_cam = T[:3, 2]
-    np.testing.assert_allclose(z_cam, [math.cos(math.radians(30)), 0, -math.sin(math.radians(30))], atol=1e-12)
-    np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-12)
-    assert np.linalg.det(T[:3, :3]) == pytest.approx(1.0)
+def test_default_mount_and_camera():
+    """The sequences' camera: 0.8 m up, 0.2 m forward, optical axis 20° below
+    the heading; the default camera has the stated field of view."""
+    T = synth.default_mount()
+    np.testing.assert_allclose(T[:3, 3], [0.2, 0.0, 0.8])
+    p = math.radians(20.0)
+    np.testing.assert_allclose(T[:3, 2], [math.cos(p), 0.0, -math.sin(p)], atol=1e-12)
+    np.testing.assert_allclose(T[:3, 0], [0.0, -1.0, 0.0], atol=1e-12)
+    cam = synth.default_camera(320, 240, 70.0)
+    # The edge pixel centres' rays (OpenCV) are ±hfov/2 minus half a pixel.
+    xy = cv2.undistortPoints(np.array([[[-0.5, 119.5]], [[319.5, 119.5]]]), np.asarray(cam.K), None).reshape(-1, 2)
+    np.testing.assert_allclose(np.degrees(np.arctan(xy[:, 0])), [-35.0, 35.0], atol=1e-9)
+    fe = synth.default_camera(320, 240, 180.0, model="fisheye")
+    assert fe.K[0, 0] == pytest.approx(160.0 / (math.pi / 2))
 
 
 def test_ground_appearance_changes_along_the_road():

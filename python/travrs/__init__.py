@@ -54,6 +54,8 @@ __all__ = [
     "world_from_base",
 ]
 
-from . import synth  # noqa: E402  (NumPy only; synthetic sequences)
+# online adaptation (TARTS §3.5) and synthetic sequences (travrs.rosbag is imported on demand)
+from . import synth  # noqa: E402
+from .adapter import AdapterUpdate, OnlineAdapter  # noqa: E402
 
-__all__ += ["synth"]
+__all__ += ["AdapterUpdate", "OnlineAdapter", "synth"]

@@ -529,7 +529,7 @@ class BagSequence:
         """Yields the frames in image-stamp order of reading (the bag's
         order); frames without a pose are skipped and recorded in
         :attr:`skipped`."""
-        from . import synth
+        from .trajectory import world_from_base
 
         self.skipped = []
         with self._reader() as reader:
@@ -550,7 +550,7 @@ class BagSequence:
                         f"camera: calibrated for {w}×{h} but {self.image_topic!r} has {image.shape[1]}×"
                         f"{image.shape[0]} images; pass camera=<camera>.rescaled({image.shape[1]}, {image.shape[0]})"
                     )
-                T = synth.pose_matrix(pose) @ self.T_base_camera
+                T = world_from_base(pose) @ self.T_base_camera
                 yield BagFrame(index, t_ns * 1e-9, image, pose, camera, T, how)
 
     def frames(self) -> List[BagFrame]:

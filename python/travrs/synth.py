@@ -28,8 +28,8 @@ robot pose ``(x, y, yaw)``, the camera, ``T_world_camera`` and a time stamp.
 
 Lens distortion: the pixel rays come from the camera model (OpenCV plumb-bob
 or equidistant fisheye), so distorted sequences are rendered exactly as the
-camera would see the scene; pixels outside the model's valid field of view
-(where undistortion does not reproject onto the pixel) are black and labelled
+camera would see the scene; pixels with no ray inside the lens's valid field
+of view (``travrs.Camera.unproject`` gives NaN) are black and labelled
 :data:`INVALID`.
 """
 
@@ -41,6 +41,9 @@ from typing import Dict, Iterator, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from .camera import Camera
+from .trajectory import forward_camera_mount, world_from_base
+
 __all__ = [
     "Material",
     "Box",
@@ -48,11 +51,11 @@ __all__ = [
     "Scene",
     "Frame",
     "SyntheticSequence",
-    "PinholeSpec",
+    "default_camera",
+    "default_mount",
     "default_scene",
     "default_sequence",
-    "camera_mount",
-    "pose_matrix",
+    "pixel_rays",
     "MATERIALS",
     "INVALID",
     "SKY",
@@ -320,112 +323,46 @@ class Cylinder:
 
 
 # --------------------------------------------------------------------------
-# Geometry helpers
+# Camera and mount
 # --------------------------------------------------------------------------
 
 
-def pose_matrix(pose: Sequence[float]) -> np.ndarray:
-    """``T_world_base`` (4×4) of a planar robot pose ``(x, y, yaw)``: a
-    rotation by yaw about +z and a translation (x, y, 0)."""
-    x, y, yaw = (float(v) for v in pose)
-    c, s = math.cos(yaw), math.sin(yaw)
-    T = np.eye(4)
-    T[:2, :2] = [[c, -s], [s, c]]
-    T[0, 3], T[1, 3] = x, y
-    return T
+def default_camera(width: int = 320, height: int = 240, hfov_deg: float = 70.0,
+                   distortion: Optional[Sequence[float]] = None, model: str = "pinhole") -> Camera:
+    """A :class:`travrs.Camera` of the given horizontal field of view
+    (measured without distortion: ``f = (W/2) / tan(hfov/2)`` for the pinhole
+    model, ``f = (W/2) / (hfov/2)`` for the equidistant fisheye), square
+    pixels and the principal point at the image centre."""
+    half = math.radians(hfov_deg) / 2.0
+    f = (width / 2.0) / (half if model == "fisheye" else math.tan(half))
+    K = [[f, 0.0, (width - 1) / 2.0], [0.0, f, (height - 1) / 2.0], [0.0, 0.0, 1.0]]
+    d = None if not distortion else np.asarray(distortion, np.float64)
+    return Camera(K, int(width), int(height), d, model)
 
 
-def camera_mount(height: float = 0.8, pitch_deg: float = 20.0, forward: float = 0.2, lateral: float = 0.0,
-                 yaw_deg: float = 0.0) -> np.ndarray:
-    """``T_base_camera`` of a camera (optical frame: x right, y down, z
-    forward) at (forward, lateral, height) in the base frame, looking along
-    the robot's heading turned by ``yaw_deg`` (to the left) and tilted down
-    by ``pitch_deg``."""
-    level = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])  # columns: cam x, y, z in base
-    p = math.radians(pitch_deg)
-    ry = np.array([[math.cos(p), 0.0, math.sin(p)], [0.0, 1.0, 0.0], [-math.sin(p), 0.0, math.cos(p)]])
-    q = math.radians(yaw_deg)
-    rz = np.array([[math.cos(q), -math.sin(q), 0.0], [math.sin(q), math.cos(q), 0.0], [0.0, 0.0, 1.0]])
-    T = np.eye(4)
-    T[:3, :3] = rz @ ry @ level
-    T[:3, 3] = [forward, lateral, height]
-    return T
+def default_mount() -> np.ndarray:
+    """The sequences' ``T_base_camera``: 0.8 m up, 0.2 m forward, looking
+    along the heading, pitched 20° down (:func:`travrs.forward_camera_mount`)."""
+    return forward_camera_mount(0.8, math.radians(20.0), x=0.2)
 
 
-# --------------------------------------------------------------------------
-# Cameras (pixel rays)
-# --------------------------------------------------------------------------
+def pixel_rays(camera: Camera) -> Tuple[np.ndarray, np.ndarray]:
+    """Unit ray directions in the camera frame through every pixel centre,
+    row-major (H·W×3, from ``camera.unproject``), and whether each pixel has
+    a ray inside the lens's valid field of view (H·W,)."""
+    w, h = camera.width, camera.height
+    uu, vv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    rays = np.asarray(camera.unproject(np.stack([uu.ravel(), vv.ravel()], axis=1)), np.float64)
+    valid = np.all(np.isfinite(rays), axis=1)
+    rays = np.where(valid[:, None], rays, np.array([0.0, 0.0, 1.0]))
+    rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+    return rays, valid
 
 
-@dataclass(frozen=True)
-class PinholeSpec:
-    """Intrinsics of the rendering camera: K (3×3), image size, OpenCV
-    distortion coefficients and model ("pinhole": plumb-bob k1 k2 p1 p2
-    [k3]; "fisheye": equidistant k1..k4)."""
-
-    K: Tuple[Tuple[float, float, float], ...]
-    width: int
-    height: int
-    distortion: Tuple[float, ...] = ()
-    model: str = "pinhole"
-
-    @staticmethod
-    def default(width: int = 320, height: int = 240, hfov_deg: float = 70.0,
-                distortion: Optional[Sequence[float]] = None, model: str = "pinhole") -> "PinholeSpec":
-        """A camera of the given horizontal field of view (measured
-        without distortion), square pixels and the principal point at the
-        image centre."""
-        half = math.radians(hfov_deg) / 2.0
-        # Equidistant fisheye: r = f·θ; pinhole: r = f·tan θ.
-        f = (width / 2.0) / (half if model == "fisheye" else math.tan(half))
-        K = ((f, 0.0, (width - 1) / 2.0), (0.0, f, (height - 1) / 2.0), (0.0, 0.0, 1.0))
-        return PinholeSpec(K, int(width), int(height), tuple(float(v) for v in (distortion or ())), model)
-
-    @property
-    def matrix(self) -> np.ndarray:
-        return np.asarray(self.K, np.float64)
-
-    def pixel_rays(self) -> Tuple[np.ndarray, np.ndarray]:
-        """Unit ray directions in the camera frame for every pixel centre,
-        row-major (H·W×3), and a validity flag (H·W,): the undistorted ray
-        projects back onto its pixel within 0.05 px."""
-        import cv2
-
-        w, h = self.width, self.height
-        uu, vv = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-        px = np.stack([uu.ravel(), vv.ravel()], axis=1).reshape(-1, 1, 2)
-        K = self.matrix
-        D = np.asarray(self.distortion, np.float64)
-        if self.model == "fisheye":
-            D4 = np.zeros(4)
-            D4[: len(D)] = D
-            crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-10)
-            xy = cv2.fisheye.undistortPoints(px, K, D4, criteria=crit).reshape(-1, 2)
-            back = cv2.fisheye.distortPoints(xy.reshape(-1, 1, 2), K, D4).reshape(-1, 2)
-        elif self.model == "pinhole":
-            if len(D) == 0:
-                xy = (px.reshape(-1, 2) - K[:2, 2]) / np.array([K[0, 0], K[1, 1]])
-                back = px.reshape(-1, 2)
-            else:
-                crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
-                if hasattr(cv2, "undistortPointsIter"):  # OpenCV 4
-                    xy = cv2.undistortPointsIter(px, K, D, None, None, crit).reshape(-1, 2)
-                else:  # OpenCV 5: undistortPoints takes the criteria
-                    xy = cv2.undistortPoints(px, K, D, None, None, None, crit).reshape(-1, 2)
-                pts = np.concatenate([xy, np.ones((len(xy), 1))], axis=1)
-                back = cv2.projectPoints(pts.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), K, D)[0].reshape(-1, 2)
-        else:
-            raise ValueError(f"model: expected 'pinhole' or 'fisheye', got {self.model!r}")
-        valid = np.all(np.isfinite(xy), axis=1) & (np.linalg.norm(back - px.reshape(-1, 2), axis=1) < 0.05)
-        rays = np.concatenate([np.nan_to_num(xy), np.ones((len(xy), 1))], axis=1)
-        rays /= np.linalg.norm(rays, axis=1, keepdims=True)
-        return rays, valid
-
-
-def _as_spec(camera: object) -> PinholeSpec:
-    if isinstance(camera, PinholeSpec):
+def _as_camera(camera: object) -> Camera:
+    if isinstance(camera, Camera):
         return camera
-    raise TypeError(f"camera: expected a travrs.synth.PinholeSpec, got {type(camera).__name__}")
+    raise TypeError(f"camera: expected a travrs.Camera, got {type(camera).__name__}")
 
 
 # --------------------------------------------------------------------------
@@ -579,22 +516,22 @@ class Scene:
         t = np.where((t > 0) & (z <= top), t, np.inf)
         return t, arc
 
-    def render(self, camera: PinholeSpec, T_world_camera: np.ndarray,
+    def render(self, camera: Camera, T_world_camera: np.ndarray,
                rays: Optional[Tuple[np.ndarray, np.ndarray]] = None) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Renders one view: ``(image, labels, depth)``.
 
         image: H×W×3 uint8 RGB; labels: H×W uint8 (:data:`ROAD`,
         :data:`GRASS`, …); depth: H×W float32, the distance along each
         pixel's ray to the first surface (inf for the sky, nan for invalid
-        pixels). ``rays`` are the camera's ``pixel_rays()``, passed to skip
+        pixels). ``rays`` are :func:`pixel_rays` of the camera, passed to skip
         recomputing them.
         """
-        spec = _as_spec(camera)
-        rc, valid = rays if rays is not None else spec.pixel_rays()
+        spec = _as_camera(camera)
+        rc, valid = rays if rays is not None else pixel_rays(spec)
         T = np.asarray(T_world_camera, np.float64)
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise ValueError(f"T_world_camera: expected a finite 4×4 matrix, got {T.shape}")
-        f = float(spec.matrix[0, 0])
+        f = float(spec.K[0, 0])
         n = len(rc)
         img = np.zeros((n, 3), np.float32)
         lab = np.zeros(n, np.uint8)
@@ -746,7 +683,7 @@ class Frame:
         labels: H×W uint8 label map (:data:`LABEL_NAMES`).
         depth: H×W float32 distance along the ray (inf: sky, nan: invalid).
         pose: (3,) robot base pose ``(x, y, yaw)`` in the world frame.
-        camera: the camera's intrinsics.
+        camera: the :class:`travrs.Camera`.
         T_world_camera: 4×4, camera → world.
     """
 
@@ -757,7 +694,7 @@ class Frame:
     labels: np.ndarray
     depth: np.ndarray
     pose: np.ndarray
-    camera: PinholeSpec
+    camera: Camera
     T_world_camera: np.ndarray
 
 
@@ -770,7 +707,7 @@ class SyntheticSequence:
     without rendering.
     """
 
-    def __init__(self, scene: Scene, poses: np.ndarray, camera: PinholeSpec, T_base_camera: np.ndarray,
+    def __init__(self, scene: Scene, poses: np.ndarray, camera: Camera, T_base_camera: np.ndarray,
                  stamps: Optional[np.ndarray] = None, start_stamp: float = 1000.0, fps: float = 10.0):
         poses = np.asarray(poses, np.float64)
         if poses.ndim != 2 or poses.shape[1] != 3:
@@ -782,7 +719,7 @@ class SyntheticSequence:
             raise ValueError(f"T_base_camera: expected a 4×4 matrix, got shape {T.shape}")
         self.scene = scene
         self.poses = poses
-        self.camera = _as_spec(camera)
+        self.camera = _as_camera(camera)
         self.T_base_camera = T
         if stamps is None:
             stamps = start_stamp + np.arange(len(poses)) / fps
@@ -795,8 +732,8 @@ class SyntheticSequence:
         return len(self.poses)
 
     def T_world_camera(self, i: int) -> np.ndarray:
-        """``T_world_base(pose_i) · T_base_camera``."""
-        return pose_matrix(self.poses[i]) @ self.T_base_camera
+        """``world_from_base(pose_i) · T_base_camera``."""
+        return world_from_base(self.poses[i]) @ self.T_base_camera
 
     def __getitem__(self, i: Union[int, slice]) -> Union[Frame, List[Frame]]:  # type: ignore[override]
         if isinstance(i, slice):
@@ -814,7 +751,7 @@ class SyntheticSequence:
 
     def _frame(self, k: int) -> Frame:
         if self._rays is None:
-            self._rays = self.camera.pixel_rays()
+            self._rays = pixel_rays(self.camera)
         T = self.T_world_camera(k)
         image, labels, depth = self.scene.render(self.camera, T, self._rays)
         return Frame(k, float(self.stamps[k]), image, labels == ROAD, labels, depth, self.poses[k].copy(),
@@ -847,8 +784,9 @@ def default_sequence(
     second, so speed = step · fps), weaving ``weave`` metres about the
     centreline. Camera: ``hfov_deg`` horizontal field of view, optional
     distortion (``model`` "pinhole" with plumb-bob k1 k2 p1 p2 [k3], or
-    "fisheye" with k1..k4), mounted by :func:`camera_mount` (0.8 m up,
-    0.2 m forward, 20° down) unless ``T_base_camera`` is given.
+    "fisheye" with k1..k4; :func:`default_camera`), mounted by
+    :func:`default_mount` (0.8 m up, 0.2 m forward, 20° down) unless
+    ``T_base_camera`` is given.
 
     With the defaults (200 frames, 0.1 m) the robot covers 19.9 m: the road
     turns from asphalt to gravel between 14 and 17 m, so the change is in
@@ -860,8 +798,10 @@ def default_sequence(
         raise ValueError(f"step: expected a positive distance, got {step}")
     sc = scene if scene is not None else default_scene(seed, length=(n_frames - 1) * step + 12.0)
     poses = sc.path(0.0, (n_frames - 1) * step, step, weave=weave)[:n_frames]
-    cam = PinholeSpec.default(width, height, hfov_deg, distortion, model)
-    Tbc = camera_mount() if T_base_camera is None else np.asarray(T_base_camera, np.float64)
+    if model not in ("pinhole", "fisheye"):
+        raise ValueError(f"model: expected 'pinhole' or 'fisheye', got {model!r}")
+    cam = default_camera(width, height, hfov_deg, distortion, model)
+    Tbc = default_mount() if T_base_camera is None else np.asarray(T_base_camera, np.float64)
     return SyntheticSequence(sc, poses, cam, Tbc, fps=fps)
 
 
