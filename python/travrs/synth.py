@@ -56,6 +56,7 @@ __all__ = [
     "default_scene",
     "default_sequence",
     "pixel_rays",
+    "with_materials",
     "MATERIALS",
     "INVALID",
     "SKY",
