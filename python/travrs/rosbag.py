@@ -526,9 +526,9 @@ class BagSequence:
         return self._cameras[key]
 
     def __iter__(self) -> Iterator[BagFrame]:
-        """Yields the frames in image-stamp order of reading (the bag's
-        order); frames without a pose are skipped and recorded in
-        :attr:`skipped`."""
+        """Yields the frames in the bag's order (receive time); frames without
+        a pose are skipped and recorded in :attr:`skipped` (reset at each
+        iteration)."""
         from .trajectory import world_from_base
 
         self.skipped = []
