@@ -3,7 +3,7 @@ asphalt to gravel: accuracy with and without adaptation (the paper's TARTS /
 TARTS- of Table 1) and the time of ``OnlineAdapter.step`` per frame with and
 without an update.
 
-    .venv/bin/python benches/bench_adapter.py [--frames 200] [--width 320 --height 240] [--seed 0]
+    .venv/bin/python benches/bench_adapter.py [--frames 300] [--width 320 --height 240] [--seed 0]
 
 Segmenter: ``PrototypeSegmenter(HandcraftedBackbone(16), reference)`` (no
 model weights), reference = ``seq.reference_image()`` (a 64×64 top-down
@@ -53,7 +53,7 @@ def run(frames, seq, adapt, **kw):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--frames", type=int, default=200)
+    ap.add_argument("--frames", type=int, default=300)
     ap.add_argument("--width", type=int, default=320)
     ap.add_argument("--height", type=int, default=240)
     ap.add_argument("--seed", type=int, default=0)
