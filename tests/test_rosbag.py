@@ -238,3 +238,12 @@ def test_quaternion_matrix_matches_scipy(rng):
         np.testing.assert_allclose(rosbag.quaternion_matrix(*v), Rotation.from_quat(v).as_matrix(), atol=1e-12)
     with pytest.raises(ValueError, match="quaternion"):
         rosbag.quaternion_matrix(0, 0, 0, 0)
+
+
+def test_missing_rosbags_gives_the_install_hint(monkeypatch, tmp_path):
+    import sys
+
+    for name in ("rosbags", "rosbags.highlevel", "rosbags.typesys"):
+        monkeypatch.setitem(sys.modules, name, None)  # makes `import rosbags...` raise ImportError
+    with pytest.raises(ImportError, match=r"pip install travrs\[rosbag\]"):
+        rosbag.list_topics(tmp_path)
