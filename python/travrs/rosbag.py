@@ -77,7 +77,7 @@ def _rosbags() -> Any:
     try:
         import rosbags.highlevel  # noqa: F401
         import rosbags.typesys  # noqa: F401
-    except ImportError as e:  # pragma: no cover - depends on the environment
+    except ImportError as e:
         raise ImportError(
             "reading ROS bags needs the 'rosbags' package: pip install travrs[rosbag]  (or: pip install rosbags)"
         ) from e
