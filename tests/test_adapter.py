@@ -185,6 +185,12 @@ def test_nodes_are_stored_every_spacing_and_capped():
     assert xs[-1] == seq.poses[-1, 0] - 0.125  # frame 49 is 0.125 m after frame 48's node
     # Updates every 0.5 m = 4 frames.
     assert [u.step for u in ad.updates][:3] == [4, 8, 12]
+    # 0.1 m frames (0.1 is not exact in binary: sums and differences fall an
+    # ulp short) are all stored with spacing 0.1.
+    for seq in (straight_sequence(20), synth.default_sequence(20, width=64, height=48)):
+        ad = travrs.OnlineAdapter(RecordingSegmenter(), seq.T_base_camera, 0.6, 0.0, camera=seq.camera)
+        drive(ad, seq)
+        assert len(ad.memory) == 20
     assert nodes[-1].features.dtype == np.float16
 
 

@@ -179,7 +179,7 @@ def test_poses_follow_the_road_at_the_given_spacing():
     seq = synth.default_sequence(120, step=0.1, weave=0.25)
     P = seq.poses
     steps = np.hypot(np.diff(P[:, 0]), np.diff(P[:, 1]))
-    np.testing.assert_allclose(steps, 0.1, atol=2e-3)
+    np.testing.assert_allclose(steps, 0.1, atol=1e-12)
     c, dc = seq.scene.centreline(P[:, 0])
     # Lateral offset from the centreline at most the weave amplitude.
     assert np.all(np.abs(P[:, 1] - c) * np.cos(np.arctan(dc)) <= 0.25 + 1e-3)

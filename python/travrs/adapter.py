@@ -113,7 +113,7 @@ class OnlineAdapter:
         update_every: d_extract, metres travelled between updates (paper: 0.5).
         momentum: α of the EMA (paper: 0.9).
         max_nodes: L, trajectory-memory length (paper: 30).
-        spacing: d, metres between stored nodes (paper: 0.1).
+        spacing: d, metres between stored nodes (paper: 0.1; to within 1 µm).
         rho: ρ_proj, the share of the footprint a view must see (paper: 0.95).
         camera: the default :class:`travrs.Camera` for ``step`` calls that
             pass none.
@@ -182,7 +182,12 @@ class OnlineAdapter:
         self.viewpoint = _choice("viewpoint", viewpoint, VIEWPOINT_RULES)
         self.normalize = _choice("normalize", normalize, NORMALIZATIONS)
         self.camera = camera
-        self.memory = TrajectoryMemory(max_nodes, spacing, feature_dtype)
+        sp = _positive("spacing", spacing, allow_zero=True)
+        # Stored when the robot has moved `spacing` to within 1 µm, like the
+        # update distance: frames exactly `spacing` apart (0.1 m steps, or the
+        # chord of a 0.1 m arc) would otherwise fall an ulp short and be
+        # stored only every other frame.
+        self.memory = TrajectoryMemory(max_nodes, max(sp - 1e-6, 0.0), feature_dtype)
         #: The adaptation log, oldest first.
         self.updates: List[AdapterUpdate] = []
         self.steps = 0

@@ -442,26 +442,41 @@ class Scene:
 
     def path(self, start: float = 0.0, distance: float = 30.0, step: float = 0.1,
              offset: float = 0.0, weave: float = 0.0) -> np.ndarray:
-        """Poses ``(x, y, yaw)`` every ``step`` metres of arc length along the
-        curve at lateral ``offset + weave · sin(2π s / 7 m)`` from the
-        centreline (s the distance along x from ``start``), yaw along the
-        curve's tangent."""
+        """``floor(distance / step) + 1`` poses ``(x, y, yaw)`` along the curve
+        at lateral ``offset + weave · sin(2π (x − start) / 7 m)`` from the
+        centreline, starting at x = ``start``, each exactly ``step`` metres
+        (straight-line distance, the distance the trajectory memory and the
+        adapter measure) from the previous one; yaw along the curve's
+        tangent."""
+        if not (step > 0 and distance >= 0):
+            raise ValueError(f"step, distance: expected step > 0 and distance >= 0, got {step}, {distance}")
         xs = np.linspace(start, start + distance * 1.2 + 1.0, int((distance * 1.2 + 1.0) / 0.005) + 2)
         c, dc = self.centreline(xs)
         lat = offset + weave * np.sin(2.0 * math.pi * (xs - start) / 7.0)
         nrm = np.sqrt(1.0 + dc * dc)
-        px = xs - lat * dc / nrm
-        py = c + lat / nrm
-        seg = np.hypot(np.diff(px), np.diff(py))
-        s = np.concatenate([[0.0], np.cumsum(seg)])
+        P = np.stack([xs - lat * dc / nrm, c + lat / nrm], axis=1)  # dense polyline, 5 mm apart in x
+        s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(P, axis=0).T))])
+        tx = np.gradient(P[:, 0], s)
+        ty = np.gradient(P[:, 1], s)
         n = int(math.floor(distance / step + 1e-9)) + 1
-        targets = np.arange(n) * step
-        x = np.interp(targets, s, px)
-        y = np.interp(targets, s, py)
-        dxs = np.gradient(px, s)
-        dys = np.gradient(py, s)
-        yaw = np.arctan2(np.interp(targets, s, dys), np.interp(targets, s, dxs))
-        return np.stack([x, y, yaw], axis=1)
+        out = np.zeros((n, 3))
+        cur, k, t = P[0].copy(), 0, 0.0  # position, segment P[k] → P[k+1], parameter on it
+        for i in range(n):
+            if i > 0:
+                # The first point of the polyline beyond cur at distance `step`:
+                # walk segments until the far end is at least `step` away, then
+                # solve |a + u (b − a) − cur| = step on that segment.
+                while np.hypot(*(P[k + 1] - cur)) < step:
+                    k, t = k + 1, 0.0
+                a, b = P[k] + t * (P[k + 1] - P[k]), P[k + 1]
+                d, e = b - a, a - cur
+                qa, qb, qc = d @ d, 2.0 * (d @ e), e @ e - step * step
+                u = (-qb + math.sqrt(max(qb * qb - 4.0 * qa * qc, 0.0))) / (2.0 * qa)
+                t = t + u * (1.0 - t)
+                cur = P[k] + t * (P[k + 1] - P[k])
+            sk = s[k] + t * (s[k + 1] - s[k])
+            out[i] = cur[0], cur[1], math.atan2(np.interp(sk, s, ty), np.interp(sk, s, tx))
+        return out
 
     # -- rendering --------------------------------------------------------
 
