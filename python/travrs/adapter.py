@@ -28,7 +28,7 @@ of patches, the prototype's change — or why no update happened.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, List, Optional
 
 import numpy as np
@@ -284,48 +284,49 @@ class OnlineAdapter:
     # ------------------------------------------------------------------
 
     def _update(self, k: int, stamp: Optional[float]) -> AdapterUpdate:
+        """Steps 3.1–3.6 of the class docstring for the current path; the log entry."""
         path = np.stack(self._path)
-        base = dict(step=k, stamp=stamp, travelled=self._travelled, path_poses=len(path))
+        entry = AdapterUpdate(k, stamp, False, "", travelled=self._travelled, path_poses=len(path))
         sel = self.memory.select_viewpoint(
             path, self.width, self.length, older_than=self._path_start, rho=self.rho, rule=self.viewpoint,
             sample_spacing=self.sample_spacing,
         )
         if sel is None:
-            older = [n for n in self.memory if n.index < self._path_start]
-            if not older:
-                return AdapterUpdate(applied=False, reason="no stored view is older than the footprint", **base)
-            fr = [
-                _core.visible_fraction(n.camera, n.T_world_camera, path, self.width, self.length,
-                                       sample_spacing=self.sample_spacing)
-                for n in older
-            ]
-            j = int(np.argmax(fr))
-            return AdapterUpdate(
-                applied=False, node=None, visible_fraction=float(fr[j]),
-                reason=(f"no view sees >= {self.rho:g} of the footprint ({len(older)} older views; best "
-                        f"{fr[j]:.3f} at node {older[j].index})"
-                        + (" within the rule's distance" if self.viewpoint == "authors" else "")),
-                **base,
-            )
+            return self._no_view(entry, path)
         node = sel.node
-        info = dict(node=node.index, node_stamp=node.timestamp, visible_fraction=float(sel.visible_fraction),
-                    distance=float(sel.distance))
+        entry = replace(entry, node=node.index, node_stamp=node.timestamp,
+                        visible_fraction=float(sel.visible_fraction), distance=float(sel.distance))
         mask, _ = _core.project_footprint(node.camera, node.T_world_camera, path, self.width, self.length,
                                           sample_spacing=self.sample_spacing)
-        npix = int(mask.sum())
         h, w = node.features.shape[:2]
         pm = _core.patch_mask(mask, (h, w), self.majority)
-        npatch = int(pm.sum())
+        entry = replace(entry, mask_pixels=int(mask.sum()), patches=int(pm.sum()))
         f_new = _core.masked_mean(node.features, pm)
         if f_new is None:
-            return AdapterUpdate(applied=False, mask_pixels=npix, reason=(
-                f"the footprint ({npix} pixels) covers no patch of the {h}×{w} grid by majority"), **info, **base)
+            return replace(entry, reason=(
+                f"the footprint ({entry.mask_pixels} pixels) covers no patch of the {h}×{w} grid by majority"))
         try:
             change = self._ema(np.asarray(f_new, np.float64))
         except ValueError as e:
-            return AdapterUpdate(applied=False, mask_pixels=npix, patches=npatch, reason=f"update refused: {e}",
-                                 **info, **base)
-        return AdapterUpdate(applied=True, reason="", mask_pixels=npix, patches=npatch, change=change, **info, **base)
+            return replace(entry, reason=f"update refused: {e}")
+        return replace(entry, applied=True, change=change)
+
+    def _no_view(self, entry: AdapterUpdate, path: np.ndarray) -> AdapterUpdate:
+        """The log entry when no stored view qualifies: why, and the best
+        visible share among the older views."""
+        older = [n for n in self.memory if n.index < self._path_start]
+        if not older:
+            return replace(entry, reason="no stored view is older than the footprint")
+        fr = [
+            _core.visible_fraction(n.camera, n.T_world_camera, path, self.width, self.length,
+                                   sample_spacing=self.sample_spacing)
+            for n in older
+        ]
+        j = int(np.argmax(fr))
+        rule = " at least 1 m from the footprint" if self.viewpoint == "authors" else ""
+        return replace(entry, visible_fraction=float(fr[j]), reason=(
+            f"no view{rule} sees >= {self.rho:g} of the footprint ({len(older)} older views; best, at any "
+            f"distance: {fr[j]:.3f} at node {older[j].index})"))
 
     def _ema(self, f: np.ndarray) -> float:
         """``segmenter.update`` with the chosen normalisation; returns the change."""

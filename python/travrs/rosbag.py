@@ -545,7 +545,7 @@ class BagSequence:
                 image = decode_image(msg)
                 camera = self._camera_at(t_ns)
                 w, h = getattr(camera, "width", None), getattr(camera, "height", None)
-                if w is not None and (int(w), int(h)) != (image.shape[1], image.shape[0]):
+                if w is not None and h is not None and (int(w), int(h)) != (image.shape[1], image.shape[0]):
                     raise ValueError(
                         f"camera: calibrated for {w}×{h} but {self.image_topic!r} has {image.shape[1]}×"
                         f"{image.shape[0]} images; pass camera=<camera>.rescaled({image.shape[1]}, {image.shape[0]})"
