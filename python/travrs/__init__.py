@@ -13,7 +13,7 @@ Images are NumPy arrays, ``H×W×3`` uint8 RGB (the NumPy/PIL convention).
 
 from __future__ import annotations
 
-from ._core import __version__, get_num_threads, set_num_threads
+from ._core import __version__, felzenszwalb, get_num_threads, set_num_threads
 from ._core import (
     check_rigid_transform,
     footprint_polygons,
@@ -35,6 +35,7 @@ from .trajectory import (
 
 __all__ = [
     "__version__",
+    "felzenszwalb",
     "get_num_threads",
     "set_num_threads",
     # footprint supervision (TARTS §3.5)

@@ -15,6 +15,7 @@
 pub mod color;
 pub mod error;
 pub mod footprint;
+pub mod gaussian;
 pub mod image;
 pub mod labels;
 pub mod superpixels;
