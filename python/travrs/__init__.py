@@ -14,6 +14,8 @@ Images are NumPy arrays, ``H×W×3`` uint8 RGB (the NumPy/PIL convention).
 from __future__ import annotations
 
 from ._core import __version__, felzenszwalb, get_num_threads, set_num_threads
+from .backbones import HandcraftedBackbone, OnnxBackbone
+from .prototype import PrototypeResult, PrototypeSegmenter
 from ._core import (
     check_rigid_transform,
     footprint_polygons,
@@ -35,6 +37,10 @@ from .trajectory import (
 
 __all__ = [
     "__version__",
+    "HandcraftedBackbone",
+    "OnnxBackbone",
+    "PrototypeResult",
+    "PrototypeSegmenter",
     "felzenszwalb",
     "get_num_threads",
     "set_num_threads",
