@@ -245,17 +245,16 @@ class OnlineAdapter:
         p = np.asarray(pose, dtype=np.float64)
         if p.shape != (3,):
             raise ValueError(f"pose: expected (x, y, yaw), shape (3,), got shape {p.shape}")
+        shape = np.shape(image)
+        if len(shape) >= 2 and (cam.width, cam.height) != (shape[1], shape[0]):
+            raise ValueError(f"camera: calibrated for {cam.width}×{cam.height}, but the image is {shape[1]}×{shape[0]}")
+        result = self.segmenter.segment(image)
         k = self.steps
         self.steps += 1
-        result = self.segmenter.segment(image)
         if not np.all(np.isfinite(p)):
             self.reset_path()
             self.updates.append(AdapterUpdate(k, stamp, False, f"pose is not finite: {p.tolist()}; frame not stored"))
             return result
-        if cam.width != image.shape[1] or cam.height != image.shape[0]:
-            raise ValueError(
-                f"camera: calibrated for {cam.width}×{cam.height}, but the image is {image.shape[1]}×{image.shape[0]}"
-            )
         T_wc = world_from_base(p) @ self.T_base_camera
         if self._path:
             jump = math.hypot(p[0] - self._path[-1][0], p[1] - self._path[-1][1])
@@ -284,7 +283,8 @@ class OnlineAdapter:
     # ------------------------------------------------------------------
 
     def _update(self, k: int, stamp: Optional[float]) -> AdapterUpdate:
-        """Steps 3.1–3.6 of the class docstring for the current path; the log entry."""
+        """The update of the module docstring (view, mask, patch mask, f_new,
+        EMA) for the current path; returns its log entry."""
         path = np.stack(self._path)
         entry = AdapterUpdate(k, stamp, False, "", travelled=self._travelled, path_poses=len(path))
         sel = self.memory.select_viewpoint(
