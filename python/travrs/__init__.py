@@ -85,3 +85,9 @@ __all__ = [
     "visible_fraction",
     "world_from_base",
 ]
+
+# online adaptation (TARTS §3.5) and synthetic sequences (travrs.rosbag is imported on demand)
+from . import synth  # noqa: E402
+from .adapter import AdapterUpdate, OnlineAdapter  # noqa: E402
+
+__all__ += ["AdapterUpdate", "OnlineAdapter", "synth"]
