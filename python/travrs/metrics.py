@@ -24,6 +24,8 @@ __all__ = [
     "undersegmentation_error",
     "adjusted_rand_index",
     "connected_segments",
+    "RocCurve",
+    "roc_curve",
 ]
 
 
@@ -241,3 +243,99 @@ def connected_segments(classes: np.ndarray, connectivity: int = 4) -> np.ndarray
         out[sel] = comp[sel] - 1 + nxt
         nxt += n - 1
     return out
+
+
+# ---------------------------------------------------------------- ROC
+
+
+@dataclass(frozen=True)
+class RocCurve:
+    """A receiver operating characteristic: the decision ``score >= t`` swept
+    over every distinct score ``t`` (highest first).
+
+    Attributes:
+        thresholds: the distinct scores, decreasing (float64); point ``i``
+            predicts positive where ``score >= thresholds[i]``.
+        tpr, fpr: true- and false-positive rates at each threshold, with the
+            point (0, 0) (nothing predicted) prepended, so both have
+            ``len(thresholds) + 1`` values.
+        auc: area under the curve (trapezoidal rule), in [0, 1].
+        positives, negatives: pixel counts of the two classes.
+    """
+
+    thresholds: np.ndarray
+    tpr: np.ndarray
+    fpr: np.ndarray
+    auc: float
+    positives: int
+    negatives: int
+
+    def at(self, threshold: float) -> "tuple[float, float]":
+        """``(fpr, tpr)`` of the decision ``score >= threshold``."""
+        k = int(np.searchsorted(-self.thresholds, -float(threshold), side="right"))
+        return float(self.fpr[k]), float(self.tpr[k])
+
+
+def roc_curve(
+    scores: "np.ndarray | Sequence[np.ndarray]",
+    positive: "np.ndarray | Sequence[np.ndarray]",
+    valid: "Optional[np.ndarray | Sequence[np.ndarray]]" = None,
+) -> RocCurve:
+    """ROC of score maps against ground truth, pooled over all valid pixels.
+
+    This is the threshold sweep of the papers' ROC figures (the generative
+    model's Fig. 6 sweeps the log posterior ratio; for TARTS the swept
+    score is the normalised similarity, whose operating point is ``τ``).
+
+    Args:
+        scores: one ``H×W`` score map or a list of them (any real values;
+            higher means "more traversable").
+        positive: the ground-truth traversable masks, same shapes.
+        valid: the pixels that count (None: all).
+
+    Raises:
+        ValueError: shapes that differ, NaN scores, or no positive or no
+            negative pixel (a rate would be undefined).
+    """
+    def as_list(x: "np.ndarray | Sequence[np.ndarray]") -> list:
+        return [x] if isinstance(x, np.ndarray) else list(x)
+
+    s_list, p_list = as_list(scores), as_list(positive)
+    v_list = [None] * len(s_list) if valid is None else as_list(valid)
+    if not (len(s_list) == len(p_list) == len(v_list)) or not s_list:
+        raise ValueError(
+            f"scores: expected as many score maps as masks (at least one), got {len(s_list)}, {len(p_list)}, {len(v_list)}"
+        )
+    ss, ps = [], []
+    for i, (s, p, v) in enumerate(zip(s_list, p_list, v_list)):
+        s = np.asarray(s, dtype=np.float64)
+        p = np.asarray(p, dtype=bool)
+        if s.shape != p.shape:
+            raise ValueError(f"scores[{i}]: expected shape {p.shape} (the ground truth's), got {s.shape}")
+        if v is None:
+            v = np.ones(p.shape, dtype=bool)
+        else:
+            v = np.asarray(v, dtype=bool)
+            if v.shape != p.shape:
+                raise ValueError(f"valid[{i}]: expected shape {p.shape}, got {v.shape}")
+        if np.isnan(s[v]).any():
+            raise ValueError(f"scores[{i}]: holds NaN values")
+        ss.append(s[v])
+        ps.append(p[v])
+    s = np.concatenate(ss)
+    p = np.concatenate(ps)
+    n_pos = int(p.sum())
+    n_neg = int(p.size - n_pos)
+    if n_pos == 0 or n_neg == 0:
+        raise ValueError(
+            f"positive: a ROC needs both classes among the valid pixels, got {n_pos} positive and {n_neg} negative"
+        )
+    order = np.argsort(-s, kind="stable")
+    s, p = s[order], p[order]
+    tp = np.cumsum(p, dtype=np.int64)
+    fp = np.cumsum(~p, dtype=np.int64)
+    last = np.flatnonzero(np.r_[s[1:] != s[:-1], True])  # last index of each distinct score
+    tpr = np.r_[0.0, tp[last] / n_pos]
+    fpr = np.r_[0.0, fp[last] / n_neg]
+    auc = float(np.sum(np.diff(fpr) * (tpr[1:] + tpr[:-1]) / 2.0))
+    return RocCurve(s[last].copy(), tpr, fpr, auc, n_pos, n_neg)

@@ -1,0 +1,159 @@
+"""What every command shares: the exit-code convention, console output
+(plain, ``--quiet``, ``--json``), progress bars and atomic video files."""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import sys
+import tempfile
+import traceback
+from pathlib import Path
+from typing import Any, Callable, Iterable, Iterator, Optional, Tuple, TypeVar
+
+import numpy as np
+
+from ..report import jsonable
+
+T = TypeVar("T")
+
+#: Exit codes: done, an internal error, bad usage or input.
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE = 0, 1, 2
+
+
+class UsageError(Exception):
+    """Bad usage or input: the command exits with code 2 and prints the
+    message (which names the file or option) on one line."""
+
+
+def add_common_options(p: argparse.ArgumentParser) -> None:
+    """``--quiet``, ``--json``, ``--debug`` and ``--threads`` on a subcommand."""
+    g = p.add_argument_group("output and run options")
+    g.add_argument("--quiet", "-q", action="store_true", help="no progress bar and no messages (errors still print)")
+    g.add_argument("--json", action="store_true",
+                   help="print one JSON document on stdout instead of tables (implies no progress bar)")
+    g.add_argument("--debug", action="store_true", help="on an internal error, print the traceback")
+    g.add_argument("--threads", type=int, default=0, metavar="N",
+                   help="worker threads of the Rust kernels (default 0: one per core)")
+
+
+class Console:
+    """Console output of a command: human-readable text on stdout (silenced
+    by ``--quiet``), or one JSON document at the end (``--json``); progress
+    bars on stderr (tqdm) unless quiet, JSON, or stderr is not a terminal."""
+
+    def __init__(self, quiet: bool = False, json_mode: bool = False) -> None:
+        self.quiet = quiet
+        self.json = json_mode
+
+    def print(self, *parts: Any) -> None:
+        if not (self.quiet or self.json):
+            print(*parts, flush=True)
+
+    def emit_json(self, obj: Any) -> None:
+        if self.json:
+            print(json.dumps(jsonable(obj), indent=2, ensure_ascii=False), flush=True)
+
+    def progress(self, items: Iterable[T], total: Optional[int] = None, desc: str = "") -> Iterator[T]:
+        if self.quiet or self.json or not sys.stderr.isatty():
+            return iter(items)
+        try:
+            from tqdm import tqdm
+        except ImportError:  # tqdm is a dependency, but a bar is only a nicety
+            return iter(items)
+        return iter(tqdm(items, total=total, desc=desc, unit="frame", leave=False, file=sys.stderr, dynamic_ncols=True))
+
+
+def run_guarded(command: str, func: Callable[[argparse.Namespace, Console], int], args: argparse.Namespace) -> int:
+    """Runs a command with the exit-code convention: 0 done; 2 bad usage or
+    input (``UsageError``, ``travrs.sources.InputError``), a one-line
+    message; 1 anything else, a short message and where the traceback went
+    (``--debug`` prints it instead); 130 on Ctrl-C."""
+    from ..sources import InputError
+
+    console = Console(getattr(args, "quiet", False), getattr(args, "json", False))
+    threads = getattr(args, "threads", 0) or 0
+    try:
+        if threads < 0:
+            raise UsageError(f"--threads: expected an integer >= 0, got {threads}")
+        if threads:
+            from .. import set_num_threads
+
+            set_num_threads(threads)
+        return int(func(args, console))
+    except (UsageError, InputError) as e:
+        print(f"travrs {command}: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"travrs {command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as e:  # noqa: BLE001 - the top of the command: report, never a raw traceback
+        if getattr(args, "debug", False):
+            traceback.print_exc()
+            print(f"travrs {command}: internal error: {type(e).__name__}: {e}", file=sys.stderr)
+            return EXIT_INTERNAL
+        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+        path = Path(tempfile.gettempdir()) / f"travrs-{command}-{stamp}-{os.getpid()}.log"
+        try:
+            path.write_text(traceback.format_exc())
+            where = f"traceback in {path}"
+        except OSError:
+            where = "traceback not saved"
+        print(f"travrs {command}: internal error: {type(e).__name__}: {e} ({where}; --debug prints it)",
+              file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+def output_dir(path: Optional[str], default: str) -> Path:
+    """The output folder (not created yet): ``path`` or ``default``; an
+    existing file there is a usage error."""
+    p = Path(path if path else default)
+    if p.exists() and not p.is_dir():
+        raise UsageError(f"--out: {p} exists and is not a folder")
+    return p
+
+
+class AtomicVideoWriter:
+    """An OpenCV video written under a temporary name in its folder and
+    renamed when closed without error (so an interrupted run leaves no
+    half-written video). MP4 (``mp4v``) for ``.mp4``, Motion-JPEG for ``.avi``."""
+
+    def __init__(self, path: Path, fps: float, size: Tuple[int, int]) -> None:
+        import cv2
+
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=".part" + self.path.suffix, dir=str(self.path.parent))
+        os.close(fd)
+        self.tmp = Path(tmp)
+        fourcc = cv2.VideoWriter_fourcc(*("mp4v" if self.path.suffix.lower() == ".mp4" else "MJPG"))
+        self.size = (int(size[0]), int(size[1]))
+        self._w = cv2.VideoWriter(str(self.tmp), fourcc, float(fps), self.size)
+        if not self._w.isOpened():
+            self.tmp.unlink(missing_ok=True)
+            raise RuntimeError(f"{self.path}: OpenCV cannot write this video format")
+        self.frames = 0
+
+    def write(self, rgb: np.ndarray) -> None:
+        import cv2
+
+        img = rgb
+        if (img.shape[1], img.shape[0]) != self.size:
+            img = cv2.resize(img, self.size, interpolation=cv2.INTER_AREA)
+        self._w.write(np.ascontiguousarray(img[:, :, ::-1]))
+        self.frames += 1
+
+    def close(self, ok: bool = True) -> None:
+        self._w.release()
+        if ok:
+            os.replace(self.tmp, self.path)
+        else:
+            self.tmp.unlink(missing_ok=True)
+
+    def __enter__(self) -> "AtomicVideoWriter":
+        return self
+
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
+        self.close(exc_type is None)

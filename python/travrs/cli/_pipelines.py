@@ -1,0 +1,131 @@
+"""The two pipelines as the commands run them: building the segmenters from
+command-line options, and TARTS's online adaptation with what the pictures
+need (the chosen past view and the footprint in it)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Tuple
+
+import numpy as np
+
+from ._common import UsageError
+
+#: Side of the patches of the backbones (HandcraftedBackbone, DINOv3 ViT-S/16).
+PATCH = 16
+
+
+def make_backbone(model: Optional[str], patch_size: int = PATCH) -> Any:
+    """``OnnxBackbone(model)`` or, with no model, the weights-free
+    ``HandcraftedBackbone``; a missing or broken model is a usage error."""
+    from .. import HandcraftedBackbone, OnnxBackbone
+
+    if model is None:
+        return HandcraftedBackbone(patch_size)
+    try:
+        return OnnxBackbone(model, patch_size=patch_size)
+    except FileNotFoundError:
+        raise UsageError(f"--model: {model}: no such file") from None
+    except ImportError as e:
+        raise UsageError(f"--model: {e}") from None
+    except ValueError as e:
+        raise UsageError(f"--model: {e}") from None
+
+
+def reference_from_window(image: np.ndarray) -> Tuple[np.ndarray, Tuple[int, int, int, int]]:
+    """The default TARTS reference: the crop of the frame under the generative
+    model's safe window (``paper_safe_window``: W/3 × H/8 at the bottom
+    centre), grown to at least one patch on each side. Returns the crop and
+    its box ``(x, y, w, h)``."""
+    from .. import paper_safe_window
+
+    H, W = image.shape[:2]
+    x, y, w, h = paper_safe_window(H, W)
+    w, h = max(w, min(PATCH, W)), max(h, min(PATCH, H))
+    x, y = min(x, W - w), min(y, H - h)
+    return np.ascontiguousarray(image[y:y + h, x:x + w]), (x, y, w, h)
+
+
+def make_tarts(backbone: Any, reference: np.ndarray, n_segments: int, compactness: float, threshold: str) -> Any:
+    from .. import PrototypeSegmenter
+
+    try:
+        return PrototypeSegmenter(backbone, reference, n_segments=n_segments, compactness=compactness, threshold=threshold)
+    except (TypeError, ValueError) as e:
+        raise UsageError(f"--reference: {e}") from None
+
+
+@dataclass
+class AdaptationEvent:
+    """An update of the prototype that was applied at this frame, with the
+    chosen past view's image and the footprint's mask in it."""
+
+    update: Any  # travrs.AdapterUpdate
+    past_image: Optional[np.ndarray]
+    footprint: Optional[np.ndarray]
+
+
+class Adaptation:
+    """``travrs.OnlineAdapter`` plus the little bookkeeping the pictures need:
+    the images of the views in the trajectory memory (to draw the chosen past
+    view) and the poses of the path (to project the footprint into it)."""
+
+    def __init__(self, segmenter: Any, T_base_camera: np.ndarray, width: float, length: float,
+                 camera: Any = None, keep_images: bool = True, **kw: Any) -> None:
+        from .. import OnlineAdapter
+
+        self.adapter = OnlineAdapter(segmenter, T_base_camera, width, length, camera=camera, **kw)
+        self.keep_images = keep_images
+        self._images: Dict[int, np.ndarray] = {}
+        self._poses: List[np.ndarray] = []
+
+    def step(self, image: np.ndarray, pose: np.ndarray, camera: Any = None, stamp: Optional[float] = None
+             ) -> Tuple[Any, Optional[AdaptationEvent]]:
+        from .. import _core
+
+        ad = self.adapter
+        n_before = len(ad.updates)
+        next_node = ad.memory.next_index
+        result = ad.step(image, pose, camera=camera, stamp=stamp)
+        self._poses.append(np.asarray(pose, np.float64))
+        event = None
+        new = ad.updates[n_before:]
+        applied = [u for u in new if u.applied]
+        if applied:
+            u = applied[-1]
+            past, fp = None, None
+            node = next((n for n in ad.memory if n.index == u.node), None)
+            if node is not None:
+                path = np.stack(self._poses[len(self._poses) - u.path_poses:])
+                fp, _ = _core.project_footprint(node.camera, node.T_world_camera, path, ad.width, ad.length,
+                                                sample_spacing=ad.sample_spacing)
+                past = self._images.get(u.node)
+            event = AdaptationEvent(u, past, fp)
+        if self.keep_images and ad.memory.next_index > next_node:  # this frame became a node
+            self._images[next_node] = image
+            alive = {n.index for n in ad.memory}
+            for k in [k for k in self._images if k not in alive]:
+                del self._images[k]
+        return result, event
+
+
+def check_reference(path: Optional[str]) -> Optional[np.ndarray]:
+    """Reads ``--reference`` (any size of at least one patch: TARTS averages
+    its patch features, so it is used as it is, never resized)."""
+    if path is None:
+        return None
+    from ..io import read_image
+
+    p = Path(path)
+    try:
+        img = read_image(p)
+    except FileNotFoundError:
+        raise UsageError(f"--reference: {p}: no such file") from None
+    except ValueError as e:
+        raise UsageError(f"--reference: {e}") from None
+    if img.shape[0] < PATCH or img.shape[1] < PATCH:
+        raise UsageError(
+            f"--reference: {p} is {img.shape[1]}×{img.shape[0]}, smaller than one {PATCH}×{PATCH} patch"
+        )
+    return img

@@ -1,0 +1,80 @@
+"""Result tables and files: Markdown tables for the terminal and the docs,
+and JSON / CSV files written atomically (``travrs.io``)."""
+
+from __future__ import annotations
+
+import csv
+import io as _io
+import json
+import math
+from pathlib import Path
+from typing import Any, Dict, List, Mapping, Sequence, Union
+
+from .io import write_text_atomic
+
+__all__ = ["format_table", "write_json", "write_csv", "jsonable"]
+
+
+def _cell(v: Any) -> str:
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            return "–"
+        return f"{v:.3g}" if abs(v) < 1000 else f"{v:.0f}"
+    return str(v)
+
+
+def format_table(headers: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    """A GitHub-flavoured Markdown table, columns padded to line up
+    (floats with 3 significant digits, non-finite as "–")."""
+    cells = [[_cell(c) for c in r] for r in rows]
+    widths = [max([len(h)] + [len(r[i]) for r in cells]) for i, h in enumerate(headers)]
+    lines = ["| " + " | ".join(h.ljust(w) for h, w in zip(headers, widths)) + " |",
+             "|" + "|".join("-" * (w + 2) for w in widths) + "|"]
+    lines += ["| " + " | ".join(c.ljust(w) for c, w in zip(r, widths)) + " |" for r in cells]
+    return "\n".join(lines)
+
+
+def jsonable(obj: Any) -> Any:
+    """``obj`` with NumPy scalars and arrays, tuples and paths turned into
+    JSON types; NaN and infinities become None (JSON has neither)."""
+    try:
+        import numpy as np
+    except ImportError:  # pragma: no cover
+        np = None
+    if isinstance(obj, Mapping):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, Path):
+        return str(obj)
+    if np is not None:
+        if isinstance(obj, np.ndarray):
+            return jsonable(obj.tolist())
+        if isinstance(obj, np.generic):
+            obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def write_json(path: Union[str, Path], obj: Any) -> Path:
+    """Writes ``jsonable(obj)`` as indented JSON, atomically."""
+    return write_text_atomic(path, json.dumps(jsonable(obj), indent=2, ensure_ascii=False) + "\n")
+
+
+def write_csv(path: Union[str, Path], headers: Sequence[str], rows: Sequence[Sequence[Any]]) -> Path:
+    """Writes a CSV file (comma-separated, a header line), atomically."""
+    buf = _io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(list(headers))
+    for r in rows:
+        w.writerow([("" if (isinstance(c, float) and not math.isfinite(c)) else c) for c in r])
+    return write_text_atomic(path, buf.getvalue())
+
+
+def records_table(records: List[Dict[str, Any]], keys: Sequence[str]) -> List[List[Any]]:
+    """Rows of ``records`` restricted to ``keys`` (missing values as "")."""
+    return [[r.get(k, "") for k in keys] for r in records]
+
+
+__all__ += ["records_table"]

@@ -1,0 +1,318 @@
+"""Frame sources for the command line: image files, folders, videos, ROS bags.
+
+:func:`open_source` turns what a user names on the command line into a
+:class:`Source`, an iterable of :class:`SourceFrame` (RGB uint8 images with,
+for bags, the pose, camera and time stamp that the online adaptation needs).
+
+Everything about the input is checked when the source is opened, before any
+output is written: missing files, files that are not images (each image is
+opened and verified), an empty folder, a video OpenCV cannot open or read a
+frame from, a bag topic that does not exist. Problems are raised as
+:class:`InputError` (a ``ValueError``) whose message names the file or the
+option; problems found later while reading (a corrupt video frame) are
+raised as ``InputError`` too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator, List, Optional, Sequence, Union
+
+import numpy as np
+
+from .io import IMAGE_SUFFIXES, read_image
+
+__all__ = ["InputError", "SourceFrame", "Source", "open_source", "VIDEO_SUFFIXES", "BAG_SUFFIXES"]
+
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv")
+BAG_SUFFIXES = (".bag", ".mcap", ".db3")
+
+PathLike = Union[str, Path]
+
+
+class InputError(ValueError):
+    """Bad input: a file, folder, video, bag or topic that cannot be used.
+    The message names it."""
+
+
+@dataclass
+class SourceFrame:
+    """One input frame.
+
+    Attributes:
+        index: position in the source (0-based).
+        name: a file-name stem for the outputs: the image file's stem, or
+            ``frame_000123`` for videos and bags.
+        image: ``H×W×3`` uint8 RGB.
+        stamp: seconds (video: index / fps; bag: the header stamp), or None.
+        pose: ``(x, y, yaw)`` of the robot base (bags with odometry), or None.
+        camera: the :class:`travrs.Camera` (bags), or None.
+    """
+
+    index: int
+    name: str
+    image: np.ndarray
+    stamp: Optional[float] = None
+    pose: Optional[np.ndarray] = None
+    camera: Any = None
+
+
+class Source:
+    """An opened input. ``kind`` is ``"images"``, ``"video"`` or ``"rosbag"``;
+    ``count`` the number of frames when known (None otherwise); ``fps`` the
+    video's frame rate (or None); ``T_base_camera`` the bag's extrinsic (or
+    None); ``skipped`` the bag frames that had no pose."""
+
+    def __init__(self, kind: str, description: str, count: Optional[int], frames: Any, fps: Optional[float] = None,
+                 T_base_camera: Optional[np.ndarray] = None, bag: Any = None) -> None:
+        self.kind = kind
+        self.description = description
+        self.count = count
+        self.fps = fps
+        self.T_base_camera = T_base_camera
+        self._frames = frames
+        self._bag = bag
+
+    @property
+    def has_poses(self) -> bool:
+        """Whether the frames carry poses and cameras (a bag with odometry)."""
+        return self.T_base_camera is not None
+
+    @property
+    def skipped(self) -> list:
+        return list(getattr(self._bag, "skipped", []))
+
+    def __iter__(self) -> Iterator[SourceFrame]:
+        return iter(self._frames())
+
+    def __repr__(self) -> str:
+        return f"Source({self.kind}: {self.description})"
+
+
+def _is_ros2_dir(p: Path) -> bool:
+    return p.is_dir() and (p / "metadata.yaml").is_file()
+
+
+def _verify_image(p: Path) -> None:
+    """Opens the file and checks that it is a decodable image (PIL's verify,
+    which reads the whole file without decoding pixels; OpenCV otherwise)."""
+    if not p.is_file():
+        raise InputError(f"{p}: no such file")
+    try:
+        from PIL import Image
+
+        with Image.open(p) as im:
+            im.verify()
+        return
+    except ImportError:  # pragma: no cover - PIL comes with matplotlib
+        pass
+    except Exception as e:
+        # PIL does not read every format OpenCV does; fall back to a full decode.
+        try:
+            read_image(p)
+            return
+        except (OSError, ValueError):
+            raise InputError(f"{p}: not a readable image ({type(e).__name__}: {e})") from None
+    try:
+        read_image(p)
+    except (OSError, ValueError) as e:
+        raise InputError(f"{p}: {e}") from None
+
+
+def _images(paths: List[Path]) -> Source:
+    for p in paths:
+        _verify_image(p)
+
+    # Names must be unique for the outputs: a.png and a.jpg (or two folders' a.png) get the parent prefixed.
+    stems = [p.stem for p in paths]
+    names = []
+    for p in paths:
+        n = p.stem
+        if stems.count(n) > 1:
+            n = f"{p.parent.name}_{p.stem}{p.suffix.replace('.', '_')}"
+        names.append(n)
+    if len(set(names)) != len(names):
+        names = [f"{i:06d}_{n}" for i, n in enumerate(names)]
+
+    def frames() -> Iterator[SourceFrame]:
+        for i, (p, n) in enumerate(zip(paths, names)):
+            try:
+                img = read_image(p)
+            except (OSError, ValueError) as e:
+                raise InputError(f"{p}: {e}") from None
+            yield SourceFrame(i, n, img)
+
+    desc = f"{len(paths)} image{'s' if len(paths) != 1 else ''}"
+    return Source("images", desc, len(paths), frames)
+
+
+def _video(p: Path, max_frames: Optional[int]) -> Source:
+    import cv2
+
+    if not p.is_file():
+        raise InputError(f"{p}: no such file")
+    cap = cv2.VideoCapture(str(p))
+    ok = cap.isOpened()
+    first = cap.read()[1] if ok else None
+    fps = float(cap.get(cv2.CAP_PROP_FPS)) if ok else 0.0
+    n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) if ok else 0
+    cap.release()
+    if not ok or first is None:
+        raise InputError(f"{p}: OpenCV cannot open this video or read a frame from it")
+    fps = fps if fps > 0 and np.isfinite(fps) else 30.0
+    count = n if n > 0 else None
+    if max_frames is not None and count is not None:
+        count = min(count, max_frames)
+
+    def frames() -> Iterator[SourceFrame]:
+        cap = cv2.VideoCapture(str(p))
+        try:
+            i = 0
+            while max_frames is None or i < max_frames:
+                ok, f = cap.read()
+                if not ok:
+                    break
+                yield SourceFrame(i, f"frame_{i:06d}", np.ascontiguousarray(cv2.cvtColor(f, cv2.COLOR_BGR2RGB)), i / fps)
+                i += 1
+        finally:
+            cap.release()
+
+    return Source("video", f"video {p.name} ({fps:g} fps)", count, frames, fps=fps)
+
+
+def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_info_topic: Optional[str],
+         base_frame: Optional[str], max_frames: Optional[int]) -> Source:
+    from . import rosbag
+
+    if not p.exists():
+        raise InputError(f"{p}: no such file or bag directory")
+    try:
+        topics = rosbag.list_topics(p)
+    except ImportError as e:
+        raise InputError(str(e)) from None
+    except Exception as e:  # rosbags raises its own error types for unreadable bags
+        raise InputError(f"{p}: not a ROS bag that rosbags can read ({type(e).__name__}: {e})") from None
+    if image_topic is None:
+        images = [t for t, (m, _) in topics.items() if m in rosbag.IMAGE_TYPES]
+        if len(images) != 1:
+            raise InputError(
+                f"--image-topic: {p} has {len(images)} image topics ({', '.join(sorted(images)) or 'none'}); name one"
+            )
+        image_topic = images[0]
+    if odom_topic is None:
+        if image_topic not in topics:
+            raise InputError(f"--image-topic: topic {image_topic!r} is not in {p}; topics: {', '.join(sorted(topics))}")
+        if topics[image_topic][0] not in rosbag.IMAGE_TYPES:
+            raise InputError(f"--image-topic: topic {image_topic!r} carries {topics[image_topic][0]}, not images")
+        count = topics[image_topic][1]
+        topic = image_topic
+
+        def plain() -> Iterator[SourceFrame]:
+            from rosbags.highlevel import AnyReader
+
+            with AnyReader([p], default_typestore=rosbag._default_typestore()) as reader:
+                conns = [c for c in reader.connections if c.topic == topic]
+                for i, (conn, t_log, raw) in enumerate(reader.messages(connections=conns)):
+                    if max_frames is not None and i >= max_frames:
+                        break
+                    msg = reader.deserialize(raw, conn.msgtype)
+                    try:
+                        img = rosbag.decode_image(msg)
+                    except ValueError as e:
+                        raise InputError(f"{p} {topic} message {i}: {e}") from None
+                    yield SourceFrame(i, f"frame_{i:06d}", img, (rosbag._stamp_ns(msg) or t_log) * 1e-9)
+
+        n = count if max_frames is None else min(count, max_frames)
+        return Source("rosbag", f"bag {p.name}, {topic} (no odometry)", n, plain)
+    try:
+        bag = rosbag.BagSequence(p, image_topic, odom_topic, camera_info_topic, base_frame=base_frame)
+    except ValueError as e:
+        msg = str(e)
+        for arg, opt in (("image_topic", "--image-topic"), ("odometry_topic", "--odom-topic"),
+                         ("camera_info_topic", "--camera-info-topic"), ("camera:", "--camera-info-topic:")):
+            msg = msg.replace(arg, opt, 1) if msg.startswith(arg) else msg
+        raise InputError(msg) from None
+
+    def posed() -> Iterator[SourceFrame]:
+        try:
+            for i, f in enumerate(bag):
+                if max_frames is not None and i >= max_frames:
+                    break
+                yield SourceFrame(i, f"frame_{f.index:06d}", f.image, f.stamp, f.pose, f.camera)
+        except ValueError as e:
+            raise InputError(f"{p}: {e}") from None
+
+    n = topics[image_topic][1]
+    return Source("rosbag", f"bag {p.name}, {image_topic} with {odom_topic}", n if max_frames is None else min(n, max_frames),
+                  posed, T_base_camera=bag.T_base_camera, bag=bag)
+
+
+def open_source(
+    inputs: Sequence[PathLike],
+    *,
+    image_topic: Optional[str] = None,
+    odom_topic: Optional[str] = None,
+    camera_info_topic: Optional[str] = None,
+    base_frame: Optional[str] = None,
+    max_frames: Optional[int] = None,
+) -> Source:
+    """Opens the frames named on a command line.
+
+    ``inputs`` is one or more image files, one folder of images (its image
+    files, sorted by name; sub-folders are not searched), one video file
+    (``VIDEO_SUFFIXES``, read by OpenCV) or one ROS bag (a ROS 1 ``.bag``
+    file or a ROS 2 bag directory or ``.mcap`` / ``.db3`` file, read by
+    :mod:`travrs.rosbag`). For a bag, ``image_topic`` may be omitted when the
+    bag has a single image topic; with ``odom_topic`` the frames carry
+    poses and cameras (``camera_info_topic``; the extrinsic comes from
+    ``/tf_static``).
+
+    Raises:
+        InputError: anything about the input that makes it unusable; the
+            message names the file, folder, video, bag or option.
+    """
+    paths = [Path(p) for p in inputs]
+    if not paths:
+        raise InputError("INPUT: expected at least one image, folder, video or bag")
+    if max_frames is not None and max_frames < 1:
+        raise InputError(f"--max-frames: expected an integer >= 1, got {max_frames}")
+    first = paths[0]
+    kinds = []
+    for p in paths:
+        s = p.suffix.lower()
+        if _is_ros2_dir(p) or (s in BAG_SUFFIXES):
+            kinds.append("rosbag")
+        elif p.is_dir():
+            kinds.append("folder")
+        elif s in VIDEO_SUFFIXES:
+            kinds.append("video")
+        else:
+            kinds.append("image")
+    if len(paths) > 1 and any(k != "image" for k in kinds):
+        bad = next(p for p, k in zip(paths, kinds) if k != "image")
+        raise InputError(f"{bad}: a folder, video or bag must be the only INPUT (got {len(paths)} inputs)")
+    bag_opts = [o for o, v in (("--image-topic", image_topic), ("--odom-topic", odom_topic),
+                               ("--camera-info-topic", camera_info_topic), ("--base-frame", base_frame)) if v is not None]
+    if kinds[0] != "rosbag" and bag_opts:
+        raise InputError(f"{bag_opts[0]}: applies to a ROS bag INPUT only, got {first}")
+    if kinds[0] == "rosbag":
+        return _bag(first, image_topic, odom_topic, camera_info_topic, base_frame, max_frames)
+    if kinds[0] == "video":
+        return _video(first, max_frames)
+    if kinds[0] == "folder":
+        files = sorted(q for q in first.iterdir() if q.is_file() and q.suffix.lower() in IMAGE_SUFFIXES)
+        if not files:
+            raise InputError(f"{first}: folder holds no image file ({', '.join(IMAGE_SUFFIXES)})")
+        src = _images(files[:max_frames] if max_frames else files)
+        src.description = f"{src.description} from {first}"
+        return src
+    for p in paths:
+        if not p.exists():
+            raise InputError(f"{p}: no such file")
+        if p.suffix.lower() not in IMAGE_SUFFIXES:
+            raise InputError(
+                f"{p}: not an image, video or bag (image suffixes: {', '.join(IMAGE_SUFFIXES)}; "
+                f"videos: {', '.join(VIDEO_SUFFIXES)}; bags: .bag, .mcap, .db3 or a ROS 2 bag folder)"
+            )
+    return _images(paths[:max_frames] if max_frames else paths)
