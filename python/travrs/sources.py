@@ -29,6 +29,8 @@ VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpe
 BAG_SUFFIXES = (".bag", ".mcap", ".db3")
 
 PathLike = Union[str, Path]
+#: Label files of a labelled folder (``travrs.datasets``): ``NAME_gt.png`` / ``NAME_labels.png`` beside ``NAME.ext``.
+LABEL_SUFFIXES = ("_gt", "_labels")
 
 
 class InputError(ValueError):
@@ -260,7 +262,8 @@ def open_source(
     """Opens the frames named on a command line.
 
     ``inputs`` is one or more image files, one folder of images (its image
-    files, sorted by name; sub-folders are not searched), one video file
+    files, sorted by name, without the label files ``NAME_gt.png`` /
+    ``NAME_labels.png`` of a labelled folder; sub-folders are not searched), one video file
     (``VIDEO_SUFFIXES``, read by OpenCV) or one ROS bag (a ROS 1 ``.bag``
     file or a ROS 2 bag directory or ``.mcap`` / ``.db3`` file, read by
     :mod:`travrs.rosbag`). For a bag, ``image_topic`` may be omitted when the
@@ -302,10 +305,14 @@ def open_source(
         return _video(first, max_frames)
     if kinds[0] == "folder":
         files = sorted(q for q in first.iterdir() if q.is_file() and q.suffix.lower() in IMAGE_SUFFIXES)
+        # A labelled folder (travrs.datasets) keeps NAME_gt.png / NAME_labels.png beside NAME.ext: labels are not frames.
+        stems = {q.stem for q in files}
+        labels = [q for q in files if any(q.stem.endswith(s) and q.stem[: -len(s)] in stems for s in LABEL_SUFFIXES)]
+        files = [q for q in files if q not in labels]
         if not files:
             raise InputError(f"{first}: folder holds no image file ({', '.join(IMAGE_SUFFIXES)})")
         src = _images(files[:max_frames] if max_frames else files)
-        src.description = f"{src.description} from {first}"
+        src.description = f"{src.description} from {first}" + (f" ({len(labels)} label files left out)" if labels else "")
         return src
     for p in paths:
         if not p.exists():

@@ -64,6 +64,8 @@ class AdaptationEvent:
     update: Any  # travrs.AdapterUpdate
     past_image: Optional[np.ndarray]
     footprint: Optional[np.ndarray]
+    width: float = 0.5  # the robot's, metres
+    length: float = 0.0
 
 
 class Adaptation:
@@ -101,7 +103,7 @@ class Adaptation:
                 fp, _ = _core.project_footprint(node.camera, node.T_world_camera, path, ad.width, ad.length,
                                                 sample_spacing=ad.sample_spacing)
                 past = self._images.get(u.node)
-            event = AdaptationEvent(u, past, fp)
+            event = AdaptationEvent(u, past, fp, ad.width, ad.length)
         if self.keep_images and ad.memory.next_index > next_node:  # this frame became a node
             self._images[next_node] = image
             alive = {n.index for n in ad.memory}

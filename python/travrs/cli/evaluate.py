@@ -1,4 +1,203 @@
+"""``travrs eval``: predicted masks against ground-truth labels, per image
+and overall, and optionally the ROC of the score maps."""
+
 from __future__ import annotations
 
-def add_parser(sub):
-    pass
+import argparse
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Tuple
+
+import numpy as np
+
+from ._common import Console, UsageError, add_common_options, output_dir
+
+
+def add_parser(sub: Any) -> None:
+    from ..datasets import PROTOCOLS
+
+    p = sub.add_parser(
+        "eval",
+        help="score predicted masks against ground truth (P, R, F, IoU, accuracy; ROC)",
+        description="Pairs each predicted mask PRED/NAME.png (or NAME_mask.png; non-zero = traversable) with the "
+        "label file GT/NAME_gt.png or GT/NAME_labels.png (or GT/NAME.png), turns the labels into ground truth "
+        "with --protocol, and reports precision, recall, F-score, IoU and accuracy per image and overall (mean, "
+        "standard deviation and pooled pixels). PRED may be a `travrs segment` output folder (its masks/ and "
+        "scores/ are used). --roc sweeps the decision threshold over the score maps scores/NAME.npy (the log "
+        "posterior ratio or the similarity that `segment` writes) and plots the ROC curve.",
+    )
+    p.add_argument("--pred", required=True, metavar="DIR", help="predicted masks (or a `travrs segment` output folder)")
+    p.add_argument("--gt", required=True, metavar="DIR", help="ground-truth label images")
+    p.add_argument("--protocol", default="binary", help=f"how labels become ground truth: {', '.join(PROTOCOLS)} "
+                   "(default binary: non-zero traversable)")
+    p.add_argument("--ignore", default="", metavar="VALUES", help="label values to leave out, comma-separated (e.g. 0,2)")
+    p.add_argument("--roc", action="store_true", help="also sweep the threshold on the score maps and plot the ROC")
+    p.add_argument("--scores", default=None, metavar="DIR", help="score maps for --roc (default PRED/scores or PRED/../scores)")
+    p.add_argument("--out", default=None, metavar="DIR", help="where to write eval.json, eval.csv, roc.png "
+                   "(default: PRED's folder; the segment output folder when PRED is one)")
+    p.add_argument("--name", default=None, help="method name in tables and plots (default: from run.json or 'pred')")
+    add_common_options(p)
+    p.set_defaults(func=run, command="eval")
+
+
+def _find(folder: Path, stem: str, suffixes: Tuple[str, ...], exts: Tuple[str, ...]) -> Optional[Path]:
+    for s in suffixes:
+        for e in exts:
+            q = folder / f"{stem}{s}{e}"
+            if q.is_file():
+                return q
+    return None
+
+
+def _pairs(pred: Path, gt: Path, label_suffixes: Tuple[str, ...]) -> List[Tuple[str, Path, Path]]:
+    """(name, predicted mask, label file) for every label file of ``gt``
+    that has a predicted mask."""
+    from ..io import IMAGE_SUFFIXES
+
+    labels: Dict[str, Path] = {}
+    plain: Dict[str, Path] = {}
+    for q in sorted(gt.iterdir()):
+        if not q.is_file() or q.suffix.lower() != ".png":
+            continue
+        for s in label_suffixes:
+            if q.stem.endswith(s):
+                labels.setdefault(q.stem[: -len(s)], q)
+                break
+        else:
+            plain[q.stem] = q
+    if not labels:  # a folder of plain label images NAME.png
+        labels = plain
+    out = []
+    for name, lab in sorted(labels.items()):
+        m = _find(pred, name, ("", "_mask"), (".png",) + tuple(e for e in IMAGE_SUFFIXES if e != ".png"))
+        if m is not None:
+            out.append((name, m, lab))
+    return out
+
+
+def run(args: argparse.Namespace, console: Console) -> int:
+    from .. import metrics
+    from ..datasets import get_protocol, ground_truth
+    from ..io import read_label_image
+    from ..report import format_table, write_csv, write_json
+
+    pred = Path(args.pred)
+    gt = Path(args.gt)
+    for opt, d in (("--pred", pred), ("--gt", gt)):
+        if not d.is_dir():
+            raise UsageError(f"{opt}: {d}: {'no such folder' if not d.exists() else 'not a folder'}")
+    try:
+        ignore = [int(v) for v in args.ignore.split(",") if v.strip()]
+    except ValueError:
+        raise UsageError(f"--ignore: expected comma-separated integers such as 0,2, got {args.ignore!r}") from None
+    try:
+        protocol = get_protocol(args.protocol, ignore)
+    except ValueError as e:
+        raise UsageError(f"--protocol: {e}") from None
+    run_dir = None
+    if (pred / "masks").is_dir():
+        run_dir, pred = pred, pred / "masks"
+    name = args.name
+    if name is None and run_dir is not None and (run_dir / "run.json").is_file():
+        import json
+
+        try:
+            name = json.loads((run_dir / "run.json").read_text()).get("method")
+        except (OSError, ValueError):
+            name = None
+    name = name or "pred"
+    pairs = _pairs(pred, gt, protocol.label_suffixes)
+    if not pairs:
+        raise UsageError(f"--pred/--gt: no predicted mask in {pred} matches a label file in {gt} "
+                         f"(expected NAME.png or NAME_mask.png beside NAME{'/NAME'.join(protocol.label_suffixes)}.png)")
+    score_dir: Optional[Path] = None
+    if args.roc:
+        cands = [Path(args.scores)] if args.scores else [pred / "scores", pred.parent / "scores", pred]
+        for c in cands:
+            if c.is_dir() and all((c / f"{n}.npy").is_file() for n, _, _ in pairs):
+                score_dir = c
+                break
+        if score_dir is None:
+            where = ", ".join(str(c) for c in cands)
+            raise UsageError(f"--roc: score maps NAME.npy for all {len(pairs)} images not found in {where}")
+    out = output_dir(args.out, str(run_dir if run_dir is not None else pred))
+
+    per: List[Any] = []
+    rows = []
+    roc_s, roc_p, roc_v = [], [], []
+    for n, mpath, lpath in console.progress(pairs, total=len(pairs), desc="eval"):
+        try:
+            mask = read_label_image(mpath) > 0
+            lab = read_label_image(lpath)
+        except (OSError, ValueError) as e:
+            raise UsageError(str(e)) from None
+        if mask.shape != lab.shape[:2]:
+            raise UsageError(f"{mpath}: size {mask.shape[1]}×{mask.shape[0]} differs from its labels' "
+                             f"{lab.shape[1]}×{lab.shape[0]} ({lpath})")
+        pos, valid = ground_truth(lab, protocol)
+        s = metrics.binary_scores(mask, pos, valid)
+        per.append(s)
+        rows.append([n] + [getattr(s, k) for k in metrics.MEASURES] + [s.tp, s.fp, s.fn, s.tn])
+        if score_dir is not None:
+            try:
+                sc = np.load(score_dir / f"{n}.npy", allow_pickle=False)
+            except (OSError, ValueError) as e:
+                raise UsageError(f"{score_dir / (n + '.npy')}: not a NumPy score map ({e})") from None
+            if sc.shape != mask.shape or not np.issubdtype(sc.dtype, np.floating):
+                raise UsageError(f"{score_dir / (n + '.npy')}: expected a float map of shape {mask.shape}, "
+                                 f"got {sc.dtype} {sc.shape}")
+            roc_s.append(sc)
+            roc_p.append(pos)
+            roc_v.append(valid)
+    summ = metrics.summarize(per)
+    result: Dict[str, Any] = {
+        "command": "eval",
+        "name": name,
+        "protocol": protocol.name,
+        "ignore": list(protocol.ignore),
+        "images": len(per),
+        "summary": summ,
+        "per_image": [dict(zip(["name"] + list(metrics.MEASURES) + ["tp", "fp", "fn", "tn"], r)) for r in rows],
+    }
+    headers = ["measure", "mean %", "sd %", "pooled %"]
+    table = format_table(headers, [[k, 100 * summ[k]["mean"], 100 * summ[k]["std"], 100 * summ[k]["pooled"]]
+                                   for k in metrics.MEASURES])
+    files = []
+    out.mkdir(parents=True, exist_ok=True)
+    files.append(write_csv(out / "eval.csv", ["name"] + list(metrics.MEASURES) + ["tp", "fp", "fn", "tn"],
+                           rows + [["mean"] + [summ[k]["mean"] for k in metrics.MEASURES] + ["", "", "", ""],
+                                   ["std"] + [summ[k]["std"] for k in metrics.MEASURES] + ["", "", "", ""],
+                                   ["pooled"] + [summ[k]["pooled"] for k in metrics.MEASURES] + ["", "", "", ""]]))
+    if score_dir is not None:
+        from .. import plots
+
+        try:
+            curve = metrics.roc_curve(roc_s, roc_p, roc_v)
+        except ValueError as e:
+            raise UsageError(f"--roc: {e}") from None
+        pooled = per[0]
+        for s in per[1:]:
+            pooled = pooled + s
+        op = (pooled.fp / max(1, pooled.fp + pooled.tn), pooled.tp / max(1, pooled.tp + pooled.fn))
+        files.append(plots.save_figure(plots.roc_figure({name: curve}, {name: op},
+                                                        f"ROC, {len(per)} images ({protocol.name}); dot: the masks"),
+                                       out / "roc.png"))
+        step = max(1, len(curve.thresholds) // 2000)  # at most ~2000 points in the file
+        idx = np.r_[np.arange(0, len(curve.fpr), step), len(curve.fpr) - 1]
+        files.append(write_csv(out / "roc.csv", ["threshold", "fpr", "tpr"],
+                               [[("" if i == 0 else float(curve.thresholds[i - 1])), float(curve.fpr[i]), float(curve.tpr[i])]
+                                for i in np.unique(idx)]))
+        result["roc"] = {"auc": curve.auc, "positives": curve.positives, "negatives": curve.negatives,
+                         "operating_point": {"fpr": op[0], "tpr": op[1]}, "scores": str(score_dir)}
+    files.append(out / "eval.json")
+    result["files"] = [str(f) for f in files]
+    write_json(out / "eval.json", result)
+    console.print(f"travrs eval: {name}, {len(per)} images, protocol {protocol.name}"
+                  + (f", ignoring {list(protocol.ignore)}" if protocol.ignore else ""))
+    console.print()
+    console.print(table)
+    if "roc" in result:
+        console.print(f"\nROC AUC {result['roc']['auc']:.4f} over {curve.positives + curve.negatives} pixels "
+                      f"(the masks' operating point: FPR {op[0]:.3f}, TPR {op[1]:.3f})")
+    console.print(f"\nWrote {', '.join(str(f) for f in files)}")
+    console.emit_json(result)
+    return 0

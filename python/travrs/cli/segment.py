@@ -1,4 +1,254 @@
+"""``travrs segment``: masks, score maps, overlays and a timing log for
+images, a folder, a video or a ROS bag."""
+
 from __future__ import annotations
 
-def add_parser(sub):
-    pass
+import argparse
+import io as _io
+import time
+from pathlib import Path
+from typing import Any, Dict, List, Optional
+
+import numpy as np
+
+from ._common import AtomicVideoWriter, Console, UsageError, add_common_options, output_dir
+from ._pipelines import Adaptation, check_reference, make_backbone, make_tarts, reference_from_window
+
+GEN_STAGES = ("superpixels", "descriptors", "cues", "em", "paint", "post_filter")
+TARTS_STAGES = ("slic", "alignment", "similarity", "threshold", "paint")
+
+
+def add_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "segment",
+        help="segment images, a folder, a video or a ROS bag",
+        description="Segments every frame of INPUT (image files, a folder of images, a video file, or a ROS 1/2 "
+        "bag) and writes, in --out: masks/NAME.png (255 = traversable), scores/NAME.npy (float32: the log "
+        "posterior ratio for the generative model, the normalised similarity for TARTS; what `travrs eval "
+        "--roc` sweeps), maps/NAME.png (the posterior or similarity in colour), overlays/NAME.png for images or "
+        "overlay.mp4 for a video or bag, timings.csv (one line per frame) and run.json.",
+    )
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="image files, one folder, one video or one bag")
+    p.add_argument("--method", required=True, choices=("generative", "tarts"), help="which method")
+    p.add_argument("--out", default=None, metavar="DIR", help="output folder (default ./travrs-out)")
+    g = p.add_argument_group("generative model")
+    g.add_argument("--temporal", action="store_true", help="video mode (§3.2): carry the fit from frame to frame")
+    g.add_argument("--superpixels", choices=("felzenszwalb", "slic"), default="felzenszwalb",
+                   help="superpixels (default felzenszwalb, the paper's)")
+    t = p.add_argument_group("TARTS")
+    t.add_argument("--reference", default=None, metavar="IMG",
+                   help="reference image of the traversable terrain, any size of at least 16×16 (used as it is: "
+                   "its patch features are averaged). Default: the crop under the safe window of the first frame")
+    t.add_argument("--model", default=None, metavar="ONNX", help="DINO ViT in ONNX (default: HandcraftedBackbone)")
+    t.add_argument("--n-segments", type=int, default=400, help="SLIC superpixels (default 400)")
+    t.add_argument("--compactness", type=float, default=30.0, help="SLIC compactness (default 30)")
+    t.add_argument("--threshold", default="valley", choices=("valley", "otsu", "mean", "median", "valley-code"),
+                   help="threshold of the similarity (default valley: valley-emphasis Otsu)")
+    t.add_argument("--no-adapt", action="store_true", help="no online adaptation, even with odometry")
+    t.add_argument("--robot-width", type=float, default=0.5, help="footprint width, metres (default 0.5)")
+    t.add_argument("--robot-length", type=float, default=0.0, help="robot body length, metres (default 0)")
+    b = p.add_argument_group("ROS bags")
+    b.add_argument("--image-topic", default=None, help="sensor_msgs/Image or CompressedImage topic "
+                   "(default: the bag's only image topic)")
+    b.add_argument("--odom-topic", default=None, help="nav_msgs/Odometry topic (poses; enables adaptation for TARTS)")
+    b.add_argument("--camera-info-topic", default=None, help="sensor_msgs/CameraInfo topic (needed with --odom-topic)")
+    b.add_argument("--base-frame", default=None, help="the frame on the ground under the robot "
+                   "(default: the odometry's child frame)")
+    o = p.add_argument_group("outputs")
+    o.add_argument("--max-frames", type=int, default=None, metavar="N", help="stop after N frames")
+    o.add_argument("--no-overlays", action="store_true", help="no overlay images or video")
+    o.add_argument("--no-maps", action="store_true", help="no colour maps (maps/)")
+    o.add_argument("--no-scores", action="store_true", help="no score arrays (scores/)")
+    o.add_argument("--rerun", default=None, metavar="FILE.rrd",
+                   help="also record frames, masks, scores, footprints and poses for the rerun viewer "
+                   "(pip install travrs[rerun])")
+    add_common_options(p)
+    p.set_defaults(func=run, command="segment")
+
+
+def _save_npy(path: Path, a: np.ndarray) -> Path:
+    from ..io import write_bytes_atomic
+
+    buf = _io.BytesIO()
+    np.save(buf, np.ascontiguousarray(a, dtype=np.float32))
+    return write_bytes_atomic(path, buf.getvalue())
+
+
+def _inset(frame: np.ndarray, past: np.ndarray, footprint: np.ndarray) -> np.ndarray:
+    """The chosen past view with the footprint, a third of the frame's width,
+    in the frame's top-right corner."""
+    import cv2
+
+    from ..plots import overlay
+
+    h, w = frame.shape[:2]
+    small = overlay(past, None, footprint=footprint, caption="past view, footprint")
+    sw = max(16, w // 3)
+    sh = max(8, int(round(past.shape[0] * sw / past.shape[1])))
+    small = cv2.resize(small, (sw, sh), interpolation=cv2.INTER_AREA)
+    out = frame.copy()
+    sh = min(sh, h - 2)
+    out[1:1 + sh, w - sw - 1:w - 1] = small[:sh]
+    cv2.rectangle(out, (w - sw - 2, 0), (w - 1, sh + 1), (255, 255, 255), 1)
+    return out
+
+
+def run(args: argparse.Namespace, console: Console) -> int:
+    from .. import GenerativeSegmenter
+    from ..io import write_image
+    from ..plots import colourize, overlay
+    from ..report import write_csv, write_json
+    from ..sources import open_source
+
+    tarts = args.method == "tarts"
+    if not tarts:
+        for opt, v in (("--reference", args.reference), ("--model", args.model)):
+            if v is not None:
+                raise UsageError(f"{opt}: applies to --method tarts only")
+    if args.n_segments < 1:
+        raise UsageError(f"--n-segments: expected an integer >= 1, got {args.n_segments}")
+    if not (args.robot_width > 0 and args.robot_length >= 0):
+        raise UsageError(f"--robot-width/--robot-length: expected width > 0 and length >= 0, got "
+                         f"{args.robot_width}, {args.robot_length}")
+    out = output_dir(args.out, "travrs-out")
+    # Everything about the input is checked before anything is written.
+    src = open_source(args.inputs, image_topic=args.image_topic, odom_topic=args.odom_topic,
+                      camera_info_topic=args.camera_info_topic, base_frame=args.base_frame, max_frames=args.max_frames)
+    reference = check_reference(args.reference) if tarts else None
+    backbone = make_backbone(args.model) if tarts else None
+    recorder = None
+    if args.rerun:
+        from ..recording import RerunRecording
+
+        try:
+            recorder = RerunRecording(args.rerun, application="travrs segment")
+        except ImportError as e:
+            raise UsageError(f"--rerun: {e}") from None
+
+    console.print(f"travrs segment: {src.description}, method {args.method}" +
+                  (f", online adaptation ({'odometry' if src.has_poses else ''})" if tarts and src.has_poses and not args.no_adapt else ""))
+    seg: Any = None
+    adaptation: Optional[Adaptation] = None
+    ref_box = None
+    if not tarts:
+        seg = GenerativeSegmenter(temporal=args.temporal, superpixels=args.superpixels)
+    video_out = src.kind in ("video", "rosbag") and not args.no_overlays
+    video: Optional[AtomicVideoWriter] = None
+    rows: List[List[Any]] = []
+    files = 0
+    stage_keys = TARTS_STAGES if tarts else GEN_STAGES
+    n_frames = 0
+    t_run = time.perf_counter()
+    ok = False
+    try:
+        for fr in console.progress(src, total=src.count, desc="segment"):
+            if n_frames == 0:
+                out.mkdir(parents=True, exist_ok=True)
+                for d in ("masks",) + (() if args.no_scores else ("scores",)) + (() if args.no_maps else ("maps",)) \
+                        + (() if args.no_overlays or video_out else ("overlays",)):
+                    (out / d).mkdir(exist_ok=True)
+            if tarts and seg is None:
+                ref = reference
+                if ref is None:
+                    ref, ref_box = reference_from_window(fr.image)
+                seg = make_tarts(backbone, ref, args.n_segments, args.compactness, args.threshold)
+                if src.has_poses and not args.no_adapt:
+                    adaptation = Adaptation(seg, src.T_base_camera, args.robot_width, args.robot_length,
+                                            keep_images=not args.no_overlays or recorder is not None)
+            t0 = time.perf_counter()
+            event = None
+            try:
+                if adaptation is not None and fr.pose is not None:
+                    r, event = adaptation.step(fr.image, fr.pose, camera=fr.camera, stamp=fr.stamp)
+                else:
+                    r = seg.segment(fr.image)
+            except (TypeError, ValueError) as e:
+                raise UsageError(f"{fr.name}: {e}") from None
+            t_seg = time.perf_counter() - t0
+            t1 = time.perf_counter()
+            if tarts:
+                score, stages = r.similarity, r.times
+                cmap = colourize(r.similarity, 0.0, 1.0, "magma")
+                box = ref_box if (fr.index == 0 and ref_box is not None) else None
+            else:
+                score, stages = r.log_ratio, r.timings
+                cmap = colourize(r.probability, 0.0, 1.0, "viridis")
+                box = r.safe_window
+            write_image(out / "masks" / f"{fr.name}.png", r.mask)
+            files += 1
+            if not args.no_scores:
+                _save_npy(out / "scores" / f"{fr.name}.npy", score)
+                files += 1
+            if not args.no_maps:
+                write_image(out / "maps" / f"{fr.name}.png", cmap)
+                files += 1
+            if not args.no_overlays:
+                caption = f"{fr.name}  {args.method}" + ("  prototype updated" if event is not None else "")
+                ov = overlay(fr.image, r.mask, safe_window=box, caption=caption)
+                if event is not None and event.past_image is not None and event.footprint is not None:
+                    ov = _inset(ov, event.past_image, event.footprint)
+                if video_out:
+                    if video is None:
+                        video = AtomicVideoWriter(out / "overlay.mp4", src.fps or 10.0, (ov.shape[1], ov.shape[0]))
+                    video.write(ov)
+                else:
+                    write_image(out / "overlays" / f"{fr.name}.png", ov)
+                    files += 1
+            if recorder is not None:
+                recorder.log_frame(fr, r, args.method, event, T_base_camera=src.T_base_camera)
+            t_write = time.perf_counter() - t1
+            upd = ""
+            if adaptation is not None:
+                log = adaptation.adapter.updates
+                upd = "applied" if event is not None else ("skipped" if log and log[-1].step == adaptation.adapter.steps - 1 else "")
+            rows.append([fr.index, fr.name, "" if fr.stamp is None else f"{fr.stamp:.6f}", fr.image.shape[1],
+                         fr.image.shape[0], f"{t_seg:.6f}"] + [f"{float(stages.get(k, 0.0)):.6f}" for k in stage_keys]
+                        + [f"{t_write:.6f}", float(r.mask.mean()), upd])
+            n_frames += 1
+        ok = True
+    finally:
+        if video is not None:
+            video.close(ok)
+            if ok:
+                files += 1
+        if recorder is not None:
+            recorder.close()
+    if n_frames == 0:
+        raise UsageError(f"INPUT: {src.description} gave no frame" +
+                         (f" ({len(src.skipped)} bag frames without a pose)" if src.skipped else ""))
+    headers = ["frame", "name", "stamp", "width", "height", "segment_s"] + [f"{k}_s" for k in stage_keys] \
+        + ["write_s", "traversable_fraction", "update"]
+    write_csv(out / "timings.csv", headers, rows)
+    seg_times = [float(r[5]) for r in rows]
+    summary: Dict[str, Any] = {
+        "command": "segment",
+        "method": args.method,
+        "input": src.description,
+        "frames": n_frames,
+        "out": str(out),
+        "median_segment_ms": 1e3 * float(np.median(seg_times)),
+        "wall_s": time.perf_counter() - t_run,
+        "skipped": [{"index": s.index, "stamp": s.stamp, "reason": s.reason} for s in src.skipped],
+        "options": {k: v for k, v in vars(args).items() if k not in ("func",) and not callable(v)},
+    }
+    if adaptation is not None:
+        ups = adaptation.adapter.updates
+        summary["updates"] = {"due": len(ups), "applied": sum(u.applied for u in ups),
+                              "reasons": sorted({u.reason for u in ups if not u.applied})}
+    if args.rerun:
+        summary["rerun"] = args.rerun
+    write_json(out / "run.json", summary)
+    files += 2
+    console.print(f"{n_frames} frames, median {summary['median_segment_ms']:.1f} ms per frame "
+                  f"(segmentation{' + adaptation' if adaptation else ''}); {files} files in {out}/")
+    console.print("  masks/ (255 = traversable)" + ("" if args.no_scores else ", scores/ (.npy)")
+                  + ("" if args.no_maps else ", maps/")
+                  + ("" if args.no_overlays else (", overlay.mp4" if video_out else ", overlays/"))
+                  + ", timings.csv, run.json" + (f"; rerun recording {args.rerun}" if args.rerun else ""))
+    if "updates" in summary:
+        u = summary["updates"]
+        console.print(f"  online adaptation: {u['applied']} of {u['due']} due updates applied")
+    if src.skipped:
+        console.print(f"  {len(src.skipped)} bag frames skipped (no pose): {src.skipped[0].reason}")
+    console.emit_json(summary)
+    return 0

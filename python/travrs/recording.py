@@ -1,0 +1,135 @@
+"""Recordings for the `rerun <https://rerun.io>`_ viewer (``.rrd`` files).
+
+:class:`RerunRecording` logs, per frame on the ``frame`` timeline (and the
+``time`` timeline when frames have stamps): the image, the traversable mask
+(a segmentation image: 1 = traversable), the score map in colour, and, when
+the frame has a pose, the robot's pose in the world frame (z up, the ground at
+z = 0, ``docs/footprint.md``), the camera (extrinsic ``T_base_camera`` and
+pinhole intrinsics, so the viewer places the image in 3-D) and, on each
+applied adaptation update, the footprint polygon on the ground and the chosen
+past view with the footprint drawn in it.
+
+``rerun-sdk`` is an optional extra (``pip install travrs[rerun]``),
+imported when a recording is opened. The file is written under a temporary
+name and renamed when the recording is closed.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, List, Optional, Union
+
+import numpy as np
+
+__all__ = ["RerunRecording"]
+
+
+def _rerun() -> Any:
+    try:
+        import rerun as rr
+    except ImportError:
+        raise ImportError("recording for rerun needs the 'rerun-sdk' package: pip install travrs[rerun]  "
+                          "(or: pip install rerun-sdk)") from None
+    if not hasattr(rr.RecordingStream, "set_time"):
+        raise ImportError(f"rerun-sdk {getattr(rr, '__version__', '?')} is too old: pip install 'rerun-sdk>=0.23'")
+    return rr
+
+
+class RerunRecording:
+    """A ``.rrd`` recording of a segmentation run.
+
+    Args:
+        path: the ``.rrd`` file to write.
+        application: the rerun application id.
+
+    Raises:
+        ImportError: ``rerun-sdk`` is not installed (with the install hint).
+    """
+
+    def __init__(self, path: Union[str, Path], application: str = "travrs") -> None:
+        rr = _rerun()
+        self.rr = rr
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=".part.rrd", dir=str(self.path.parent))
+        os.close(fd)
+        self._tmp = Path(tmp)
+        self.rec = rr.RecordingStream(application)
+        self.rec.save(str(self._tmp))
+        self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        self._path: List[List[float]] = []
+        self._poses: List[List[float]] = []
+        self._extrinsic_logged = False
+        self.frames = 0
+        self._closed = False
+
+    def log_frame(self, frame: Any, result: Any, method: str, event: Any = None,
+                  T_base_camera: Optional[np.ndarray] = None) -> None:
+        """Logs one frame (a :class:`travrs.sources.SourceFrame`, or anything
+        with ``index``, ``image``, ``stamp``, ``pose``, ``camera``) and its
+        segmentation result; ``event`` is a prototype update (with
+        ``update``, ``past_image``, ``footprint``) or None."""
+        from .plots import colourize
+
+        rr, rec = self.rr, self.rec
+        rec.set_time("frame", sequence=int(frame.index))
+        if frame.stamp is not None:
+            rec.set_time("time", duration=float(frame.stamp))
+        posed = frame.pose is not None and T_base_camera is not None and frame.camera is not None
+        base = "world/robot/camera/image" if posed else "image"
+        if posed:
+            x, y, yaw = (float(v) for v in frame.pose)
+            rec.log("world/robot", rr.Transform3D(translation=[x, y, 0.0],
+                                                  rotation=rr.RotationAxisAngle(axis=[0, 0, 1], radians=yaw)))
+            self._path.append([x, y, 0.0])
+            self._poses.append([x, y, yaw])
+            rec.log("world/trajectory", rr.Points3D([[x, y, 0.0]], radii=0.03))
+            if not self._extrinsic_logged:
+                T = np.asarray(T_base_camera, np.float64)
+                rec.log("world/robot/camera", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]), static=True)
+                self._extrinsic_logged = True
+            cam = frame.camera
+            rec.log("world/robot/camera/image", rr.Pinhole(image_from_camera=np.asarray(cam.K, np.float64),
+                                                          resolution=[int(cam.width), int(cam.height)]))
+        rec.log(f"{base}/rgb", rr.Image(frame.image))
+        rec.log(f"{base}/traversable", rr.SegmentationImage(np.asarray(result.mask, np.uint8)))
+        if method == "tarts":
+            score = colourize(result.similarity, 0.0, 1.0, "magma")
+        else:
+            score = colourize(result.probability, 0.0, 1.0, "viridis")
+        rec.log("score", rr.Image(score))
+        if event is not None:
+            u = event.update
+            if u is not None and posed and u.path_poses > 0:
+                from . import _core
+
+                path = np.asarray(self._poses[-u.path_poses:], np.float64)
+                polys = _core.footprint_polygons(path, float(event.width), float(event.length))
+                strips = [np.c_[np.r_[p, p[:1]], np.zeros(len(p) + 1)] for p in polys]
+                rec.log("world/footprint", rr.LineStrips3D(strips, colors=[255, 60, 200], radii=0.01))
+            if event.past_image is not None:
+                rec.log("past_view/rgb", rr.Image(event.past_image))
+                if event.footprint is not None:
+                    rec.log("past_view/footprint", rr.SegmentationImage(np.asarray(event.footprint, np.uint8)))
+        self.frames += 1
+
+    def close(self) -> Path:
+        """Finishes the file and renames it into place; returns its path."""
+        if self._closed:
+            return self.path
+        self._closed = True
+        rr, rec = self.rr, self.rec
+        if len(self._path) > 1:
+            rec.log("world/path", rr.LineStrips3D([self._path], colors=[80, 160, 255], radii=0.02), static=True)
+        rec.flush()
+        rec.disconnect()
+        os.replace(self._tmp, self.path)
+        return self.path
+
+    def __enter__(self) -> "RerunRecording":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
