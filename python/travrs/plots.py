@@ -185,11 +185,11 @@ def truncated_exponential_pdf(x: np.ndarray, rate: float, g_max: float, cls: int
     return np.where((x >= 0) & (x <= g), f, 0.0)
 
 
-def _figure(w: float, h: float) -> Any:
+def _figure(w: float, h: float, layout: Optional[str] = "constrained") -> Any:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(w, h), dpi=100, layout="constrained")
+    fig = Figure(figsize=(w, h), dpi=100, layout=layout)
     FigureCanvasAgg(fig)
     return fig
 
@@ -205,6 +205,8 @@ def cue_histograms_figure(result: Any, title: Optional[str] = None, bins: int = 
     Args:
         result: a :class:`travrs.GenerativeResult`.
     """
+    from matplotlib.ticker import NullLocator
+
     from .generative import CUES
 
     cues = np.asarray(result.cues, dtype=np.float64)
@@ -214,8 +216,9 @@ def cue_histograms_figure(result: Any, title: Optional[str] = None, bins: int = 
     g_max = np.asarray(result.params["g_max"], dtype=np.float64)
     active = set(result.params.get("active", CUES))
     pi1 = float((post * sizes).sum() / max(sizes.sum(), 1.0))
-    fig = _figure(12, 6.4)
+    fig = _figure(12, 6.6, layout=None)  # fixed margins: constrained layout of six log axes takes seconds
     axes = fig.subplots(2, 3)
+    fig.subplots_adjust(left=0.06, right=0.99, top=0.9, bottom=0.17, wspace=0.22, hspace=0.42)
     trav = post >= 0.5
     total = max(float(sizes.sum()), 1.0)
     for j, (ax, name) in enumerate(zip(axes.ravel(), CUES)):
@@ -228,10 +231,11 @@ def cue_histograms_figure(result: Any, title: Optional[str] = None, bins: int = 
         if x.size:
             h_t, _ = np.histogram(x[trav], edges, weights=sizes[trav])
             h_n, _ = np.histogram(x[~trav], edges, weights=sizes[~trav])
-            ax.bar(edges[:-1], h_t / (total * width), width, align="edge", color="#5cb85c", alpha=0.75,
-                   label="superpixels decided traversable")
-            ax.bar(edges[:-1], h_n / (total * width), width, bottom=h_t / (total * width), align="edge",
-                   color="#999999", alpha=0.75, label="superpixels decided not traversable")
+            d_t, d_n = h_t / (total * width), h_n / (total * width)
+            ax.stairs(d_t + d_n, edges, baseline=floor, fill=True, color="#999999", alpha=0.75,
+                      label="superpixels decided not traversable")
+            ax.stairs(np.maximum(d_t, floor), edges, baseline=floor, fill=True, color="#5cb85c", alpha=0.9,
+                      label="superpixels decided traversable")
         label = name.replace("_", " ")
         if name in active and rates.shape == (len(CUES), 2):
             xs = np.linspace(0.0, g, 800)
@@ -244,8 +248,9 @@ def cue_histograms_figure(result: Any, title: Optional[str] = None, bins: int = 
         else:
             ax.set_title(f"{label} (not used)", fontsize=10)
         ax.set_yscale("log")
+        ax.yaxis.set_minor_locator(NullLocator())  # minor log ticks cost seconds of layout and say little
         top = max([floor * 10] + [float(np.max(a.get_ydata())) for a in ax.get_lines()]
-                  + [float(p.get_y() + p.get_height()) for p in ax.patches])
+                  + ([float(np.max((h_t + h_n) / (total * width)))] if x.size else []))
         ax.set_ylim(floor, top * 2.0)
         ax.set_xlim(0, g)
         ax.set_xlabel("G-statistic to the safe window")
@@ -258,7 +263,7 @@ def cue_histograms_figure(result: Any, title: Optional[str] = None, bins: int = 
             if b not in labels:
                 handles.append(a)
                 labels.append(b)
-    fig.legend(handles, labels, loc="outside lower center", ncol=5, fontsize=8)
+    fig.legend(handles, labels, loc="lower center", ncol=5, fontsize=8)
     it = result.params.get("iterations")
     fig.suptitle(title or f"Generative model: cues and fitted truncated exponentials (π₁ = {pi1:.2f}, EM iterations: {it})")
     return fig
@@ -304,8 +309,11 @@ def similarity_figure(image: np.ndarray, result: Any, title: Optional[str] = Non
     s = s[np.isfinite(s)]
     tau = float(result.threshold)
     if s.size:
-        b.hist(s[s < tau], bins=bins, range=(0, 1), color="#999999", label="below τ")
-        b.hist(s[s >= tau], bins=bins, range=(0, 1), color="#5cb85c", label="traversable (≥ τ)")
+        edges = np.linspace(0.0, 1.0, bins + 1)
+        lo, _ = np.histogram(s[s < tau], edges)
+        hi, _ = np.histogram(s[s >= tau], edges)
+        b.stairs(lo, edges, fill=True, color="#999999", label="below τ")
+        b.stairs(hi, edges, fill=True, color="#5cb85c", label="traversable (≥ τ)")
     b.axvline(tau, color="#b31d28", lw=2, label=f"τ = {tau:.3f}")
     b.set_xlim(0, 1)
     b.set_xlabel("normalised similarity of a superpixel")

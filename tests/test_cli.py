@@ -1,0 +1,492 @@
+"""The ``travrs`` command line: every command through its entry point
+(``travrs.cli.main``) and once through the installed console script, on small
+generated inputs; the files each writes and what it prints; exit codes 0 / 1
+/ 2 and bad input (nothing written). The expected values are recomputed
+here independently: the segmenters called directly, confusion counts by
+hand, AUC by pairwise comparison."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+import travrs
+from travrs import cli, io, synth
+
+W, H = 128, 96
+
+
+def run(argv, capsys):
+    rc = cli.main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def no_partial_files(folder: Path) -> bool:
+    return not [p for p in folder.rglob("*") if ".part" in p.name]
+
+
+@pytest.fixture(scope="module")
+def frames():
+    seq = synth.default_sequence(24, width=W, height=H)
+    return seq, list(seq)
+
+
+@pytest.fixture(scope="module")
+def images(tmp_path_factory, frames):
+    """A labelled folder: f0..f3.png with f0_gt.png..f3_gt.png."""
+    d = tmp_path_factory.mktemp("labelled")
+    for f in frames[1][:8:2]:
+        io.write_image(d / f"f{f.index}.png", f.image)
+        io.write_image(d / f"f{f.index}_gt.png", f.mask)
+    return d
+
+
+@pytest.fixture(scope="module")
+def video(tmp_path_factory, frames):
+    p = tmp_path_factory.mktemp("video") / "drive.avi"
+    vw = cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (W, H))
+    for f in frames[1][:5]:
+        vw.write(np.ascontiguousarray(f.image[:, :, ::-1]))
+    vw.release()
+    return p
+
+
+# ----------------------------------------------------------------- demo
+
+
+def test_demo_writes_the_table_and_its_numbers_are_the_methods(tmp_path, capsys):
+    out = tmp_path / "demo"
+    rc, stdout, err = run(["demo", "--out", out, "--frames", 12, "--size", f"{W}x{H}", "--no-video"], capsys)
+    assert rc == 0, err
+    assert "| method" in stdout and "IoU %" in stdout and "TARTS (online adaptation)" in stdout
+    assert str(out) in stdout
+    for name in ("metrics.md", "metrics.csv", "metrics.json", "per_frame.csv"):
+        assert (out / name).is_file(), name
+    pngs = sorted((out / "plots").glob("*.png"))
+    assert {p.name for p in pngs} >= {"generative_cues.png", "generative_posterior.png", "roc.png",
+                                       "tarts_fixed_similarity.png", "tarts_adapted_similarity.png",
+                                       "iou_per_frame.png"}
+    for p in pngs + sorted((out / "overlays").glob("*.png")):
+        assert io.read_image(p).shape[2] == 3
+    assert no_partial_files(out)
+    # The generative row, recomputed: the same scene and frames, the segmenter called directly.
+    rec = json.loads((out / "metrics.json").read_text())
+    length = 11 * 0.1
+    t0 = max(1.0, 0.2 * length)
+    scene = synth.default_scene(0, length=length + 12.0, transition=(t0, t0 + 3.0))
+    seq = synth.default_sequence(12, width=W, height=H, step=0.1, scene=scene)
+    seg = travrs.GenerativeSegmenter()
+    ious = []
+    for f in seq:
+        m = seg.segment(f.image).mask
+        ious.append((m & f.mask).sum() / max(1, (m | f.mask).sum()))
+    got = rec["methods"]["generative"]["all_frames"]["iou"]
+    assert got["mean"] == pytest.approx(np.mean(ious), abs=1e-12)
+    assert got["std"] == pytest.approx(np.std(ious), abs=1e-12)
+    with open(out / "per_frame.csv") as fh:
+        per = list(csv.DictReader(fh))
+    assert len(per) == 12 * 3
+    gen = [float(r["iou"]) for r in per if r["method"] == "generative"]
+    np.testing.assert_allclose(gen, ious, atol=1e-12)
+
+
+def test_demo_json_is_machine_readable(tmp_path, capsys):
+    rc, stdout, _ = run(["demo", "--out", tmp_path / "d", "--frames", 10, "--size", "96x72", "--json",
+                         "--no-plots", "--no-video"], capsys)
+    assert rc == 0
+    rec = json.loads(stdout)  # nothing but the JSON document on stdout
+    assert set(rec["methods"]) == {"generative", "TARTS- (fixed prototype)", "TARTS (online adaptation)"}
+    for m in rec["methods"].values():
+        for k in ("precision", "recall", "f_score", "iou", "accuracy"):
+            assert 0.0 <= m["all_frames"][k]["mean"] <= 1.0
+    assert all(Path(p).is_file() for p in rec["files"])
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--size", "12x8"], "--size"),
+    (["--size", "big"], "--size"),
+    (["--frames", "3"], "--frames"),
+    (["--model", "no-such-model.onnx"], "--model"),
+])
+def test_demo_bad_options_exit_2_and_write_nothing(tmp_path, capsys, argv, needle):
+    out = tmp_path / "d"
+    rc, stdout, err = run(["demo", "--out", out] + argv, capsys)
+    assert rc == 2
+    assert needle in err and err.count("\n") == 1
+    assert not out.exists()
+
+
+def test_console_script(tmp_path):
+    exe = shutil.which("travrs", path=os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")]))
+    if exe is None:
+        pytest.skip("the travrs console script is not installed in this environment")
+    v = subprocess.run([exe, "--version"], capture_output=True, text=True, timeout=60)
+    assert v.returncode == 0 and v.stdout.strip() == travrs.__version__
+    out = tmp_path / "demo"
+    r = subprocess.run([exe, "demo", "--frames", "10", "--size", "96x72", "--no-plots", "--no-video", "--quiet",
+                        "--out", str(out)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout == ""  # --quiet
+    assert (out / "metrics.md").is_file()
+    bad = subprocess.run([exe, "segment", str(tmp_path / "missing.png"), "--method", "tarts", "--out",
+                          str(tmp_path / "o")], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "missing.png" in bad.stderr
+    assert not (tmp_path / "o").exists()
+
+
+# ----------------------------------------------------------------- segment
+
+
+def test_segment_folder_generative_matches_the_segmenter(tmp_path, capsys, images):
+    out = tmp_path / "g"
+    rc, stdout, err = run(["segment", images, "--method", "generative", "--out", out], capsys)
+    assert rc == 0, err
+    assert "4 label files left out" in stdout
+    names = sorted(p.stem for p in (out / "masks").glob("*.png"))
+    assert names == ["f0", "f2", "f4", "f6"]
+    for n in names:
+        img = io.read_image(images / f"{n}.png")
+        r = travrs.GenerativeSegmenter().segment(img)
+        np.testing.assert_array_equal(io.read_label_image(out / "masks" / f"{n}.png") > 127, r.mask)
+        np.testing.assert_allclose(np.load(out / "scores" / f"{n}.npy"), r.log_ratio, rtol=0, atol=0)
+        assert (out / "maps" / f"{n}.png").is_file() and (out / "overlays" / f"{n}.png").is_file()
+    with open(out / "timings.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["name"] for r in rows] == names
+    assert all(float(r["segment_s"]) > 0 and float(r["superpixels_s"]) >= 0 for r in rows)
+    run_json = json.loads((out / "run.json").read_text())
+    assert run_json["frames"] == 4 and run_json["method"] == "generative"
+    assert no_partial_files(out)
+
+
+def test_segment_tarts_image_files_reference_of_another_size(tmp_path, capsys, images, frames):
+    seq, fr = frames
+    ref = tmp_path / "ref.png"
+    io.write_image(ref, seq.reference_image(pixels=48))  # 48×48: not the frames' size, used as it is
+    out = tmp_path / "t"
+    rc, stdout, err = run(["segment", images / "f0.png", images / "f2.png", "--method", "tarts", "--reference", ref,
+                           "--out", out, "--json"], capsys)
+    assert rc == 0, err
+    assert json.loads(stdout)["frames"] == 2
+    seg = travrs.PrototypeSegmenter(travrs.HandcraftedBackbone(16), io.read_image(ref))
+    for n in ("f0", "f2"):
+        r = seg.segment(io.read_image(images / f"{n}.png"))
+        np.testing.assert_array_equal(io.read_label_image(out / "masks" / f"{n}.png") > 127, r.mask)
+        np.testing.assert_array_equal(np.load(out / "scores" / f"{n}.npy"), r.similarity)
+
+
+def test_segment_tarts_default_reference_is_the_safe_window_crop(tmp_path, capsys, images):
+    out = tmp_path / "t"
+    rc, _, err = run(["segment", images / "f0.png", "--method", "tarts", "--out", out, "-q"], capsys)
+    assert rc == 0, err
+    img = io.read_image(images / "f0.png")
+    x, y, w, h = travrs.paper_safe_window(H, W)
+    w, h = max(w, 16), max(h, 16)
+    x, y = min(x, W - w), min(y, H - h)
+    r = travrs.PrototypeSegmenter(travrs.HandcraftedBackbone(16), img[y:y + h, x:x + w]).segment(img)
+    np.testing.assert_array_equal(io.read_label_image(out / "masks" / "f0.png") > 127, r.mask)
+
+
+def test_segment_video_writes_an_overlay_video(tmp_path, capsys, video):
+    out = tmp_path / "v"
+    rc, _, err = run(["segment", video, "--method", "generative", "--temporal", "--out", out], capsys)
+    assert rc == 0, err
+    assert sorted(p.name for p in (out / "masks").iterdir()) == [f"frame_{i:06d}.png" for i in range(5)]
+    cap = cv2.VideoCapture(str(out / "overlay.mp4"))
+    n = 0
+    while cap.read()[0]:
+        n += 1
+    cap.release()
+    assert n == 5
+    assert not (out / "overlays").exists()
+    assert no_partial_files(out)
+
+
+def test_an_interrupted_run_leaves_no_half_written_video(tmp_path, capsys, video, monkeypatch):
+    calls = {"n": 0}
+    real = travrs.GenerativeSegmenter.segment
+
+    def flaky(self, image, labels=None):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise RuntimeError("simulated crash")
+        return real(self, image, labels)
+
+    monkeypatch.setattr(travrs.GenerativeSegmenter, "segment", flaky)
+    out = tmp_path / "v"
+    rc, _, err = run(["segment", video, "--method", "generative", "--out", out], capsys)
+    assert rc == 1
+    assert "internal error: RuntimeError: simulated crash" in err and "traceback in" in err
+    log = Path(err.split("traceback in ")[1].split(";")[0])
+    assert "simulated crash" in log.read_text()
+    log.unlink()
+    assert not (out / "overlay.mp4").exists()
+    assert no_partial_files(out)
+    assert len(list((out / "masks").iterdir())) == 2  # the two frames done, each complete
+
+
+def test_debug_prints_the_traceback(tmp_path, capsys, images, monkeypatch):
+    def boom(self, image, labels=None):
+        raise RuntimeError("kaboom")
+
+    monkeypatch.setattr(travrs.GenerativeSegmenter, "segment", boom)
+    rc, _, err = run(["segment", images, "--method", "generative", "--out", tmp_path / "o", "--debug"], capsys)
+    assert rc == 1
+    assert "Traceback (most recent call last)" in err and "kaboom" in err
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory, frames):
+    pytest.importorskip("rosbags")
+    pytest.importorskip("scipy")
+    sys.path.insert(0, str(Path(__file__).parent))
+    import bag_helpers as bh
+
+    seq, fr = frames
+    path = bh.write_bag(tmp_path_factory.mktemp("bag") / "run", fr, "ros1", T_base_camera=seq.T_base_camera)
+    return path, bh
+
+
+def test_segment_bag_with_odometry_adapts(tmp_path, capsys, bag, frames):
+    path, bh = bag
+    seq, fr = frames
+    out = tmp_path / "b"
+    ref = tmp_path / "ref.png"
+    io.write_image(ref, seq.reference_image())
+    rc, stdout, err = run(["segment", path, "--method", "tarts", "--reference", ref, "--image-topic", bh.IMAGE_TOPIC,
+                           "--odom-topic", bh.ODOM_TOPIC, "--camera-info-topic", bh.INFO_TOPIC,
+                           "--base-frame", "base_footprint", "--out", out, "--json"], capsys)
+    assert rc == 0, err
+    rec = json.loads(stdout)
+    assert rec["frames"] == len(fr)
+    # The same frames through OnlineAdapter directly: the same number of applied updates and the same masks.
+    seg = travrs.PrototypeSegmenter(travrs.HandcraftedBackbone(16), io.read_image(ref))
+    ad = travrs.OnlineAdapter(seg, seq.T_base_camera, 0.5, 0.0, camera=seq.camera)
+    masks = [ad.step(f.image, f.pose, stamp=f.stamp).mask for f in fr]
+    assert rec["updates"]["applied"] == len(ad.applied) > 0
+    assert rec["updates"]["due"] == len(ad.updates)
+    np.testing.assert_array_equal(io.read_label_image(out / "masks" / "frame_000023.png") > 127, masks[23])
+    assert (out / "overlay.mp4").is_file()
+    with open(out / "timings.csv") as fh:
+        ups = [r["update"] for r in csv.DictReader(fh)]
+    assert ups.count("applied") == len(ad.applied)
+
+
+def test_segment_bag_unknown_topic_exits_2(tmp_path, capsys, bag):
+    path, bh = bag
+    out = tmp_path / "b"
+    rc, _, err = run(["segment", path, "--method", "tarts", "--image-topic", "/nope", "--odom-topic", bh.ODOM_TOPIC,
+                      "--camera-info-topic", bh.INFO_TOPIC, "--out", out], capsys)
+    assert rc == 2 and "/nope" in err and "--image-topic" in err
+    assert not out.exists()
+
+
+def _garbage(path: Path) -> Path:
+    path.write_bytes(b"this is not an image or a video" * 10)
+    return path
+
+
+@pytest.mark.parametrize("case", ["missing", "unreadable", "bad video", "empty folder", "tiny reference",
+                                  "missing reference", "reference for generative", "no such model",
+                                  "topic without bag", "two videos"])
+def test_segment_bad_input_exits_2_names_it_and_writes_nothing(tmp_path, capsys, images, video, case):
+    out = tmp_path / "out"
+    args = {"missing": [tmp_path / "nope.png", "--method", "generative"],
+            "unreadable": [_garbage(tmp_path / "broken.png"), "--method", "generative"],
+            "bad video": [_garbage(tmp_path / "broken.mp4"), "--method", "tarts"],
+            "empty folder": [tmp_path, "--method", "generative"],
+            "tiny reference": [images / "f0.png", "--method", "tarts", "--reference", tmp_path / "tiny.png"],
+            "missing reference": [images / "f0.png", "--method", "tarts", "--reference", tmp_path / "none.png"],
+            "reference for generative": [images / "f0.png", "--method", "generative", "--reference", images / "f2.png"],
+            "no such model": [images / "f0.png", "--method", "tarts", "--model", tmp_path / "m.onnx"],
+            "topic without bag": [images / "f0.png", "--method", "tarts", "--image-topic", "/cam"],
+            "two videos": [video, video, "--method", "tarts"]}[case]
+    needle = {"missing": "nope.png", "unreadable": "broken.png", "bad video": "broken.mp4",
+              "empty folder": "no image file", "tiny reference": "tiny.png", "missing reference": "none.png",
+              "reference for generative": "--reference", "no such model": "m.onnx", "topic without bag": "--image-topic",
+              "two videos": "drive.avi"}[case]
+    if case == "empty folder":
+        tmp_path = tmp_path / "empty"
+        tmp_path.mkdir()
+        args[0] = tmp_path
+        out = tmp_path.parent / "out"
+    if case == "tiny reference":
+        io.write_image(tmp_path / "tiny.png", np.zeros((8, 40, 3), np.uint8))
+    rc, _, err = run(["segment"] + args + ["--out", out], capsys)
+    assert rc == 2, err
+    assert needle in err, err
+    assert err.startswith("travrs segment: ") and err.count("\n") == 1
+    assert not out.exists()
+
+
+def test_segment_without_method_is_a_usage_error(capsys, images):
+    with pytest.raises(SystemExit) as e:
+        cli.main(["segment", str(images)])
+    assert e.value.code == 2
+    assert "--method" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------- eval
+
+
+@pytest.fixture
+def eval_dirs(tmp_path):
+    """Predictions and labels with hand-counted confusions."""
+    pred, gt = tmp_path / "pred", tmp_path / "gt"
+    pred.mkdir()
+    gt.mkdir()
+    a_gt = np.zeros((10, 10), np.uint8)
+    a_gt[5:] = 255  # 50 traversable
+    a_pred = np.zeros((10, 10), bool)
+    a_pred[4:] = True  # 60 predicted: TP 50, FP 10
+    b_gt = np.zeros((10, 10), np.uint8)
+    b_gt[:, :4] = 255  # 40
+    b_pred = np.zeros((10, 10), bool)
+    b_pred[:, :2] = True  # 20: TP 20, FN 20
+    io.write_image(gt / "a_gt.png", a_gt)
+    io.write_image(gt / "b_gt.png", b_gt)
+    io.write_image(gt / "c_gt.png", b_gt)  # no prediction: left out
+    io.write_image(pred / "a.png", a_pred)
+    io.write_image(pred / "b_mask.png", b_pred)
+    return pred, gt
+
+
+def test_eval_scores_by_hand(tmp_path, capsys, eval_dirs):
+    pred, gt = eval_dirs
+    rc, stdout, err = run(["eval", "--pred", pred, "--gt", gt, "--out", tmp_path / "e"], capsys)
+    assert rc == 0, err
+    assert "| measure" in stdout and "iou" in stdout
+    rec = json.loads((tmp_path / "e" / "eval.json").read_text())
+    per = {r["name"]: r for r in rec["per_image"]}
+    assert set(per) == {"a", "b"}
+    assert per["a"]["precision"] == pytest.approx(50 / 60) and per["a"]["recall"] == 1.0
+    assert per["a"]["iou"] == pytest.approx(50 / 60) and per["a"]["accuracy"] == pytest.approx(90 / 100)
+    assert per["b"]["precision"] == 1.0 and per["b"]["recall"] == pytest.approx(0.5)
+    assert per["b"]["f_score"] == pytest.approx(2 * 0.5 / 1.5)
+    s = rec["summary"]
+    assert s["iou"]["mean"] == pytest.approx((50 / 60 + 0.5) / 2)
+    assert s["iou"]["std"] == pytest.approx(abs(50 / 60 - 0.5) / 2)
+    assert s["iou"]["pooled"] == pytest.approx(70 / (70 + 10 + 20))
+    with open(tmp_path / "e" / "eval.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["name"] for r in rows] == ["a", "b", "mean", "std", "pooled"]
+    assert float(rows[0]["iou"]) == pytest.approx(50 / 60)
+
+
+def test_eval_ignore_values_and_protocols(tmp_path, capsys):
+    pred, gt = tmp_path / "p", tmp_path / "g"
+    pred.mkdir()
+    gt.mkdir()
+    lab = np.array([[0, 1, 2, 3]] * 4, np.uint8)  # ycor-trail: 1, 3 traversable; 0, 2 ignored
+    io.write_image(gt / "x_labels.png", lab)
+    m = np.array([[True, True, True, False]] * 4)
+    io.write_image(pred / "x.png", m)
+    rc, stdout, err = run(["eval", "--pred", pred, "--gt", gt, "--protocol", "ycor-trail", "--json"], capsys)
+    assert rc == 0, err
+    r = json.loads(stdout)["per_image"][0]
+    assert (r["tp"], r["fp"], r["fn"], r["tn"]) == (4, 0, 4, 0)
+    # binary protocol with --ignore 0,2: positives are 1 and 3, negatives none
+    rc, stdout, _ = run(["eval", "--pred", pred, "--gt", gt, "--ignore", "0", "--json"], capsys)
+    r = json.loads(stdout)["per_image"][0]
+    assert (r["tp"], r["fp"], r["fn"], r["tn"]) == (8, 0, 4, 0)
+
+
+def test_eval_roc_from_segment_output(tmp_path, capsys, images):
+    out = tmp_path / "g"
+    assert run(["segment", images, "--method", "generative", "--out", out, "-q"], capsys)[0] == 0
+    rc, stdout, err = run(["eval", "--pred", out, "--gt", images, "--roc", "--json"], capsys)
+    assert rc == 0, err
+    rec = json.loads(stdout)
+    assert rec["name"] == "generative" and rec["images"] == 4
+    assert (out / "roc.png").is_file() and (out / "roc.csv").is_file() and (out / "eval.json").is_file()
+    # AUC by its definition: P(score of a positive > score of a negative) + ½ P(tie), on all pixels.
+    s = np.concatenate([np.load(out / "scores" / f"f{i}.npy").ravel() for i in (0, 2, 4, 6)])
+    p = np.concatenate([(io.read_label_image(images / f"f{i}_gt.png") > 0).ravel() for i in (0, 2, 4, 6)])
+    sp, sn = np.sort(s[p]), np.sort(s[~p])
+    greater = np.searchsorted(sn, sp, side="left").sum()
+    ties = (np.searchsorted(sn, sp, side="right") - np.searchsorted(sn, sp, side="left")).sum()
+    auc = (greater + 0.5 * ties) / (len(sp) * len(sn))
+    assert rec["roc"]["auc"] == pytest.approx(auc, abs=1e-9)
+
+
+@pytest.mark.parametrize("case", ["no pred", "no gt", "protocol", "ignore", "no pairs", "roc without scores",
+                                  "size mismatch"])
+def test_eval_bad_input_exits_2(tmp_path, capsys, eval_dirs, case):
+    pred, gt = eval_dirs
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    if case == "size mismatch":
+        io.write_image(pred / "a.png", np.zeros((5, 5), bool))
+    argv = {"no pred": ["--pred", tmp_path / "nope", "--gt", gt],
+            "no gt": ["--pred", pred, "--gt", tmp_path / "nope"],
+            "protocol": ["--pred", pred, "--gt", gt, "--protocol", "camvid"],
+            "ignore": ["--pred", pred, "--gt", gt, "--ignore", "a,b"],
+            "no pairs": ["--pred", empty, "--gt", gt],
+            "roc without scores": ["--pred", pred, "--gt", gt, "--roc"],
+            "size mismatch": ["--pred", pred, "--gt", gt]}[case]
+    needle = {"no pred": "nope", "no gt": "nope", "protocol": "camvid", "ignore": "--ignore", "no pairs": "no predicted mask",
+              "roc without scores": "--roc", "size mismatch": "a.png"}[case]
+    rc, _, err = run(["eval"] + argv + ["--out", tmp_path / "e"], capsys)
+    assert rc == 2 and needle in err, err
+    assert not (tmp_path / "e").exists()
+
+
+# ----------------------------------------------------------------- bench, export, rerun
+
+
+def test_bench_quick_json(tmp_path, capsys):
+    rc, stdout, err = run(["bench", "--quick", "--json", "--out", tmp_path / "b"], capsys)
+    assert rc == 0, err
+    rec = json.loads(stdout)
+    st = rec["generative"]["160x120"]
+    assert set(st) == {"superpixels", "descriptors", "cues", "em", "paint", "total"}
+    assert all(v >= 0 for v in st.values())
+    names = [r[0] for r in rec["slic"]["160x160"]]
+    assert names[0] == "travrs.slic" and rec["slic"]["160x160"][0][2] == 1.0
+    assert (tmp_path / "b" / "bench.md").read_text().count("|") > 20
+
+
+def test_bench_bad_repeat(tmp_path, capsys):
+    rc, _, err = run(["bench", "--repeat", "0", "--out", tmp_path / "b"], capsys)
+    assert rc == 2 and "--repeat" in err
+    assert not (tmp_path / "b").exists()
+
+
+def test_export_dino_is_still_a_command(capsys):
+    with pytest.raises(SystemExit) as e:
+        cli.main(["export-dino", "--help"])
+    assert e.value.code == 0
+
+
+def test_no_command_prints_help(capsys):
+    assert cli.main([]) == 0
+    assert "demo" in capsys.readouterr().out
+
+
+def test_rerun_recording(tmp_path, capsys, images):
+    pytest.importorskip("rerun", reason="rerun-sdk is not installed (pip install travrs[rerun])")
+    rrd = tmp_path / "run.rrd"
+    rc, _, err = run(["segment", images, "--method", "tarts", "--out", tmp_path / "o", "--rerun", rrd, "-q"], capsys)
+    assert rc == 0, err
+    data = rrd.read_bytes()
+    assert data[:3] == b"RRF"  # rerun's file magic
+    assert b"image/traversable" in data and b"image/rgb" in data
+    assert not [p for p in tmp_path.iterdir() if ".part" in p.name]
+
+
+def test_rerun_missing_gives_the_install_hint(tmp_path, capsys, images, monkeypatch):
+    monkeypatch.setitem(sys.modules, "rerun", None)  # import rerun -> ImportError
+    out = tmp_path / "o"
+    rc, _, err = run(["segment", images, "--method", "tarts", "--out", out, "--rerun", tmp_path / "r.rrd"], capsys)
+    assert rc == 2 and "pip install travrs[rerun]" in err
+    assert not out.exists()

@@ -1,0 +1,67 @@
+"""travrs.metrics.roc_curve against a brute-force threshold sweep and the
+rank (Mann–Whitney) form of the AUC."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from travrs import metrics
+
+
+def brute_force(scores, positive):
+    """Every distinct score as a threshold, highest first; rates counted directly."""
+    ts = np.unique(scores)[::-1]
+    tpr = [0.0] + [float(((scores >= t) & positive).sum() / positive.sum()) for t in ts]
+    fpr = [0.0] + [float(((scores >= t) & ~positive).sum() / (~positive).sum()) for t in ts]
+    return ts, np.array(tpr), np.array(fpr)
+
+
+def rank_auc(scores, positive):
+    sp, sn = scores[positive], scores[~positive]
+    d = sp[:, None] - sn[None, :]
+    return float(((d > 0).sum() + 0.5 * (d == 0).sum()) / d.size)
+
+
+def test_matches_the_brute_force_sweep_with_ties(rng):
+    s = rng.integers(0, 12, (20, 15)).astype(np.float64)  # many ties
+    p = rng.random((20, 15)) < 0.4 + 0.04 * s
+    c = metrics.roc_curve(s, p)
+    ts, tpr, fpr = brute_force(s.ravel(), p.ravel())
+    np.testing.assert_array_equal(c.thresholds, ts)
+    np.testing.assert_allclose(c.tpr, tpr)
+    np.testing.assert_allclose(c.fpr, fpr)
+    assert c.auc == pytest.approx(rank_auc(s.ravel(), p.ravel()), abs=1e-12)
+    assert c.tpr[-1] == 1.0 and c.fpr[-1] == 1.0
+    assert (c.positives, c.negatives) == (int(p.sum()), int((~p).sum()))
+
+
+def test_pools_images_and_respects_valid(rng):
+    s1, s2 = rng.normal(size=(8, 8)), rng.normal(size=(5, 7))
+    p1, p2 = s1 + rng.normal(size=s1.shape) > 0, s2 + rng.normal(size=s2.shape) > 0
+    v1 = rng.random(s1.shape) < 0.7
+    c = metrics.roc_curve([s1, s2], [p1, p2], [v1, np.ones(s2.shape, bool)])
+    s = np.r_[s1[v1], s2.ravel()]
+    p = np.r_[p1[v1], p2.ravel()]
+    assert c.auc == pytest.approx(rank_auc(s, p), abs=1e-12)
+    fx, ty = c.at(0.0)
+    assert ty == pytest.approx(((s >= 0) & p).sum() / p.sum())
+    assert fx == pytest.approx(((s >= 0) & ~p).sum() / (~p).sum())
+
+
+def test_perfect_and_inverted_scores():
+    p = np.array([True, True, False, False])
+    assert metrics.roc_curve(np.array([3.0, 2.0, 1.0, 0.0]), p).auc == 1.0
+    assert metrics.roc_curve(np.array([0.0, 1.0, 2.0, 3.0]), p).auc == 0.0
+    assert metrics.roc_curve(np.zeros(4), p).auc == 0.5
+
+
+@pytest.mark.parametrize("scores, positive, msg", [
+    (np.zeros(4), np.ones(4, bool), "both classes"),
+    (np.zeros(4), np.zeros(4, bool), "both classes"),
+    (np.array([0.0, np.nan, 1.0, 2.0]), np.array([True, False, True, False]), "NaN"),
+    (np.zeros(3), np.zeros(4, bool), "shape"),
+])
+def test_bad_input(scores, positive, msg):
+    with pytest.raises(ValueError, match=msg):
+        metrics.roc_curve(scores, positive)
