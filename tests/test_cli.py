@@ -282,6 +282,18 @@ def test_segment_bag_with_odometry_adapts(tmp_path, capsys, bag, frames):
     assert ups.count("applied") == len(ad.applied)
 
 
+def test_segment_bag_without_odometry_reads_the_images(tmp_path, capsys, bag, frames):
+    path, bh = bag
+    out = tmp_path / "b"
+    rc, stdout, err = run(["segment", path, "--method", "generative", "--image-topic", bh.IMAGE_TOPIC,
+                           "--max-frames", 3, "--out", out, "--no-overlays", "--json"], capsys)
+    assert rc == 0, err
+    assert json.loads(stdout)["frames"] == 3
+    r = travrs.GenerativeSegmenter().segment(frames[1][2].image)
+    np.testing.assert_array_equal(io.read_label_image(out / "masks" / "frame_000002.png") > 127, r.mask)
+    assert not (out / "overlay.mp4").exists()
+
+
 def test_segment_bag_unknown_topic_exits_2(tmp_path, capsys, bag):
     path, bh = bag
     out = tmp_path / "b"

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import travrs
-from travrs import plots, synth
+from travrs import metrics, plots, synth
 
 
 def test_overlay_tints_the_mask_and_nothing_else(rng):
@@ -19,8 +19,8 @@ def test_overlay_tints_the_mask_and_nothing_else(rng):
     np.testing.assert_array_equal(out[~mask], img[~mask])
     inner = np.zeros_like(mask)
     inner[22:-2, 12:48] = True  # away from the outline
-    expected = np.clip(0.5 * img[inner].astype(np.float32) + 0.5 * np.array(plots.TRAVERSABLE, np.float32) + 0.5, 0, 255)
-    np.testing.assert_array_equal(out[inner], expected.astype(np.uint8))
+    expected = 0.5 * img[inner].astype(np.float64) + 0.5 * np.array(plots.TRAVERSABLE, np.float64)
+    np.testing.assert_allclose(out[inner], expected, atol=0.51)  # rounded to the nearest integer
     assert out.dtype == np.uint8 and out.shape == img.shape
     boxed = plots.overlay(img, None, safe_window=(5, 5, 10, 8))
     assert (boxed[5, 5:15] != img[5, 5:15]).any() and (boxed[30:, 30:] == img[30:, 30:]).all()
@@ -76,7 +76,7 @@ def test_every_figure_renders(tmp_path):
     f = seq[2]
     g = travrs.GenerativeSegmenter().segment(f.image)
     t = travrs.PrototypeSegmenter(travrs.HandcraftedBackbone(16), seq.reference_image()).segment(f.image)
-    roc = travrs.metrics.roc_curve(g.log_ratio, f.mask)
+    roc = metrics.roc_curve(g.log_ratio, f.mask)
     figs = {
         "cues": plots.cue_histograms_figure(g),
         "posterior": plots.posterior_figure(f.image, g),

@@ -99,14 +99,19 @@ def overlay(
 
     img = _rgb(image)
     shape = img.shape[:2]
-    out = img.astype(np.float32)
+    res = img.copy()
+
+    def tint(where: np.ndarray, colour: Tuple[int, int, int]) -> None:
+        solid = np.full_like(img, 0)
+        solid[..., 0], solid[..., 1], solid[..., 2] = colour
+        blended = cv2.addWeighted(img, 1.0 - alpha, solid, alpha, 0.0)
+        cv2.copyTo(blended, where.view(np.uint8), res)
+
     if mask is not None:
         m = _mask(mask, shape, "mask")
-        out[m] = (1 - alpha) * out[m] + alpha * np.asarray(TRAVERSABLE, np.float32)
-    if truth is not None and mask is not None:
-        missed = _mask(truth, shape, "truth") & ~m
-        out[missed] = (1 - alpha) * out[missed] + alpha * np.asarray(_MISSED, np.float32)
-    res = np.clip(out + 0.5, 0, 255).astype(np.uint8)
+        tint(m, TRAVERSABLE)
+        if truth is not None:
+            tint(_mask(truth, shape, "truth") & ~m, _MISSED)
     thick = max(1, round(min(shape) / 240))
     if mask is not None:
         cs, _ = cv2.findContours(m.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)

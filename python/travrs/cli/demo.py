@@ -31,7 +31,7 @@ def add_parser(sub: Any) -> None:
     )
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default ./travrs-demo)")
     p.add_argument("--model", default=None, metavar="ONNX", help="a DINO ViT in ONNX for TARTS (default: HandcraftedBackbone)")
-    p.add_argument("--frames", type=int, default=200, help="frames to drive, 0.1 m apart (default 200: 20 m)")
+    p.add_argument("--frames", type=int, default=160, help="frames to drive, 0.1 m apart (default 160: 16 m)")
     p.add_argument("--size", default="320x240", metavar="WxH", help="frame size (default 320x240)")
     p.add_argument("--seed", type=int, default=0, help="scene seed (obstacles, textures; default 0)")
     p.add_argument("--no-plots", action="store_true", help="write the metrics and overlays only")
@@ -148,8 +148,9 @@ def run(args: argparse.Namespace, console: Console) -> int:
         s2 = metrics.summarize(per_frame[m][half:])
         ms = 1e3 * statistics.median(times[m][1:] or times[m])
         summary[m] = {"all_frames": s, "second_half": s2, "ms_per_frame": ms}
-        rows.append([m] + [100 * s[k]["mean"] for k in ("precision", "recall", "f_score", "iou")]
-                    + [100 * s["iou"]["std"], 100 * s["accuracy"]["mean"], 100 * s2["iou"]["mean"], ms])
+        pct = [100 * s[k]["mean"] for k in ("precision", "recall", "f_score", "iou")] + \
+            [100 * s["iou"]["std"], 100 * s["accuracy"]["mean"], 100 * s2["iou"]["mean"]]
+        rows.append([m] + [f"{v:.1f}" for v in pct] + [f"{ms:.1f}"])
     headers = ["method", "P %", "R %", "F %", "IoU %", "IoU sd", "acc %", "IoU % (2nd half)", "ms/frame"]
     table = format_table(headers, rows)
     applied = adaptation.adapter.applied

@@ -159,7 +159,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
         "per_image": [dict(zip(["name"] + list(metrics.MEASURES) + ["tp", "fp", "fn", "tn"], r)) for r in rows],
     }
     headers = ["measure", "mean %", "sd %", "pooled %"]
-    table = format_table(headers, [[k, 100 * summ[k]["mean"], 100 * summ[k]["std"], 100 * summ[k]["pooled"]]
+    table = format_table(headers, [[k] + [f"{100 * summ[k][a]:.1f}" for a in ("mean", "std", "pooled")]
                                    for k in metrics.MEASURES])
     files = []
     out.mkdir(parents=True, exist_ok=True)
