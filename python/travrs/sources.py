@@ -15,6 +15,7 @@ raised as ``InputError`` too.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, List, Optional, Sequence, Union
@@ -154,6 +155,8 @@ def _video(p: Path, max_frames: Optional[int]) -> Source:
 
     if not p.is_file():
         raise InputError(f"{p}: no such file")
+    # FFmpeg's own complaints ("moov atom not found") would print beside our one-line message.
+    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
     cap = cv2.VideoCapture(str(p))
     ok = cap.isOpened()
     first = cap.read()[1] if ok else None

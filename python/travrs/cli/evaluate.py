@@ -92,7 +92,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     try:
         protocol = get_protocol(args.protocol, ignore)
     except ValueError as e:
-        raise UsageError(f"--protocol: {e}") from None
+        raise UsageError(f"--protocol: {str(e).replace('protocol: ', '', 1)}") from None
     run_dir = None
     if (pred / "masks").is_dir():
         run_dir, pred = pred, pred / "masks"

@@ -82,7 +82,7 @@ def _inset(frame: np.ndarray, past: np.ndarray, footprint: np.ndarray) -> np.nda
     from ..plots import overlay
 
     h, w = frame.shape[:2]
-    small = overlay(past, None, footprint=footprint, caption="past view, footprint")
+    small = overlay(past, None, footprint=footprint, caption="update: footprint in past view")
     sw = max(16, w // 3)
     sh = max(8, int(round(past.shape[0] * sw / past.shape[1])))
     small = cv2.resize(small, (sw, sh), interpolation=cv2.INTER_AREA)
@@ -183,7 +183,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
                 write_image(out / "maps" / f"{fr.name}.png", cmap)
                 files += 1
             if not args.no_overlays:
-                caption = f"{fr.name}  {args.method}" + ("  prototype updated" if event is not None else "")
+                caption = f"{fr.name} {args.method}"
                 ov = overlay(fr.image, r.mask, safe_window=box, caption=caption)
                 if event is not None and event.past_image is not None and event.footprint is not None:
                     ov = _inset(ov, event.past_image, event.footprint)
