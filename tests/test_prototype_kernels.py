@@ -394,8 +394,8 @@ def test_handcrafted_features_against_numpy(rng):
     img = cv2.GaussianBlur(rng.integers(0, 256, (H, W, 3), dtype=np.uint8), (5, 5), 1.5)
     f = _core.handcrafted_features(img, h, w, standardise=False)
     assert f.shape == (h, w, 25) and f.dtype == np.float32
-    z = _core.handcrafted_features(img, h, w)  # standardised by the calibration statistics
-    mu, sd = np.array(_core.HANDCRAFTED_MEAN), np.array(_core.HANDCRAFTED_STD)
+    z = _core.handcrafted_features(img, h, w)  # standardised by the data-free model statistics
+    mu, sd = np.array(_core.HANDCRAFTED_CENTRE), np.array(_core.HANDCRAFTED_SCALE)
     np.testing.assert_allclose(z, (f - mu) / sd, rtol=1e-5, atol=1e-5)
     lab = rgb2lab(img)
     L = lab[..., 0].astype(np.float32)

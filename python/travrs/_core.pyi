@@ -12,8 +12,8 @@ import numpy as np
 import numpy.typing as npt
 
 HANDCRAFTED_DIM: int
-HANDCRAFTED_MEAN: list[float]
-HANDCRAFTED_STD: list[float]
+HANDCRAFTED_CENTRE: list[float]
+HANDCRAFTED_SCALE: list[float]
 
 def match_superpixels(
     labels: npt.NDArray[np.int32],

@@ -81,10 +81,11 @@ class HandcraftedBackbone:
     mean (3) and standard deviation (3), an 8-bin magnitude-weighted
     gradient-orientation histogram of ``L`` (Sobel), the mean gradient
     magnitude (1) and a 10-class rotation-invariant uniform LBP histogram,
-    then standardised per dimension with fixed statistics measured on a
-    calibration set (the static-traversability images), so that no
-    dimension dominates the cosine and no common offset remains;
-    docs/tarts.md has the table. No resizing: the cells are real-valued
+    then standardised per dimension with the mean and standard deviation
+    each value has under a data-free model of its range (a colour drawn
+    uniformly from the sRGB cube; histograms uniform on the simplex), so
+    that no dimension dominates the cosine and no common offset remains;
+    no image set enters the constants. docs/tarts.md has the table. No resizing: the cells are real-valued
     rectangles of the original image.
 
     It stands in for the DINO ViT of TARTS §3.2 so that the pipeline, its

@@ -13,12 +13,22 @@
 //! | 14 | mean Sobel gradient magnitude `m̄` of `L` (per pixel) | `ln(1 + m̄)/ln(11) − 0.5` |
 //! | 15–24 | rotation-invariant uniform LBP (8 neighbours at radius 1, bit set when neighbour `≥` centre; codes 0–8 = number of set bits of a uniform pattern, 9 = non-uniform), L1-normalised | minus `0.1` |
 //!
-//! The affine scalings roughly centre each value on natural images; then
-//! (by default) each dimension is standardised with its mean and standard
-//! deviation over a calibration set ([`CALIBRATION_MEAN`],
-//! [`CALIBRATION_STD`]), so that no dimension dominates and no common offset
-//! remains: cosine similarity, the score of TARTS, weighs dimensions by their
-//! spread and is blind to a shared offset.
+//! The affine scalings roughly centre each value; then (by default) each
+//! dimension is standardised, `(v − MODEL_CENTRE) / MODEL_SCALE`, with the
+//! mean and standard deviation that the value has under a simple
+//! data-free model of its range ([`MODEL_CENTRE`], [`MODEL_SCALE`]), so
+//! that no dimension dominates the cosine (TARTS's score, which weighs
+//! dimensions by their spread and is blind to a shared offset):
+//!
+//! * Lab mean: a colour drawn uniformly from the sRGB cube (the
+//!   statistics of `rgb_to_lab` over all colours, recomputed by a test);
+//! * Lab spread and mean gradient magnitude: uniform over the unit-wide
+//!   interval their scaling maps them to (standard deviation `1/√12`);
+//! * an `n`-bin L1-normalised histogram: uniform on the simplex
+//!   (Dirichlet(1, …, 1)), each bin of mean `1/n` and standard deviation
+//!   `√((n − 1) / (n² (n + 1)))`.
+//!
+//! No image set enters these constants.
 //! Borders replicate the edge pixels. `L, a, b` follow
 //! [`crate::color::rgb_to_lab`] (scikit-image's `rgb2lab`).
 
@@ -56,16 +66,48 @@ pub fn lbp_riu2(bits: u8) -> usize {
     }
 }
 
-/// Per-dimension mean of the scaled descriptors over the 50 images of the
-/// static-traversability set (`benches/calibrate_handcrafted.py`), a
-/// calibration set that the TARTS benchmarks do not evaluate on.
-pub const CALIBRATION_MEAN: [f32; DIM] = [0.00382, 0.05058, 0.2282, 0.2227, 0.258, 0.4495, 0.01484, -0.04882, -0.03323, 0.05666, 0.06897, -0.02707, -0.04536, 0.01402, 0.1137, -0.04881, -0.01394, -0.04897, -0.009694, 0.05519, 0.004661, -0.03949, -0.006708, -0.02523, 0.133];
-/// Per-dimension standard deviation, same images.
-pub const CALIBRATION_STD: [f32; DIM] = [0.3704, 0.1826, 0.3179, 0.2912, 0.3973, 0.4976, 0.1343, 0.06965, 0.0795, 0.1426, 0.1589, 0.08815, 0.07288, 0.1312, 0.2678, 0.02438, 0.03117, 0.02128, 0.04032, 0.09133, 0.05805, 0.02502, 0.02883, 0.04655, 0.08879];
+/// Standard deviation of a value uniform on an interval of width 1.
+const UNIT_UNIFORM_SD: f32 = 0.288_675_13;
+/// Standard deviation of one bin of an 8-bin histogram uniform on the simplex.
+const DIRICHLET8_SD: f32 = 0.110_239_64;
+/// Standard deviation of one bin of a 10-bin histogram uniform on the simplex.
+const DIRICHLET10_SD: f32 = 0.090_453_40;
+
+/// The mean of each scaled descriptor under the model of the module docs:
+/// the Lab mean of a uniformly drawn sRGB colour (`(L − 50)/50`, `a/50`,
+/// `b/50`), 0 for the other (already centred) values.
+pub const MODEL_CENTRE: [f32; DIM] = {
+    let mut c = [0.0; DIM];
+    c[0] = 0.139_13;
+    c[1] = 0.140_35;
+    c[2] = 0.073_52;
+    c
+};
+
+/// The standard deviation of each scaled descriptor under the model of the
+/// module docs.
+pub const MODEL_SCALE: [f32; DIM] = {
+    let mut s = [0.0; DIM];
+    s[0] = 0.404_22;
+    s[1] = 0.876_20;
+    s[2] = 0.900_77;
+    let mut i = 3;
+    while i < DIM {
+        s[i] = if i < 6 || i == 14 {
+            UNIT_UNIFORM_SD
+        } else if i < 14 {
+            DIRICHLET8_SD
+        } else {
+            DIRICHLET10_SD
+        };
+        i += 1;
+    }
+    s
+};
 
 /// The `rows × cols × DIM` descriptors of an RGB image (see the module
 /// docs); with `standardise`, each value `v` becomes
-/// `(v − CALIBRATION_MEAN) / CALIBRATION_STD`.
+/// `(v − MODEL_CENTRE) / MODEL_SCALE`.
 ///
 /// # Errors
 /// [`TravError::InvalidShape`] for a grey image or a grid finer than the
@@ -179,7 +221,7 @@ pub fn patch_features(image: ImageU8, rows: usize, cols: usize, standardise: boo
     }
     if standardise {
         for cell in out.chunks_mut(DIM) {
-            for ((v, m), sd) in cell.iter_mut().zip(CALIBRATION_MEAN).zip(CALIBRATION_STD) {
+            for ((v, m), sd) in cell.iter_mut().zip(MODEL_CENTRE).zip(MODEL_SCALE) {
                 *v = (*v - m) / sd;
             }
         }
@@ -190,6 +232,39 @@ pub fn patch_features(image: ImageU8, rows: usize, cols: usize, standardise: boo
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn model_constants_follow_their_definitions() {
+        // Lab mean of a uniform sRGB colour: every 4th level of each channel.
+        let (mut sum, mut sq, mut n) = ([0f64; 3], [0f64; 3], 0f64);
+        for r in (0..256).step_by(4) {
+            for g in (0..256).step_by(4) {
+                for b in (0..256).step_by(4) {
+                    let lab = rgb_to_lab(r as u8, g as u8, b as u8);
+                    let v = [(lab[0] as f64 - 50.0) / 50.0, lab[1] as f64 / 50.0, lab[2] as f64 / 50.0];
+                    for k in 0..3 {
+                        sum[k] += v[k];
+                        sq[k] += v[k] * v[k];
+                    }
+                    n += 1.0;
+                }
+            }
+        }
+        for k in 0..3 {
+            let mean = sum[k] / n;
+            let sd = (sq[k] / n - mean * mean).sqrt();
+            assert!((mean - MODEL_CENTRE[k] as f64).abs() < 2e-3, "centre {k}: {mean}");
+            assert!((sd - MODEL_SCALE[k] as f64).abs() < 2e-3, "scale {k}: {sd}");
+        }
+        assert!((UNIT_UNIFORM_SD as f64 - 12f64.sqrt().recip()).abs() < 1e-7);
+        for (bins, sd) in [(8.0f64, DIRICHLET8_SD), (10.0, DIRICHLET10_SD)] {
+            assert!((((bins - 1.0) / (bins * bins * (bins + 1.0))).sqrt() - f64::from(sd)).abs() < 1e-7);
+        }
+        assert_eq!(&MODEL_SCALE[6..14], &[DIRICHLET8_SD; 8]);
+        assert_eq!(&MODEL_SCALE[15..25], &[DIRICHLET10_SD; 10]);
+        assert_eq!(MODEL_SCALE[14], UNIT_UNIFORM_SD);
+        assert!(MODEL_CENTRE[3..].iter().all(|&c| c == 0.0));
+    }
 
     #[test]
     fn lbp_classes() {

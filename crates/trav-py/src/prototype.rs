@@ -269,8 +269,9 @@ fn reference_prototypes<'py>(
 /// magnitude and a rotation-invariant LBP histogram, D = 25 (the features of
 /// ``travrs.HandcraftedBackbone``; the table is in docs/tarts.md). With
 /// ``standardise`` (default) each dimension ``v`` is replaced by
-/// ``(v - HANDCRAFTED_MEAN) / HANDCRAFTED_STD``, calibration statistics of
-/// the static-traversability images.
+/// ``(v - HANDCRAFTED_CENTRE) / HANDCRAFTED_SCALE``, the mean and standard
+/// deviation of each value under a data-free model of its range (a uniform
+/// sRGB colour, uniform histograms on the simplex; docs/tarts.md).
 ///
 /// Returns:
 ///     ``rows×cols×25`` float32 array.
@@ -304,7 +305,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(reference_prototypes, m)?)?;
     m.add_function(wrap_pyfunction!(handcrafted_features, m)?)?;
     m.add("HANDCRAFTED_DIM", trav_core::patch_features::DIM)?;
-    m.add("HANDCRAFTED_MEAN", trav_core::patch_features::CALIBRATION_MEAN.to_vec())?;
-    m.add("HANDCRAFTED_STD", trav_core::patch_features::CALIBRATION_STD.to_vec())?;
+    m.add("HANDCRAFTED_CENTRE", trav_core::patch_features::MODEL_CENTRE.to_vec())?;
+    m.add("HANDCRAFTED_SCALE", trav_core::patch_features::MODEL_SCALE.to_vec())?;
     Ok(())
 }

@@ -13,48 +13,7 @@
 use rayon::prelude::*;
 
 use crate::error::{Result, TravError};
-
-/// One cell's extent on one axis: the real interval `[lo, hi)` in pixels.
-#[derive(Clone, Copy)]
-struct Extent {
-    lo: f64,
-    hi: f64,
-    /// First and last pixel the cell overlaps.
-    p0: usize,
-    p1: usize,
-}
-
-fn extents(pixels: usize, cells: usize) -> Vec<Extent> {
-    let size = pixels as f64 / cells as f64;
-    (0..cells)
-        .map(|i| {
-            let lo = i as f64 * size;
-            let hi = if i + 1 == cells { pixels as f64 } else { (i + 1) as f64 * size };
-            let p0 = (lo.floor() as usize).min(pixels - 1);
-            let p1 = ((hi.ceil() as usize).max(p0 + 1) - 1).min(pixels - 1);
-            Extent { lo, hi, p0, p1 }
-        })
-        .collect()
-}
-
-/// Masked length of `[e.lo, e.hi)` on a line, from its prefix counts
-/// (`prefix[c]` = masked pixels before column `c`).
-#[inline]
-fn masked_length(e: &Extent, line: &[bool], prefix: &[u32]) -> f64 {
-    let on = |p: usize| if line[p] { 1.0 } else { 0.0 };
-    if e.p0 == e.p1 {
-        return on(e.p0) * (e.hi - e.lo);
-    }
-    let first = on(e.p0) * (e.p0 as f64 + 1.0 - e.lo);
-    let last = on(e.p1) * (e.hi - e.p1 as f64);
-    first + (prefix[e.p1] - prefix[e.p0 + 1]) as f64 + last
-}
-
-/// The overlap of a cell's extent with pixel `p`.
-#[inline]
-fn overlap(e: &Extent, p: usize) -> f64 {
-    (e.hi.min(p as f64 + 1.0) - e.lo.max(p as f64)).max(0.0)
-}
+use crate::prototype::grid::{PatchGrid, Share};
 
 fn check_dims(height: usize, width: usize, grid: (usize, usize)) -> Result<()> {
     if height == 0 || width == 0 {
@@ -78,27 +37,18 @@ pub fn patch_coverage(mask: &[bool], height: usize, width: usize, grid: (usize, 
         return Err(TravError::shape("mask", format!("{} values ({height}×{width})", height * width), mask.len()));
     }
     let (gh, gw) = grid;
-    let rows = extents(height, gh);
-    let cols = extents(width, gw);
+    // The cell geometry of the TARTS alignment kernels (exact boundaries).
+    let cols: Vec<Vec<Share>> = (0..gw).map(|j| PatchGrid::shares(width, gw, j)).collect();
     let cell_area = (height as f64 / gh as f64) * (width as f64 / gw as f64);
-    let out: Vec<Vec<f64>> = rows
-        .par_iter()
-        .map(|er| {
+    let out: Vec<Vec<f64>> = (0..gh)
+        .into_par_iter()
+        .map(|i| {
             let mut acc = vec![0.0; gw];
-            let mut prefix = vec![0u32; width + 1];
-            for r in er.p0..=er.p1 {
-                let wr = overlap(er, r);
-                if wr <= 0.0 {
-                    continue;
-                }
+            for (r, wr) in PatchGrid::shares(height, gh, i) {
                 let line = &mask[r * width..(r + 1) * width];
-                let mut run = 0u32;
-                for (p, &m) in prefix[1..].iter_mut().zip(line) {
-                    run += m as u32;
-                    *p = run;
-                }
-                for (a, ec) in acc.iter_mut().zip(&cols) {
-                    *a += wr * masked_length(ec, line, &prefix);
+                for (a, shares) in acc.iter_mut().zip(&cols) {
+                    let covered: f64 = shares.iter().filter(|&&(p, _)| line[p]).map(|&(_, len)| len).sum();
+                    *a += wr * covered;
                 }
             }
             acc.iter_mut().for_each(|a| *a = (*a / cell_area).clamp(0.0, 1.0));

@@ -10,13 +10,12 @@
 //!   authors' code rule, bilinear upsampling; Table 4);
 //! * [`similarity`]: cosine similarity, min–max normalised;
 //! * [`threshold`]: median, mean, Otsu, valley-emphasis Otsu (Table 3);
-//! * [`paint`]: per-superpixel values onto pixels;
+//! * painting per-superpixel values onto pixels: [`crate::labels::paint`];
 //! * [`segment`]: all of the above for one frame, in one call, optionally
 //!   after the superpixels ([`segment_frame`]).
 
 pub mod alignment;
 pub mod grid;
-pub mod paint;
 pub mod reference;
 pub mod segment;
 pub mod similarity;

@@ -8,7 +8,7 @@ use crate::error::{Result, TravError};
 use crate::image::ImageU8;
 use crate::prototype::alignment::{aggregate, align, count_regions, Alignment};
 use crate::prototype::grid::{FeatureGrid, PatchGrid};
-use crate::prototype::paint::paint;
+use crate::labels::paint;
 use crate::prototype::similarity::{cosine_scores, min_max_normalise, Prototypes};
 use crate::prototype::threshold::{threshold, ThresholdMethod, Weighting};
 
@@ -108,8 +108,8 @@ pub fn match_frame(
     let t3 = Instant::now();
     let mut mask = vec![false; labels.len()];
     let mut similarity = vec![0f32; labels.len()];
-    paint(labels, &positive, width, &mut mask);
-    paint(labels, &scores, width, &mut similarity);
+    paint(labels, &positive, false, width, &mut mask)?;
+    paint(labels, &scores, 0.0, width, &mut similarity)?;
     let t4 = Instant::now();
     let times = StageTimes {
         slic: 0.0,
