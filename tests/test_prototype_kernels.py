@@ -317,6 +317,8 @@ def test_segment_frame_checks_features_before_slic(rng):
         _core.segment_frame(img, np.ones((33, 2, 4), np.float32), p)
     with pytest.raises(ValueError, match="n_segments"):
         _core.segment_frame(img, np.ones((2, 2, 4), np.float32), p, n_segments=0)
+    with pytest.raises(ValueError, match="n_segments"):
+        _core.segment_frame(img, np.ones((2, 2, 4), np.float32), p, n_segments=-3)
     with pytest.raises(ValueError, match=r"shape \(H, W, 3\)"):
         _core.segment_frame(img[..., 0], np.ones((2, 2, 4), np.float32), p)
 

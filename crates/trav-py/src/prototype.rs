@@ -12,6 +12,7 @@ use trav_core::prototype::{
     match_frame, segment_frame as segment_frame_core, FeatureGrid, MatchParams, PatchGrid, Prototypes, ThresholdMethod, Weighting,
 };
 use trav_core::superpixels::slic::{slic, SlicParams};
+use trav_core::TravError;
 
 use crate::arrays::{self, array_arg, ArrayArg};
 use crate::errors::IntoPyResult;
@@ -131,11 +132,7 @@ fn match_superpixels<'py>(
     threshold: &str,
     weighting: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let params = MatchParams {
-        alignment: parse_alignment(alignment, eta)?,
-        threshold: parse_threshold(threshold)?,
-        weighting: parse_weighting(weighting)?,
-    };
+    let params = match_params(alignment, eta, threshold, weighting)?;
     let l = array_arg::<i32>(labels, "labels", &[2], LABELS)?;
     let f = array_arg::<f32>(features, "features", &[3], FEATURES)?;
     let p = array_arg::<f32>(prototypes, "prototypes", &[1, 2], PROTOS)?;
@@ -144,6 +141,15 @@ fn match_superpixels<'py>(
     let ls = l.slice();
     let r = py.detach(|| pool::install(|| match_frame(ls, h, w, &grid, &protos, &params))).py()?;
     frame_dict(py, r, h, w)
+}
+
+/// The matching options shared by the bindings, parsed.
+fn match_params(alignment: &str, eta: f64, threshold: &str, weighting: &str) -> PyResult<MatchParams> {
+    Ok(MatchParams {
+        alignment: parse_alignment(alignment, eta)?,
+        threshold: parse_threshold(threshold)?,
+        weighting: parse_weighting(weighting)?,
+    })
 }
 
 /// TARTS segmentation inference after the backbone (§3.4), one call: SLIC
@@ -171,24 +177,23 @@ fn segment_frame<'py>(
     image: &Bound<'py, PyAny>,
     features: &Bound<'py, PyAny>,
     prototypes: &Bound<'py, PyAny>,
-    n_segments: usize,
+    n_segments: i64,
     compactness: f64,
     alignment: &str,
     eta: f64,
     threshold: &str,
     weighting: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let params = MatchParams {
-        alignment: parse_alignment(alignment, eta)?,
-        threshold: parse_threshold(threshold)?,
-        weighting: parse_weighting(weighting)?,
-    };
+    let params = match_params(alignment, eta, threshold, weighting)?;
     let img = arrays::image_u8(image, "image", false)?;
     let view = img.view()?;
     let (h, w) = (img.height(), img.width());
     let f = array_arg::<f32>(features, "features", &[3], FEATURES)?;
     let p = array_arg::<f32>(prototypes, "prototypes", &[1, 2], PROTOS)?;
     let (grid, protos) = (grid_of(&f)?, protos_of(&p)?);
+    let n_segments = usize::try_from(n_segments)
+        .map_err(|_| TravError::param("n_segments", format!("an integer in [1, {}] (the number of pixels)", h * w), n_segments))
+        .py()?;
     let sp = SlicParams { n_segments, compactness, ..Default::default() };
     let (labels, r) = py
         .detach(|| pool::install(|| segment_frame_core(view, &grid, &protos, &params, |im| slic(im, None, &sp))))
