@@ -502,3 +502,27 @@ def test_rerun_missing_gives_the_install_hint(tmp_path, capsys, images, monkeypa
     rc, _, err = run(["segment", images, "--method", "tarts", "--out", out, "--rerun", tmp_path / "r.rrd"], capsys)
     assert rc == 2 and "pip install travrs[rerun]" in err
     assert not out.exists()
+
+
+def test_demo_rerun_records_poses(tmp_path, capsys):
+    pytest.importorskip("rerun", reason="rerun-sdk is not installed (pip install travrs[rerun])")
+    rrd = tmp_path / "demo.rrd"
+    rc, _, err = run(["demo", "--out", tmp_path / "d", "--frames", 12, "--size", "96x72", "--no-plots", "--no-video",
+                      "--rerun", rrd, "-q"], capsys)
+    assert rc == 0, err
+    data = rrd.read_bytes()
+    assert data[:3] == b"RRF" and b"world/robot" in data and b"world/robot/camera/image/traversable" in data
+
+
+def test_a_failed_run_leaves_no_recording(tmp_path, capsys, images, monkeypatch):
+    pytest.importorskip("rerun", reason="rerun-sdk is not installed (pip install travrs[rerun])")
+
+    def boom(self, image):
+        raise RuntimeError("kaboom")
+
+    monkeypatch.setattr(travrs.PrototypeSegmenter, "segment", boom)
+    rrd = tmp_path / "r.rrd"
+    rc, _, err = run(["segment", images, "--method", "tarts", "--out", tmp_path / "o", "--rerun", rrd], capsys)
+    assert rc == 1
+    assert not rrd.exists() and not [p for p in tmp_path.iterdir() if ".part" in p.name]
+    Path(err.split("traceback in ")[1].split(";")[0]).unlink()

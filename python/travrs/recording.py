@@ -115,12 +115,17 @@ class RerunRecording:
                     rec.log("past_view/footprint", rr.SegmentationImage(np.asarray(event.footprint, np.uint8)))
         self.frames += 1
 
-    def close(self) -> Path:
-        """Finishes the file and renames it into place; returns its path."""
+    def close(self, ok: bool = True) -> Path:
+        """Finishes the file and renames it into place (``ok``), or deletes
+        it (a run that failed); returns its path."""
         if self._closed:
             return self.path
         self._closed = True
         rr, rec = self.rr, self.rec
+        if not ok:
+            rec.disconnect()
+            self._tmp.unlink(missing_ok=True)
+            return self.path
         if len(self._path) > 1:
             rec.log("world/path", rr.LineStrips3D([self._path], colors=[80, 160, 255], radii=0.02), static=True)
         rec.flush()
@@ -131,5 +136,5 @@ class RerunRecording:
     def __enter__(self) -> "RerunRecording":
         return self
 
-    def __exit__(self, *exc: Any) -> None:
-        self.close()
+    def __exit__(self, exc_type: Any, *exc: Any) -> None:
+        self.close(exc_type is None)

@@ -36,6 +36,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--seed", type=int, default=0, help="scene seed (obstacles, textures; default 0)")
     p.add_argument("--no-plots", action="store_true", help="write the metrics and overlays only")
     p.add_argument("--no-video", action="store_true", help="no overlay video")
+    p.add_argument("--rerun", default=None, metavar="FILE.rrd",
+                   help="also record the adapted TARTS run (frames, masks, poses, footprints) for the rerun viewer "
+                   "(pip install travrs[rerun])")
     add_common_options(p)
     p.set_defaults(func=run, command="demo")
 
@@ -59,6 +62,14 @@ def run(args: argparse.Namespace, console: Console) -> int:
         raise UsageError(f"--frames: expected at least 10, got {args.frames}")
     out = output_dir(args.out, "travrs-demo")
     backbone = make_backbone(args.model)
+    recorder = None
+    if args.rerun:
+        from ..recording import RerunRecording
+
+        try:
+            recorder = RerunRecording(args.rerun, application="travrs demo")
+        except ImportError as e:
+            raise UsageError(f"--rerun: {e}") from None
     n = int(args.frames)
     step = 0.1
     length = (n - 1) * step
@@ -91,6 +102,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     video = None
     files: List[Path] = []
     render_t = 0.0
+    ok = False
     try:
         for i in console.progress(range(n), total=n, desc="demo"):
             tr = time.perf_counter()
@@ -108,6 +120,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
             times["TARTS (online adaptation)"].append(time.perf_counter() - t)
             if ev is not None:
                 events.append((i, ev, f.image))
+            if recorder is not None:
+                recorder.log_frame(f, ra, "tarts", ev, T_base_camera=seq.T_base_camera)
             results = dict(zip(METHODS, (rg, rf, ra)))
             sub = (slice(None, None, ROC_STRIDE), slice(None, None, ROC_STRIDE))
             roc_p.append(f.mask[sub])
@@ -135,9 +149,14 @@ def run(args: argparse.Namespace, console: Console) -> int:
             video.close(True)
             files.append(video.path)
             video = None
+        ok = True
     finally:
         if video is not None:
             video.close(False)
+        if recorder is not None:
+            recorder.close(ok)
+            if ok:
+                files.append(recorder.path)
 
     # ---- the table
     half = n // 2

@@ -212,7 +212,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
             if ok:
                 files += 1
         if recorder is not None:
-            recorder.close()
+            recorder.close(ok)
     if n_frames == 0:
         raise UsageError(f"INPUT: {src.description} gave no frame" +
                          (f" ({len(src.skipped)} bag frames without a pose)" if src.skipped else ""))
