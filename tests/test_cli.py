@@ -308,7 +308,7 @@ def _garbage(path: Path) -> Path:
     return path
 
 
-@pytest.mark.parametrize("case", ["missing", "unreadable", "bad video", "empty folder", "tiny reference",
+@pytest.mark.parametrize("case", ["missing", "unreadable", "bad video", "empty folder", "tiny reference", "tiny frame",
                                   "missing reference", "reference for generative", "no such model",
                                   "topic without bag", "two videos"])
 def test_segment_bad_input_exits_2_names_it_and_writes_nothing(tmp_path, capsys, images, video, case):
@@ -318,13 +318,14 @@ def test_segment_bad_input_exits_2_names_it_and_writes_nothing(tmp_path, capsys,
             "bad video": [_garbage(tmp_path / "broken.mp4"), "--method", "tarts"],
             "empty folder": [tmp_path, "--method", "generative"],
             "tiny reference": [images / "f0.png", "--method", "tarts", "--reference", tmp_path / "tiny.png"],
+            "tiny frame": [images / "f0.png", tmp_path / "tiny.png", "--method", "tarts"],
             "missing reference": [images / "f0.png", "--method", "tarts", "--reference", tmp_path / "none.png"],
             "reference for generative": [images / "f0.png", "--method", "generative", "--reference", images / "f2.png"],
             "no such model": [images / "f0.png", "--method", "tarts", "--model", tmp_path / "m.onnx"],
             "topic without bag": [images / "f0.png", "--method", "tarts", "--image-topic", "/cam"],
             "two videos": [video, video, "--method", "tarts"]}[case]
     needle = {"missing": "nope.png", "unreadable": "broken.png", "bad video": "broken.mp4",
-              "empty folder": "no image file", "tiny reference": "tiny.png", "missing reference": "none.png",
+              "empty folder": "no image file", "tiny reference": "tiny.png", "tiny frame": "too small", "missing reference": "none.png",
               "reference for generative": "--reference", "no such model": "m.onnx", "topic without bag": "--image-topic",
               "two videos": "drive.avi"}[case]
     if case == "empty folder":
@@ -332,7 +333,7 @@ def test_segment_bad_input_exits_2_names_it_and_writes_nothing(tmp_path, capsys,
         tmp_path.mkdir()
         args[0] = tmp_path
         out = tmp_path.parent / "out"
-    if case == "tiny reference":
+    if case in ("tiny reference", "tiny frame"):
         io.write_image(tmp_path / "tiny.png", np.zeros((8, 40, 3), np.uint8))
     rc, _, err = run(["segment"] + args + ["--out", out], capsys)
     assert rc == 2, err
@@ -380,7 +381,8 @@ def test_eval_scores_by_hand(tmp_path, capsys, eval_dirs):
     assert "| measure" in stdout and "iou" in stdout
     rec = json.loads((tmp_path / "e" / "eval.json").read_text())
     per = {r["name"]: r for r in rec["per_image"]}
-    assert set(per) == {"a", "b"}
+    assert set(per) == {"a", "b"} and rec["labels_without_prediction"] == 1
+    assert "1 label files without a prediction" in stdout
     assert per["a"]["precision"] == pytest.approx(50 / 60) and per["a"]["recall"] == 1.0
     assert per["a"]["iou"] == pytest.approx(50 / 60) and per["a"]["accuracy"] == pytest.approx(90 / 100)
     assert per["b"]["precision"] == 1.0 and per["b"]["recall"] == pytest.approx(0.5)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator, List, Optional, Sequence, Union
+from typing import Any, Iterator, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -97,35 +97,47 @@ def _is_ros2_dir(p: Path) -> bool:
     return p.is_dir() and (p / "metadata.yaml").is_file()
 
 
-def _verify_image(p: Path) -> None:
+def _check_size(p: Path, w: int, h: int, min_size: Optional[Tuple[int, int]]) -> None:
+    if min_size is not None and (w < min_size[0] or h < min_size[1]):
+        raise InputError(f"{p}: {w}×{h} is too small for this method (at least {min_size[0]}×{min_size[1]})")
+
+
+def _verify_image(p: Path, min_size: Optional[Tuple[int, int]] = None) -> None:
     """Opens the file and checks that it is a decodable image (PIL's verify,
-    which reads the whole file without decoding pixels; OpenCV otherwise)."""
+    which reads the whole file without decoding pixels; OpenCV otherwise)
+    of at least ``min_size = (W, H)``."""
     if not p.is_file():
         raise InputError(f"{p}: no such file")
     try:
         from PIL import Image
 
         with Image.open(p) as im:
+            size = im.size
             im.verify()
+        _check_size(p, size[0], size[1], min_size)
         return
     except ImportError:  # pragma: no cover - PIL comes with matplotlib
         pass
     except Exception as e:
+        if isinstance(e, InputError):
+            raise
         # PIL does not read every format OpenCV does; fall back to a full decode.
         try:
-            read_image(p)
+            img = read_image(p)
+            _check_size(p, img.shape[1], img.shape[0], min_size)
             return
         except (OSError, ValueError):
             raise InputError(f"{p}: not a readable image ({type(e).__name__}: {e})") from None
     try:
-        read_image(p)
+        img = read_image(p)
     except (OSError, ValueError) as e:
         raise InputError(f"{p}: {e}") from None
+    _check_size(p, img.shape[1], img.shape[0], min_size)
 
 
-def _images(paths: List[Path]) -> Source:
+def _images(paths: List[Path], min_size: Optional[Tuple[int, int]] = None) -> Source:
     for p in paths:
-        _verify_image(p)
+        _verify_image(p, min_size)
 
     # Names must be unique for the outputs: a.png and a.jpg (or two folders' a.png) get the parent prefixed.
     stems = [p.stem for p in paths]
@@ -150,7 +162,7 @@ def _images(paths: List[Path]) -> Source:
     return Source("images", desc, len(paths), frames)
 
 
-def _video(p: Path, max_frames: Optional[int]) -> Source:
+def _video(p: Path, max_frames: Optional[int], min_size: Optional[Tuple[int, int]] = None) -> Source:
     import cv2
 
     if not p.is_file():
@@ -165,6 +177,7 @@ def _video(p: Path, max_frames: Optional[int]) -> Source:
     cap.release()
     if not ok or first is None:
         raise InputError(f"{p}: OpenCV cannot open this video or read a frame from it")
+    _check_size(p, first.shape[1], first.shape[0], min_size)
     fps = fps if fps > 0 and np.isfinite(fps) else 30.0
     count = n if n > 0 else None
     if max_frames is not None and count is not None:
@@ -261,6 +274,7 @@ def open_source(
     camera_info_topic: Optional[str] = None,
     base_frame: Optional[str] = None,
     max_frames: Optional[int] = None,
+    min_size: Optional[Tuple[int, int]] = None,
 ) -> Source:
     """Opens the frames named on a command line.
 
@@ -272,7 +286,8 @@ def open_source(
     :mod:`travrs.rosbag`). For a bag, ``image_topic`` may be omitted when the
     bag has a single image topic; with ``odom_topic`` the frames carry
     poses and cameras (``camera_info_topic``; the extrinsic comes from
-    ``/tf_static``).
+    ``/tf_static``). ``min_size = (W, H)``: image files and a video's first
+    frame smaller than this are refused (bag frames are checked as read).
 
     Raises:
         InputError: anything about the input that makes it unusable; the
@@ -305,7 +320,7 @@ def open_source(
     if kinds[0] == "rosbag":
         return _bag(first, image_topic, odom_topic, camera_info_topic, base_frame, max_frames)
     if kinds[0] == "video":
-        return _video(first, max_frames)
+        return _video(first, max_frames, min_size)
     if kinds[0] == "folder":
         files = sorted(q for q in first.iterdir() if q.is_file() and q.suffix.lower() in IMAGE_SUFFIXES)
         # A labelled folder (travrs.datasets) keeps NAME_gt.png / NAME_labels.png beside NAME.ext: labels are not frames.
@@ -314,7 +329,7 @@ def open_source(
         files = [q for q in files if q not in labels]
         if not files:
             raise InputError(f"{first}: folder holds no image file ({', '.join(IMAGE_SUFFIXES)})")
-        src = _images(files[:max_frames] if max_frames else files)
+        src = _images(files[:max_frames] if max_frames else files, min_size)
         src.description = f"{src.description} from {first}" + (f" ({len(labels)} label files left out)" if labels else "")
         return src
     for p in paths:
@@ -325,4 +340,4 @@ def open_source(
                 f"{p}: not an image, video or bag (image suffixes: {', '.join(IMAGE_SUFFIXES)}; "
                 f"videos: {', '.join(VIDEO_SUFFIXES)}; bags: .bag, .mcap, .db3 or a ROS 2 bag folder)"
             )
-    return _images(paths[:max_frames] if max_frames else paths)
+    return _images(paths[:max_frames] if max_frames else paths, min_size)

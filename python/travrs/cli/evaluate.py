@@ -48,9 +48,9 @@ def _find(folder: Path, stem: str, suffixes: Tuple[str, ...], exts: Tuple[str, .
     return None
 
 
-def _pairs(pred: Path, gt: Path, label_suffixes: Tuple[str, ...]) -> List[Tuple[str, Path, Path]]:
+def _pairs(pred: Path, gt: Path, label_suffixes: Tuple[str, ...]) -> Tuple[List[Tuple[str, Path, Path]], int]:
     """(name, predicted mask, label file) for every label file of ``gt``
-    that has a predicted mask."""
+    that has a predicted mask, and the number of label files without one."""
     from ..io import IMAGE_SUFFIXES
 
     labels: Dict[str, Path] = {}
@@ -71,7 +71,7 @@ def _pairs(pred: Path, gt: Path, label_suffixes: Tuple[str, ...]) -> List[Tuple[
         m = _find(pred, name, ("", "_mask"), (".png",) + tuple(e for e in IMAGE_SUFFIXES if e != ".png"))
         if m is not None:
             out.append((name, m, lab))
-    return out
+    return out, len(labels) - len(out)
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
@@ -105,7 +105,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
         except (OSError, ValueError):
             name = None
     name = name or "pred"
-    pairs = _pairs(pred, gt, protocol.label_suffixes)
+    pairs, unmatched = _pairs(pred, gt, protocol.label_suffixes)
     if not pairs:
         raise UsageError(f"--pred/--gt: no predicted mask in {pred} matches a label file in {gt} "
                          f"(expected NAME.png or NAME_mask.png beside NAME{'/NAME'.join(protocol.label_suffixes)}.png)")
@@ -155,6 +155,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
         "protocol": protocol.name,
         "ignore": list(protocol.ignore),
         "images": len(per),
+        "labels_without_prediction": unmatched,
         "summary": summ,
         "per_image": [dict(zip(["name"] + list(metrics.MEASURES) + ["tp", "fp", "fn", "tn"], r)) for r in rows],
     }
@@ -192,7 +193,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
     result["files"] = [str(f) for f in files]
     write_json(out / "eval.json", result)
     console.print(f"travrs eval: {name}, {len(per)} images, protocol {protocol.name}"
-                  + (f", ignoring {list(protocol.ignore)}" if protocol.ignore else ""))
+                  + (f", ignoring {list(protocol.ignore)}" if protocol.ignore else "")
+                  + (f" ({unmatched} label files without a prediction left out)" if unmatched else ""))
     console.print()
     console.print(table)
     if "roc" in result:

@@ -113,7 +113,9 @@ def run(args: argparse.Namespace, console: Console) -> int:
     out = output_dir(args.out, "travrs-out")
     # Everything about the input is checked before anything is written.
     src = open_source(args.inputs, image_topic=args.image_topic, odom_topic=args.odom_topic,
-                      camera_info_topic=args.camera_info_topic, base_frame=args.base_frame, max_frames=args.max_frames)
+                      camera_info_topic=args.camera_info_topic, base_frame=args.base_frame, max_frames=args.max_frames,
+                      # TARTS needs one 16×16 patch; the safe window needs 3 columns and 8 rows
+                      min_size=(16, 16) if tarts else (3, 8))
     reference = check_reference(args.reference) if tarts else None
     backbone = make_backbone(args.model) if tarts else None
     recorder = None
