@@ -190,7 +190,7 @@ def truncated_exponential_pdf(x: np.ndarray, rate: float, g_max: float, cls: int
     return np.where((x >= 0) & (x <= g), f, 0.0)
 
 
-def _figure(w: float, h: float, layout: Optional[str] = "constrained") -> Any:
+def _figure(w: float, h: float, layout: Any = "constrained") -> Any:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 

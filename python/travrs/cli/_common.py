@@ -128,7 +128,8 @@ class AtomicVideoWriter:
         fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=".part" + self.path.suffix, dir=str(self.path.parent))
         os.close(fd)
         self.tmp = Path(tmp)
-        fourcc = cv2.VideoWriter_fourcc(*("mp4v" if self.path.suffix.lower() == ".mp4" else "MJPG"))
+        codec = "mp4v" if self.path.suffix.lower() == ".mp4" else "MJPG"
+        fourcc = cv2.VideoWriter_fourcc(*codec)  # type: ignore[attr-defined]
         self.size = (int(size[0]), int(size[1]))
         self._w = cv2.VideoWriter(str(self.tmp), fourcc, float(fps), self.size)
         if not self._w.isOpened():

@@ -102,7 +102,7 @@ class Adaptation:
                 path = np.stack(self._poses[len(self._poses) - u.path_poses:])
                 fp, _ = _core.project_footprint(node.camera, node.T_world_camera, path, ad.width, ad.length,
                                                 sample_spacing=ad.sample_spacing)
-                past = self._images.get(u.node)
+                past = self._images.get(int(node.index))
             event = AdaptationEvent(u, past, fp, ad.width, ad.length)
         if self.keep_images and ad.memory.next_index > next_node:  # this frame became a node
             self._images[next_node] = image

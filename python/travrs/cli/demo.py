@@ -106,7 +106,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     try:
         for i in console.progress(range(n), total=n, desc="demo"):
             tr = time.perf_counter()
-            f = seq[i]
+            f: Any = seq[i]
             render_t += time.perf_counter() - tr
             valid = f.labels != synth.INVALID
             t = time.perf_counter()
@@ -193,7 +193,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
         roc[m] = metrics.roc_curve(roc_s[m], roc_p, roc_v)
     if not args.no_plots:
         files += _plots(out, keep, roc, per_frame, events, transition, step, seq)
-    record = {
+    record: Dict[str, Any] = {
         "command": "demo",
         "frames": n,
         "size": [w, h],

@@ -154,7 +154,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
                 if ref is None:
                     ref, ref_box = reference_from_window(fr.image)
                 seg = make_tarts(backbone, ref, args.n_segments, args.compactness, args.threshold)
-                if src.has_poses and not args.no_adapt:
+                if src.T_base_camera is not None and not args.no_adapt:
                     adaptation = Adaptation(seg, src.T_base_camera, args.robot_width, args.robot_length,
                                             keep_images=not args.no_overlays or recorder is not None)
             t0 = time.perf_counter()
