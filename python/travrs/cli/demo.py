@@ -175,7 +175,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
     applied = adaptation.adapter.applied
     notes = (
         f"{n} synthetic frames of {w}×{h}, scored per frame against the exact traversable mask (road not "
-        f"occluded), mean over frames; 2nd half: frames {half}–{n - 1}, on gravel. ms/frame: median segmentation "
+        f"occluded), mean over frames; 2nd half: frames {half}–{n - 1} (from {half * step:.1f} m driven; the road turns to gravel "
+        f"over {transition[0]:.1f}–{transition[1]:.1f} m). ms/frame: median segmentation "
         f"time on this machine ({_threads()} threads; rendering not included). Online adaptation: "
         f"{len(applied)} prototype updates applied of {len(adaptation.adapter.updates)} due (every 0.5 m)."
     )
