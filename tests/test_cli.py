@@ -149,9 +149,11 @@ def test_console_script(tmp_path):
 
 def test_segment_folder_generative_matches_the_segmenter(tmp_path, capsys, images):
     out = tmp_path / "g"
-    rc, stdout, err = run(["segment", images, "--method", "generative", "--out", out], capsys)
+    rc, stdout, err = run(["segment", images, "--method", "generative", "--out", out, "--figures", 2], capsys)
     assert rc == 0, err
     assert "4 label files left out" in stdout
+    assert sorted(p.name for p in (out / "figures").iterdir()) == [
+        "f0_cues.png", "f0_posterior.png", "f4_cues.png", "f4_posterior.png"]
     names = sorted(p.stem for p in (out / "masks").glob("*.png"))
     assert names == ["f0", "f2", "f4", "f6"]
     for n in names:
@@ -265,10 +267,12 @@ def test_segment_bag_with_odometry_adapts(tmp_path, capsys, bag, frames):
     io.write_image(ref, seq.reference_image())
     rc, stdout, err = run(["segment", path, "--method", "tarts", "--reference", ref, "--image-topic", bh.IMAGE_TOPIC,
                            "--odom-topic", bh.ODOM_TOPIC, "--camera-info-topic", bh.INFO_TOPIC,
-                           "--base-frame", "base_footprint", "--out", out, "--json"], capsys)
+                           "--base-frame", "base_footprint", "--out", out, "--json", "--figures", 10], capsys)
     assert rc == 0, err
     rec = json.loads(stdout)
     assert rec["frames"] == len(fr)
+    figs = sorted(p.name for p in (out / "figures").iterdir())
+    assert [f for f in figs if f.endswith("_similarity.png")] == [f"frame_{i:06d}_similarity.png" for i in (0, 10, 20)]
     # The same frames through OnlineAdapter directly: the same number of applied updates and the same masks.
     seg = travrs.PrototypeSegmenter(travrs.HandcraftedBackbone(16), io.read_image(ref))
     ad = travrs.OnlineAdapter(seg, seq.T_base_camera, 0.5, 0.0, camera=seq.camera)
@@ -280,6 +284,9 @@ def test_segment_bag_with_odometry_adapts(tmp_path, capsys, bag, frames):
     with open(out / "timings.csv") as fh:
         ups = [r["update"] for r in csv.DictReader(fh)]
     assert ups.count("applied") == len(ad.applied)
+    # the adaptation figure is written at the figure frames where an update was applied
+    expected = [f"frame_{i:06d}_adaptation.png" for i in (0, 10, 20) if ups[i] == "applied"]
+    assert [f for f in figs if f.endswith("_adaptation.png")] == expected and expected
 
 
 def test_segment_bag_without_odometry_reads_the_images(tmp_path, capsys, bag, frames):

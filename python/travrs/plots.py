@@ -34,6 +34,7 @@ from .io import write_bytes_atomic
 __all__ = [
     "TRAVERSABLE",
     "overlay",
+    "inset",
     "colourize",
     "side_by_side",
     "truncated_exponential_pdf",
@@ -131,6 +132,26 @@ def overlay(
         cv2.rectangle(res, (0, 0), (tw + 6, th + base + 6), (0, 0, 0), -1)
         cv2.putText(res, caption, (3, th + 3), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
     return res
+
+
+def inset(frame: np.ndarray, past: np.ndarray, footprint: Optional[np.ndarray],
+          caption: str = "update: footprint in past view") -> np.ndarray:
+    """``frame`` with a small copy of the past view ``past`` (the footprint
+    outlined in it, see :func:`overlay`), a third of the frame's width, in the
+    top-right corner: what TARTS's adaptation used at this frame (§3.5)."""
+    import cv2
+
+    img = _rgb(frame)
+    h, w = img.shape[:2]
+    small = overlay(past, None, footprint=footprint, caption=caption)
+    sw = max(16, w // 3)
+    sh = max(8, int(round(past.shape[0] * sw / past.shape[1])))
+    small = cv2.resize(small, (sw, sh), interpolation=cv2.INTER_AREA)
+    out = img.copy()
+    sh = min(sh, h - 2)
+    out[1:1 + sh, w - sw - 1:w - 1] = small[:sh]
+    cv2.rectangle(out, (w - sw - 2, 0), (w - 1, sh + 1), (255, 255, 255), 1)
+    return out
 
 
 def colourize(values: np.ndarray, vmin: float, vmax: float, cmap: str = "viridis") -> np.ndarray:

@@ -241,7 +241,7 @@ def _write_text(path: Path, text: str) -> Path:
 
 def _panel(f: Any, rg: Any, rf: Any, ra: Any, ev: Any, per_frame: Dict[str, List[Any]], i: int) -> np.ndarray:
     """Ground truth | generative | TARTS- | TARTS, captioned with the IoU."""
-    from ..plots import overlay, side_by_side
+    from ..plots import inset, overlay, side_by_side
 
     def cap(name: str, m: str) -> str:
         return f"{name}  IoU {100 * per_frame[m][i].iou:.0f}%"
@@ -250,8 +250,10 @@ def _panel(f: Any, rg: Any, rf: Any, ra: Any, ev: Any, per_frame: Dict[str, List
         overlay(f.image, f.mask, caption=f"ground truth  frame {i}  x = {f.pose[0]:.1f} m"),
         overlay(f.image, rg.mask, safe_window=rg.safe_window, truth=f.mask, caption=cap("generative", METHODS[0])),
         overlay(f.image, rf.mask, truth=f.mask, caption=cap("TARTS-", METHODS[1])),
-        overlay(f.image, ra.mask, truth=f.mask, caption=cap("TARTS" + (" (updated)" if ev is not None else ""), METHODS[2])),
+        overlay(f.image, ra.mask, truth=f.mask, caption=cap("TARTS", METHODS[2])),
     ]
+    if ev is not None and ev.past_image is not None and ev.footprint is not None:
+        ims[3] = inset(ims[3], ev.past_image, ev.footprint)
     return side_by_side(ims)
 
 

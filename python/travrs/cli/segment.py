@@ -59,6 +59,10 @@ def add_parser(sub: Any) -> None:
     o.add_argument("--no-overlays", action="store_true", help="no overlay images or video")
     o.add_argument("--no-maps", action="store_true", help="no colour maps (maps/)")
     o.add_argument("--no-scores", action="store_true", help="no score arrays (scores/)")
+    o.add_argument("--figures", type=int, default=0, metavar="EVERY",
+                   help="also write the method's figures for every EVERY-th frame to figures/: generative, the cue "
+                   "histograms with the fitted mixture and the posterior; TARTS, the similarity with the threshold "
+                   "on the score histogram (default 0: none)")
     o.add_argument("--rerun", default=None, metavar="FILE.rrd",
                    help="also record frames, masks, scores, footprints and poses for the rerun viewer "
                    "(pip install travrs[rerun])")
@@ -74,29 +78,11 @@ def _save_npy(path: Path, a: np.ndarray) -> Path:
     return write_bytes_atomic(path, buf.getvalue())
 
 
-def _inset(frame: np.ndarray, past: np.ndarray, footprint: np.ndarray) -> np.ndarray:
-    """The chosen past view with the footprint, a third of the frame's width,
-    in the frame's top-right corner."""
-    import cv2
-
-    from ..plots import overlay
-
-    h, w = frame.shape[:2]
-    small = overlay(past, None, footprint=footprint, caption="update: footprint in past view")
-    sw = max(16, w // 3)
-    sh = max(8, int(round(past.shape[0] * sw / past.shape[1])))
-    small = cv2.resize(small, (sw, sh), interpolation=cv2.INTER_AREA)
-    out = frame.copy()
-    sh = min(sh, h - 2)
-    out[1:1 + sh, w - sw - 1:w - 1] = small[:sh]
-    cv2.rectangle(out, (w - sw - 2, 0), (w - 1, sh + 1), (255, 255, 255), 1)
-    return out
-
-
 def run(args: argparse.Namespace, console: Console) -> int:
     from .. import GenerativeSegmenter
     from ..io import write_image
-    from ..plots import colourize, overlay
+    from .. import plots
+    from ..plots import colourize, inset, overlay
     from ..report import write_csv, write_json
     from ..sources import open_source
 
@@ -105,6 +91,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
         for opt, v in (("--reference", args.reference), ("--model", args.model)):
             if v is not None:
                 raise UsageError(f"{opt}: applies to --method tarts only")
+    if args.figures < 0:
+        raise UsageError(f"--figures: expected an integer >= 0, got {args.figures}")
     if args.n_segments < 1:
         raise UsageError(f"--n-segments: expected an integer >= 1, got {args.n_segments}")
     if not (args.robot_width > 0 and args.robot_length >= 0):
@@ -147,7 +135,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
             if n_frames == 0:
                 out.mkdir(parents=True, exist_ok=True)
                 for d in ("masks",) + (() if args.no_scores else ("scores",)) + (() if args.no_maps else ("maps",)) \
-                        + (() if args.no_overlays or video_out else ("overlays",)):
+                        + (() if args.no_overlays or video_out else ("overlays",)) + (("figures",) if args.figures else ()):
                     (out / d).mkdir(exist_ok=True)
             if tarts and seg is None:
                 ref = reference
@@ -188,13 +176,30 @@ def run(args: argparse.Namespace, console: Console) -> int:
                 caption = f"{fr.name} {args.method}"
                 ov = overlay(fr.image, r.mask, safe_window=box, caption=caption)
                 if event is not None and event.past_image is not None and event.footprint is not None:
-                    ov = _inset(ov, event.past_image, event.footprint)
+                    ov = inset(ov, event.past_image, event.footprint)
                 if video_out:
                     if video is None:
                         video = AtomicVideoWriter(out / "overlay.mp4", src.fps or 10.0, (ov.shape[1], ov.shape[0]))
                     video.write(ov)
                 else:
                     write_image(out / "overlays" / f"{fr.name}.png", ov)
+                    files += 1
+            if args.figures and fr.index % args.figures == 0:
+                if tarts:
+                    plots.save_figure(plots.similarity_figure(fr.image, r, f"TARTS, {fr.name}"),
+                                      out / "figures" / f"{fr.name}_similarity.png")
+                    files += 1
+                else:
+                    plots.save_figure(plots.cue_histograms_figure(r), out / "figures" / f"{fr.name}_cues.png")
+                    plots.save_figure(plots.posterior_figure(fr.image, r, f"Generative model, {fr.name}"),
+                                      out / "figures" / f"{fr.name}_posterior.png")
+                    files += 2
+                if event is not None and event.past_image is not None and event.footprint is not None:
+                    u = event.update
+                    plots.save_figure(plots.adaptation_figure(
+                        fr.image, event.past_image, event.footprint,
+                        f"Update at {fr.name}: footprint of the last {u.travelled:.1f} m seen from node {u.node}"),
+                        out / "figures" / f"{fr.name}_adaptation.png")
                     files += 1
             if recorder is not None:
                 recorder.log_frame(fr, r, args.method, event, T_base_camera=src.T_base_camera)
