@@ -71,7 +71,7 @@ const UNIT_UNIFORM_SD: f32 = 0.288_675_13;
 /// Standard deviation of one bin of an 8-bin histogram uniform on the simplex.
 const DIRICHLET8_SD: f32 = 0.110_239_64;
 /// Standard deviation of one bin of a 10-bin histogram uniform on the simplex.
-const DIRICHLET10_SD: f32 = 0.090_453_40;
+const DIRICHLET10_SD: f32 = 0.090_453_4;
 
 /// The mean of each scaled descriptor under the model of the module docs:
 /// the Lab mean of a uniformly drawn sRGB colour (`(L − 50)/50`, `a/50`,
