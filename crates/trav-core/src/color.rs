@@ -340,6 +340,7 @@ pub fn lab_a(r: u8, g: u8, b: u8) -> f32 {
     500.0 * (lab_f(x) - lab_f(y))
 }
 
+crate::simd::multiversion! {
 /// [`lab_a`] for a row of interleaved pixels (`channels` = 3, or 1 for grey,
 /// whose a* is 0), written into `out` (one value per pixel). The cube roots
 /// are computed in vectorisable arithmetic, so values agree with
@@ -365,13 +366,18 @@ pub fn lab_a_row(pixels: &[u8], channels: usize, out: &mut [f32]) {
             fx[i] = kx[0] * r + kx[1] * g + kx[2] * b;
             fy[i] = ky[0] * r + ky[1] * g + ky[2] * b;
         }
-        for t in fx.iter_mut().chain(fy.iter_mut()) {
+        // Two plain loops (not one chained iterator), so that each vectorises.
+        for t in fx.iter_mut() {
+            *t = lab_f_fast(*t);
+        }
+        for t in fy.iter_mut() {
             *t = lab_f_fast(*t);
         }
         for i in 0..n {
             o[i] = if grey[i] { 0.0 } else { 500.0 * (fx[i] - fy[i]) };
         }
     }
+}
 }
 
 #[cfg(test)]
