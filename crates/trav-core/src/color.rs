@@ -17,22 +17,21 @@ pub fn hsv_value(r: u8, g: u8, b: u8) -> u8 {
 /// `ceil(2³² / d)` for `d = 1 … 1530`: exact division by multiplication for
 /// the numerators used here (`n · d < 2³²`, so `floor(n · m / 2³²) =
 /// floor(n / d)`).
-fn reciprocals() -> &'static [u64; 1531] {
-    use std::sync::OnceLock;
-    static LUT: OnceLock<[u64; 1531]> = OnceLock::new();
-    LUT.get_or_init(|| {
-        let mut t = [0u64; 1531];
-        for (d, v) in t.iter_mut().enumerate().skip(1) {
-            *v = (1u64 << 32).div_ceil(d as u64);
-        }
-        t
-    })
-}
+static RECIPROCALS: [u64; 1531] = {
+    // Built at compile time: no initialisation check in the per-pixel loops.
+    let mut t = [0u64; 1531];
+    let mut d = 1;
+    while d < t.len() {
+        t[d] = (1u64 << 32).div_ceil(d as u64);
+        d += 1;
+    }
+    t
+};
 
 /// `floor(n / d)` for `1 ≤ d ≤ 1530` and `n · d < 2³²`.
 #[inline]
 fn div_small(n: u32, d: u32) -> u32 {
-    ((n as u64 * reciprocals()[d as usize]) >> 32) as u32
+    ((n as u64 * RECIPROCALS[d as usize]) >> 32) as u32
 }
 
 /// Saturation of HSV on the 0–255 scale: `round(255 · (max − min) / max)`

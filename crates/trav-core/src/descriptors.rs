@@ -196,19 +196,17 @@ impl PixelBins {
                 let px = &data[start * ch..(start + hue.len()) * ch];
                 // a* first (vectorised), then everything else per pixel.
                 lab_a_row(px, ch, ill);
-                for i in 0..hue.len() {
-                    let p = i * ch;
-                    let (r, g, b) = if ch == 3 { (px[p], px[p + 1], px[p + 2]) } else { (px[p], px[p], px[p]) };
-                    let s = hsv_saturation_u8(r, g, b);
-                    sat[i] = s;
-                    sb[i] = s >> 3;
-                    hue[i] = if s >= HUE_MIN_SATURATION && hsv_value(r, g, b) >= HUE_MIN_VALUE {
-                        hue_bin(r, g, b, 32).map_or(NOT_COUNTED, |v| v as u8)
-                    } else {
-                        NOT_COUNTED
-                    };
-                    luma[i] = luma_u8(r, g, b);
-                    ill[i] = illumination_from_a(r, g, b, ill[i]);
+                let outs = hue.iter_mut().zip(sb.iter_mut()).zip(sat.iter_mut()).zip(luma.iter_mut()).zip(ill.iter_mut());
+                // Zipped iterators, one loop per channel count: no bounds
+                // checks in the per-pixel work.
+                if ch == 3 {
+                    for (p, o) in px.chunks_exact(3).zip(outs) {
+                        colour_pixel(p[0], p[1], p[2], o);
+                    }
+                } else {
+                    for (&v, o) in px.iter().zip(outs) {
+                        colour_pixel(v, v, v, o);
+                    }
                 }
             });
     }
@@ -274,6 +272,23 @@ impl PixelBins {
                 }
             });
     }
+}
+
+/// The colour channels of one pixel: hue bin, saturation bin, saturation,
+/// luma, and the illumination channel from the pixel's a* (already in
+/// `ill`).
+#[inline(always)]
+fn colour_pixel(r: u8, g: u8, b: u8, ((((hue, sb), sat), luma), ill): ((((&mut u8, &mut u8), &mut u8), &mut u8), &mut f32)) {
+    let s = hsv_saturation_u8(r, g, b);
+    *sat = s;
+    *sb = s >> 3;
+    *hue = if s >= HUE_MIN_SATURATION && hsv_value(r, g, b) >= HUE_MIN_VALUE {
+        hue_bin(r, g, b, 32).map_or(NOT_COUNTED, |v| v as u8)
+    } else {
+        NOT_COUNTED
+    };
+    *luma = luma_u8(r, g, b);
+    *ill = illumination_from_a(r, g, b, *ill);
 }
 
 /// Copies `src` into `dst` (`src.len() + 2` long) with the edge pixels
