@@ -17,22 +17,21 @@ pub fn hsv_value(r: u8, g: u8, b: u8) -> u8 {
 /// `ceil(2³² / d)` for `d = 1 … 1530`: exact division by multiplication for
 /// the numerators used here (`n · d < 2³²`, so `floor(n · m / 2³²) =
 /// floor(n / d)`).
-fn reciprocals() -> &'static [u64; 1531] {
-    use std::sync::OnceLock;
-    static LUT: OnceLock<[u64; 1531]> = OnceLock::new();
-    LUT.get_or_init(|| {
-        let mut t = [0u64; 1531];
-        for (d, v) in t.iter_mut().enumerate().skip(1) {
-            *v = (1u64 << 32).div_ceil(d as u64);
-        }
-        t
-    })
-}
+static RECIPROCALS: [u64; 1531] = {
+    // Built at compile time: no initialisation check in the per-pixel loops.
+    let mut t = [0u64; 1531];
+    let mut d = 1;
+    while d < t.len() {
+        t[d] = (1u64 << 32).div_ceil(d as u64);
+        d += 1;
+    }
+    t
+};
 
 /// `floor(n / d)` for `1 ≤ d ≤ 1530` and `n · d < 2³²`.
 #[inline]
 fn div_small(n: u32, d: u32) -> u32 {
-    ((n as u64 * reciprocals()[d as usize]) >> 32) as u32
+    ((n as u64 * RECIPROCALS[d as usize]) >> 32) as u32
 }
 
 /// Saturation of HSV on the 0–255 scale: `round(255 · (max − min) / max)`
@@ -340,6 +339,7 @@ pub fn lab_a(r: u8, g: u8, b: u8) -> f32 {
     500.0 * (lab_f(x) - lab_f(y))
 }
 
+crate::simd::multiversion! {
 /// [`lab_a`] for a row of interleaved pixels (`channels` = 3, or 1 for grey,
 /// whose a* is 0), written into `out` (one value per pixel). The cube roots
 /// are computed in vectorisable arithmetic, so values agree with
@@ -365,13 +365,18 @@ pub fn lab_a_row(pixels: &[u8], channels: usize, out: &mut [f32]) {
             fx[i] = kx[0] * r + kx[1] * g + kx[2] * b;
             fy[i] = ky[0] * r + ky[1] * g + ky[2] * b;
         }
-        for t in fx.iter_mut().chain(fy.iter_mut()) {
+        // Two plain loops (not one chained iterator), so that each vectorises.
+        for t in fx.iter_mut() {
+            *t = lab_f_fast(*t);
+        }
+        for t in fy.iter_mut() {
             *t = lab_f_fast(*t);
         }
         for i in 0..n {
             o[i] = if grey[i] { 0.0 } else { 500.0 * (fx[i] - fy[i]) };
         }
     }
+}
 }
 
 #[cfg(test)]
