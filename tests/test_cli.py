@@ -535,3 +535,32 @@ def test_a_failed_run_leaves_no_recording(tmp_path, capsys, images, monkeypatch)
     assert rc == 1
     assert not rrd.exists() and not [p for p in tmp_path.iterdir() if ".part" in p.name]
     Path(err.split("traceback in ")[1].split(";")[0]).unlink()
+
+
+def test_segment_and_demo_with_an_onnx_model(tmp_path, capsys, images):
+    """--model: a small ViT-shaped ONNX model (random weights, tests/onnx_models.py) through OnnxBackbone."""
+    pytest.importorskip("onnx")
+    pytest.importorskip("onnxruntime")
+    sys.path.insert(0, str(Path(__file__).parent))
+    import onnx_models as om
+
+    model = om.vit_model(tmp_path / "vit.onnx", dim=16, blocks=1)
+    out = tmp_path / "t"
+    rc, _, err = run(["segment", images / "f0.png", "--method", "tarts", "--model", model, "--reference",
+                      images / "f2.png", "--out", out, "-q"], capsys)
+    assert rc == 0, err
+    bb = travrs.OnnxBackbone(model)
+    r = travrs.PrototypeSegmenter(bb, io.read_image(images / "f2.png")).segment(io.read_image(images / "f0.png"))
+    np.testing.assert_array_equal(io.read_label_image(out / "masks" / "f0.png") > 127, r.mask)
+    rc, stdout, err = run(["demo", "--model", model, "--frames", 10, "--size", "96x72", "--no-plots", "--no-video",
+                           "--out", tmp_path / "d", "--json"], capsys)
+    assert rc == 0, err
+    assert "OnnxBackbone" in json.loads(stdout)["backbone"]
+
+
+def test_a_broken_model_exits_2(tmp_path, capsys, images):
+    pytest.importorskip("onnxruntime")
+    bad = _garbage(tmp_path / "bad.onnx")
+    rc, _, err = run(["segment", images / "f0.png", "--method", "tarts", "--model", bad, "--out", tmp_path / "o"], capsys)
+    assert rc == 2 and "--model" in err and "bad.onnx" in err
+    assert not (tmp_path / "o").exists()
