@@ -60,7 +60,8 @@ def synthetic_frames(size: Tuple[int, int], count: int = 3, seed: int = 0) -> Tu
     w, h = size
     seq = synth.default_sequence(101, width=w, height=h, seed=seed)
     idx = np.linspace(0, 100, count).round().astype(int)
-    return [seq._frame(int(i)).image for i in idx], seq.reference_image()
+    frames: List[Any] = [seq[int(i)] for i in idx]
+    return [f.image for f in frames], seq.reference_image()
 
 
 def _cycle(frames: Sequence[np.ndarray]) -> Callable[[], np.ndarray]:
