@@ -106,6 +106,22 @@ def run_guarded(command: str, func: Callable[[argparse.Namespace, Console], int]
         return EXIT_INTERNAL
 
 
+def open_recording(path: Optional[str], application: str) -> Any:
+    """The rerun recording of ``--rerun FILE.rrd`` (None without the option).
+
+    Raises:
+        UsageError: rerun-sdk is not installed (the message says how to get it).
+    """
+    if not path:
+        return None
+    from ..recording import RerunRecording
+
+    try:
+        return RerunRecording(path, application=application)
+    except ImportError as e:
+        raise UsageError(f"--rerun: {e}") from None
+
+
 def output_dir(path: Optional[str], default: str) -> Path:
     """The output folder (not created yet): ``path`` or ``default``; an
     existing file there is a usage error."""

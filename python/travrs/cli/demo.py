@@ -11,7 +11,7 @@ from typing import Any, Dict, List
 
 import numpy as np
 
-from ._common import AtomicVideoWriter, Console, UsageError, add_common_options, output_dir
+from ._common import AtomicVideoWriter, Console, UsageError, add_common_options, open_recording, output_dir
 from ._pipelines import Adaptation, make_backbone, make_tarts
 
 #: The methods of the demo, in the table's order.
@@ -62,14 +62,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
         raise UsageError(f"--frames: expected at least 10, got {args.frames}")
     out = output_dir(args.out, "travrs-demo")
     backbone = make_backbone(args.model)
-    recorder = None
-    if args.rerun:
-        from ..recording import RerunRecording
-
-        try:
-            recorder = RerunRecording(args.rerun, application="travrs demo")
-        except ImportError as e:
-            raise UsageError(f"--rerun: {e}") from None
+    recorder = open_recording(args.rerun, "travrs demo")
     n = int(args.frames)
     step = 0.1
     length = (n - 1) * step

@@ -11,7 +11,7 @@ from typing import Any, Dict, List, Optional
 
 import numpy as np
 
-from ._common import AtomicVideoWriter, Console, UsageError, add_common_options, output_dir
+from ._common import AtomicVideoWriter, Console, UsageError, add_common_options, open_recording, output_dir
 from ._pipelines import Adaptation, check_reference, make_backbone, make_tarts, reference_from_window
 
 GEN_STAGES = ("superpixels", "descriptors", "cues", "em", "paint", "post_filter")
@@ -106,14 +106,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
                       min_size=(16, 16) if tarts else (3, 8))
     reference = check_reference(args.reference) if tarts else None
     backbone = make_backbone(args.model) if tarts else None
-    recorder = None
-    if args.rerun:
-        from ..recording import RerunRecording
-
-        try:
-            recorder = RerunRecording(args.rerun, application="travrs segment")
-        except ImportError as e:
-            raise UsageError(f"--rerun: {e}") from None
+    recorder = open_recording(args.rerun, "travrs segment")
 
     console.print(f"travrs segment: {src.description}, method {args.method}" +
                   (f", online adaptation ({'odometry' if src.has_poses else ''})" if tarts and src.has_poses and not args.no_adapt else ""))
