@@ -1,82 +1,71 @@
 //! Visiting edges in non-decreasing key order, ties by edge id.
 //!
+//! The input is a slice of keys indexed by edge id, with [`HOLE`] where an
+//! id has no edge; keys have at most 25 bits.
+//!
 //! A stable sort of `(key, id)` pairs that moves only 4 bytes per edge: a
 //! counting sort on the coarse key (`key >> s`) scatters each edge into its
 //! bucket as one `u32` holding the key's low `s` bits above the id; each
 //! bucket is then finished, while it is in cache, by sorting those `u32`s,
 //! whose numeric order is (low key bits, id). The visit order is therefore
-//! exactly (key, id) — a pure function of the input.
+//! exactly (key, id) — a pure function of the input. Holes go to a bucket
+//! past the last, never visited, so that no step branches on them.
 //!
 //! For large inputs the edges are split into consecutive id ranges
 //! ("parts") bucketed in parallel, each into its own buffer; a bucket is the
 //! concatenation of its pieces in part order, which is id order. How many
 //! parts there are (it follows the thread count) never changes the order.
 //!
-//! Small inputs (up to `PACKED_MAX` edges, which fit in cache) are instead
-//! packed as `key << 32 | id` and sorted by a three-digit LSD radix sort:
-//! no buckets, no per-bucket work, nothing unpredictable.
+//! Small inputs (up to `PACKED_MAX` ids, which fit in cache) are instead
+//! packed as `key << 32 | id` and sorted by a two-digit LSD radix sort:
+//! no buckets, no per-bucket work, nothing unpredictable. Holes have the
+//! largest high digit, so they sort last and are cut off.
 //!
 //! `s` is `min(10, 32 − id bits)`: 10 (coarse buckets of 1024 keys) for
 //! images up to a million pixels, fewer — finer buckets — for larger ones,
 //! down to 0 (each bucket one key) when ids need all 32 bits. The order is
 //! the same whatever `s`.
 
-use std::ops::Range;
-
 use rayon::prelude::*;
+
+/// Key of an id without an edge.
+pub const HOLE: u32 = u32::MAX;
+
+/// Keys have at most this many bits.
+pub const KEY_BITS: u32 = 25;
 
 /// Most low key bits kept in an item.
 const MAX_SUB_BITS: u32 = 10;
 
-/// Bits per digit of the radix sort that finishes a large bucket.
-const DIGIT_BITS: u32 = 5;
-
-/// Buckets up to this size are finished by a comparison sort; larger ones
-/// by a radix sort on the low key bits.
+/// Buckets up to this size are finished by a comparison sort.
 const SMALL_BUCKET: usize = 32;
 
-/// Sources with fewer slots (about a megapixel's edges) are bucketed on the
-/// calling thread: on the two shared cores this was measured on, threads
-/// for less work cost more (moving the data between cores' caches) than
-/// they saved.
+/// Buckets up to this size are finished by two 5-bit counting passes;
+/// larger ones by one pass over all the low key bits (its 1024 counters
+/// pay off only on large buckets).
+const MEDIUM_BUCKET: usize = 1536;
+
+/// Bits per digit of the two-pass bucket sort.
+const DIGIT_BITS: u32 = 5;
+
+/// Inputs with fewer ids (about a megapixel's edges) are bucketed on the
+/// calling thread.
 const PAR_MIN_SLOTS: usize = 1 << 22;
 
-/// Most parts a source is split into.
+/// Most parts an input is split into.
 const MAX_PARTS: usize = 4;
 
-/// Sources are split into parts only when buckets hold this many edges on
+/// Inputs are split into parts only when buckets hold this many edges on
 /// average.
 const MIN_PER_BUCKET: usize = 96;
 
-/// Inputs with at most this many edges are sorted packed (see the module
+/// Inputs with at most this many ids are sorted packed (see the module
 /// documentation): 2 × 8 bytes each stay within the L2 cache.
 pub const PACKED_MAX: usize = 1 << 17;
 
-/// Digits (shift, bits) of the packed radix sort: keys have at most 25 bits.
-const PACKED_DIGITS: [(u32, u32); 2] = [(0, 13), (13, 12)];
-
-/// A source of `(key, id)` pairs laid out in `slots()` positions, ids
-/// strictly increasing with the position.
-pub trait EdgeSource: Sync {
-    /// Number of positions (edges, or edges and holes).
-    fn slots(&self) -> usize;
-
-    /// Calls `f(key, id)` for every edge at a position in `range`, in order.
-    fn for_each_edge_in(&self, range: Range<usize>, f: impl FnMut(u32, u32));
-}
-
-/// Packed `(key << 32) | id` pairs in increasing id order.
-impl EdgeSource for [u64] {
-    fn slots(&self) -> usize {
-        self.len()
-    }
-
-    fn for_each_edge_in(&self, range: Range<usize>, mut f: impl FnMut(u32, u32)) {
-        for &e in &self[range] {
-            f((e >> 32) as u32, e as u32);
-        }
-    }
-}
+/// Bits of each of the packed sort's two key digits; the high digit spans
+/// bit 25, so that holes (all bits set) sort after every key.
+const PACKED_DIGIT_BITS: u32 = 13;
 
 /// How [`EdgeOrder::fill_as`] sorts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -91,7 +80,8 @@ enum Mode {
 /// The edges of one id range, bucketed.
 #[derive(Debug, Clone, Default)]
 struct Part {
-    /// `starts[c]..starts[c + 1]`: this part's items of coarse key `c`.
+    /// `starts[c]..starts[c + 1]`: this part's items of coarse key `c`;
+    /// bucket `buckets` holds the holes.
     starts: Vec<u32>,
     /// The items; only the first `len` are in use (the buffer never
     /// shrinks, so refilling it does not write it twice).
@@ -106,47 +96,58 @@ impl Part {
         &self.items[self.starts[c] as usize..self.starts[c + 1] as usize]
     }
 
-    /// Counts and scatters the edges of `range`; returns how many.
-    fn fill<S: EdgeSource + ?Sized>(&mut self, source: &S, range: Range<usize>, buckets: usize, s: u32) -> usize {
+    /// Counts and scatters the edges of `keys` (ids from `first`); returns
+    /// how many edges (not holes) there are.
+    fn fill(&mut self, keys: &[u32], first: usize, buckets: usize, s: u32) -> usize {
         let starts = &mut self.starts;
         starts.clear();
-        starts.resize(buckets + 1, 0);
-        source.for_each_edge_in(range.clone(), |key, _| starts[(key >> s) as usize + 1] += 1);
-        for c in 1..=buckets {
+        starts.resize(buckets + 2, 0);
+        // Holes (and only they) have keys beyond 25 bits: the clamp sends
+        // them to the hole bucket without a branch.
+        let bucket = |key: u32| ((key >> s) as usize).min(buckets);
+        {
+            let counts = &mut starts[1..];
+            for &key in keys {
+                counts[bucket(key)] += 1;
+            }
+        }
+        for c in 1..starts.len() {
             starts[c] += starts[c - 1];
         }
-        let count = starts[buckets] as usize;
-        if self.items.len() < count {
-            self.items.resize(count, 0);
+        let filled = starts[buckets] as usize;
+        if self.items.len() < keys.len() {
+            self.items.resize(keys.len(), 0);
         }
-        self.len = count;
+        self.len = filled;
         // Scatter in id order: each bucket's items come out id-ordered,
-        // which the counting sort in `sorted_bucket` relies on.
+        // which the counting sorts in `sorted_bucket` rely on.
         self.next.clear();
-        self.next.extend_from_slice(&starts[..buckets]);
-        let (items, next) = (&mut self.items, &mut self.next);
+        self.next.extend_from_slice(&starts[..=buckets]);
+        let (items, next) = (&mut self.items[..keys.len()], &mut self.next[..=buckets]);
         let sub_mask = (1u32 << s) - 1;
         // With 32-bit ids there are no key bits in an item (s = 0, mask 0),
         // and the shift must stay below 32.
         let shift = (32 - s) & 31;
-        source.for_each_edge_in(range, |key, id| {
-            let c = (key >> s) as usize;
-            items[next[c] as usize] = ((key & sub_mask) << shift) | id;
+        for (i, &key) in keys.iter().enumerate() {
+            let c = bucket(key);
+            let at = next[c] as usize;
+            // Positions stay below the number of keys (counting sort).
+            items[at] = ((key & sub_mask) << shift) | (first + i) as u32;
             next[c] += 1;
-        });
-        count
+        }
+        filled
     }
 }
 
 /// The bucketed order of a set of edges; buffers are reused.
 #[derive(Debug, Clone, Default)]
 pub struct EdgeOrder {
-    /// Packed mode: the sorted `key << 32 | id` (see `packed_mode`).
+    /// Packed mode: the sorted `key << 32 | id`, holes cut off.
     packed: Vec<u64>,
     packed_tmp: Vec<u64>,
-    packed_low: Vec<u32>,
-    packed_high: Vec<u32>,
+    packed_counts: Vec<u32>,
     packed_mode: bool,
+    packed_len: usize,
     parts: Vec<Part>,
     /// How many of `parts` the current fill uses.
     used: usize,
@@ -160,37 +161,38 @@ pub struct EdgeOrder {
 }
 
 impl EdgeOrder {
-    /// Buckets the edges of `source`: `count` of them, keys `<= max_key`,
-    /// ids `< id_limit`.
+    /// Orders the edges of `keys` (indexed by id, [`HOLE`] for none):
+    /// `count` of them, keys `<= max_key`.
     ///
     /// # Panics
-    /// When the source yields a different number of edges than `count`.
+    /// When `keys` holds a different number of edges than `count`, a key
+    /// beyond 25 bits other than [`HOLE`], or more than `u32::MAX` ids.
     #[inline(never)]
-    pub fn fill<S: EdgeSource + ?Sized>(&mut self, source: &S, count: usize, max_key: u32, id_limit: u32) {
-        let mode = if count <= PACKED_MAX {
+    pub fn fill(&mut self, keys: &[u32], count: usize, max_key: u32) {
+        let mode = if keys.len() <= PACKED_MAX {
             Mode::Packed
-        } else if source.slots() >= PAR_MIN_SLOTS {
+        } else if keys.len() >= PAR_MIN_SLOTS {
             Mode::Buckets { max_parts: rayon::current_num_threads().clamp(1, MAX_PARTS) }
         } else {
             Mode::Buckets { max_parts: 1 }
         };
-        self.fill_as(source, count, max_key, id_limit, mode);
+        self.fill_as(keys, count, max_key, mode);
     }
 
     /// [`fill`](EdgeOrder::fill) in the mode asked for (tests use all).
-    fn fill_as<S: EdgeSource + ?Sized>(&mut self, source: &S, count: usize, max_key: u32, id_limit: u32, mode: Mode) {
-        assert!(max_key < 1 << 25, "keys have at most 25 bits");
+    fn fill_as(&mut self, keys: &[u32], count: usize, max_key: u32, mode: Mode) {
+        assert!(max_key < 1 << KEY_BITS, "keys have at most {KEY_BITS} bits");
+        assert!(keys.len() <= u32::MAX as usize, "ids must fit 32 bits");
         self.packed_mode = mode == Mode::Packed;
         if self.packed_mode {
             self.used = 0;
-            self.fill_packed(source, count);
+            self.fill_packed(keys, count);
             return;
         }
-        let needed = u32::BITS - id_limit.saturating_sub(1).leading_zeros();
-        self.sub_bits = MAX_SUB_BITS.min(32 - needed);
+        let id_bits = u32::BITS - (keys.len() as u32).saturating_sub(1).leading_zeros();
+        self.sub_bits = MAX_SUB_BITS.min(32 - id_bits);
         let s = self.sub_bits;
         self.buckets = (max_key >> s) as usize + 1;
-        let slots = source.slots();
         // Parts pay off only when buckets are full enough to amortise
         // gathering their pieces; either way the order is the same.
         let dense = count >= MIN_PER_BUCKET * self.buckets;
@@ -203,65 +205,68 @@ impl EdgeOrder {
         }
         self.used = parts;
         let buckets = self.buckets;
+        let slots = keys.len();
         let filled: usize = if parts == 1 {
-            self.parts[0].fill(source, 0..slots, buckets, s)
+            self.parts[0].fill(keys, 0, buckets, s)
         } else {
             self.parts[..parts]
                 .par_iter_mut()
                 .enumerate()
-                .map(|(i, part)| part.fill(source, slots * i / parts..slots * (i + 1) / parts, buckets, s))
+                .map(|(i, part)| {
+                    let (lo, hi) = (slots * i / parts, slots * (i + 1) / parts);
+                    part.fill(&keys[lo..hi], lo, buckets, s)
+                })
                 .sum()
         };
         assert_eq!(filled, count, "edge count");
     }
 
     /// Sorts the edges, packed, by (key, id) with a stable two-digit LSD
-    /// radix sort on the key: the source is read once to count both digits
+    /// radix sort on the key: the keys are read once to count both digits
     /// and once more, in id order, to scatter by the low digit.
-    fn fill_packed<S: EdgeSource + ?Sized>(&mut self, source: &S, count: usize) {
-        let [(s0, b0), (s1, b1)] = PACKED_DIGITS;
-        let (m0, m1) = ((1u32 << b0) - 1, (1u32 << b1) - 1);
-        let (low, high) = (&mut self.packed_low, &mut self.packed_high);
-        low.clear();
-        low.resize(1 << b0, 0);
-        high.clear();
-        high.resize(1 << b1, 0);
-        let mut n = 0usize;
-        source.for_each_edge_in(0..source.slots(), |key, _| {
-            low[((key >> s0) & m0) as usize] += 1;
-            high[((key >> s1) & m1) as usize] += 1;
-            n += 1;
-        });
-        assert_eq!(n, count, "edge count");
-        let prefix = |c: &mut [u32]| {
+    fn fill_packed(&mut self, keys: &[u32], count: usize) {
+        const B: u32 = PACKED_DIGIT_BITS;
+        const MASK: u32 = (1 << B) - 1;
+        let counts = &mut self.packed_counts;
+        counts.clear();
+        counts.resize(2 << B, 0);
+        let (low, high) = counts.split_at_mut(1 << B);
+        for &key in keys {
+            low[(key & MASK) as usize] += 1;
+            high[((key >> B) & MASK) as usize] += 1;
+        }
+        // Keys have 25 bits, so every high digit of a hole is MASK.
+        let edges = keys.len() - high[MASK as usize] as usize;
+        assert_eq!(edges, count, "edge count");
+        for c in [&mut *low, &mut *high] {
             let mut at = 0;
             for v in c.iter_mut() {
                 let here = *v;
                 *v = at;
                 at += here;
             }
-        };
-        prefix(low);
-        prefix(high);
-        self.packed.resize(count, 0);
-        self.packed_tmp.resize(count, 0);
-        let tmp = &mut self.packed_tmp;
-        source.for_each_edge_in(0..source.slots(), |key, id| {
-            let d = ((key >> s0) & m0) as usize;
+        }
+        self.packed.resize(keys.len(), 0);
+        self.packed_tmp.resize(keys.len(), 0);
+        let tmp = &mut self.packed_tmp[..keys.len()];
+        for (id, &key) in keys.iter().enumerate() {
+            let d = (key & MASK) as usize;
             tmp[low[d] as usize] = ((key as u64) << 32) | id as u64;
             low[d] += 1;
-        });
+        }
+        let out = &mut self.packed[..keys.len()];
         for &e in tmp.iter() {
-            let d = (((e >> 32) as u32 >> s1) & m1) as usize;
-            self.packed[high[d] as usize] = e;
+            let d = (((e >> 32) as u32 >> B) & MASK) as usize;
+            out[high[d] as usize] = e;
             high[d] += 1;
         }
+        self.packed_len = edges;
     }
 
     /// Number of edges held.
     pub fn len(&self) -> usize {
         if self.packed_mode {
-            return self.packed.len();
+            return self.packed_len;
         }
         self.parts[..self.used].iter().map(|p| p.len).sum()
     }
@@ -271,162 +276,166 @@ impl EdgeOrder {
         self.len() == 0
     }
 
-    /// Number of runs; visit them in increasing order with
-    /// [`sorted_run`](EdgeOrder::sorted_run).
-    pub fn run_count(&self) -> usize {
-        if self.packed_mode {
-            1
-        } else if self.used == 0 {
-            0
-        } else {
-            self.buckets
-        }
-    }
-
-    /// True when run `c` holds no edge (cheap: skip it).
+    /// Calls `f` with each run of edges in turn: visiting the runs' edges
+    /// in order visits every edge in (key, id) order. A run is all edges in
+    /// packed mode, else one non-empty coarse bucket, sorted just before.
     #[inline]
-    pub fn run_is_empty(&self, c: usize) -> bool {
+    pub fn for_each_run(&mut self, mut f: impl FnMut(Run<'_>)) {
         if self.packed_mode {
-            return self.packed.is_empty();
+            if self.packed_len > 0 {
+                f(Run::Packed(PackedRun { items: &self.packed[..self.packed_len] }));
+            }
+            return;
         }
-        self.parts[..self.used].iter().all(|p| p.starts[c] == p.starts[c + 1])
-    }
-
-    /// The edges of run `c` in (key, id) order: all of them in packed
-    /// mode, else coarse bucket `c`. Visiting runs `0, 1, …` in turn visits
-    /// every edge in (key, id) order.
-    #[inline]
-    pub fn sorted_run(&mut self, c: usize) -> Run<'_> {
-        if self.packed_mode {
-            Run::Packed(&self.packed)
-        } else {
-            Run::Bucket(self.sorted_bucket(c))
+        if self.used == 0 {
+            return;
         }
-    }
-
-    #[inline]
-    fn sorted_bucket(&mut self, c: usize) -> SortedBucket<'_> {
-        let s = self.sub_bits;
-        let parts = &mut self.parts[..self.used];
-        // With several parts, a bucket often lies in only one of them.
-        let mut only = None;
-        if parts.len() > 1 {
-            let mut holders = parts.iter().enumerate().filter(|(_, p)| p.starts[c] != p.starts[c + 1]);
-            if let (Some((i, _)), None) = (holders.next(), holders.next()) {
-                only = Some(i);
+        for c in 0..self.buckets {
+            if let Some(bucket) = self.sorted_bucket(c) {
+                f(Run::Bucket(bucket));
             }
         }
-        let items: &[u32] = if parts.len() == 1 || only.is_some() {
-            // One piece: sort the bucket where it lies.
-            let part = &mut parts[only.unwrap_or(0)];
-            let (lo, hi) = (part.starts[c] as usize, part.starts[c + 1] as usize);
-            let bucket = &mut part.items[lo..hi];
-            if s == 0 {
-                bucket // one key per bucket: id order is the order
-            } else if bucket.len() <= SMALL_BUCKET {
-                bucket.sort_unstable(); // items are unique: same order as stable
-                bucket
-            } else {
-                radix_sort_sub(&[&*bucket], &mut self.sorted, &mut self.spare, s)
-            }
-        } else {
-            let mut pieces = [&[][..]; MAX_PARTS];
-            for (piece, part) in pieces.iter_mut().zip(parts.iter()) {
-                *piece = part.piece(c);
-            }
-            let pieces = &pieces[..parts.len()];
-            let total: usize = pieces.iter().map(|p| p.len()).sum();
-            if s == 0 || total <= SMALL_BUCKET {
-                let out = &mut self.sorted;
-                out.clear();
-                for p in pieces {
-                    out.extend(p.iter().copied());
-                }
-                if s != 0 {
-                    out.sort_unstable();
-                }
-                out
-            } else {
-                radix_sort_sub(pieces, &mut self.sorted, &mut self.spare, s)
-            }
-        };
-        SortedBucket { items, base: (c as u32) << s, shift: (32 - s) & 31, sub_mask: (1u32 << s) - 1 }
     }
 
     /// Calls `f(key, id)` for every edge in (key, id) order.
     pub fn for_each(&mut self, mut f: impl FnMut(u32, u32)) {
-        for c in 0..self.run_count() {
-            let run = self.sorted_run(c);
+        self.for_each_run(|run| {
             for i in 0..run.len() {
                 let (key, id) = run.edge(i);
                 f(key, id);
             }
+        });
+    }
+
+    /// Coarse bucket `c` sorted, if it holds any edge.
+    #[inline]
+    fn sorted_bucket(&mut self, c: usize) -> Option<BucketRun<'_>> {
+        let s = self.sub_bits;
+        let parts = &mut self.parts[..self.used];
+        // With several parts, a bucket often lies in only one of them.
+        let mut only = None;
+        let mut holders = 0;
+        for (i, p) in parts.iter().enumerate() {
+            if p.starts[c] != p.starts[c + 1] {
+                holders += 1;
+                only = Some(i);
+            }
         }
+        let items: &[u32] = match holders {
+            0 => return None,
+            1 => {
+                // One piece: sort the bucket where it lies.
+                let part = &mut parts[only.unwrap_or(0)];
+                let (lo, hi) = (part.starts[c] as usize, part.starts[c + 1] as usize);
+                sort_in_place(&mut part.items[lo..hi], &mut self.sorted, s)
+            }
+            _ => {
+                let out = &mut self.sorted;
+                out.clear();
+                for p in parts.iter() {
+                    out.extend_from_slice(p.piece(c));
+                }
+                sort_in_place(out, &mut self.spare, s)
+            }
+        };
+        Some(BucketRun { items, base: (c as u32) << s, shift: (32 - s) & 31, sub_mask: (1u32 << s) - 1 })
     }
 }
 
-/// Stable LSD radix sort of a bucket — the concatenation of `pieces`,
-/// each id-ordered, in id order — on the items' top `s` bits (the low key
-/// bits), in digits of at most `DIGIT_BITS`; returns the sorted items (in
-/// `out` or `spare`).
+/// Sorts `bucket` — items `sub << id_bits | id` in id order — by their top
+/// `s` bits (the low key bits), stably; returns the sorted items, in
+/// `bucket` itself or in `tmp`.
+#[inline]
+fn sort_in_place<'a>(bucket: &'a mut [u32], tmp: &'a mut Vec<u32>, s: u32) -> &'a [u32] {
+    if s == 0 {
+        bucket // one key per bucket: id order is the order
+    } else if bucket.len() <= SMALL_BUCKET {
+        bucket.sort_unstable(); // items are unique: same order as stable
+        bucket
+    } else if bucket.len() <= MEDIUM_BUCKET && s > DIGIT_BITS {
+        radix_sort_two(bucket, tmp, s)
+    } else {
+        counting_sort_one(bucket, tmp, s)
+    }
+}
+
+/// Stable LSD radix sort of `bucket` on its items' top `s` bits
+/// (`5 < s <= 10`) in two digits, both counted in one pass; the result
+/// lands in `bucket` itself (via `tmp`).
 #[inline(never)] // one call per large bucket; keeps the visiting loop small
-fn radix_sort_sub<'a>(pieces: &[&[u32]], out: &'a mut Vec<u32>, spare: &'a mut Vec<u32>, s: u32) -> &'a [u32] {
-    let total: usize = pieces.iter().map(|p| p.len()).sum();
-    for v in [&mut *out, &mut *spare] {
-        if v.len() < total {
-            v.resize(total, 0);
-        }
+fn radix_sort_two<'a>(bucket: &'a mut [u32], tmp: &mut Vec<u32>, s: u32) -> &'a [u32] {
+    let n = bucket.len();
+    if tmp.len() < n {
+        tmp.resize(n, 0);
     }
-    let digits = s.div_ceil(DIGIT_BITS);
-    let (mut src, mut dst): (&mut [u32], &mut [u32]) = (&mut out[..total], &mut spare[..total]);
-    for digit in 0..digits {
-        let shift = 32 - s + digit * DIGIT_BITS;
-        let width = DIGIT_BITS.min(s - digit * DIGIT_BITS);
-        let mask = (1u32 << width) - 1;
-        let mut counts = [0u32; 1 << DIGIT_BITS];
-        let place = |input: &[u32], counts: &mut [u32; 1 << DIGIT_BITS], dst: &mut [u32]| {
-            for &v in input {
-                let d = ((v >> shift) & mask) as usize;
-                dst[counts[d] as usize] = v;
-                counts[d] += 1;
-            }
-        };
-        let count = |input: &[u32], counts: &mut [u32; 1 << DIGIT_BITS]| {
-            for &v in input {
-                counts[((v >> shift) & mask) as usize] += 1;
-            }
-        };
-        if digit == 0 {
-            pieces.iter().for_each(|p| count(p, &mut counts));
-        } else {
-            count(src, &mut counts);
-        }
+    let tmp = &mut tmp[..n];
+    debug_assert!(DIGIT_BITS < s && s <= 2 * DIGIT_BITS);
+    let (shift0, shift1) = (32 - s, 32 - s + DIGIT_BITS);
+    let (mask0, mask1) = ((1u32 << DIGIT_BITS) - 1, (1u32 << (s - DIGIT_BITS)) - 1);
+    let mut c0 = [0u32; 1 << DIGIT_BITS];
+    let mut c1 = [0u32; 1 << DIGIT_BITS];
+    for &v in bucket.iter() {
+        c0[((v >> shift0) & mask0) as usize] += 1;
+        c1[((v >> shift1) & mask1) as usize] += 1;
+    }
+    let prefix = |c: &mut [u32; 1 << DIGIT_BITS]| {
         let mut at = 0;
-        for c in counts.iter_mut() {
-            let n = *c;
-            *c = at;
-            at += n;
+        for v in c.iter_mut() {
+            let here = *v;
+            *v = at;
+            at += here;
         }
-        if digit == 0 {
-            // The first digit reads the pieces and writes `src`'s buffer.
-            for p in pieces {
-                place(p, &mut counts, src);
-            }
-        } else {
-            place(src, &mut counts, dst);
-            std::mem::swap(&mut src, &mut dst);
-        }
+    };
+    prefix(&mut c0);
+    prefix(&mut c1);
+    for &v in bucket.iter() {
+        let d = ((v >> shift0) & mask0) as usize;
+        tmp[c0[d] as usize] = v;
+        c0[d] += 1;
     }
-    src
+    for &v in tmp.iter() {
+        let d = ((v >> shift1) & mask1) as usize;
+        bucket[c1[d] as usize] = v;
+        c1[d] += 1;
+    }
+    bucket
+}
+
+/// Stable counting sort of `bucket` on its items' top `s` bits
+/// (`s <= 10`) in one pass; the result lands in `out`.
+#[inline(never)]
+fn counting_sort_one<'a>(bucket: &[u32], out: &'a mut Vec<u32>, s: u32) -> &'a [u32] {
+    let n = bucket.len();
+    if out.len() < n {
+        out.resize(n, 0);
+    }
+    let out = &mut out[..n];
+    let shift = 32 - s;
+    let mut counts = [0u32; 1 << MAX_SUB_BITS];
+    for &v in bucket {
+        counts[(v >> shift) as usize] += 1;
+    }
+    let mut at = 0;
+    for c in counts.iter_mut() {
+        let here = *c;
+        *c = at;
+        at += here;
+    }
+    for &v in bucket {
+        let d = (v >> shift) as usize;
+        out[counts[d] as usize] = v;
+        counts[d] += 1;
+    }
+    out
 }
 
 /// A sorted run of edges: in packed mode all of them, else one bucket.
 #[derive(Debug, Clone, Copy)]
 pub enum Run<'a> {
-    /// `key << 32 | id`, sorted.
-    Packed(&'a [u64]),
-    /// One coarse bucket, sorted.
-    Bucket(SortedBucket<'a>),
+    /// All edges.
+    Packed(PackedRun<'a>),
+    /// One coarse bucket.
+    Bucket(BucketRun<'a>),
 }
 
 impl Run<'_> {
@@ -454,99 +463,80 @@ impl Run<'_> {
     }
 }
 
-/// Random access to a sorted run, for loops that look ahead.
+/// Random access to a sorted, non-empty run, for loops that look ahead.
 pub trait SortedRun: Copy {
     /// Number of edges.
     fn len(&self) -> usize;
-    /// `(key, id)` of the `i`-th edge (`i < len`).
+    /// `(key, id)` of the `i`-th edge.
+    ///
+    /// # Panics
+    /// When `i >= len`.
     fn edge(&self, i: usize) -> (u32, u32);
-    /// Id of the `i`-th edge, if there is one.
-    fn id_at(&self, i: usize) -> Option<u32>;
+    /// Id of the `min(i, len − 1)`-th edge.
+    fn id_near(&self, i: usize) -> u32;
     /// True without edges.
     fn is_empty(&self) -> bool {
         self.len() == 0
     }
 }
 
-impl SortedRun for &[u64] {
-    #[inline]
-    fn len(&self) -> usize {
-        <[u64]>::len(self)
-    }
-
-    #[inline]
-    fn edge(&self, i: usize) -> (u32, u32) {
-        let e = self[i];
-        ((e >> 32) as u32, e as u32)
-    }
-
-    #[inline]
-    fn id_at(&self, i: usize) -> Option<u32> {
-        self.get(i).map(|&e| e as u32)
-    }
+/// All edges, sorted, as `key << 32 | id`.
+#[derive(Debug, Clone, Copy)]
+pub struct PackedRun<'a> {
+    items: &'a [u64],
 }
 
-impl SortedRun for SortedBucket<'_> {
-    #[inline]
+impl SortedRun for PackedRun<'_> {
+    #[inline(always)]
     fn len(&self) -> usize {
         self.items.len()
     }
 
-    #[inline]
+    #[inline(always)]
     fn edge(&self, i: usize) -> (u32, u32) {
-        self.decode(self.items[i])
+        let e = self.items[i];
+        ((e >> 32) as u32, e as u32)
     }
 
-    #[inline]
-    fn id_at(&self, i: usize) -> Option<u32> {
-        self.items.get(i).map(|&v| self.id_of(v))
+    #[inline(always)]
+    fn id_near(&self, i: usize) -> u32 {
+        self.items[i.min(self.items.len() - 1)] as u32
     }
 }
 
 /// One coarse bucket of an [`EdgeOrder`], sorted.
 #[derive(Debug, Clone, Copy)]
-pub struct SortedBucket<'a> {
+pub struct BucketRun<'a> {
     items: &'a [u32],
     base: u32,
     shift: u32,
     sub_mask: u32,
 }
 
-impl<'a> SortedBucket<'a> {
-    /// `(key, id)` of the bucket's edges, in order.
-    #[inline]
-    pub fn iter(self) -> impl Iterator<Item = (u32, u32)> + 'a {
-        // Item = sub << id_bits | id; with no sub bits the mask is 0.
-        self.items.iter().map(move |&v| self.decode(v))
+impl BucketRun<'_> {
+    /// The id of an item of this bucket.
+    #[inline(always)]
+    fn id_of(&self, v: u32) -> u32 {
+        v & !(self.sub_mask << self.shift)
     }
+}
 
-    /// Number of edges in the bucket.
-    pub fn len(&self) -> usize {
+impl SortedRun for BucketRun<'_> {
+    #[inline(always)]
+    fn len(&self) -> usize {
         self.items.len()
     }
 
-    /// True for an empty bucket.
-    pub fn is_empty(&self) -> bool {
-        self.items.is_empty()
-    }
-
-    /// The raw items, in order; decode them with
-    /// [`decode`](SortedBucket::decode) or [`id_of`](SortedBucket::id_of).
-    #[inline]
-    pub fn items(&self) -> &'a [u32] {
-        self.items
-    }
-
-    /// `(key, id)` of an item of this bucket.
-    #[inline]
-    pub fn decode(&self, v: u32) -> (u32, u32) {
+    #[inline(always)]
+    fn edge(&self, i: usize) -> (u32, u32) {
+        // Item = sub << id_bits | id; with no sub bits the mask is 0.
+        let v = self.items[i];
         (self.base | ((v >> self.shift) & self.sub_mask), self.id_of(v))
     }
 
-    /// The id of an item of this bucket.
-    #[inline]
-    pub fn id_of(&self, v: u32) -> u32 {
-        v & !(self.sub_mask << self.shift)
+    #[inline(always)]
+    fn id_near(&self, i: usize) -> u32 {
+        self.id_of(self.items[i.min(self.items.len() - 1)])
     }
 }
 
@@ -554,55 +544,69 @@ impl<'a> SortedBucket<'a> {
 mod tests {
     use super::*;
 
-    fn visit_as(edges: &[u64], max_key: u32, id_limit: u32, mode: Mode) -> Vec<u64> {
+    /// Keys by id from `(key, id)` pairs (holes elsewhere).
+    fn by_id(edges: &[(u32, u32)], slots: usize) -> Vec<u32> {
+        let mut keys = vec![HOLE; slots];
+        for &(k, id) in edges {
+            keys[id as usize] = k;
+        }
+        keys
+    }
+
+    fn visit_as(keys: &[u32], max_key: u32, mode: Mode) -> Vec<(u32, u32)> {
+        let count = keys.iter().filter(|&&k| k != HOLE).count();
         let mut o = EdgeOrder::default();
-        o.fill_as(edges, edges.len(), max_key, id_limit, mode);
-        assert_eq!(o.len(), edges.len());
+        o.fill_as(keys, count, max_key, mode);
+        assert_eq!(o.len(), count);
         let mut out = Vec::new();
-        o.for_each(|k, id| out.push(((k as u64) << 32) | id as u64));
+        o.for_each(|k, id| out.push((k, id)));
         out
     }
 
     /// Every mode, which must agree.
-    fn visit(edges: &[u64], max_key: u32, id_limit: u32) -> Vec<u64> {
-        let packed = visit_as(edges, max_key, id_limit, Mode::Packed);
+    fn visit(keys: &[u32], max_key: u32) -> Vec<(u32, u32)> {
+        let packed = visit_as(keys, max_key, Mode::Packed);
         for max_parts in 1..=MAX_PARTS {
-            let got = visit_as(edges, max_key, id_limit, Mode::Buckets { max_parts });
+            let got = visit_as(keys, max_key, Mode::Buckets { max_parts });
             assert!(packed == got, "packed and {max_parts}-part buckets disagree");
         }
         packed
     }
 
-    fn scrambled(n: u32, max_key: u32, id_step: u32) -> Vec<u64> {
-        (0..n)
-            .map(|i| {
-                let key = (i.wrapping_mul(2_654_435_761) >> 7) % (max_key + 1);
-                ((key as u64) << 32) | (i * id_step) as u64
-            })
-            .collect()
+    fn scrambled(n: u32, max_key: u32, id_step: u32) -> Vec<(u32, u32)> {
+        (0..n).map(|i| ((i.wrapping_mul(2_654_435_761) >> 7) % (max_key + 1), i * id_step)).collect()
     }
 
     #[test]
     fn visits_in_key_then_id_order() {
-        // Small and large buckets, several coarse buckets, repeated keys.
-        for &(n, max_key) in &[(10u32, 5u32), (1000, 100), (5000, 3), (50_000, 5000), (20_000, (1 << 25) - 1)] {
+        // Small, medium and large buckets, several coarse buckets, repeated
+        // keys, holes between the ids.
+        for &(n, max_key) in
+            &[(10u32, 5u32), (1000, 100), (5000, 3), (50_000, 5000), (20_000, (1 << 25) - 1), (60_000, 1 << 13)]
+        {
             let edges = scrambled(n, max_key, 3);
             let mut want = edges.clone();
             want.sort_unstable();
-            assert_eq!(visit(&edges, max_key, n * 3), want, "n={n} max_key={max_key}");
+            let got = visit(&by_id(&edges, 3 * n as usize + 2), want.iter().map(|e| e.0).max().unwrap());
+            assert_eq!(got, want, "n={n} max_key={max_key}");
         }
     }
 
     #[test]
     fn wide_ids_shrink_the_low_key_bits() {
-        // 32-bit ids leave no key bits in an item: buckets are single keys.
-        let edges: Vec<u64> = (0..300u64).map(|i| (((i * 37) % 50) << 32) | ((1 << 31) + i * 5)).collect();
+        // Ids of 24 bits leave 8 key bits in an item (32-bit ids would leave none).
+        let slots = (1 << 23) + 5;
+        let edges: Vec<(u32, u32)> = (0..3000u32).map(|i| ((i * 37) % 5000, (1 << 23) + (i % 5) - (i / 5) * 13)).collect();
+        let mut edges = edges;
+        edges.sort_by_key(|e| e.1);
+        edges.dedup_by_key(|e| e.1);
+        let keys = by_id(&edges, slots);
         let mut want = edges.clone();
         want.sort_unstable();
-        assert_eq!(visit(&edges, 49, u32::MAX), want);
+        assert_eq!(visit_as(&keys, 4999, Mode::Buckets { max_parts: 1 }), want);
         let mut o = EdgeOrder::default();
-        o.fill_as(&edges[..], edges.len(), 49, u32::MAX, Mode::Buckets { max_parts: 1 });
-        assert_eq!(o.sub_bits, 0);
+        o.fill_as(&keys, edges.len(), 4999, Mode::Buckets { max_parts: 1 });
+        assert_eq!(o.sub_bits, 8);
     }
 
     #[test]
@@ -613,21 +617,30 @@ mod tests {
         let mut want = edges.clone();
         want.sort_unstable();
         // Keys growing with ids: most buckets lie within one part.
-        let monotone: Vec<u64> = (0..n as u64).map(|i| (((i / 300) * 1024 + i % 7) << 32) | (2 * i)).collect();
+        let monotone: Vec<(u32, u32)> = (0..n).map(|i| ((i / 300) * 1024 + i % 7, 2 * i)).collect();
         let mut monotone_sorted = monotone.clone();
         monotone_sorted.sort_unstable();
-        let monotone_max = (n / 300 + 1) * 1024;
+        let monotone_max = (n / 300) * 1024 + 6;
+        let (keys, mono_keys) = (by_id(&edges, 2 * n as usize), by_id(&monotone, 2 * n as usize));
         for threads in [1, 2, 3, 4] {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            let got = pool.install(|| visit(&edges, 90_000, 2 * n));
+            let got = pool.install(|| visit(&keys, 90_000));
             assert!(got == want, "{threads} threads");
-            let got = pool.install(|| visit(&monotone, monotone_max, 2 * n));
+            let got = pool.install(|| visit(&mono_keys, monotone_max));
             assert!(got == monotone_sorted, "{threads} threads, monotone keys");
         }
     }
 
     #[test]
-    fn empty_source() {
-        assert!(visit(&[], 0, 1).is_empty());
+    fn empty_input_and_only_holes() {
+        assert!(visit(&[], 0).is_empty());
+        assert!(visit(&[HOLE; 7], 0).is_empty());
+    }
+
+    #[test]
+    #[should_panic(expected = "edge count")]
+    fn wrong_count_panics() {
+        let mut o = EdgeOrder::default();
+        o.fill(&[1, 2, HOLE], 3, 2);
     }
 }

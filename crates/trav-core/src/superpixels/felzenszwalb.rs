@@ -37,11 +37,12 @@
 //! so the number of threads never changes a label.
 
 use super::edge_order::{EdgeOrder, Run, SortedRun};
-use super::grid_graph::{Endpoints, GridGraph, WEIGHT_STEP};
+use super::grid_graph::{Endpoints, GridGraph, MAX_KEY, WEIGHT_STEP};
 use super::union_find::{DisjointSets, Forest};
 use crate::error::{require_positive, Result, TravError};
 use crate::gaussian::{self, GaussianKernel};
 use crate::image::ImageU8;
+use std::mem::MaybeUninit;
 
 /// Largest image handled: edge ids `4·(H·W)` must fit 32 bits.
 pub const MAX_PIXELS: usize = (u32::MAX / 4) as usize;
@@ -112,12 +113,12 @@ pub struct Felzenszwalb {
     planes: Vec<f64>,
     tmp: Vec<f64>,
     graph: GridGraph,
-    /// The regions; each root's value is `Int(C) + k/|C|` in weight keys.
+    /// The regions; each one's value is its threshold (see [`threshold`]).
     sets: DisjointSets,
     /// Edges in visiting order.
     order: EdgeOrder,
     /// Edges the minimum-size pass may merge along, in visiting order.
-    rejected: Vec<u32>,
+    rejected: EdgeList,
 }
 
 impl Felzenszwalb {
@@ -135,7 +136,7 @@ impl Felzenszwalb {
             graph: GridGraph::default(),
             sets: DisjointSets::default(),
             order: EdgeOrder::default(),
-            rejected: Vec::new(),
+            rejected: EdgeList::default(),
         })
     }
 
@@ -176,9 +177,12 @@ impl Felzenszwalb {
             let planes: Vec<&[f64]> = self.planes.chunks(n).take(channels).collect();
             self.graph.build(&planes, h, w);
         }
+        let graph = &self.graph;
+        self.order.fill(graph.keys(), graph.edge_count(), graph.max_key());
         self.merge();
         self.enforce_min_size();
-        Ok(self.sets.write_labels(labels))
+        let regions = self.sets.write_labels(labels);
+        Ok(regions)
     }
 
     /// Smoothed channel planes of `image`; returns how many (1 or 3).
@@ -216,30 +220,28 @@ impl Felzenszwalb {
     /// the edges the minimum-size pass may need (see `enforce_min_size`).
     #[inline(never)] // one call per image; keeps profiles readable
     fn merge(&mut self) {
-        // Thresholds in key units: w ≤ Int + k/|C|  ⇔  key ≤ Int_key + (k/step)/|C|,
-        // kept as f32 (as scikit-image does). A singleton's is Int = 0 plus k/1.
+        // Thresholds in key units: w ≤ Int + k/|C|  ⇔  key ≤ Int_key + (k/step)/|C|.
+        // A singleton's is Int = 0 plus k/1.
         let k = self.params.k / WEIGHT_STEP;
         let min = self.min_size();
         let graph = &self.graph;
-        self.sets.reset(graph.width() * graph.height(), k as f32);
+        self.sets.reset(graph.width() * graph.height(), threshold(0, 1, k));
         let order = &mut self.order;
-        order.fill(graph, graph.edge_count(), graph.max_key(), graph.id_limit());
         let mut sets = self.sets.forest();
         let rejected = &mut self.rejected;
-        rejected.clear();
+        // Each edge is recorded at most once (and one more slot is written).
+        rejected.clear(graph.edge_count() + 1);
         let ends = graph.endpoint_table();
         // Small images fit the cache: prefetching would only cost time.
-        let prefetch = graph.width() * graph.height() >= PREFETCH_MIN_PIXELS;
-        for c in 0..order.run_count() {
-            if order.run_is_empty(c) {
-                continue;
-            }
-            match order.sorted_run(c) {
-                Run::Packed(edges) => merge_run::<_, false>(&mut sets, ends, edges, k, min, rejected),
-                Run::Bucket(b) if prefetch => merge_run::<_, true>(&mut sets, ends, b, k, min, rejected),
-                Run::Bucket(b) => merge_run::<_, false>(&mut sets, ends, b, k, min, rejected),
-            }
-        }
+        rejected.append(|slots, mut n| {
+            order.for_each_run(|run| {
+                n = match run {
+                    Run::Packed(edges) => merge_run(&mut sets, ends, edges, k, min, slots, n),
+                    Run::Bucket(b) => merge_run(&mut sets, ends, b, k, min, slots, n),
+                }
+            });
+            n
+        });
     }
 
     /// `min_size` as the comparison uses it; 0 when the pass is off.
@@ -267,59 +269,128 @@ impl Felzenszwalb {
         }
         let ends = self.graph.endpoint_table();
         let mut sets = self.sets.forest();
-        for &e in &self.rejected {
+        for &e in self.rejected.as_slice() {
             let (a, b) = ends.of(e);
-            // The union's value (threshold) is no longer used.
-            sets.union_if(a, b, |c1, c2| (c1.size < min || c2.size < min).then_some(0.0));
+            let (ra, rb) = (sets.find(a), sets.find(b));
+            let (ca, cb) = (sets.record(ra), sets.record(rb));
+            let merge = (ra != rb) & (ca.size.min(cb.size) < min);
+            // The union's threshold is no longer used.
+            sets.union_if(merge, ra, rb, ca, cb, 0);
         }
     }
 }
 
-/// Images with at least this many pixels prefetch union-find records.
-const PREFETCH_MIN_PIXELS: usize = 1 << 17;
+/// Edge ids appended without a branch on whether to append.
+#[derive(Debug, Clone, Default)]
+struct EdgeList {
+    ids: Vec<u32>,
+}
+
+impl EdgeList {
+    /// Empties the list and makes room for `capacity` ids.
+    fn clear(&mut self, capacity: usize) {
+        self.ids.clear();
+        self.ids.reserve(capacity);
+    }
+
+    /// Appends ids with `f`, which gets the free slots and the number of
+    /// ids it has appended so far and returns the new number (a plain
+    /// `usize`, which a hot loop keeps in a register).
+    #[inline(always)]
+    fn append(&mut self, f: impl FnOnce(&mut [MaybeUninit<u32>], usize) -> usize) {
+        let spare = self.ids.spare_capacity_mut();
+        let n = f(spare, 0);
+        assert!(n <= spare.len(), "EdgeList: appended beyond the free slots");
+        // SAFETY: `f` wrote the first `n` free slots (push_if writes a slot
+        // before counting it), and they are allocated.
+        unsafe { self.ids.set_len(self.ids.len() + n) };
+    }
+
+    fn as_slice(&self) -> &[u32] {
+        &self.ids
+    }
+}
+
+/// Writes `e` to the free slot `slots[n]` and counts it if `cond`.
+///
+/// # Panics
+/// When no slot is free.
+#[inline(always)]
+fn push_if(slots: &mut [MaybeUninit<u32>], n: usize, cond: bool, e: u32) -> usize {
+    slots[n].write(e);
+    n + cond as usize
+}
+
+
+/// The threshold `Int + k/|C|` (keys) of a region of `size` pixels whose
+/// largest merged weight is `key`, rounded to `f32` (as scikit-image stores
+/// it) and then down to an integer — an integer key `w` satisfies `w ≤ t`
+/// exactly when `w ≤ floor(t)` — and capped at [`MAX_KEY`], which every key
+/// satisfies.
+#[inline(always)]
+fn threshold(key: u32, size: u32, k: f64) -> u32 {
+    let t = (key as f64 + k / size as f64) as f32 as f64;
+    // t ≥ 0 (k > 0), possibly infinite, never NaN.
+    let t = if t < MAX_KEY as f64 { t } else { MAX_KEY as f64 };
+    // SAFETY: 0 ≤ t ≤ MAX_KEY < 2^32, so the truncation (floor, for t ≥ 0)
+    // is representable.
+    unsafe { t.to_int_unchecked::<u32>() }
+}
 
 /// Algorithm 1's step for each edge of one sorted run: merge the two
 /// components when `w ≤ min(Int(C1) + k/|C1|, Int(C2) + k/|C2|)` (each
-/// root's value holds its `Int + k/|C|`, in keys). Edges rejected while a
-/// component on either side has fewer than `min` pixels go to `rejected`.
+/// root's record holds its threshold, see [`threshold`]). Edges rejected
+/// while a component on either side has fewer than `min` pixels are
+/// recorded in the free `slots`, after the `n` recorded so far; returns
+/// the new number.
 #[inline(always)]
-fn merge_run<R: SortedRun, const PREFETCH: bool>(
+fn merge_run<R: SortedRun>(
     sets: &mut Forest<'_>,
     ends: Endpoints,
     run: R,
     k: f64,
     min: u32,
-    rejected: &mut Vec<u32>,
-) {
-    // Two-stage prefetch: the pixels' records FAR edges ahead, their
-    // parents' records NEAR edges ahead (by then the pixels' are cached).
-    const FAR: usize = 16;
-    const NEAR: usize = 8;
-    for i in 0..run.len() {
-        if PREFETCH {
-            if let Some(f) = run.id_at(i + FAR) {
-                let (p, q) = ends.of(f);
-                sets.prefetch(p);
-                sets.prefetch(q);
-            }
-            if let Some(f) = run.id_at(i + NEAR) {
-                let (p, q) = ends.of(f);
-                sets.prefetch_parent(p);
-                sets.prefetch_parent(q);
-            }
+    slots: &mut [MaybeUninit<u32>],
+    mut n: usize,
+) -> usize {
+    // Each chunk of edges is first filtered, without branches, down to the
+    // edges not already inside one region (about half of them): an edge
+    // whose ends are in one region at the start of the chunk still is when
+    // it is reached. The filter's lookups are independent of each other,
+    // so they overlap in memory, and they leave the words in cache for the
+    // decisions, which then run on the remaining edges only.
+    const CHUNK: usize = 128;
+    let mut sets = sets.reborrow();
+    let mut keys = [0u32; CHUNK];
+    let mut ids = [0u32; CHUNK];
+    let len = run.len();
+    let mut start = 0;
+    while start < len {
+        let end = len.min(start + CHUNK);
+        let mut m = 0;
+        for i in start..end {
+            let (key, e) = run.edge(i);
+            let (a, b) = ends.of(e);
+            keys[m] = key;
+            ids[m] = e;
+            m += !sets.surely_joined(a, b) as usize;
         }
-        let (key, e) = run.edge(i);
-        let (a, b) = ends.of(e);
-        let w = key as f64; // exact: keys are below 2^25
-        sets.union_if(a, b, |c1, c2| {
-            // `&` rather than `&&`: one hard-to-predict branch, not two.
-            let merge = (w <= c1.value as f64) & (w <= c2.value as f64);
-            if !merge && (c1.size.min(c2.size) < min) {
-                rejected.push(e);
-            }
-            merge.then(|| (w + k / (c1.size + c2.size) as f64) as f32)
-        });
+        for j in 0..m {
+            let (key, e) = (keys[j], ids[j]);
+            let (a, b) = ends.of(e);
+            let (ra, rb) = (sets.find(a), sets.find(b));
+            let (ca, cb) = (sets.record(ra), sets.record(rb));
+            // No branch on the outcome: the decisions are unpredictable, and a
+            // mispredicted branch costs more than the arithmetic of both cases.
+            let distinct = ra != rb;
+            let merge = distinct & (key <= ca.value) & (key <= cb.value);
+            let record = distinct & !merge & (ca.size.min(cb.size) < min);
+            sets.union_if(merge, ra, rb, ca, cb, threshold(key, ca.size + cb.size, k));
+            n = push_if(slots, n, record, e);
+        }
+        start = end;
     }
+    n
 }
 
 #[cfg(test)]

@@ -18,7 +18,7 @@
 
 use rayon::prelude::*;
 
-use super::edge_order::EdgeSource;
+use super::edge_order::HOLE;
 
 /// Quantisation step of edge weights, in grey levels (0–255 scale).
 pub const WEIGHT_STEP: f64 = 1.0 / 65536.0;
@@ -32,7 +32,7 @@ pub const MAX_KEY: u32 = (1 << 25) - 1;
 const _: () = assert!((441.7 * STEPS) < MAX_KEY as f64);
 
 /// Key of edges that do not exist (border pixels' missing neighbours).
-pub const MISSING: u32 = u32::MAX;
+pub const MISSING: u32 = HOLE;
 
 /// Number of edge directions per pixel.
 pub const DIRECTIONS: usize = 4;
@@ -195,22 +195,6 @@ impl GridGraph {
     }
 }
 
-/// Positions are edge ids; ids without an edge are skipped.
-impl EdgeSource for GridGraph {
-    fn slots(&self) -> usize {
-        self.keys.len()
-    }
-
-    fn for_each_edge_in(&self, range: std::ops::Range<usize>, mut f: impl FnMut(u32, u32)) {
-        let start = range.start;
-        for (i, &k) in self.keys[range].iter().enumerate() {
-            if k != MISSING {
-                f(k, (start + i) as u32);
-            }
-        }
-    }
-}
-
 /// The keys of row `y`'s edges, written to `out` (`4·width` ids) by id;
 /// returns their maximum. `buf` is per-thread scratch.
 fn key_row(planes: &[&[f64]], height: usize, width: usize, y: usize, buf: &mut Vec<u32>, out: &mut [u32]) -> u32 {
@@ -276,9 +260,7 @@ mod tests {
     }
 
     fn edges(g: &GridGraph) -> Vec<(u32, u32)> {
-        let mut v = Vec::new();
-        g.for_each_edge_in(0..g.slots(), |k, e| v.push((k, e)));
-        v
+        g.keys().iter().enumerate().filter(|(_, &k)| k != MISSING).map(|(e, &k)| (k, e as u32)).collect()
     }
 
     #[test]
