@@ -133,25 +133,126 @@ fn blur_on(plane: &mut [f64], height: usize, width: usize, kernel: &GaussianKern
     }
 }
 
+/// Kernels up to this many taps are smoothed without allocating.
+const MAX_STREAM_TAPS: usize = 17;
+
+/// Working buffers of [`blur_rows`], reusable across calls.
+#[derive(Debug, Clone, Default)]
+pub struct RowScratch {
+    /// The horizontally smoothed rows kept (a ring of `min(H, 2r + 1)`).
+    ring: Vec<f64>,
+    /// One input row, all channels.
+    raw: Vec<f64>,
+    /// The last two output rows, all channels.
+    out: [Vec<f64>; 2],
+}
+
+/// Smooths an image of `channels` planes row by row, keeping only the
+/// `2r + 1` horizontally smoothed rows the next output row needs instead
+/// of whole planes, and hands each output row to `emit` as it is made.
+///
+/// `input(y, raw)` writes image row `y`: channel `c` at
+/// `raw[c·width .. (c+1)·width]`. For each `y` in `rows`, in order,
+/// `emit(y, previous, row)` receives smoothed row `y` and, after the first,
+/// row `y − 1` (same layout). The arithmetic is [`blur_in_place`]'s,
+/// operation for operation, so the rows are bit-identical to its planes.
+///
+/// # Panics
+/// When `rows` reaches past `height`.
+#[allow(clippy::too_many_arguments)] // the image's shape, the rows, the buffers and two callbacks
+pub fn blur_rows(
+    kernel: &GaussianKernel,
+    height: usize,
+    width: usize,
+    channels: usize,
+    rows: std::ops::Range<usize>,
+    scratch: &mut RowScratch,
+    mut input: impl FnMut(usize, &mut [f64]),
+    mut emit: impl FnMut(usize, Option<&[f64]>, &[f64]),
+) {
+    assert!(rows.end <= height, "rows beyond the image");
+    if rows.is_empty() {
+        return;
+    }
+    let r = kernel.radius;
+    let row_len = channels * width;
+    scratch.raw.resize(row_len, 0.0);
+    for o in scratch.out.iter_mut() {
+        o.resize(row_len, 0.0);
+    }
+    // Horizontally smoothed rows, `ring_rows` of them, row i in slot i % ring_rows.
+    // With at least 2r + 1 rows, output row y needs rows y − r ..= y + r
+    // (reflected ones included, which lie in that window); otherwise all.
+    let ring_rows = height.min(2 * r + 1);
+    scratch.ring.resize(ring_rows * row_len, 0.0);
+    let window = ring_rows == 2 * r + 1;
+    let mut next_row = if window { rows.start.saturating_sub(r) } else { 0 };
+    let RowScratch { ring, raw, out } = scratch;
+    for (k, y) in rows.enumerate() {
+        let last = if window { (y + r).min(height - 1) } else { height - 1 };
+        while next_row <= last {
+            input(next_row, raw);
+            let slot = &mut ring[(next_row % ring_rows) * row_len..][..row_len];
+            for (src, dst) in raw.chunks_exact(width).zip(slot.chunks_exact_mut(width)) {
+                if r == 0 {
+                    dst.copy_from_slice(src);
+                } else {
+                    horizontal_row(src, dst, kernel);
+                }
+            }
+            next_row += 1;
+        }
+        let [a, b] = out;
+        let (prev, cur) = if k % 2 == 0 { (&*b, &mut *a) } else { (&*a, &mut *b) };
+        let taps = kernel.taps();
+        if r == 0 {
+            cur.copy_from_slice(&ring[(y % ring_rows) * row_len..][..row_len]);
+        } else {
+            let mut src = [&[][..]; MAX_STREAM_TAPS];
+            let src = &mut src[..taps.len().min(MAX_STREAM_TAPS)];
+            if taps.len() <= MAX_STREAM_TAPS {
+                for (i, row) in src.iter_mut().enumerate() {
+                    let sy = reflect(y as isize + i as isize - r as isize, height);
+                    *row = &ring[(sy % ring_rows) * row_len..][..row_len];
+                }
+                weighted_sum(src, taps, cur);
+            } else {
+                let rows: Vec<&[f64]> = (0..taps.len())
+                    .map(|i| {
+                        let sy = reflect(y as isize + i as isize - r as isize, height);
+                        &ring[(sy % ring_rows) * row_len..][..row_len]
+                    })
+                    .collect();
+                weighted_sum(&rows, taps, cur);
+            }
+        }
+        emit(y, (k > 0).then_some(&prev[..]), cur);
+    }
+}
+
 fn horizontal_row(src: &[f64], dst: &mut [f64], kernel: &GaussianKernel) {
     let (w, r, taps) = (src.len(), kernel.radius, kernel.taps());
     // Interior: every tap lands inside the row.
     if w > 2 * r {
         let out = &mut dst[r..w - r];
-        out.fill(0.0);
-        let n = out.len();
-        for (i, &t) in taps.iter().enumerate() {
-            for (o, &s) in out.iter_mut().zip(&src[i..i + n]) {
-                *o += t * s;
+        match taps.len() {
+            3 => horizontal_interior::<3>(src, out, taps),
+            5 => horizontal_interior::<5>(src, out, taps),
+            7 => horizontal_interior::<7>(src, out, taps),
+            9 => horizontal_interior::<9>(src, out, taps),
+            _ => {
+                let rows: Vec<&[f64]> = (0..taps.len()).map(|i| &src[i..]).collect();
+                weighted_sum(&rows, taps, out);
             }
         }
     }
     // Borders (or the whole row when it is shorter than the kernel).
     let border = |x: usize| -> f64 {
-        taps.iter()
-            .enumerate()
-            .map(|(i, &t)| t * src[reflect(x as isize + i as isize - r as isize, w)])
-            .sum()
+        let mut acc = 0.0;
+        for (i, &t) in taps.iter().enumerate() {
+            acc += t * src[reflect(x as isize + i as isize - r as isize, w)];
+        }
+        acc
     };
     let left_end = r.min(w);
     let right_start = w.saturating_sub(r).max(left_end);
@@ -163,16 +264,67 @@ fn horizontal_row(src: &[f64], dst: &mut [f64], kernel: &GaussianKernel) {
     }
 }
 
-fn vertical_row(src: &[f64], y: usize, height: usize, width: usize, dst: &mut [f64], kernel: &GaussianKernel) {
-    let r = kernel.radius as isize;
-    dst.fill(0.0);
-    for (i, &t) in kernel.taps().iter().enumerate() {
-        let sy = reflect(y as isize + i as isize - r, height);
-        let row = &src[sy * width..(sy + 1) * width];
-        for (o, &s) in dst.iter_mut().zip(row) {
-            *o += t * s;
+/// `out[x] = Σ taps[i]·src[x + i]`, summed in tap order from 0 (as every
+/// pass here sums), for a kernel of `T` taps.
+#[inline(always)]
+fn horizontal_interior<const T: usize>(src: &[f64], out: &mut [f64], taps: &[f64]) {
+    // By value: kept in registers (through a reference, reloaded after
+    // every store to `out`).
+    let taps: [f64; T] = taps.try_into().expect("T taps");
+    for (x, o) in out.iter_mut().enumerate() {
+        let window: &[f64; T] = src[x..x + T].try_into().expect("T values");
+        let mut acc = 0.0;
+        for i in 0..T {
+            acc += taps[i] * window[i];
+        }
+        *o = acc;
+    }
+}
+
+/// `out[x] = Σ taps[i]·rows[i][x]`, summed in tap order from 0 (as every
+/// pass here sums); rows as long as `out` or longer.
+#[inline(always)]
+fn weighted_sum(rows: &[&[f64]], taps: &[f64], out: &mut [f64]) {
+    match taps.len() {
+        1 => weighted_sum_n::<1>(rows, taps, out),
+        3 => weighted_sum_n::<3>(rows, taps, out),
+        5 => weighted_sum_n::<5>(rows, taps, out),
+        7 => weighted_sum_n::<7>(rows, taps, out),
+        9 => weighted_sum_n::<9>(rows, taps, out),
+        _ => {
+            out.fill(0.0);
+            for (row, &t) in rows.iter().zip(taps) {
+                for (o, &s) in out.iter_mut().zip(row.iter()) {
+                    *o += t * s;
+                }
+            }
         }
     }
+}
+
+#[inline(always)]
+fn weighted_sum_n<const T: usize>(rows: &[&[f64]], taps: &[f64], out: &mut [f64]) {
+    let n = out.len();
+    let taps: [f64; T] = taps.try_into().expect("T taps");
+    let rows: [&[f64]; T] = std::array::from_fn(|i| &rows[i][..n]);
+    for (x, o) in out.iter_mut().enumerate() {
+        let mut acc = 0.0;
+        for i in 0..T {
+            acc += taps[i] * rows[i][x];
+        }
+        *o = acc;
+    }
+}
+
+fn vertical_row(src: &[f64], y: usize, height: usize, width: usize, dst: &mut [f64], kernel: &GaussianKernel) {
+    let r = kernel.radius as isize;
+    let rows: Vec<&[f64]> = (0..kernel.taps().len())
+        .map(|i| {
+            let sy = reflect(y as isize + i as isize - r, height);
+            &src[sy * width..(sy + 1) * width]
+        })
+        .collect();
+    weighted_sum(&rows, kernel.taps(), dst);
 }
 
 #[cfg(test)]

@@ -40,7 +40,7 @@ use super::edge_order::{EdgeOrder, Run, SortedRun};
 use super::grid_graph::{Endpoints, GridGraph, MAX_KEY, WEIGHT_STEP};
 use super::union_find::{DisjointSets, Forest};
 use crate::error::{require_positive, Result, TravError};
-use crate::gaussian::{self, GaussianKernel};
+use crate::gaussian::GaussianKernel;
 use crate::image::ImageU8;
 use std::mem::MaybeUninit;
 
@@ -110,8 +110,6 @@ pub fn felzenszwalb_into(image: ImageU8<'_>, params: &FelzenszwalbParams, labels
 pub struct Felzenszwalb {
     params: FelzenszwalbParams,
     kernel: GaussianKernel,
-    planes: Vec<f64>,
-    tmp: Vec<f64>,
     graph: GridGraph,
     /// The regions; each one's value is its threshold (see [`threshold`]).
     sets: DisjointSets,
@@ -131,8 +129,6 @@ impl Felzenszwalb {
         Ok(Self {
             params,
             kernel: GaussianKernel::new(params.sigma)?,
-            planes: Vec::new(),
-            tmp: Vec::new(),
             graph: GridGraph::default(),
             sets: DisjointSets::default(),
             order: EdgeOrder::default(),
@@ -172,11 +168,7 @@ impl Felzenszwalb {
         if labels.len() != n {
             return Err(TravError::shape("labels", format!("{n} values for {h}x{w}"), labels.len()));
         }
-        let channels = self.fill_planes(image);
-        {
-            let planes: Vec<&[f64]> = self.planes.chunks(n).take(channels).collect();
-            self.graph.build(&planes, h, w);
-        }
+        self.build_graph(image);
         let graph = &self.graph;
         self.order.fill(graph.keys(), graph.edge_count(), graph.max_key());
         self.merge();
@@ -185,35 +177,34 @@ impl Felzenszwalb {
         Ok(regions)
     }
 
-    /// Smoothed channel planes of `image`; returns how many (1 or 3).
+    /// The graph of `image`: its 1 or 3 channels as `f64`, smoothed, row by
+    /// row.
     #[inline(never)]
-    fn fill_planes(&mut self, image: ImageU8<'_>) -> usize {
-        let (h, w, n) = (image.height(), image.width(), image.len());
+    fn build_graph(&mut self, image: ImageU8<'_>) {
+        let (h, w) = (image.height(), image.width());
         let data = image.data();
         let grey = self.params.grey || !image.is_rgb();
         let channels = if grey { 1 } else { 3 };
-        self.planes.resize(channels * n, 0.0);
-        if !image.is_rgb() {
-            for (o, &v) in self.planes.iter_mut().zip(data) {
-                *o = v as f64;
+        let input = |y: usize, raw: &mut [f64]| {
+            if !image.is_rgb() {
+                for (o, &v) in raw.iter_mut().zip(&data[y * w..(y + 1) * w]) {
+                    *o = v as f64;
+                }
+            } else if grey {
+                for (o, px) in raw.iter_mut().zip(data[3 * y * w..3 * (y + 1) * w].chunks_exact(3)) {
+                    *o = 0.299 * px[0] as f64 + 0.587 * px[1] as f64 + 0.114 * px[2] as f64;
+                }
+            } else {
+                let (r, rest) = raw.split_at_mut(w);
+                let (g, b) = rest.split_at_mut(w);
+                for (x, px) in data[3 * y * w..3 * (y + 1) * w].chunks_exact(3).enumerate() {
+                    r[x] = px[0] as f64;
+                    g[x] = px[1] as f64;
+                    b[x] = px[2] as f64;
+                }
             }
-        } else if grey {
-            for (o, px) in self.planes.iter_mut().zip(data.chunks_exact(3)) {
-                *o = 0.299 * px[0] as f64 + 0.587 * px[1] as f64 + 0.114 * px[2] as f64;
-            }
-        } else {
-            let (r, rest) = self.planes.split_at_mut(n);
-            let (g, b) = rest.split_at_mut(n);
-            for (i, px) in data.chunks_exact(3).enumerate() {
-                r[i] = px[0] as f64;
-                g[i] = px[1] as f64;
-                b[i] = px[2] as f64;
-            }
-        }
-        for plane in self.planes.chunks_mut(n) {
-            gaussian::blur_in_place(plane, h, w, &self.kernel, &mut self.tmp);
-        }
-        channels
+        };
+        self.graph.build(h, w, channels, &self.kernel, input);
     }
 
     /// Algorithm 1 of the paper over the sorted edges. Records, in order,
@@ -396,6 +387,7 @@ fn merge_run<R: SortedRun>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::gaussian;
     use crate::labels::{check_label_map, Connectivity};
 
     fn params(sigma: f64, k: f64, min_size: usize) -> FelzenszwalbParams {

@@ -18,6 +18,8 @@
 
 use rayon::prelude::*;
 
+use crate::gaussian::{self, GaussianKernel, RowScratch};
+
 use super::edge_order::HOLE;
 
 /// Quantisation step of edge weights, in grey levels (0–255 scale).
@@ -40,6 +42,9 @@ pub const DIRECTIONS: usize = 4;
 /// Images with fewer pixels (a megapixel) are processed on the calling
 /// thread (see `edge_order::PAR_MIN_SLOTS` for why).
 const PAR_MIN_PIXELS: usize = 1 << 20;
+
+/// Most bands of rows an image is split into.
+const MAX_BANDS: usize = 8;
 
 /// Maps edge ids to their pixels for an image of a given width.
 ///
@@ -76,12 +81,19 @@ pub fn edge_exists(d: usize, x: usize, y: usize, height: usize, width: usize) ->
     }
 }
 
-/// Key of a weight `w` (grey levels, `0 ≤ w ≤ 255·√3`).
-#[inline]
+/// Key of a weight `w` (grey levels, `0 ≤ w ≤ 255·√3`): `round(w / step)`,
+/// halves up. Anything outside that range (or NaN, which a caller's
+/// planes could hold) is clamped into `0..=MAX_KEY`.
+#[inline(always)]
 fn to_key(w: f64) -> u32 {
-    // Through i32: keys are below 2^25, and the signed conversion
-    // vectorises on any x86-64.
-    (w * STEPS + 0.5) as i32 as u32
+    let k = w * STEPS + 0.5;
+    // Written so that they become `maxpd`/`minpd` (NaN gives 0), and then
+    // the conversion `cvttpd2dq`: all vectorised on any x86-64, where
+    // Rust's saturating `as` takes eight scalar instructions a key.
+    let k = if k > 0.0 { k } else { 0.0 };
+    let k = if k < MAX_KEY as f64 { k } else { MAX_KEY as f64 };
+    // SAFETY: 0 ≤ k ≤ MAX_KEY < 2^31, so the truncation fits an i32.
+    unsafe { k.to_int_unchecked::<i32>() as u32 }
 }
 
 /// Key of the edge between pixels `a` and `b` of 1 or 3 planes: the same
@@ -105,8 +117,9 @@ fn grey_key(a: f64, b: f64) -> u32 {
 fn rgb_key(dr: f64, dg: f64, db: f64) -> u32 {
     to_key((dr * dr + dg * dg + db * db).sqrt())
 }
+// (`direction_row` spells out the same arithmetic in its loops.)
 
-/// The edge keys of one image, by edge id; the buffer is reused.
+/// The edge keys of one image, by edge id; the buffers are reused.
 #[derive(Debug, Clone, Default)]
 pub struct GridGraph {
     width: usize,
@@ -114,43 +127,97 @@ pub struct GridGraph {
     /// `keys[e]` for every id `e < 4·H·W`; [`MISSING`] where no edge is.
     keys: Vec<u32>,
     max_key: u32,
+    /// Smoothing buffers, one per band of rows.
+    scratch: Vec<(RowScratch, Vec<u32>)>,
 }
 
 impl GridGraph {
-    /// Computes the keys of a `height × width` image given as 1 or 3 planes
-    /// (each `height·width` values, row-major). Rows are independent, so
-    /// they are split between threads for large images; the keys do not
-    /// depend on the split.
+    /// Computes the keys of a `height × width` image of `channels` (1 or
+    /// 3) planes smoothed by `kernel`, whose rows `input(y, raw)` writes
+    /// (channel `c` of row `y` at `raw[c·width ..]`, see
+    /// [`gaussian::blur_rows`]). The image is streamed: smoothed rows are
+    /// made as the keys need them, never whole planes. For large images,
+    /// bands of rows go to different threads (each smoothing a few rows
+    /// above it again); the keys do not depend on the split.
     ///
     /// # Panics
-    /// When the planes do not have `height·width` values or `4·height·width`
-    /// does not fit `u32` (callers validate image sizes first).
-    pub fn build(&mut self, planes: &[&[f64]], height: usize, width: usize) {
-        self.build_on(planes, height, width, height * width >= PAR_MIN_PIXELS);
+    /// When `channels` is not 1 or 3 or `4·height·width` does not fit
+    /// `u32` (callers validate image sizes first).
+    pub fn build(
+        &mut self,
+        height: usize,
+        width: usize,
+        channels: usize,
+        kernel: &GaussianKernel,
+        input: impl Fn(usize, &mut [f64]) + Sync,
+    ) {
+        let bands = if height * width >= PAR_MIN_PIXELS { rayon::current_num_threads().clamp(1, MAX_BANDS) } else { 1 };
+        self.build_on(height, width, channels, kernel, input, bands);
     }
 
-    /// [`build`](GridGraph::build), row-parallel or not (tests use both).
-    fn build_on(&mut self, planes: &[&[f64]], height: usize, width: usize, parallel: bool) {
+    /// [`build`](GridGraph::build) in `bands` bands of rows (tests use several).
+    fn build_on(
+        &mut self,
+        height: usize,
+        width: usize,
+        channels: usize,
+        kernel: &GaussianKernel,
+        input: impl Fn(usize, &mut [f64]) + Sync,
+        bands: usize,
+    ) {
         let n = height * width;
-        assert!(planes.len() == 1 || planes.len() == 3, "1 or 3 planes");
-        assert!(planes.iter().all(|p| p.len() == n), "plane size");
+        assert!(channels == 1 || channels == 3, "1 or 3 channels");
         assert!(n.checked_mul(DIRECTIONS).is_some_and(|m| m <= u32::MAX as usize), "image too large");
         self.width = width;
         self.height = height;
         self.keys.resize(DIRECTIONS * n, MISSING);
-        let row = |buf: &mut Vec<u32>, (y, out): (usize, &mut [u32])| key_row(planes, height, width, y, buf, out);
-        let max = if parallel {
-            self.keys
-                .par_chunks_mut(DIRECTIONS * width)
-                .enumerate()
-                .with_min_len(4)
-                .map_init(Vec::new, row)
-                .max()
-        } else {
-            let mut buf = Vec::new();
-            self.keys.chunks_mut(DIRECTIONS * width).enumerate().map(|r| row(&mut buf, r)).max()
+        let bands = bands.clamp(1, height.max(1));
+        if self.scratch.len() < bands {
+            self.scratch.resize_with(bands, Default::default);
+        }
+        // Band b computes the keys of rows bounds[b]..bounds[b + 1], which
+        // need the smoothed rows up to one below the last.
+        let band = |b: usize, keys: &mut [u32], (scratch, buf): &mut (RowScratch, Vec<u32>)| -> u32 {
+            let (y0, y1) = (height * b / bands, height * (b + 1) / bands);
+            let mut max = 0;
+            let rows = y0..(y1 + 1).min(height);
+            let mut keyed = |y: usize, cur: &[f64], next: Option<&[f64]>| {
+                let out = &mut keys[(y - y0) * DIRECTIONS * width..][..DIRECTIONS * width];
+                max = max.max(key_row(cur, next, width, channels, buf, out));
+            };
+            let mut input = |y: usize, raw: &mut [f64]| input(y, raw);
+            gaussian::blur_rows(kernel, height, width, channels, rows, scratch, &mut input, |y, prev, row| {
+                if let Some(prev) = prev {
+                    keyed(y - 1, prev, Some(row));
+                }
+                // The last row has no row below; it may belong to the next band.
+                if y + 1 == height && y < y1 {
+                    keyed(y, row, None);
+                }
+            });
+            max
         };
-        self.max_key = max.unwrap_or(0);
+        let max = if bands == 1 {
+            band(0, &mut self.keys, &mut self.scratch[0])
+        } else {
+            // Split the keys at the bands' first rows.
+            let mut pieces = Vec::with_capacity(bands);
+            let mut rest = &mut self.keys[..];
+            for b in 0..bands {
+                let rows = height * (b + 1) / bands - height * b / bands;
+                let (piece, tail) = rest.split_at_mut(rows * DIRECTIONS * width);
+                pieces.push(piece);
+                rest = tail;
+            }
+            pieces
+                .into_par_iter()
+                .zip(self.scratch[..bands].par_iter_mut())
+                .enumerate()
+                .map(|(b, (keys, scratch))| band(b, keys, scratch))
+                .max()
+                .unwrap_or(0)
+        };
+        self.max_key = max;
     }
 
     /// Image width the graph was built for.
@@ -195,14 +262,15 @@ impl GridGraph {
     }
 }
 
-/// The keys of row `y`'s edges, written to `out` (`4·width` ids) by id;
-/// returns their maximum. `buf` is per-thread scratch.
-fn key_row(planes: &[&[f64]], height: usize, width: usize, y: usize, buf: &mut Vec<u32>, out: &mut [u32]) -> u32 {
-    buf.clear();
+/// The keys of the edges of a row whose smoothed values are `cur`, the
+/// next row's being `next` (`None` for the last row), written to `out`
+/// (`4·width` ids) by id; returns their maximum. Rows hold `channels`
+/// consecutive runs of `width` values. `buf` is scratch.
+fn key_row(cur: &[f64], next: Option<&[f64]>, width: usize, channels: usize, buf: &mut Vec<u32>, out: &mut [u32]) -> u32 {
     buf.resize(DIRECTIONS * width, MISSING);
     let mut max = 0;
-    for (d, dir) in buf.chunks_mut(width).enumerate() {
-        max = max.max(direction_row(planes, height, width, d, y, dir));
+    for (d, dir) in buf.chunks_exact_mut(width).enumerate() {
+        max = max.max(direction_row(cur, next, width, channels, d, dir));
     }
     // Interleave the four direction rows into id order.
     let (b0, rest) = buf.split_at(width);
@@ -214,37 +282,41 @@ fn key_row(planes: &[&[f64]], height: usize, width: usize, y: usize, buf: &mut V
     max
 }
 
-/// Keys of direction `d` for the pixels of row `y` that have that edge
-/// (other entries are left as they were: [`MISSING`]); returns their
-/// maximum (0 without edges).
-fn direction_row(planes: &[&[f64]], height: usize, width: usize, d: usize, y: usize, out: &mut [u32]) -> u32 {
-    if (y + 1 == height && d != 0) || (width == 1 && d != 2) {
-        return 0;
-    }
-    let base = y * width;
-    // (first pixel x, number of pixels, offset to the neighbour)
-    let (x0, len, off) = match d {
-        0 => (0, width - 1, 1),
-        1 => (1, width - 1, width - 1),
-        2 => (0, width, width),
-        _ => (0, width - 1, width + 1),
+/// Keys of direction `d` for the pixels of a row, [`MISSING`] for pixels
+/// without that edge; returns their maximum (0 without edges).
+fn direction_row(cur: &[f64], next: Option<&[f64]>, width: usize, channels: usize, d: usize, out: &mut [u32]) -> u32 {
+    // (first pixel x, number of pixels, the neighbours' row and first x)
+    let (x0, len, other, b0): (usize, usize, &[f64], usize) = match (d, next) {
+        (_, _) if width == 1 && d != 2 => (0, 0, cur, 0),
+        (0, _) => (0, width - 1, cur, 1),
+        (_, None) => (0, 0, cur, 0),
+        (1, Some(n)) => (1, width - 1, n, 0),
+        (2, Some(n)) => (0, width, n, 0),
+        (_, Some(n)) => (0, width - 1, n, 1),
     };
-    let a = base + x0;
+    out[..x0].fill(MISSING);
+    out[x0 + len..].fill(MISSING);
     let out = &mut out[x0..x0 + len];
-    match planes {
-        [g] => {
-            for ((o, &p), &q) in out.iter_mut().zip(&g[a..a + len]).zip(&g[a + off..a + off + len]) {
-                *o = grey_key(p, q);
-            }
-        }
-        [r, g, b] => {
-            let (ar, ag, ab) = (&r[a..a + len], &g[a..a + len], &b[a..a + len]);
-            let (br, bg, bb) = (&r[a + off..a + off + len], &g[a + off..a + off + len], &b[a + off..a + off + len]);
+    fn plane(row: &[f64], width: usize, c: usize, from: usize, len: usize) -> &[f64] {
+        &row[c * width + from..][..len]
+    }
+    match channels {
+        1 => {
+            let (a, b) = (plane(cur, width, 0, x0, len), plane(other, width, 0, b0, len));
             for i in 0..len {
-                out[i] = rgb_key(br[i] - ar[i], bg[i] - ag[i], bb[i] - ab[i]);
+                out[i] = to_key((b[i] - a[i]).abs());
             }
         }
-        _ => unreachable!("1 or 3 planes"),
+        3 => {
+            let (ar, ag, ab) = (plane(cur, width, 0, x0, len), plane(cur, width, 1, x0, len), plane(cur, width, 2, x0, len));
+            let (br, bg, bb) =
+                (plane(other, width, 0, b0, len), plane(other, width, 1, b0, len), plane(other, width, 2, b0, len));
+            for i in 0..len {
+                let (dr, dg, db) = (br[i] - ar[i], bg[i] - ag[i], bb[i] - ab[i]);
+                out[i] = to_key((dr * dr + dg * dg + db * db).sqrt());
+            }
+        }
+        _ => unreachable!("1 or 3 channels"),
     }
     out.iter().copied().max().unwrap_or(0)
 }
@@ -253,10 +325,20 @@ fn direction_row(planes: &[&[f64]], height: usize, width: usize, d: usize, y: us
 mod tests {
     use super::*;
 
-    fn graph_of(values: &[f64], h: usize, w: usize) -> GridGraph {
+    /// The graph of unsmoothed planes, in `bands` bands.
+    fn graph_in(planes: &[&[f64]], h: usize, w: usize, kernel: &GaussianKernel, bands: usize) -> GridGraph {
         let mut g = GridGraph::default();
-        g.build(&[values], h, w);
+        let input = |y: usize, raw: &mut [f64]| {
+            for (c, p) in planes.iter().enumerate() {
+                raw[c * w..(c + 1) * w].copy_from_slice(&p[y * w..(y + 1) * w]);
+            }
+        };
+        g.build_on(h, w, planes.len(), kernel, input, bands);
         g
+    }
+
+    fn graph_of(values: &[f64], h: usize, w: usize) -> GridGraph {
+        graph_in(&[values], h, w, &GaussianKernel::new(0.0).unwrap(), 1)
     }
 
     fn edges(g: &GridGraph) -> Vec<(u32, u32)> {
@@ -308,25 +390,57 @@ mod tests {
         let r = [0.0f64, 3.0, 6.0];
         let gr = [0.0f64, 4.0, 8.0];
         let b = [10.0f64, 10.0, 10.0];
-        let mut g = GridGraph::default();
-        g.build(&[&r, &gr, &b], 1, 3);
+        let none = GaussianKernel::new(0.0).unwrap();
+        let g = graph_in(&[&r, &gr, &b], 1, 3, &none, 1);
         assert_eq!(edges(&g), vec![(5 * 65536, 0), (5 * 65536, 4)]);
         let white = [255.0f64, 0.0];
         let black = [0.0f64, 255.0];
-        g.build(&[&white, &black, &white], 1, 2);
+        let g = graph_in(&[&white, &black, &white], 1, 2, &none, 1);
         assert!(g.max_key() <= MAX_KEY);
     }
 
     #[test]
-    fn parallel_build_matches_serial() {
-        let (h, w) = (260, 300);
+    fn streamed_smoothing_matches_smoothed_planes() {
+        // Every key equals the key of the planes smoothed whole, for
+        // images shorter and narrower than the kernel too.
+        for &(h, w, sigma) in &[(37usize, 23usize, 0.5f64), (9, 40, 1.3), (3, 5, 1.0), (1, 6, 0.8), (12, 1, 0.7)] {
+            let planes: Vec<Vec<f64>> =
+                (0..3).map(|c| (0..h * w).map(|i| ((i * 7919 + c * 131) % 251) as f64).collect()).collect();
+            let kernel = GaussianKernel::new(sigma).unwrap();
+            let mut tmp = Vec::new();
+            let smoothed: Vec<Vec<f64>> = planes
+                .iter()
+                .map(|p| {
+                    let mut p = p.clone();
+                    gaussian::blur_in_place(&mut p, h, w, &kernel, &mut tmp);
+                    p
+                })
+                .collect();
+            for channels in [1, 3] {
+                let src: Vec<&[f64]> = planes[..channels].iter().map(|p| p.as_slice()).collect();
+                let want: Vec<&[f64]> = smoothed[..channels].iter().map(|p| p.as_slice()).collect();
+                let g = graph_in(&src, h, w, &kernel, 1);
+                let ends = g.endpoint_table();
+                let es = edges(&g);
+                assert_eq!(es.len(), g.edge_count());
+                for &(k, e) in &es {
+                    let (a, b) = ends.of(e);
+                    assert_eq!(k, edge_key(&want, a as usize, b as usize), "{h}x{w} σ={sigma}, edge {e}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bands_match_one_pass() {
+        let (h, w) = (61, 50);
         let vals: Vec<f64> = (0..h * w).map(|i| ((i * 7919) % 251) as f64).collect();
-        let a = graph_of(&vals, h, w);
-        for threads in [1, 2, 4] {
+        let kernel = GaussianKernel::new(1.2).unwrap();
+        let a = graph_in(&[&vals], h, w, &kernel, 1);
+        for (threads, bands) in [(1, 3), (2, 2), (4, 7), (3, 61)] {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            let mut b = GridGraph::default();
-            pool.install(|| b.build_on(&[&vals], h, w, true));
-            assert_eq!(a.keys(), b.keys());
+            let b = pool.install(|| graph_in(&[&vals], h, w, &kernel, bands));
+            assert_eq!(a.keys(), b.keys(), "{bands} bands");
             assert_eq!(a.max_key(), b.max_key());
         }
     }
