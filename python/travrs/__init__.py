@@ -13,7 +13,9 @@ Images are NumPy arrays, ``H×W×3`` uint8 RGB (the NumPy/PIL convention).
 
 from __future__ import annotations
 
-from ._core import __version__, felzenszwalb, get_num_threads, set_num_threads
+from ._core import __version__, felzenszwalb, get_num_threads, set_num_threads, slic
+from .backbones import HandcraftedBackbone, OnnxBackbone
+from .prototype import PrototypeResult, PrototypeSegmenter
 from ._core import (
     check_rigid_transform,
     footprint_polygons,
@@ -24,7 +26,18 @@ from ._core import (
     project_footprint,
     visible_fraction,
 )
+from ._core import (
+    descriptor_bins,
+    fit_generative_model,
+    g_statistic,
+    generative_log_ratio,
+    paint_superpixels,
+    row_prior,
+    superpixel_histograms,
+    traversability_cues,
+)
 from .camera import Camera
+from .generative import CUES, GenerativeResult, GenerativeSegmenter, paper_safe_window
 from .trajectory import (
     TrajectoryMemory,
     TrajectoryNode,
@@ -35,9 +48,27 @@ from .trajectory import (
 
 __all__ = [
     "__version__",
+    "HandcraftedBackbone",
+    "OnnxBackbone",
+    "PrototypeResult",
+    "PrototypeSegmenter",
     "felzenszwalb",
     "get_num_threads",
     "set_num_threads",
+    "slic",
+    # generative traversability model (Sapienza & Camilleri)
+    "CUES",
+    "GenerativeResult",
+    "GenerativeSegmenter",
+    "descriptor_bins",
+    "fit_generative_model",
+    "g_statistic",
+    "generative_log_ratio",
+    "paint_superpixels",
+    "paper_safe_window",
+    "row_prior",
+    "superpixel_histograms",
+    "traversability_cues",
     # footprint supervision (TARTS §3.5)
     "Camera",
     "TrajectoryMemory",
@@ -54,3 +85,9 @@ __all__ = [
     "visible_fraction",
     "world_from_base",
 ]
+
+# online adaptation (TARTS §3.5) and synthetic sequences (travrs.rosbag is imported on demand)
+from . import synth  # noqa: E402
+from .adapter import AdapterUpdate, OnlineAdapter  # noqa: E402
+
+__all__ += ["AdapterUpdate", "OnlineAdapter", "synth"]

@@ -5,7 +5,48 @@ __version__: str
 
 def set_num_threads(n: int) -> None: ...
 def get_num_threads() -> int: ...
+# TARTS matching (crates/trav-py/src/prototype.rs)
+from typing import Any, Sequence
 
+import numpy as np
+import numpy.typing as npt
+
+HANDCRAFTED_DIM: int
+HANDCRAFTED_MEAN: list[float]
+HANDCRAFTED_STD: list[float]
+
+def match_superpixels(
+    labels: npt.NDArray[np.int32],
+    features: npt.NDArray[np.float32],
+    prototypes: npt.NDArray[np.float32],
+    alignment: str = "coverage",
+    eta: float = 0.85,
+    threshold: str = "valley",
+    weighting: str = "superpixel",
+) -> dict[str, Any]: ...
+def segment_frame(
+    image: npt.NDArray[np.uint8],
+    features: npt.NDArray[np.float32],
+    prototypes: npt.NDArray[np.float32],
+    n_segments: int = 400,
+    compactness: float = 30.0,
+    alignment: str = "coverage",
+    eta: float = 0.85,
+    threshold: str = "valley",
+    weighting: str = "superpixel",
+) -> dict[str, Any]: ...
+def superpixel_features(
+    labels: npt.NDArray[np.int32],
+    features: npt.NDArray[np.float32],
+    alignment: str = "coverage",
+    eta: float = 0.85,
+) -> npt.NDArray[np.float32]: ...
+def reference_prototypes(
+    grids: Sequence[npt.NDArray[np.float32]], n_prototypes: int = 1, max_iter: int = 100
+) -> npt.NDArray[np.float32]: ...
+def handcrafted_features(
+    image: npt.NDArray[np.uint8], rows: int, cols: int, standardise: bool = True
+) -> npt.NDArray[np.float32]: ...
 # --- footprint supervision (crates/trav-py/src/camera.rs, footprint.rs) ---
 
 from typing import Any, Optional, Sequence, Tuple
@@ -82,7 +123,93 @@ def patch_mask(mask: NDArray[Any], grid_shape: Tuple[int, int], threshold: float
 def masked_mean(features: NDArray[Any], mask: NDArray[Any]) -> Optional[NDArray[np.float32]]: ...
 def check_rigid_transform(T: ArrayLike, name: str = "T") -> NDArray[np.float64]: ...
 
-# --- superpixels (crates/trav-py/src/felzenszwalb.rs) ---
+# --- generative traversability model (crates/trav-py/src/descriptors.rs,
+#     dissimilarity.rs, generative.rs) ---
+
+from typing import Dict, List, final
+
+def descriptor_bins(image: NDArray[np.uint8]) -> Dict[str, NDArray[np.uint8]]: ...
+def superpixel_histograms(
+    image: NDArray[np.uint8],
+    labels: NDArray[np.integer[Any]],
+    safe_window: Optional[Tuple[int, int, int, int]] = None,
+) -> Dict[str, Any]: ...
+def g_statistic(s: ArrayLike, m: ArrayLike, floor: float = 1e-06) -> Any: ...
+def traversability_cues(
+    image: NDArray[np.uint8],
+    labels: NDArray[np.integer[Any]],
+    safe_window: Optional[Tuple[int, int, int, int]] = None,
+    floor: float = 1e-06,
+) -> NDArray[np.float64]: ...
+def row_prior(rows: ArrayLike, lam: float, height: int) -> Any: ...
+def fit_generative_model(
+    cues: ArrayLike,
+    sizes: ArrayLike,
+    rows: Optional[ArrayLike] = None,
+    height: Optional[int] = None,
+    *,
+    prior: Optional[ArrayLike] = None,
+    use_cues: Optional[Sequence[bool]] = None,
+    init: str = "fixed",
+    seed: int = 0,
+    window_overlap: Optional[ArrayLike] = None,
+    rates: Optional[ArrayLike] = None,
+    g_max: Optional[ArrayLike] = None,
+    lam: Optional[float] = None,
+    max_iter: int = 10,
+    tol: float = 0.001,
+    truncation: str = "mle",
+    obstacle_rate: str = "free",
+) -> Dict[str, Any]: ...
+def generative_log_ratio(
+    cues: ArrayLike,
+    rates: ArrayLike,
+    g_max: ArrayLike,
+    rows: Optional[ArrayLike] = None,
+    height: Optional[int] = None,
+    lam: Optional[float] = None,
+    *,
+    prior: Optional[ArrayLike] = None,
+    use_cues: Optional[Sequence[bool]] = None,
+) -> NDArray[np.float64]: ...
+def paint_superpixels(labels: NDArray[np.integer[Any]], values: ArrayLike, fill: float = 0.0) -> NDArray[np.float64]: ...
+
+@final
+class GenerativePipeline:
+    def __new__(
+        cls,
+        *,
+        cues: Optional[List[str]] = None,
+        safe_window: Optional[Tuple[int, int, int, int]] = None,
+        floor: float = 1e-06,
+        max_iter: int = 10,
+        tol: float = 0.001,
+        truncation: str = "mle",
+        obstacle_rate: str = "free",
+        init: str = "fixed",
+        seed: int = 0,
+        temporal: bool = False,
+        temporal_steps: int = 1,
+        superpixels: str = "felzenszwalb",
+        sigma: float = 0.5,
+        k: float = 100.0,
+        min_size: int = 100,
+        grey: bool = False,
+    ) -> GenerativePipeline: ...
+    def run(
+        self,
+        image: NDArray[np.uint8],
+        labels: Optional[NDArray[np.integer[Any]]] = None,
+        superpixel_seconds: float = 0.0,
+    ) -> Dict[str, Any]: ...
+    def reset(self) -> None: ...
+    @property
+    def state(self) -> Optional[Tuple[NDArray[np.float64], NDArray[np.float64], float]]: ...
+    def set_state(
+        self, rates: Optional[ArrayLike] = None, g_max: Optional[ArrayLike] = None, lam: Optional[float] = None
+    ) -> None: ...
+
+# --- superpixels (crates/trav-py/src/felzenszwalb.rs, slic.rs) ---
 
 def felzenszwalb(
     image: NDArray[np.uint8],
@@ -90,4 +217,17 @@ def felzenszwalb(
     k: float = 100.0,
     min_size: int = 100,
     grey: bool = False,
+) -> NDArray[np.int32]: ...
+def slic(
+    image: NDArray[np.uint8],
+    n_segments: int = 400,
+    compactness: float = 30.0,
+    max_iter: int = 10,
+    enforce_connectivity: bool = True,
+    *,
+    mask: Optional[NDArray[np.bool_] | NDArray[np.uint8]] = None,
+    min_size_factor: float = 0.5,
+    distance: str = "euclidean",
+    subsample: int = 4,
+    merge: str = "earlier",
 ) -> NDArray[np.int32]: ...

@@ -9,19 +9,29 @@ use pyo3::prelude::*;
 #[allow(dead_code)] // helpers used by the kernel modules as they land
 mod arrays;
 #[allow(dead_code)]
-mod errors;
 mod camera;
+mod descriptors;
+mod dissimilarity;
+mod errors;
 mod felzenszwalb;
 mod footprint;
+mod generative;
 mod pool;
+mod prototype;
+mod slic;
 
 /// The compiled core of travrs.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     pool::register(m)?;
+    slic::register(m)?;
+    prototype::register(m)?;
     felzenszwalb::register(m)?;
     camera::register(m)?;
     footprint::register(m)?;
+    descriptors::register(m)?;
+    dissimilarity::register(m)?;
+    generative::register(m)?;
     Ok(())
 }
