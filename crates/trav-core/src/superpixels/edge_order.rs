@@ -26,6 +26,8 @@
 //! down to 0 (each bucket one key) when ids need all 32 bits. The order is
 //! the same whatever `s`.
 
+use std::sync::atomic::{AtomicU8, Ordering};
+
 use rayon::prelude::*;
 
 /// Key of an id without an edge.
@@ -51,6 +53,10 @@ const DIGIT_BITS: u32 = 5;
 /// Inputs with fewer ids (about a megapixel's edges) are bucketed on the
 /// calling thread.
 const PAR_MIN_SLOTS: usize = 1 << 22;
+
+/// Inputs with at least this many ids (about 360×360 pixels) have their
+/// buckets sorted on a second thread while the merge visits them.
+const PIPELINE_MIN_SLOTS: usize = 1 << 19;
 
 /// Most parts an input is split into.
 const MAX_PARTS: usize = 4;
@@ -158,6 +164,18 @@ pub struct EdgeOrder {
     spare: Vec<u32>,
     /// `s`: low key bits kept in an item (`0..=MAX_SUB_BITS`).
     sub_bits: u32,
+    /// Ids of the current fill.
+    slots: usize,
+    /// Pipelined visit: every bucket sorted, back to back, and where each
+    /// one starts.
+    out: Vec<u32>,
+    offsets: Vec<u32>,
+    /// Each bucket's state in the pipelined visit.
+    state: BucketStates,
+    /// The visitor's scratch for buckets it sorts itself.
+    own: Vec<u32>,
+    own_tmp: Vec<u32>,
+    own_spare: Vec<u32>,
 }
 
 impl EdgeOrder {
@@ -183,6 +201,7 @@ impl EdgeOrder {
     fn fill_as(&mut self, keys: &[u32], count: usize, max_key: u32, mode: Mode) {
         assert!(max_key < 1 << KEY_BITS, "keys have at most {KEY_BITS} bits");
         assert!(keys.len() <= u32::MAX as usize, "ids must fit 32 bits");
+        self.slots = keys.len();
         self.packed_mode = mode == Mode::Packed;
         if self.packed_mode {
             self.used = 0;
@@ -279,8 +298,19 @@ impl EdgeOrder {
     /// Calls `f` with each run of edges in turn: visiting the runs' edges
     /// in order visits every edge in (key, id) order. A run is all edges in
     /// packed mode, else one non-empty coarse bucket, sorted just before.
+    ///
+    /// For inputs of at least `PIPELINE_MIN_SLOTS` ids, on a pool of two
+    /// or more threads, the buckets are sorted on another thread, ahead of
+    /// `f` (see [`pipelined`](EdgeOrder::pipelined)); the runs are the
+    /// same either way.
     #[inline]
-    pub fn for_each_run(&mut self, mut f: impl FnMut(Run<'_>)) {
+    pub fn for_each_run(&mut self, f: impl FnMut(Run<'_>) + Send) {
+        let pipeline = !self.packed_mode && self.slots >= PIPELINE_MIN_SLOTS && rayon::current_num_threads() >= 2;
+        self.for_each_run_as(f, pipeline);
+    }
+
+    /// [`for_each_run`](EdgeOrder::for_each_run), pipelined or not (tests use both).
+    fn for_each_run_as(&mut self, mut f: impl FnMut(Run<'_>) + Send, pipeline: bool) {
         if self.packed_mode {
             if self.packed_len > 0 {
                 f(Run::Packed(PackedRun { items: &self.packed[..self.packed_len] }));
@@ -290,6 +320,10 @@ impl EdgeOrder {
         if self.used == 0 {
             return;
         }
+        if pipeline {
+            self.pipelined(f);
+            return;
+        }
         for c in 0..self.buckets {
             if let Some(bucket) = self.sorted_bucket(c) {
                 f(Run::Bucket(bucket));
@@ -297,8 +331,106 @@ impl EdgeOrder {
         }
     }
 
+    /// Buckets sorted by a helper thread ahead of `f`, which visits them on
+    /// the calling thread.
+    ///
+    /// Each bucket is sorted by whichever thread claims it first (an atomic
+    /// compare-exchange on its state): the helper walks the buckets in
+    /// order, sorting each one it claims into its place in one output
+    /// buffer (buckets back to back) and then marking it done with a
+    /// release store. The visitor, reaching bucket `c`, uses the helper's
+    /// result if marked done (acquire); claims and sorts the bucket itself,
+    /// into its own scratch, if the helper has not claimed it; and when the
+    /// helper is sorting it just then, waits briefly and else sorts its own
+    /// copy (the helper's is then never read). A descheduled helper (the
+    /// machine is shared) therefore never stalls the visitor, and on a pool
+    /// of one thread the visitor simply sorts everything. Every bucket is
+    /// sorted exactly as in the sequential visit, so the runs are identical.
+    fn pipelined(&mut self, mut f: impl FnMut(Run<'_>) + Send) {
+        const FREE: u8 = 0;
+        const HELPER: u8 = 1;
+        const DONE: u8 = 2;
+        const VISITOR: u8 = 3;
+        let s = self.sub_bits;
+        let buckets = self.buckets;
+        let parts = &self.parts[..self.used];
+        let total: usize = parts.iter().map(|p| p.len).sum();
+        // Start of each bucket in the output: the sum of its pieces before.
+        let offsets = &mut self.offsets;
+        offsets.clear();
+        offsets.reserve(buckets + 1);
+        let mut at = 0u32;
+        for c in 0..buckets {
+            offsets.push(at);
+            at += parts.iter().map(|p| p.starts[c + 1] - p.starts[c]).sum::<u32>();
+        }
+        offsets.push(at);
+        assert_eq!(at as usize, total, "bucket sizes");
+        if self.out.len() < total {
+            self.out.resize(total, 0);
+        }
+        let state = &mut self.state.0;
+        state.clear();
+        state.resize_with(buckets, || AtomicU8::new(FREE));
+        let state = &self.state.0[..];
+        let offsets = &self.offsets[..];
+        let out = SharedOut { ptr: self.out.as_mut_ptr(), len: total };
+        let out = &out;
+        let (tmp, spare) = (&mut self.sorted, &mut self.spare);
+        let (own, own_tmp, own_spare) = (&mut self.own, &mut self.own_tmp, &mut self.own_spare);
+        let claim = |c: usize, by: u8| state[c].compare_exchange(FREE, by, Ordering::Acquire, Ordering::Relaxed).is_ok();
+        let helper = move || {
+            for c in 0..buckets {
+                let (lo, hi) = (offsets[c] as usize, offsets[c + 1] as usize);
+                if lo == hi || !claim(c, HELPER) {
+                    continue;
+                }
+                // SAFETY: buckets occupy disjoint ranges of the buffer
+                // (offsets are non-decreasing, at most `total`); this
+                // thread alone writes bucket c's (it claimed it), and the
+                // visitor reads them only once they are marked done, which
+                // is stored after the last write.
+                let dst = unsafe { out.range_mut(lo, hi) };
+                sort_bucket_into(parts, c, s, dst, tmp, spare);
+                state[c].store(DONE, Ordering::Release);
+            }
+        };
+        let visitor = move || {
+            for c in 0..buckets {
+                let (lo, hi) = (offsets[c] as usize, offsets[c + 1] as usize);
+                if lo == hi {
+                    continue;
+                }
+                let mut ready = state[c].load(Ordering::Acquire);
+                if ready == HELPER {
+                    // Being sorted: a bucket takes microseconds.
+                    for _ in 0..4096 {
+                        std::hint::spin_loop();
+                        ready = state[c].load(Ordering::Acquire);
+                        if ready == DONE {
+                            break;
+                        }
+                    }
+                }
+                let items: &[u32] = if ready == DONE {
+                    // SAFETY: marked done (acquire pairs with the helper's
+                    // release): complete and no longer written.
+                    unsafe { out.range(lo, hi) }
+                } else {
+                    // Claimed here, or the helper's copy is late: sort our own.
+                    let _ = ready == FREE && claim(c, VISITOR);
+                    own.resize(hi - lo, 0);
+                    sort_bucket_into(parts, c, s, own, own_tmp, own_spare);
+                    own
+                };
+                f(Run::Bucket(BucketRun { items, base: (c as u32) << s, shift: (32 - s) & 31, sub_mask: (1u32 << s) - 1 }));
+            }
+        };
+        rayon::join(visitor, helper);
+    }
+
     /// Calls `f(key, id)` for every edge in (key, id) order.
-    pub fn for_each(&mut self, mut f: impl FnMut(u32, u32)) {
+    pub fn for_each(&mut self, mut f: impl FnMut(u32, u32) + Send) {
         self.for_each_run(|run| {
             for i in 0..run.len() {
                 let (key, id) = run.edge(i);
@@ -339,6 +471,84 @@ impl EdgeOrder {
             }
         };
         Some(BucketRun { items, base: (c as u32) << s, shift: (32 - s) & 31, sub_mask: (1u32 << s) - 1 })
+    }
+}
+
+/// Per-bucket states of [`EdgeOrder::pipelined`]: scratch, so a clone
+/// starts empty.
+#[derive(Debug, Default)]
+struct BucketStates(Vec<AtomicU8>);
+
+impl Clone for BucketStates {
+    fn clone(&self) -> Self {
+        Self::default()
+    }
+}
+
+/// The output buffer of [`EdgeOrder::pipelined`], written by the sorter and
+/// read by the visitor in disjoint ranges.
+struct SharedOut {
+    ptr: *mut u32,
+    len: usize,
+}
+
+// SAFETY: the two threads access disjoint ranges, ordered by an atomic
+// counter (see `EdgeOrder::pipelined`).
+unsafe impl Sync for SharedOut {}
+
+impl SharedOut {
+    /// # Safety
+    /// No other reference to `lo..hi` may exist while the slice lives.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn range_mut(&self, lo: usize, hi: usize) -> &mut [u32] {
+        assert!(lo <= hi && hi <= self.len, "SharedOut: range out of bounds");
+        std::slice::from_raw_parts_mut(self.ptr.add(lo), hi - lo)
+    }
+
+    /// # Safety
+    /// No mutable reference to `lo..hi` may exist while the slice lives.
+    unsafe fn range(&self, lo: usize, hi: usize) -> &[u32] {
+        assert!(lo <= hi && hi <= self.len, "SharedOut: range out of bounds");
+        std::slice::from_raw_parts(self.ptr.add(lo), hi - lo)
+    }
+}
+
+/// Bucket `c` of `parts`, gathered and sorted into `dst` (exactly its
+/// size), in the order [`EdgeOrder::sorted_bucket`] gives it.
+fn sort_bucket_into(parts: &[Part], c: usize, s: u32, dst: &mut [u32], tmp: &mut Vec<u32>, spare: &mut Vec<u32>) {
+    let n = dst.len();
+    let one_pass = s != 0 && n > SMALL_BUCKET && !(n <= MEDIUM_BUCKET && s > DIGIT_BITS);
+    let mut holders = parts.iter().filter(|p| !p.piece(c).is_empty());
+    if one_pass {
+        // Counting sort from the piece, or the pieces gathered, into dst.
+        let first = holders.next().map_or(&[][..], |p| p.piece(c));
+        let src: &[u32] = match holders.next() {
+            None => first,
+            Some(second) => {
+                tmp.clear();
+                tmp.extend_from_slice(first);
+                tmp.extend_from_slice(second.piece(c));
+                for p in holders {
+                    tmp.extend_from_slice(p.piece(c));
+                }
+                tmp
+            }
+        };
+        counting_sort_into(src, dst, s);
+        return;
+    }
+    let mut at = 0;
+    for p in holders {
+        let piece = p.piece(c);
+        dst[at..at + piece.len()].copy_from_slice(piece);
+        at += piece.len();
+    }
+    if s == 0 {
+        // One key per bucket: id order is the order.
+    } else if n <= SMALL_BUCKET {
+        dst.sort_unstable();
+    } else {
+        radix_sort_two(dst, spare, s);
     }
 }
 
@@ -403,13 +613,20 @@ fn radix_sort_two<'a>(bucket: &'a mut [u32], tmp: &mut Vec<u32>, s: u32) -> &'a 
 
 /// Stable counting sort of `bucket` on its items' top `s` bits
 /// (`s <= 10`) in one pass; the result lands in `out`.
-#[inline(never)]
 fn counting_sort_one<'a>(bucket: &[u32], out: &'a mut Vec<u32>, s: u32) -> &'a [u32] {
     let n = bucket.len();
     if out.len() < n {
         out.resize(n, 0);
     }
     let out = &mut out[..n];
+    counting_sort_into(bucket, out, s);
+    out
+}
+
+/// [`counting_sort_one`] into `out`, of `bucket`'s length.
+#[inline(never)]
+fn counting_sort_into(bucket: &[u32], out: &mut [u32], s: u32) {
+    assert_eq!(bucket.len(), out.len(), "counting sort: lengths");
     let shift = 32 - s;
     let mut counts = [0u32; 1 << MAX_SUB_BITS];
     for &v in bucket {
@@ -426,7 +643,6 @@ fn counting_sort_one<'a>(bucket: &[u32], out: &'a mut Vec<u32>, s: u32) -> &'a [
         out[counts[d] as usize] = v;
         counts[d] += 1;
     }
-    out
 }
 
 /// A sorted run of edges: in packed mode all of them, else one bucket.
@@ -554,23 +770,57 @@ mod tests {
     }
 
     fn visit_as(keys: &[u32], max_key: u32, mode: Mode) -> Vec<(u32, u32)> {
+        visit_with(keys, max_key, mode, false)
+    }
+
+    fn visit_with(keys: &[u32], max_key: u32, mode: Mode, pipeline: bool) -> Vec<(u32, u32)> {
         let count = keys.iter().filter(|&&k| k != HOLE).count();
         let mut o = EdgeOrder::default();
         o.fill_as(keys, count, max_key, mode);
         assert_eq!(o.len(), count);
         let mut out = Vec::new();
-        o.for_each(|k, id| out.push((k, id)));
+        o.for_each_run_as(
+            |run| {
+                for i in 0..run.len() {
+                    out.push(run.edge(i));
+                }
+            },
+            pipeline,
+        );
         out
     }
 
-    /// Every mode, which must agree.
+    /// Every mode, sequential and pipelined, which must agree.
     fn visit(keys: &[u32], max_key: u32) -> Vec<(u32, u32)> {
         let packed = visit_as(keys, max_key, Mode::Packed);
         for max_parts in 1..=MAX_PARTS {
-            let got = visit_as(keys, max_key, Mode::Buckets { max_parts });
-            assert!(packed == got, "packed and {max_parts}-part buckets disagree");
+            for pipeline in [false, true] {
+                let got = visit_with(keys, max_key, Mode::Buckets { max_parts }, pipeline);
+                assert!(packed == got, "packed and {max_parts}-part buckets (pipelined: {pipeline}) disagree");
+            }
         }
         packed
+    }
+
+    #[test]
+    fn pipelined_visit_is_the_sequential_one() {
+        // Buckets of every size class, on pools of 1 (the visitor sorts
+        // everything), 2 and 3 threads (the helper races it); repeated, so
+        // that the race goes different ways.
+        let n = 400_000u32;
+        let edges = scrambled(n, 3_000_000, 2);
+        let mut want = edges.clone();
+        want.sort_unstable();
+        let keys = by_id(&edges, 2 * n as usize);
+        for threads in [1, 2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            for max_parts in [1, 2] {
+                for _ in 0..3 {
+                    let got = pool.install(|| visit_with(&keys, 3_000_000, Mode::Buckets { max_parts }, true));
+                    assert!(got == want, "{threads} threads, {max_parts} parts");
+                }
+            }
+        }
     }
 
     fn scrambled(n: u32, max_key: u32, id_step: u32) -> Vec<(u32, u32)> {
