@@ -217,13 +217,16 @@ impl Felzenszwalb {
         let min = self.min_size();
         let graph = &self.graph;
         self.sets.reset(graph.width() * graph.height(), threshold(0, 1, k));
+        // The order holds the ids of the graph's edges (ids below
+        // `id_limit` whose key is not MISSING), and the ends of each are
+        // pixels, elements of `sets`: the merge loop relies on it.
+        assert_eq!(graph.id_limit() as usize, 4 * self.sets.len(), "graph and sets disagree");
         let order = &mut self.order;
         let mut sets = self.sets.forest();
         let rejected = &mut self.rejected;
         // Each edge is recorded at most once (and one more slot is written).
         rejected.clear(graph.edge_count() + 1);
         let ends = graph.endpoint_table();
-        // Small images fit the cache: prefetching would only cost time.
         rejected.append(|slots, mut n| {
             order.for_each_run(|run| {
                 n = match run {
@@ -364,12 +367,15 @@ fn merge_run<R: SortedRun>(
             let (a, b) = ends.of(e);
             keys[m] = key;
             ids[m] = e;
-            m += !sets.surely_joined(a, b) as usize;
+            // SAFETY: the ends of an edge of the graph are pixels (see
+            // `merge`).
+            m += !unsafe { sets.surely_joined_unchecked(a, b) } as usize;
         }
         for j in 0..m {
             let (key, e) = (keys[j], ids[j]);
             let (a, b) = ends.of(e);
-            let (ra, rb) = (sets.find(a), sets.find(b));
+            // SAFETY: as above.
+            let (ra, rb) = unsafe { (sets.find_unchecked(a), sets.find_unchecked(b)) };
             let (ca, cb) = (sets.record(ra), sets.record(rb));
             // No branch on the outcome: the decisions are unpredictable, and a
             // mispredicted branch costs more than the arithmetic of both cases.

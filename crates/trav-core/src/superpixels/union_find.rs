@@ -212,6 +212,18 @@ impl Forest<'_> {
     #[inline(always)]
     pub fn find(&mut self, x: u32) -> Root {
         assert!(x < self.spare_word, "find: not an element");
+        // SAFETY: checked just above.
+        unsafe { self.find_unchecked(x) }
+    }
+
+    /// [`find`](Forest::find) without checking `x`, for hot loops whose
+    /// elements are valid by construction.
+    ///
+    /// # Safety
+    /// `x` must be an element (below the number of elements).
+    #[inline(always)]
+    pub unsafe fn find_unchecked(&mut self, x: u32) -> Root {
+        debug_assert!(x < self.spare_word, "find: not an element");
         let w = self.linked(x);
         // Its parent, or x itself for a root: a conditional move.
         let up = if w & ROOT != 0 { x } else { w };
@@ -234,6 +246,18 @@ impl Forest<'_> {
     #[inline(always)]
     pub fn surely_joined(&self, x: u32, y: u32) -> bool {
         assert!(x < self.spare_word && y < self.spare_word, "surely_joined: not an element");
+        // SAFETY: checked just above.
+        unsafe { self.surely_joined_unchecked(x, y) }
+    }
+
+    /// [`surely_joined`](Forest::surely_joined) without checking `x` and
+    /// `y`.
+    ///
+    /// # Safety
+    /// `x` and `y` must be elements.
+    #[inline(always)]
+    pub unsafe fn surely_joined_unchecked(&self, x: u32, y: u32) -> bool {
+        debug_assert!(x < self.spare_word && y < self.spare_word, "surely_joined: not an element");
         let up = |x: u32| {
             let w = self.linked(x);
             if w & ROOT != 0 {
