@@ -50,9 +50,10 @@ const MEDIUM_BUCKET: usize = 1536;
 /// Bits per digit of the two-pass bucket sort.
 const DIGIT_BITS: u32 = 5;
 
-/// Inputs with fewer ids (about a megapixel's edges) are bucketed on the
-/// calling thread.
-const PAR_MIN_SLOTS: usize = 1 << 22;
+/// Inputs with fewer ids (about 360×360 pixels' edges) are bucketed on
+/// the calling thread; the video-sized frames of the generative model
+/// (160×120) stay on one thread, with no synchronisation at all.
+const PAR_MIN_SLOTS: usize = 1 << 19;
 
 /// Inputs with at least this many ids (about 360×360 pixels) have their
 /// buckets sorted on a second thread while the merge visits them.

@@ -265,7 +265,9 @@ impl Felzenszwalb {
         let mut sets = self.sets.forest();
         for &e in self.rejected.as_slice() {
             let (a, b) = ends.of(e);
-            let (ra, rb) = (sets.find(a), sets.find(b));
+            // SAFETY: `rejected` holds edges of the order (see `merge`),
+            // whose ends are pixels.
+            let (ra, rb) = unsafe { (sets.find_unchecked(a), sets.find_unchecked(b)) };
             let (ca, cb) = (sets.record(ra), sets.record(rb));
             let merge = (ra != rb) & (ca.size.min(cb.size) < min);
             // The union's threshold is no longer used.
@@ -568,14 +570,17 @@ mod tests {
 
     #[test]
     fn same_labels_whatever_the_thread_count() {
-        let (h, w) = (1030, 1024); // over a megapixel: every parallel step runs
-        let img = texture(h, w, 11);
-        let p = FelzenszwalbParams::default();
-        let want = run(&img, h, w, 3, &p).0;
-        for threads in [1, 2, 3, 8] {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            let got = pool.install(|| run(&img, h, w, 3, &p).0);
-            assert_eq!(got, want, "{threads} threads");
+        // Every parallel step runs at both sizes: bands of rows, parts of
+        // the bucketing and the pipelined bucket sort.
+        for (h, w) in [(1030, 1024), (480, 640)] {
+            let img = texture(h, w, 11);
+            let p = FelzenszwalbParams::default();
+            let want = run(&img, h, w, 3, &p).0;
+            for threads in [1, 2, 3, 8] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let got = pool.install(|| run(&img, h, w, 3, &p).0);
+                assert_eq!(got, want, "{h}x{w}, {threads} threads");
+            }
         }
     }
 

@@ -39,9 +39,9 @@ pub const MISSING: u32 = HOLE;
 /// Number of edge directions per pixel.
 pub const DIRECTIONS: usize = 4;
 
-/// Images with fewer pixels (a megapixel) are processed on the calling
-/// thread (see `edge_order::PAR_MIN_SLOTS` for why).
-const PAR_MIN_PIXELS: usize = 1 << 20;
+/// Images with fewer pixels (about 360×360) are processed on the calling
+/// thread, like the edge order's (`edge_order::PAR_MIN_SLOTS`).
+const PAR_MIN_PIXELS: usize = 1 << 17;
 
 /// Most bands of rows an image is split into.
 const MAX_BANDS: usize = 8;
