@@ -32,9 +32,10 @@
 //!    pixel. Each region is 8-connected: it is a union of graph edges.
 //!
 //! The output is a pure function of the image and the parameters: the
-//! parallel steps (smoothing and weights row by row, bucketing by id range)
-//! produce the same data whatever the split, and the merging is sequential,
-//! so the number of threads never changes a label.
+//! parallel steps (smoothing and weights row by row, bucketing by id range,
+//! buckets sorted ahead of the merge by a helper thread) produce the same
+//! data whatever the split and whichever thread sorts a bucket, and the
+//! merging is sequential, so the number of threads never changes a label.
 
 use super::edge_order::{EdgeOrder, Run, SortedRun};
 use super::grid_graph::{Endpoints, GridGraph, MAX_KEY, WEIGHT_STEP};
