@@ -215,7 +215,7 @@ pub fn blur_rows(
                     let sy = reflect(y as isize + i as isize - r as isize, height);
                     *row = &ring[(sy % ring_rows) * row_len..][..row_len];
                 }
-                weighted_sum(src, taps, cur);
+                weighted_sum_rows(src, taps, cur);
             } else {
                 let rows: Vec<&[f64]> = (0..taps.len())
                     .map(|i| {
@@ -230,6 +230,9 @@ pub fn blur_rows(
     }
 }
 
+crate::simd::multiversion! {
+/// One row smoothed horizontally; compiled for the baseline and for AVX2
+/// (IEEE operations only, no fused multiply-add: bit-identical results).
 fn horizontal_row(src: &[f64], dst: &mut [f64], kernel: &GaussianKernel) {
     let (w, r, taps) = (src.len(), kernel.radius, kernel.taps());
     // Interior: every tap lands inside the row.
@@ -262,6 +265,14 @@ fn horizontal_row(src: &[f64], dst: &mut [f64], kernel: &GaussianKernel) {
     for (x, o) in dst.iter_mut().enumerate().skip(right_start) {
         *o = border(x);
     }
+}
+}
+
+crate::simd::multiversion! {
+/// [`weighted_sum`] compiled for the baseline and for AVX2 (bit-identical).
+fn weighted_sum_rows(rows: &[&[f64]], taps: &[f64], out: &mut [f64]) {
+    weighted_sum(rows, taps, out)
+}
 }
 
 /// `out[x] = Σ taps[i]·src[x + i]`, summed in tap order from 0 (as every

@@ -282,8 +282,11 @@ fn key_row(cur: &[f64], next: Option<&[f64]>, width: usize, channels: usize, buf
     max
 }
 
+crate::simd::multiversion! {
 /// Keys of direction `d` for the pixels of a row, [`MISSING`] for pixels
-/// without that edge; returns their maximum (0 without edges).
+/// without that edge; returns their maximum (0 without edges). Compiled for
+/// the baseline and for AVX2 (IEEE operations only, no fused multiply-add:
+/// the same keys either way).
 fn direction_row(cur: &[f64], next: Option<&[f64]>, width: usize, channels: usize, d: usize, out: &mut [u32]) -> u32 {
     // (first pixel x, number of pixels, the neighbours' row and first x)
     let (x0, len, other, b0): (usize, usize, &[f64], usize) = match (d, next) {
@@ -319,6 +322,7 @@ fn direction_row(cur: &[f64], next: Option<&[f64]>, width: usize, channels: usiz
         _ => unreachable!("1 or 3 channels"),
     }
     out.iter().copied().max().unwrap_or(0)
+}
 }
 
 #[cfg(test)]
@@ -427,6 +431,24 @@ mod tests {
                     let (a, b) = ends.of(e);
                     assert_eq!(k, edge_key(&want, a as usize, b as usize), "{h}x{w} σ={sigma}, edge {e}");
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn avx2_and_portable_keys_are_identical() {
+        // Smoothing (both passes) and keys, colour and grey, several kernels.
+        for &(h, w, sigma) in &[(23usize, 37usize, 0.5f64), (17, 64, 0.8), (9, 30, 1.1), (12, 40, 0.0)] {
+            let planes: Vec<Vec<f64>> =
+                (0..3).map(|c| (0..h * w).map(|i| ((i * 7919 + c * 131) % 251) as f64 * 1.013).collect()).collect();
+            let kernel = GaussianKernel::new(sigma).unwrap();
+            for channels in [1, 3] {
+                let src: Vec<&[f64]> = planes[..channels].iter().map(|p| p.as_slice()).collect();
+                crate::simd::force_portable(true);
+                let portable = graph_in(&src, h, w, &kernel, 1);
+                crate::simd::force_portable(false);
+                let detected = graph_in(&src, h, w, &kernel, 1);
+                assert_eq!(portable.keys(), detected.keys(), "{h}x{w} σ={sigma}, {channels} channels");
             }
         }
     }
