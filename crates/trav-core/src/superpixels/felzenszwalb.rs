@@ -38,7 +38,7 @@
 //! merging is sequential, so the number of threads never changes a label.
 
 use super::edge_order::{EdgeOrder, Run, SortedRun};
-use super::grid_graph::{Endpoints, GridGraph, MAX_KEY, WEIGHT_STEP};
+use super::grid_graph::{Endpoints, GridGraph, MAX_KEY, PAR_MIN_PIXELS, WEIGHT_STEP};
 use super::union_find::{DisjointSets, Forest};
 use crate::error::{require_positive, Result, TravError};
 use crate::gaussian::GaussianKernel;
@@ -169,13 +169,25 @@ impl Felzenszwalb {
         if labels.len() != n {
             return Err(TravError::shape("labels", format!("{n} values for {h}x{w}"), labels.len()));
         }
+        // Images large enough for the parallel steps, segmented from outside
+        // a rayon pool, move to one of its threads for the whole run: one
+        // hand-over instead of one per parallel step (each a sleep and a
+        // wake-up of the calling thread), and the steps' joins then run
+        // within the pool.
+        if n >= PAR_MIN_PIXELS && rayon::current_thread_index().is_none() && rayon::current_num_threads() > 1 {
+            return Ok(rayon::scope(|_| self.segment_checked(image, labels)));
+        }
+        Ok(self.segment_checked(image, labels))
+    }
+
+    /// [`segment_into`](Felzenszwalb::segment_into) once the shapes are checked.
+    fn segment_checked(&mut self, image: ImageU8<'_>, labels: &mut [i32]) -> usize {
         self.build_graph(image);
         let graph = &self.graph;
         self.order.fill(graph.keys(), graph.edge_count(), graph.max_key());
         self.merge();
         self.enforce_min_size();
-        let regions = self.sets.write_labels(labels);
-        Ok(regions)
+        self.sets.write_labels(labels)
     }
 
     /// The graph of `image`: its 1 or 3 channels as `f64`, smoothed, row by

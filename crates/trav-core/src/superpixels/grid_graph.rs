@@ -41,7 +41,7 @@ pub const DIRECTIONS: usize = 4;
 
 /// Images with fewer pixels (about 360×360) are processed on the calling
 /// thread, like the edge order's (`edge_order::PAR_MIN_SLOTS`).
-const PAR_MIN_PIXELS: usize = 1 << 17;
+pub(crate) const PAR_MIN_PIXELS: usize = 1 << 17;
 
 /// Most bands of rows an image is split into.
 const MAX_BANDS: usize = 8;
