@@ -188,10 +188,16 @@ impl EdgeOrder {
     /// beyond 25 bits other than [`HOLE`], or more than `u32::MAX` ids.
     #[inline(never)]
     pub fn fill(&mut self, keys: &[u32], count: usize, max_key: u32) {
+        self.fill_with(keys, count, max_key, rayon::current_num_threads());
+    }
+
+    /// [`fill`](EdgeOrder::fill) using at most `threads` threads; the order
+    /// is the same whatever `threads`.
+    pub fn fill_with(&mut self, keys: &[u32], count: usize, max_key: u32, threads: usize) {
         let mode = if keys.len() <= PACKED_MAX {
             Mode::Packed
         } else if keys.len() >= PAR_MIN_SLOTS {
-            Mode::Buckets { max_parts: rayon::current_num_threads().clamp(1, MAX_PARTS) }
+            Mode::Buckets { max_parts: threads.clamp(1, MAX_PARTS) }
         } else {
             Mode::Buckets { max_parts: 1 }
         };
@@ -306,7 +312,14 @@ impl EdgeOrder {
     /// same either way.
     #[inline]
     pub fn for_each_run(&mut self, f: impl FnMut(Run<'_>) + Send) {
-        let pipeline = !self.packed_mode && self.slots >= PIPELINE_MIN_SLOTS && rayon::current_num_threads() >= 2;
+        self.for_each_run_with(f, rayon::current_num_threads());
+    }
+
+    /// [`for_each_run`](EdgeOrder::for_each_run) using at most `threads`
+    /// threads (the pipeline needs two); the runs are the same whatever
+    /// `threads`.
+    pub fn for_each_run_with(&mut self, f: impl FnMut(Run<'_>) + Send, threads: usize) {
+        let pipeline = !self.packed_mode && self.slots >= PIPELINE_MIN_SLOTS && threads >= 2;
         self.for_each_run_as(f, pipeline);
     }
 

@@ -44,6 +44,7 @@ use crate::error::{require_positive, Result, TravError};
 use crate::gaussian::GaussianKernel;
 use crate::image::ImageU8;
 use std::mem::MaybeUninit;
+use std::time::Instant;
 
 /// Largest image handled: edge ids `4·(H·W)` must fit 32 bits.
 pub const MAX_PIXELS: usize = (u32::MAX / 4) as usize;
@@ -118,6 +119,44 @@ pub struct Felzenszwalb {
     order: EdgeOrder,
     /// Edges the minimum-size pass may merge along, in visiting order.
     rejected: EdgeList,
+    /// Whether threads have paid off lately.
+    threading: ThreadChoice,
+}
+
+/// Chooses between one thread and the pool for images large enough for
+/// the parallel steps, by timing: each mode's recent time per pixel is kept
+/// (an average weighting the latest run by half), the faster mode is used,
+/// and every `EXPLORE`-th call uses the other one, so that the choice
+/// follows a changing load. Only speed depends on it, never a label.
+#[derive(Debug, Clone, Default)]
+struct ThreadChoice {
+    /// Seconds per pixel, one thread and pool; 0 until measured.
+    time: [f64; 2],
+    calls: u32,
+}
+
+impl ThreadChoice {
+    const EXPLORE: u32 = 16;
+
+    /// True to run on the pool this time.
+    fn pick_parallel(&mut self) -> bool {
+        self.calls = self.calls.wrapping_add(1);
+        let [one, pool] = self.time;
+        if pool == 0.0 || one == 0.0 {
+            return pool == 0.0; // the pool first, then one thread
+        }
+        let faster = pool <= one;
+        if self.calls % Self::EXPLORE == 0 {
+            !faster
+        } else {
+            faster
+        }
+    }
+
+    fn record(&mut self, parallel: bool, seconds_per_pixel: f64) {
+        let t = &mut self.time[parallel as usize];
+        *t = if *t == 0.0 { seconds_per_pixel } else { 0.5 * (*t + seconds_per_pixel) };
+    }
 }
 
 impl Felzenszwalb {
@@ -134,6 +173,7 @@ impl Felzenszwalb {
             sets: DisjointSets::default(),
             order: EdgeOrder::default(),
             rejected: EdgeList::default(),
+            threading: ThreadChoice::default(),
         })
     }
 
@@ -169,23 +209,38 @@ impl Felzenszwalb {
         if labels.len() != n {
             return Err(TravError::shape("labels", format!("{n} values for {h}x{w}"), labels.len()));
         }
-        // Images large enough for the parallel steps, segmented from outside
-        // a rayon pool, move to one of its threads for the whole run: one
-        // hand-over instead of one per parallel step (each a sleep and a
-        // wake-up of the calling thread), and the steps' joins then run
-        // within the pool.
-        if n >= PAR_MIN_PIXELS && rayon::current_thread_index().is_none() && rayon::current_num_threads() > 1 {
-            return Ok(rayon::scope(|_| self.segment_checked(image, labels)));
+        let threads = rayon::current_num_threads();
+        if n < PAR_MIN_PIXELS || threads < 2 {
+            return Ok(self.segment_checked(image, labels, 1));
         }
-        Ok(self.segment_checked(image, labels))
+        // Threads pay only when the cores are free: on a loaded machine a
+        // descheduled worker stalls the steps that wait for it. So the
+        // segmenter times itself and uses whichever of one thread and the
+        // pool has been faster (see `ThreadChoice`); the labels are the same
+        // either way.
+        let parallel = self.threading.pick_parallel();
+        let start = Instant::now();
+        let regions = if !parallel {
+            self.segment_checked(image, labels, 1)
+        } else if rayon::current_thread_index().is_none() {
+            // From outside a rayon pool, the whole run moves to one of its
+            // threads: one hand-over instead of one per parallel step (each
+            // a sleep and a wake-up of the calling thread).
+            rayon::scope(|_| self.segment_checked(image, labels, threads))
+        } else {
+            self.segment_checked(image, labels, threads)
+        };
+        self.threading.record(parallel, start.elapsed().as_secs_f64() / n as f64);
+        Ok(regions)
     }
 
-    /// [`segment_into`](Felzenszwalb::segment_into) once the shapes are checked.
-    fn segment_checked(&mut self, image: ImageU8<'_>, labels: &mut [i32]) -> usize {
-        self.build_graph(image);
+    /// [`segment_into`](Felzenszwalb::segment_into) once the shapes are
+    /// checked, on at most `threads` threads.
+    fn segment_checked(&mut self, image: ImageU8<'_>, labels: &mut [i32], threads: usize) -> usize {
+        self.build_graph(image, threads);
         let graph = &self.graph;
-        self.order.fill(graph.keys(), graph.edge_count(), graph.max_key());
-        self.merge();
+        self.order.fill_with(graph.keys(), graph.edge_count(), graph.max_key(), threads);
+        self.merge(threads);
         self.enforce_min_size();
         self.sets.write_labels(labels)
     }
@@ -193,7 +248,7 @@ impl Felzenszwalb {
     /// The graph of `image`: its 1 or 3 channels as `f64`, smoothed, row by
     /// row.
     #[inline(never)]
-    fn build_graph(&mut self, image: ImageU8<'_>) {
+    fn build_graph(&mut self, image: ImageU8<'_>, threads: usize) {
         let (h, w) = (image.height(), image.width());
         let data = image.data();
         let grey = self.params.grey || !image.is_rgb();
@@ -217,13 +272,13 @@ impl Felzenszwalb {
                 }
             }
         };
-        self.graph.build(h, w, channels, &self.kernel, input);
+        self.graph.build_with(h, w, channels, &self.kernel, input, threads);
     }
 
     /// Algorithm 1 of the paper over the sorted edges. Records, in order,
     /// the edges the minimum-size pass may need (see `enforce_min_size`).
     #[inline(never)] // one call per image; keeps profiles readable
-    fn merge(&mut self) {
+    fn merge(&mut self, threads: usize) {
         // Thresholds in key units: w ≤ Int + k/|C|  ⇔  key ≤ Int_key + (k/step)/|C|.
         // A singleton's is Int = 0 plus k/1.
         let k = self.params.k / WEIGHT_STEP;
@@ -241,12 +296,15 @@ impl Felzenszwalb {
         rejected.clear(graph.edge_count() + 1);
         let ends = graph.endpoint_table();
         rejected.append(|slots, mut n| {
-            order.for_each_run(|run| {
-                n = match run {
-                    Run::Packed(edges) => merge_run(&mut sets, ends, edges, k, min, slots, n),
-                    Run::Bucket(b) => merge_run(&mut sets, ends, b, k, min, slots, n),
-                }
-            });
+            order.for_each_run_with(
+                |run| {
+                    n = match run {
+                        Run::Packed(edges) => merge_run(&mut sets, ends, edges, k, min, slots, n),
+                        Run::Bucket(b) => merge_run(&mut sets, ends, b, k, min, slots, n),
+                    }
+                },
+                threads,
+            );
             n
         });
     }
@@ -595,6 +653,30 @@ mod tests {
                 assert_eq!(got, want, "{h}x{w}, {threads} threads");
             }
         }
+    }
+
+    #[test]
+    fn reused_segmenter_gives_the_same_labels_on_one_thread_or_the_pool() {
+        // Over 2^17 pixels the segmenter alternates between one thread and
+        // the pool as it times them: the labels must not change.
+        let (h, w) = (400, 360);
+        let img = texture(h, w, 23);
+        let p = FelzenszwalbParams::default();
+        let want = run(&img, h, w, 3, &p).0;
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let mut seg = Felzenszwalb::new(p).unwrap();
+        let mut modes = [0; 2];
+        for i in 0..2 * ThreadChoice::EXPLORE {
+            let parallel_next = seg.threading.clone().pick_parallel();
+            modes[parallel_next as usize] += 1;
+            let mut got = vec![0; h * w];
+            pool.install(|| seg.segment_into(ImageU8::new(&img, h, w, 3).unwrap(), &mut got)).unwrap();
+            assert_eq!(got, want, "call {i}");
+            // Called from outside the pool too.
+            seg.segment_into(ImageU8::new(&img, h, w, 3).unwrap(), &mut got).unwrap();
+            assert_eq!(got, want, "call {i}, outside the pool");
+        }
+        assert!(modes[0] > 0 && modes[1] > 0, "both modes ran: {modes:?}");
     }
 
     #[test]

@@ -151,7 +151,21 @@ impl GridGraph {
         kernel: &GaussianKernel,
         input: impl Fn(usize, &mut [f64]) + Sync,
     ) {
-        let bands = if height * width >= PAR_MIN_PIXELS { rayon::current_num_threads().clamp(1, MAX_BANDS) } else { 1 };
+        self.build_with(height, width, channels, kernel, input, rayon::current_num_threads());
+    }
+
+    /// [`build`](GridGraph::build) using at most `threads` threads (1: all
+    /// on the calling thread); the keys are the same whatever `threads`.
+    pub fn build_with(
+        &mut self,
+        height: usize,
+        width: usize,
+        channels: usize,
+        kernel: &GaussianKernel,
+        input: impl Fn(usize, &mut [f64]) + Sync,
+        threads: usize,
+    ) {
+        let bands = if height * width >= PAR_MIN_PIXELS { threads.clamp(1, MAX_BANDS) } else { 1 };
         self.build_on(height, width, channels, kernel, input, bands);
     }
 
