@@ -32,16 +32,19 @@
 //!    pixel. Each region is 8-connected: it is a union of graph edges.
 //!
 //! The output is a pure function of the image and the parameters: the
-//! parallel steps (smoothing and weights row by row, bucketing by id range)
-//! produce the same data whatever the split, and the merging is sequential,
-//! so the number of threads never changes a label.
+//! parallel steps (smoothing and weights row by row, bucketing by id range,
+//! buckets sorted ahead of the merge by a helper thread) produce the same
+//! data whatever the split and whichever thread sorts a bucket, and the
+//! merging is sequential, so the number of threads never changes a label.
 
 use super::edge_order::{EdgeOrder, Run, SortedRun};
-use super::grid_graph::{Endpoints, GridGraph, WEIGHT_STEP};
+use super::grid_graph::{Endpoints, GridGraph, MAX_KEY, PAR_MIN_PIXELS, WEIGHT_STEP};
 use super::union_find::{DisjointSets, Forest};
 use crate::error::{require_positive, Result, TravError};
-use crate::gaussian::{self, GaussianKernel};
+use crate::gaussian::GaussianKernel;
 use crate::image::ImageU8;
+use std::mem::MaybeUninit;
+use std::time::Instant;
 
 /// Largest image handled: edge ids `4·(H·W)` must fit 32 bits.
 pub const MAX_PIXELS: usize = (u32::MAX / 4) as usize;
@@ -109,15 +112,51 @@ pub fn felzenszwalb_into(image: ImageU8<'_>, params: &FelzenszwalbParams, labels
 pub struct Felzenszwalb {
     params: FelzenszwalbParams,
     kernel: GaussianKernel,
-    planes: Vec<f64>,
-    tmp: Vec<f64>,
     graph: GridGraph,
-    /// The regions; each root's value is `Int(C) + k/|C|` in weight keys.
+    /// The regions; each one's value is its threshold (see [`threshold`]).
     sets: DisjointSets,
     /// Edges in visiting order.
     order: EdgeOrder,
     /// Edges the minimum-size pass may merge along, in visiting order.
-    rejected: Vec<u32>,
+    rejected: EdgeList,
+    /// Whether threads have paid off lately.
+    threading: ThreadChoice,
+}
+
+/// Chooses between one thread and the pool for images large enough for
+/// the parallel steps, by timing: each mode's recent time per pixel is kept
+/// (an average weighting the latest run by half), the faster mode is used,
+/// and every `EXPLORE`-th call uses the other one, so that the choice
+/// follows a changing load. Only speed depends on it, never a label.
+#[derive(Debug, Clone, Default)]
+struct ThreadChoice {
+    /// Seconds per pixel, one thread and pool; 0 until measured.
+    time: [f64; 2],
+    calls: u32,
+}
+
+impl ThreadChoice {
+    const EXPLORE: u32 = 16;
+
+    /// True to run on the pool this time.
+    fn pick_parallel(&mut self) -> bool {
+        self.calls = self.calls.wrapping_add(1);
+        let [one, pool] = self.time;
+        if pool == 0.0 || one == 0.0 {
+            return pool == 0.0; // the pool first, then one thread
+        }
+        let faster = pool <= one;
+        if self.calls % Self::EXPLORE == 0 {
+            !faster
+        } else {
+            faster
+        }
+    }
+
+    fn record(&mut self, parallel: bool, seconds_per_pixel: f64) {
+        let t = &mut self.time[parallel as usize];
+        *t = if *t == 0.0 { seconds_per_pixel } else { 0.5 * (*t + seconds_per_pixel) };
+    }
 }
 
 impl Felzenszwalb {
@@ -130,12 +169,11 @@ impl Felzenszwalb {
         Ok(Self {
             params,
             kernel: GaussianKernel::new(params.sigma)?,
-            planes: Vec::new(),
-            tmp: Vec::new(),
             graph: GridGraph::default(),
             sets: DisjointSets::default(),
             order: EdgeOrder::default(),
-            rejected: Vec::new(),
+            rejected: EdgeList::default(),
+            threading: ThreadChoice::default(),
         })
     }
 
@@ -171,75 +209,104 @@ impl Felzenszwalb {
         if labels.len() != n {
             return Err(TravError::shape("labels", format!("{n} values for {h}x{w}"), labels.len()));
         }
-        let channels = self.fill_planes(image);
-        {
-            let planes: Vec<&[f64]> = self.planes.chunks(n).take(channels).collect();
-            self.graph.build(&planes, h, w);
+        let threads = rayon::current_num_threads();
+        if n < PAR_MIN_PIXELS || threads < 2 {
+            return Ok(self.segment_checked(image, labels, 1));
         }
-        self.merge();
-        self.enforce_min_size();
-        Ok(self.sets.write_labels(labels))
+        // Threads pay only when the cores are free: on a loaded machine a
+        // descheduled worker stalls the steps that wait for it. So the
+        // segmenter times itself and uses whichever of one thread and the
+        // pool has been faster (see `ThreadChoice`); the labels are the same
+        // either way.
+        let parallel = self.threading.pick_parallel();
+        let start = Instant::now();
+        let regions = if !parallel {
+            self.segment_checked(image, labels, 1)
+        } else if rayon::current_thread_index().is_none() {
+            // From outside a rayon pool, the whole run moves to one of its
+            // threads: one hand-over instead of one per parallel step (each
+            // a sleep and a wake-up of the calling thread).
+            rayon::scope(|_| self.segment_checked(image, labels, threads))
+        } else {
+            self.segment_checked(image, labels, threads)
+        };
+        self.threading.record(parallel, start.elapsed().as_secs_f64() / n as f64);
+        Ok(regions)
     }
 
-    /// Smoothed channel planes of `image`; returns how many (1 or 3).
+    /// [`segment_into`](Felzenszwalb::segment_into) once the shapes are
+    /// checked, on at most `threads` threads.
+    fn segment_checked(&mut self, image: ImageU8<'_>, labels: &mut [i32], threads: usize) -> usize {
+        self.build_graph(image, threads);
+        let graph = &self.graph;
+        self.order.fill_with(graph.keys(), graph.edge_count(), graph.max_key(), threads);
+        self.merge(threads);
+        self.enforce_min_size();
+        self.sets.write_labels(labels)
+    }
+
+    /// The graph of `image`: its 1 or 3 channels as `f64`, smoothed, row by
+    /// row.
     #[inline(never)]
-    fn fill_planes(&mut self, image: ImageU8<'_>) -> usize {
-        let (h, w, n) = (image.height(), image.width(), image.len());
+    fn build_graph(&mut self, image: ImageU8<'_>, threads: usize) {
+        let (h, w) = (image.height(), image.width());
         let data = image.data();
         let grey = self.params.grey || !image.is_rgb();
         let channels = if grey { 1 } else { 3 };
-        self.planes.resize(channels * n, 0.0);
-        if !image.is_rgb() {
-            for (o, &v) in self.planes.iter_mut().zip(data) {
-                *o = v as f64;
+        let input = |y: usize, raw: &mut [f64]| {
+            if !image.is_rgb() {
+                for (o, &v) in raw.iter_mut().zip(&data[y * w..(y + 1) * w]) {
+                    *o = v as f64;
+                }
+            } else if grey {
+                for (o, px) in raw.iter_mut().zip(data[3 * y * w..3 * (y + 1) * w].chunks_exact(3)) {
+                    *o = 0.299 * px[0] as f64 + 0.587 * px[1] as f64 + 0.114 * px[2] as f64;
+                }
+            } else {
+                let (r, rest) = raw.split_at_mut(w);
+                let (g, b) = rest.split_at_mut(w);
+                for (x, px) in data[3 * y * w..3 * (y + 1) * w].chunks_exact(3).enumerate() {
+                    r[x] = px[0] as f64;
+                    g[x] = px[1] as f64;
+                    b[x] = px[2] as f64;
+                }
             }
-        } else if grey {
-            for (o, px) in self.planes.iter_mut().zip(data.chunks_exact(3)) {
-                *o = 0.299 * px[0] as f64 + 0.587 * px[1] as f64 + 0.114 * px[2] as f64;
-            }
-        } else {
-            let (r, rest) = self.planes.split_at_mut(n);
-            let (g, b) = rest.split_at_mut(n);
-            for (i, px) in data.chunks_exact(3).enumerate() {
-                r[i] = px[0] as f64;
-                g[i] = px[1] as f64;
-                b[i] = px[2] as f64;
-            }
-        }
-        for plane in self.planes.chunks_mut(n) {
-            gaussian::blur_in_place(plane, h, w, &self.kernel, &mut self.tmp);
-        }
-        channels
+        };
+        self.graph.build_with(h, w, channels, &self.kernel, input, threads);
     }
 
     /// Algorithm 1 of the paper over the sorted edges. Records, in order,
     /// the edges the minimum-size pass may need (see `enforce_min_size`).
     #[inline(never)] // one call per image; keeps profiles readable
-    fn merge(&mut self) {
-        // Thresholds in key units: w ≤ Int + k/|C|  ⇔  key ≤ Int_key + (k/step)/|C|,
-        // kept as f32 (as scikit-image does). A singleton's is Int = 0 plus k/1.
+    fn merge(&mut self, threads: usize) {
+        // Thresholds in key units: w ≤ Int + k/|C|  ⇔  key ≤ Int_key + (k/step)/|C|.
+        // A singleton's is Int = 0 plus k/1.
         let k = self.params.k / WEIGHT_STEP;
         let min = self.min_size();
         let graph = &self.graph;
-        self.sets.reset(graph.width() * graph.height(), k as f32);
+        self.sets.reset(graph.width() * graph.height(), threshold(0, 1, k));
+        // The order holds the ids of the graph's edges (ids below
+        // `id_limit` whose key is not MISSING), and the ends of each are
+        // pixels, elements of `sets`: the merge loop relies on it.
+        assert_eq!(graph.id_limit() as usize, 4 * self.sets.len(), "graph and sets disagree");
         let order = &mut self.order;
-        order.fill(graph, graph.edge_count(), graph.max_key(), graph.id_limit());
         let mut sets = self.sets.forest();
         let rejected = &mut self.rejected;
-        rejected.clear();
+        // Each edge is recorded at most once (and one more slot is written).
+        rejected.clear(graph.edge_count() + 1);
         let ends = graph.endpoint_table();
-        // Small images fit the cache: prefetching would only cost time.
-        let prefetch = graph.width() * graph.height() >= PREFETCH_MIN_PIXELS;
-        for c in 0..order.run_count() {
-            if order.run_is_empty(c) {
-                continue;
-            }
-            match order.sorted_run(c) {
-                Run::Packed(edges) => merge_run::<_, false>(&mut sets, ends, edges, k, min, rejected),
-                Run::Bucket(b) if prefetch => merge_run::<_, true>(&mut sets, ends, b, k, min, rejected),
-                Run::Bucket(b) => merge_run::<_, false>(&mut sets, ends, b, k, min, rejected),
-            }
-        }
+        rejected.append(|slots, mut n| {
+            order.for_each_run_with(
+                |run| {
+                    n = match run {
+                        Run::Packed(edges) => merge_run(&mut sets, ends, edges, k, min, slots, n),
+                        Run::Bucket(b) => merge_run(&mut sets, ends, b, k, min, slots, n),
+                    }
+                },
+                threads,
+            );
+            n
+        });
     }
 
     /// `min_size` as the comparison uses it; 0 when the pass is off.
@@ -267,64 +334,139 @@ impl Felzenszwalb {
         }
         let ends = self.graph.endpoint_table();
         let mut sets = self.sets.forest();
-        for &e in &self.rejected {
+        for &e in self.rejected.as_slice() {
             let (a, b) = ends.of(e);
-            // The union's value (threshold) is no longer used.
-            sets.union_if(a, b, |c1, c2| (c1.size < min || c2.size < min).then_some(0.0));
+            // SAFETY: `rejected` holds edges of the order (see `merge`),
+            // whose ends are pixels.
+            let (ra, rb) = unsafe { (sets.find_unchecked(a), sets.find_unchecked(b)) };
+            let (ca, cb) = (sets.record(ra), sets.record(rb));
+            let merge = (ra != rb) & (ca.size.min(cb.size) < min);
+            // The union's threshold is no longer used.
+            sets.union_if(merge, ra, rb, ca, cb, 0);
         }
     }
 }
 
-/// Images with at least this many pixels prefetch union-find records.
-const PREFETCH_MIN_PIXELS: usize = 1 << 17;
+/// Edge ids appended without a branch on whether to append.
+#[derive(Debug, Clone, Default)]
+struct EdgeList {
+    ids: Vec<u32>,
+}
+
+impl EdgeList {
+    /// Empties the list and makes room for `capacity` ids.
+    fn clear(&mut self, capacity: usize) {
+        self.ids.clear();
+        self.ids.reserve(capacity);
+    }
+
+    /// Appends ids with `f`, which gets the free slots and the number of
+    /// ids it has appended so far and returns the new number (a plain
+    /// `usize`, which a hot loop keeps in a register).
+    #[inline(always)]
+    fn append(&mut self, f: impl FnOnce(&mut [MaybeUninit<u32>], usize) -> usize) {
+        let spare = self.ids.spare_capacity_mut();
+        let n = f(spare, 0);
+        assert!(n <= spare.len(), "EdgeList: appended beyond the free slots");
+        // SAFETY: `f` wrote the first `n` free slots (push_if writes a slot
+        // before counting it), and they are allocated.
+        unsafe { self.ids.set_len(self.ids.len() + n) };
+    }
+
+    fn as_slice(&self) -> &[u32] {
+        &self.ids
+    }
+}
+
+/// Writes `e` to the free slot `slots[n]` and counts it if `cond`.
+///
+/// # Panics
+/// When no slot is free.
+#[inline(always)]
+fn push_if(slots: &mut [MaybeUninit<u32>], n: usize, cond: bool, e: u32) -> usize {
+    slots[n].write(e);
+    n + cond as usize
+}
+
+
+/// The threshold `Int + k/|C|` (keys) of a region of `size` pixels whose
+/// largest merged weight is `key`, rounded to `f32` (as scikit-image stores
+/// it) and then down to an integer — an integer key `w` satisfies `w ≤ t`
+/// exactly when `w ≤ floor(t)` — and capped at [`MAX_KEY`], which every key
+/// satisfies.
+#[inline(always)]
+fn threshold(key: u32, size: u32, k: f64) -> u32 {
+    let t = (key as f64 + k / size as f64) as f32 as f64;
+    // t ≥ 0 (k > 0), possibly infinite, never NaN.
+    let t = if t < MAX_KEY as f64 { t } else { MAX_KEY as f64 };
+    // SAFETY: 0 ≤ t ≤ MAX_KEY < 2^32, so the truncation (floor, for t ≥ 0)
+    // is representable.
+    unsafe { t.to_int_unchecked::<u32>() }
+}
 
 /// Algorithm 1's step for each edge of one sorted run: merge the two
 /// components when `w ≤ min(Int(C1) + k/|C1|, Int(C2) + k/|C2|)` (each
-/// root's value holds its `Int + k/|C|`, in keys). Edges rejected while a
-/// component on either side has fewer than `min` pixels go to `rejected`.
+/// root's record holds its threshold, see [`threshold`]). Edges rejected
+/// while a component on either side has fewer than `min` pixels are
+/// recorded in the free `slots`, after the `n` recorded so far; returns
+/// the new number.
 #[inline(always)]
-fn merge_run<R: SortedRun, const PREFETCH: bool>(
+fn merge_run<R: SortedRun>(
     sets: &mut Forest<'_>,
     ends: Endpoints,
     run: R,
     k: f64,
     min: u32,
-    rejected: &mut Vec<u32>,
-) {
-    // Two-stage prefetch: the pixels' records FAR edges ahead, their
-    // parents' records NEAR edges ahead (by then the pixels' are cached).
-    const FAR: usize = 16;
-    const NEAR: usize = 8;
-    for i in 0..run.len() {
-        if PREFETCH {
-            if let Some(f) = run.id_at(i + FAR) {
-                let (p, q) = ends.of(f);
-                sets.prefetch(p);
-                sets.prefetch(q);
-            }
-            if let Some(f) = run.id_at(i + NEAR) {
-                let (p, q) = ends.of(f);
-                sets.prefetch_parent(p);
-                sets.prefetch_parent(q);
-            }
+    slots: &mut [MaybeUninit<u32>],
+    mut n: usize,
+) -> usize {
+    // Each chunk of edges is first filtered, without branches, down to the
+    // edges not already inside one region (about half of them): an edge
+    // whose ends are in one region at the start of the chunk still is when
+    // it is reached. The filter's lookups are independent of each other,
+    // so they overlap in memory, and they leave the words in cache for the
+    // decisions, which then run on the remaining edges only.
+    const CHUNK: usize = 128;
+    let mut sets = sets.reborrow();
+    let mut keys = [0u32; CHUNK];
+    let mut ids = [0u32; CHUNK];
+    let len = run.len();
+    let mut start = 0;
+    while start < len {
+        let end = len.min(start + CHUNK);
+        let mut m = 0;
+        for i in start..end {
+            let (key, e) = run.edge(i);
+            let (a, b) = ends.of(e);
+            keys[m] = key;
+            ids[m] = e;
+            // SAFETY: the ends of an edge of the graph are pixels (see
+            // `merge`).
+            m += !unsafe { sets.surely_joined_unchecked(a, b) } as usize;
         }
-        let (key, e) = run.edge(i);
-        let (a, b) = ends.of(e);
-        let w = key as f64; // exact: keys are below 2^25
-        sets.union_if(a, b, |c1, c2| {
-            // `&` rather than `&&`: one hard-to-predict branch, not two.
-            let merge = (w <= c1.value as f64) & (w <= c2.value as f64);
-            if !merge && (c1.size.min(c2.size) < min) {
-                rejected.push(e);
-            }
-            merge.then(|| (w + k / (c1.size + c2.size) as f64) as f32)
-        });
+        for j in 0..m {
+            let (key, e) = (keys[j], ids[j]);
+            let (a, b) = ends.of(e);
+            // SAFETY: as above.
+            let (ra, rb) = unsafe { (sets.find_unchecked(a), sets.find_unchecked(b)) };
+            let (ca, cb) = (sets.record(ra), sets.record(rb));
+            // No branch on the outcome: the decisions are unpredictable, and a
+            // mispredicted branch costs more than the arithmetic of both cases.
+            let distinct = ra != rb;
+            let merge = distinct & (key <= ca.value) & (key <= cb.value);
+            let record = distinct & !merge & (ca.size.min(cb.size) < min);
+            sets.union_if(merge, ra, rb, ca, cb, threshold(key, ca.size + cb.size, k));
+            n = push_if(slots, n, record, e);
+        }
+        start = end;
     }
+    n
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::gaussian;
     use crate::labels::{check_label_map, Connectivity};
 
     fn params(sigma: f64, k: f64, min_size: usize) -> FelzenszwalbParams {
@@ -499,15 +641,42 @@ mod tests {
 
     #[test]
     fn same_labels_whatever_the_thread_count() {
-        let (h, w) = (1030, 1024); // over a megapixel: every parallel step runs
-        let img = texture(h, w, 11);
+        // Every parallel step runs at both sizes: bands of rows, parts of
+        // the bucketing and the pipelined bucket sort.
+        for (h, w) in [(1030, 1024), (480, 640)] {
+            let img = texture(h, w, 11);
+            let p = FelzenszwalbParams::default();
+            let want = run(&img, h, w, 3, &p).0;
+            for threads in [1, 2, 3, 8] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let got = pool.install(|| run(&img, h, w, 3, &p).0);
+                assert_eq!(got, want, "{h}x{w}, {threads} threads");
+            }
+        }
+    }
+
+    #[test]
+    fn reused_segmenter_gives_the_same_labels_on_one_thread_or_the_pool() {
+        // Over 2^17 pixels the segmenter alternates between one thread and
+        // the pool as it times them: the labels must not change.
+        let (h, w) = (400, 360);
+        let img = texture(h, w, 23);
         let p = FelzenszwalbParams::default();
         let want = run(&img, h, w, 3, &p).0;
-        for threads in [1, 2, 3, 8] {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            let got = pool.install(|| run(&img, h, w, 3, &p).0);
-            assert_eq!(got, want, "{threads} threads");
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let mut seg = Felzenszwalb::new(p).unwrap();
+        let mut modes = [0; 2];
+        for i in 0..2 * ThreadChoice::EXPLORE {
+            let parallel_next = seg.threading.clone().pick_parallel();
+            modes[parallel_next as usize] += 1;
+            let mut got = vec![0; h * w];
+            pool.install(|| seg.segment_into(ImageU8::new(&img, h, w, 3).unwrap(), &mut got)).unwrap();
+            assert_eq!(got, want, "call {i}");
+            // Called from outside the pool too.
+            seg.segment_into(ImageU8::new(&img, h, w, 3).unwrap(), &mut got).unwrap();
+            assert_eq!(got, want, "call {i}, outside the pool");
         }
+        assert!(modes[0] > 0 && modes[1] > 0, "both modes ran: {modes:?}");
     }
 
     #[test]
