@@ -107,8 +107,16 @@ impl Cue {
     }
 }
 
-/// Rows per parallel task.
+/// Rows per block of the per-pixel passes.
 const ROW_BLOCK: usize = 16;
+
+/// Blocks of [`ROW_BLOCK`] rows of width `w` that one parallel task takes
+/// at least: [`PARALLEL_PIXELS`] pixels, so that a small frame (the paper's
+/// 160×120) runs on the calling thread alone, where waking other threads
+/// would cost more than they save.
+fn blocks_per_task(w: usize) -> usize {
+    PARALLEL_PIXELS.div_ceil(ROW_BLOCK * w.max(1))
+}
 
 /// Per-pixel bins of the six channels of an image, with the working planes
 /// they are computed from. Keep one per video stream: after the first frame
@@ -191,6 +199,7 @@ impl PixelBins {
             .zip(self.luma.par_chunks_mut(ROW_BLOCK * w))
             .zip(self.illumination.par_chunks_mut(ROW_BLOCK * w))
             .enumerate()
+            .with_min_len(blocks_per_task(w))
             .for_each(|(blk, ((((hue, sb), sat), luma), ill))| {
                 let start = blk * ROW_BLOCK * w;
                 let px = &data[start * ch..(start + hue.len()) * ch];
@@ -224,6 +233,7 @@ impl PixelBins {
             .zip(ori.par_chunks_mut(ROW_BLOCK * w))
             .zip(lbp.par_chunks_mut(ROW_BLOCK * w))
             .enumerate()
+            .with_min_len(blocks_per_task(w))
             .for_each(|(blk, ((mag, ori), lbp))| {
                 // Rows padded by one replicated pixel on each side.
                 let mut pad = vec![0u8; 6 * (w + 2)];
@@ -265,6 +275,7 @@ impl PixelBins {
             .zip(mag_bins.par_chunks_mut(ROW_BLOCK * w))
             .zip(self.illumination.par_chunks(ROW_BLOCK * w))
             .zip(self.magnitude.par_chunks(ROW_BLOCK * w))
+            .with_min_len(blocks_per_task(w))
             .for_each(|(((ib, mb), ill), mag)| {
                 for i in 0..ib.len() {
                     ib[i] = (((ill[i] - ilo) as f64 * iscale) as u32).min(31) as u8;
