@@ -1,15 +1,19 @@
 # Hand-written stub of the compiled module travrs._core (crates/trav-py).
 # Checked against the module by tests/test_stubs.py (mypy.stubtest).
 
+from typing import Any, Dict, List, Optional, Sequence, Tuple, final
+
+import numpy as np
+import numpy.typing as npt
+from numpy.typing import ArrayLike, NDArray
+from typing_extensions import disjoint_base
+
 __version__: str
 
 def set_num_threads(n: int) -> None: ...
 def get_num_threads() -> int: ...
-# TARTS matching (crates/trav-py/src/prototype.rs)
-from typing import Any, Sequence
 
-import numpy as np
-import numpy.typing as npt
+# --- TARTS matching (crates/trav-py/src/prototype.rs) ---
 
 HANDCRAFTED_DIM: int
 HANDCRAFTED_CENTRE: list[float]
@@ -48,12 +52,6 @@ def handcrafted_features(
     image: npt.NDArray[np.uint8], rows: int, cols: int, standardise: bool = True
 ) -> npt.NDArray[np.float32]: ...
 # --- footprint supervision (crates/trav-py/src/camera.rs, footprint.rs) ---
-
-from typing import Any, Optional, Sequence, Tuple
-
-import numpy as np
-from numpy.typing import ArrayLike, NDArray
-from typing_extensions import disjoint_base
 
 @disjoint_base
 class Camera:
@@ -125,8 +123,6 @@ def check_rigid_transform(T: ArrayLike, name: str = "T") -> NDArray[np.float64]:
 
 # --- generative traversability model (crates/trav-py/src/descriptors.rs,
 #     dissimilarity.rs, generative.rs) ---
-
-from typing import Dict, List, final
 
 def descriptor_bins(image: NDArray[np.uint8]) -> Dict[str, NDArray[np.uint8]]: ...
 def superpixel_histograms(
