@@ -79,7 +79,7 @@ def _rosbags() -> Any:
         import rosbags.typesys  # noqa: F401
     except ImportError as e:
         raise ImportError(
-            "reading ROS bags needs the 'rosbags' package: pip install travrs[rosbag]  (or: pip install rosbags)"
+            "reading ROS bags needs the 'rosbags' package (Python >= 3.10): pip install travrs[rosbag]  (or: pip install rosbags)"
         ) from e
     import rosbags
 
