@@ -111,11 +111,9 @@ impl Cue {
 const ROW_BLOCK: usize = 16;
 
 /// Blocks of [`ROW_BLOCK`] rows of width `w` that one parallel task takes
-/// at least: [`PARALLEL_PIXELS`] pixels, so that a small frame (the paper's
-/// 160×120) runs on the calling thread alone, where waking other threads
-/// would cost more than they save.
+/// at least ([`crate::MIN_TASK_PIXELS`] pixels).
 fn blocks_per_task(w: usize) -> usize {
-    PARALLEL_PIXELS.div_ceil(ROW_BLOCK * w.max(1))
+    crate::MIN_TASK_PIXELS.div_ceil(ROW_BLOCK * w.max(1))
 }
 
 /// Per-pixel bins of the six channels of an image, with the working planes
@@ -209,12 +207,12 @@ impl PixelBins {
                 // Zipped iterators, one loop per channel count: no bounds
                 // checks in the per-pixel work.
                 if ch == 3 {
-                    for (p, o) in px.chunks_exact(3).zip(outs) {
-                        colour_pixel(p[0], p[1], p[2], o);
+                    for (p, ((((h, sb), s), l), i)) in px.chunks_exact(3).zip(outs) {
+                        (*h, *sb, *s, *l, *i) = colour_pixel(p[0], p[1], p[2], *i);
                     }
                 } else {
-                    for (&v, o) in px.iter().zip(outs) {
-                        colour_pixel(v, v, v, o);
+                    for (&v, ((((h, sb), s), l), i)) in px.iter().zip(outs) {
+                        (*h, *sb, *s, *l, *i) = colour_pixel(v, v, v, *i);
                     }
                 }
             });
@@ -285,21 +283,17 @@ impl PixelBins {
     }
 }
 
-/// The colour channels of one pixel: hue bin, saturation bin, saturation,
-/// luma, and the illumination channel from the pixel's a* (already in
-/// `ill`).
+/// The colour channels of one pixel: `(hue bin, saturation bin,
+/// saturation, luma, illumination)`, the last from the pixel's a*.
 #[inline(always)]
-fn colour_pixel(r: u8, g: u8, b: u8, ((((hue, sb), sat), luma), ill): ((((&mut u8, &mut u8), &mut u8), &mut u8), &mut f32)) {
+fn colour_pixel(r: u8, g: u8, b: u8, a: f32) -> (u8, u8, u8, u8, f32) {
     let s = hsv_saturation_u8(r, g, b);
-    *sat = s;
-    *sb = s >> 3;
-    *hue = if s >= HUE_MIN_SATURATION && hsv_value(r, g, b) >= HUE_MIN_VALUE {
+    let hue = if s >= HUE_MIN_SATURATION && hsv_value(r, g, b) >= HUE_MIN_VALUE {
         hue_bin(r, g, b, 32).map_or(NOT_COUNTED, |v| v as u8)
     } else {
         NOT_COUNTED
     };
-    *luma = luma_u8(r, g, b);
-    *ill = illumination_from_a(r, g, b, *ill);
+    (hue, s >> 3, s, luma_u8(r, g, b), illumination_from_a(r, g, b, a))
 }
 
 /// Copies `src` into `dst` (`src.len() + 2` long) with the edge pixels
@@ -510,8 +504,6 @@ impl Partial {
     }
 }
 
-/// Pixels from which accumulation runs in parallel.
-const PARALLEL_PIXELS: usize = 1 << 16;
 
 impl Histograms {
     /// An empty accumulator.
@@ -541,7 +533,7 @@ impl Histograms {
         self.height = h;
         let planes: [&[u8]; N_CUES] = std::array::from_fn(|j| bins.plane(Cue::ALL[j]));
 
-        let bands = if w * h >= PARALLEL_PIXELS { rayon::current_num_threads().clamp(1, h) } else { 1 };
+        let bands = if w * h >= crate::MIN_TASK_PIXELS { rayon::current_num_threads().clamp(1, h) } else { 1 };
         let rows_per = h.div_ceil(bands);
         let bad = if bands == 1 {
             self.total.reset(n_regions);

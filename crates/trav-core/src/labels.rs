@@ -133,11 +133,10 @@ pub fn paint<T: Copy + Send + Sync>(labels: &[i32], values: &[T], fill: T, width
     }
     let n = values.len();
     let w = width.max(1);
-    // A task paints at least 64 Ki pixels: small frames stay on one thread.
     let bad = out
         .par_chunks_mut(w)
         .zip(labels.par_chunks(w))
-        .with_min_len((1usize << 16).div_ceil(w))
+        .with_min_len(crate::MIN_TASK_PIXELS.div_ceil(w))
         .map(|(o, l)| {
             for (o, &l) in o.iter_mut().zip(l) {
                 *o = if l < 0 {

@@ -33,4 +33,9 @@ pub mod simd;
 pub mod superpixels;
 
 pub use error::{Result, TravError};
+
+/// Pixels that one parallel task of a per-pixel pass takes at least, so
+/// that a small frame (the generative model's 160×120) runs on the calling
+/// thread alone, where waking other threads would cost more than they save.
+pub(crate) const MIN_TASK_PIXELS: usize = 1 << 16;
 pub use image::ImageU8;

@@ -26,3 +26,9 @@ impl<T> IntoPyResult<T> for Result<T, TravError> {
         self.map_err(to_py)
     }
 }
+
+/// A Python integer argument that must be a count (`usize`): a negative
+/// value is a `ValueError` naming `name` and what was `expected`.
+pub fn count_arg(name: &'static str, value: i64, expected: impl Into<String>) -> pyo3::PyResult<usize> {
+    usize::try_from(value).map_err(|_| to_py(TravError::param(name, expected, value)))
+}

@@ -12,10 +12,9 @@ use trav_core::prototype::{
     match_frame, segment_frame as segment_frame_core, FeatureGrid, MatchParams, PatchGrid, Prototypes, ThresholdMethod, Weighting,
 };
 use trav_core::superpixels::slic::{slic, SlicParams};
-use trav_core::TravError;
 
 use crate::arrays::{self, array_arg, ArrayArg};
-use crate::errors::IntoPyResult;
+use crate::errors::{count_arg, IntoPyResult};
 use crate::pool;
 
 const FEATURES: &str = "a float32 array of shape (h, w, D)";
@@ -191,9 +190,7 @@ fn segment_frame<'py>(
     let f = array_arg::<f32>(features, "features", &[3], FEATURES)?;
     let p = array_arg::<f32>(prototypes, "prototypes", &[1, 2], PROTOS)?;
     let (grid, protos) = (grid_of(&f)?, protos_of(&p)?);
-    let n_segments = usize::try_from(n_segments)
-        .map_err(|_| TravError::param("n_segments", format!("an integer in [1, {}] (the number of pixels)", h * w), n_segments))
-        .py()?;
+    let n_segments = count_arg("n_segments", n_segments, format!("an integer in [1, {}] (the number of pixels)", h * w))?;
     let sp = SlicParams { n_segments, compactness, ..Default::default() };
     let (labels, r) = py
         .detach(|| pool::install(|| segment_frame_core(view, &grid, &protos, &params, |im| slic(im, None, &sp))))

@@ -6,7 +6,7 @@ use trav_core::superpixels::slic::{slic as slic_core, Distance, FragmentMerge, S
 use trav_core::TravError;
 
 use crate::arrays;
-use crate::errors::IntoPyResult;
+use crate::errors::{count_arg, IntoPyResult};
 use crate::pool;
 
 /// SLIC superpixels (Achanta et al., "SLIC Superpixels Compared to
@@ -102,13 +102,8 @@ fn slic<'py>(
     let view = img.view()?;
     let (h, w) = (img.height(), img.width());
     let pixels = h * w;
-    let n_segments = usize::try_from(n_segments)
-        .map_err(|_| {
-            TravError::param("n_segments", format!("an integer in [1, {pixels}] (the number of pixels)"), n_segments)
-        })
-        .py()?;
-    let max_iter =
-        usize::try_from(max_iter).map_err(|_| TravError::param("max_iter", "an integer >= 1", max_iter)).py()?;
+    let n_segments = count_arg("n_segments", n_segments, format!("an integer in [1, {pixels}] (the number of pixels)"))?;
+    let max_iter = count_arg("max_iter", max_iter, "an integer >= 1")?;
     let mask = match mask {
         Some(m) if !m.is_none() => {
             let m = arrays::bool_mask(m, "mask")?;
@@ -123,8 +118,7 @@ fn slic<'py>(
         _ => None,
     };
     let mask_slice = mask.as_ref().map(|m| m.values());
-    let subsample =
-        usize::try_from(subsample).map_err(|_| TravError::param("subsample", "an integer >= 1", subsample)).py()?;
+    let subsample = count_arg("subsample", subsample, "an integer >= 1")?;
     let distance = match distance {
         "euclidean" => Distance::Euclidean,
         "manhattan" => Distance::Manhattan,
