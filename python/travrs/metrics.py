@@ -11,7 +11,7 @@ Superpixels: boundary recall within a tolerance, undersegmentation error
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Dict, Iterable, Optional, Sequence
+from typing import Dict, Iterable, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -105,12 +105,7 @@ def binary_scores(pred: np.ndarray, positive: np.ndarray, valid: Optional[np.nda
     positive = np.asarray(positive, dtype=bool)
     if pred.shape != positive.shape:
         raise ValueError(f"pred: expected shape {positive.shape} (the ground truth's), got {pred.shape}")
-    if valid is None:
-        valid = np.ones(pred.shape, dtype=bool)
-    else:
-        valid = np.asarray(valid, dtype=bool)
-        if valid.shape != pred.shape:
-            raise ValueError(f"valid: expected shape {pred.shape}, got {valid.shape}")
+    valid = _valid_mask(valid, pred.shape, "valid")
     tp = int(np.count_nonzero(pred & positive & valid))
     fp = int(np.count_nonzero(pred & ~positive & valid))
     fn = int(np.count_nonzero(~pred & positive & valid))
@@ -149,6 +144,16 @@ def boundary_map(labels: np.ndarray) -> np.ndarray:
     b[:, :-1] |= lab[:, :-1] != lab[:, 1:]
     b[:-1, :] |= lab[:-1, :] != lab[1:, :]
     return b
+
+
+def _valid_mask(valid: Optional[np.ndarray], shape: Tuple[int, ...], name: str) -> np.ndarray:
+    """``valid`` as a bool mask of ``shape`` (all True for None)."""
+    if valid is None:
+        return np.ones(shape, dtype=bool)
+    v = np.asarray(valid, dtype=bool)
+    if v.shape != shape:
+        raise ValueError(f"{name}: expected shape {shape}, got {v.shape}")
+    return v
 
 
 def _dilate(mask: np.ndarray, radius: int) -> np.ndarray:
@@ -312,12 +317,7 @@ def roc_curve(
         p = np.asarray(p, dtype=bool)
         if s.shape != p.shape:
             raise ValueError(f"scores[{i}]: expected shape {p.shape} (the ground truth's), got {s.shape}")
-        if v is None:
-            v = np.ones(p.shape, dtype=bool)
-        else:
-            v = np.asarray(v, dtype=bool)
-            if v.shape != p.shape:
-                raise ValueError(f"valid[{i}]: expected shape {p.shape}, got {v.shape}")
+        v = _valid_mask(v, p.shape, f"valid[{i}]")
         if np.isnan(s[v]).any():
             raise ValueError(f"scores[{i}]: holds NaN values")
         ss.append(s[v])
