@@ -2,8 +2,10 @@
 //! (`perf`, `valgrind --tool=callgrind`) and for checking that a change
 //! keeps every label: prints the median time and an FNV hash of the labels.
 //!
-//! `cargo run --release -p trav-core --example fh_run -- WxH REPEAT [--grey] FILE.rgb...`
-//! (each file `W·H·3` bytes, row-major interleaved RGB).
+//! `cargo run --release -p trav-core --example fh_run -- WxH REPEAT [--grey] [--sweep=BYTES] FILE.rgb...`
+//! (each file `W·H·3` bytes, row-major interleaved RGB). `--sweep=BYTES`
+//! writes that many bytes of other memory before each call (untimed), so the
+//! kernel starts with the cold caches it meets inside a per-frame pipeline.
 
 use std::time::Instant;
 
@@ -25,6 +27,8 @@ fn main() {
     let (w, h): (usize, usize) = (w.parse().expect(usage), h.parse().expect(usage));
     let repeat: usize = args.get(1).and_then(|s| s.parse().ok()).expect(usage);
     let grey = args.iter().any(|a| a == "--grey");
+    let sweep: usize = args.iter().find_map(|a| a.strip_prefix("--sweep=")).map_or(0, |v| v.parse().expect(usage));
+    let mut junk = vec![0u8; sweep];
     let params = FelzenszwalbParams { grey, ..Default::default() };
     let mut seg = Felzenszwalb::new(params).expect("parameters");
     let mut labels = vec![0i32; h * w];
@@ -35,6 +39,8 @@ fn main() {
         let mut cpu = Vec::with_capacity(repeat);
         let mut regions = 0;
         for _ in 0..repeat.max(1) {
+            junk.iter_mut().for_each(|b| *b = b.wrapping_add(1));
+            std::hint::black_box(&junk);
             let (t, c) = (Instant::now(), cpu_ns());
             regions = seg.segment_into(image, &mut labels).expect("segmentation");
             times.push(t.elapsed().as_secs_f64());
