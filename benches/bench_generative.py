@@ -90,17 +90,23 @@ def single_image(frames160: list, blocks: int) -> None:
 
 
 def video(frames: list, repeat: int) -> None:
-    print(f"\n## Corridor video, {len(frames)} frames of 160×120, decoded first\n")
+    print(f"\n## Corridor video, {len(frames)} frames of 160×120, decoded first ({travrs.get_num_threads()} threads)\n")
     rows = []
-    for name, kw in [("temporal (1 EM step per frame)", dict(temporal=True)), ("single image (every frame to convergence)", {})]:
-        calls, fps, st = [], [], {k: [] for k in STAGES}
+    modes = [
+        ("temporal (1 EM step per frame), segment per frame", dict(temporal=True), False),
+        ("temporal, segment_sequence (frames in parallel, EM in order)", dict(temporal=True), True),
+        ("single image (every frame to convergence)", {}, False),
+    ]
+    for name, kw, sequence in modes:
+        fps, st = [], {k: [] for k in STAGES}
         for _ in range(repeat):
             seg = travrs.GenerativeSegmenter(**kw)
             t0 = time.perf_counter()
-            for f in frames:
-                t = time.perf_counter()
-                r = seg.segment(f)
-                calls.append(time.perf_counter() - t)
+            if sequence:
+                results = seg.segment_sequence(frames)
+            else:
+                results = (seg.segment(f) for f in frames)
+            for r in results:
                 for k in STAGES:
                     st[k].append(r.timings[k])
             fps.append(len(frames) / (time.perf_counter() - t0))
@@ -108,12 +114,13 @@ def video(frames: list, repeat: int) -> None:
         rows.append(
             [name]
             + [f"{1e3 * med[k]:.3f}" for k in ("superpixels", "descriptors", "cues", "em", "paint")]
-            + [f"{1e3 * statistics.median(calls):.3f}", f"{1000 / (1e3 * statistics.median(calls)):.0f}", f"{statistics.median(fps):.0f}"]
+            + [f"{1e3 * med['total']:.3f}", f"{statistics.median(fps):.0f}"]
         )
     print_table(
-        ["mode", "superpixels ms", "descriptors ms", "cues ms", "EM ms", "paint ms", "per call ms (median)", "frames/s at the median", "frames/s over the run"],
+        ["mode", "superpixels ms", "descriptors ms", "cues ms", "EM ms", "paint ms", "work per frame ms (median)", "frames/s over the run"],
         rows,
     )
+    print("\n'work per frame' is the frame's own stage times; segment_sequence overlaps frames on the threads.")
 
 
 def main() -> None:

@@ -379,3 +379,85 @@ def test_temporal_mode_on_the_corridor_video(shared_data):
         top.append(r.mask[:10].mean())
     cap.release()
     assert np.mean(bottom) > 0.85 and np.mean(top) < 0.2
+
+
+# ----------------------------------------------------------------------------
+# Sequences: frames in parallel, EM in order
+# ----------------------------------------------------------------------------
+
+
+def moving_scene(rng, n, h=96, w=128):
+    """Frames of `scene` whose floor edge rises a row per frame, fresh noise each."""
+    frames = []
+    for t in range(n):
+        img, _ = scene(rng, h, w)
+        img[h // 2 - t : h // 2] = img[h // 2 :][: t] if t else img[h // 2 - t : h // 2]
+        frames.append(np.ascontiguousarray(img))
+    return frames
+
+
+def assert_same_results(got, expected):
+    assert len(got) == len(expected)
+    for i, (g, e) in enumerate(zip(got, expected)):
+        for field in ("mask", "probability", "log_ratio", "labels", "cues", "sizes", "rows", "superpixel_log_ratio"):
+            np.testing.assert_array_equal(getattr(g, field), getattr(e, field), err_msg=f"frame {i}: {field}")
+        for key in ("rates", "g_max", "lambda", "iterations", "converged", "active", "outcome", "reasons"):
+            np.testing.assert_array_equal(g.params[key], e.params[key], err_msg=f"frame {i}: {key}")
+        assert g.safe_window == e.safe_window
+
+
+@needs_fh
+@pytest.mark.parametrize(
+    "kw",
+    [dict(temporal=True), dict(), dict(init="random", seed=3, temporal=True), dict(temporal=True, post_filter="morphology")],
+    ids=["temporal", "single", "random-temporal", "post-filter"],
+)
+def test_a_sequence_is_the_frames_segmented_in_turn(rng, kw):
+    frames = moving_scene(rng, 11)
+    one = travrs.GenerativeSegmenter(**kw)
+    expected = [one.segment(f) for f in frames]
+    try:
+        for threads, batch in [(1, None), (2, 4), (2, 1), (3, 100)]:
+            travrs.set_num_threads(threads)
+            seg = travrs.GenerativeSegmenter(**kw)
+            # A generator, as a video reader gives: read one batch ahead.
+            got = list(seg.segment_sequence((f for f in frames), batch_size=batch))
+            assert_same_results(got, expected)
+            if kw.get("temporal"):
+                np.testing.assert_array_equal(seg.state["rates"], one.state["rates"])
+    finally:
+        travrs.set_num_threads(0)
+    # Stage timings are the frame's own and add up to its total.
+    t = got[3].timings
+    assert t["superpixels"] > 0 and t["total"] == pytest.approx(sum(v for k, v in t.items() if k != "total"))
+
+
+@pytest.mark.skipif(not HAS_SLIC, reason="travrs.slic is not in this build")
+def test_a_slic_sequence_is_segmented_frame_by_frame(rng):
+    frames = moving_scene(rng, 3)
+    seg = travrs.GenerativeSegmenter(superpixels="slic", temporal=True)
+    expected = [seg.segment(f) for f in frames]
+    got = list(travrs.GenerativeSegmenter(superpixels="slic", temporal=True).segment_sequence(frames))
+    assert_same_results(got, expected)
+
+
+@needs_fh
+def test_a_sequence_stops_at_a_bad_frame(rng):
+    frames = moving_scene(rng, 6)
+    bad = frames[:3] + [np.zeros((4, 4, 3), np.uint8)] + frames[3:]
+    seg = travrs.GenerativeSegmenter(temporal=True)
+    it = seg.segment_sequence(bad, batch_size=8)
+    with pytest.raises(ValueError, match=r"images\[3\]: expected at least 3 columns"):
+        list(it)
+    # The frames before the bad one were run: the state is theirs.
+    ref = travrs.GenerativeSegmenter(temporal=True)
+    for f in frames[:3]:
+        ref.segment(f)
+    np.testing.assert_array_equal(seg.state["rates"], ref.state["rates"])
+    # A frame of the wrong type is named by its place in the batch.
+    with pytest.raises(TypeError, match=r"images\[1\]"):
+        list(travrs.GenerativeSegmenter().segment_sequence([frames[0], frames[1].astype(np.float32)]))
+    for bad_size in (0, -2, 1.5, True):
+        with pytest.raises(ValueError, match="batch_size"):
+            list(travrs.GenerativeSegmenter().segment_sequence(frames, batch_size=bad_size))
+    assert list(travrs.GenerativeSegmenter().segment_sequence([])) == []

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Dict, Optional, Sequence, Tuple
+from typing import Any, Dict, Iterable, Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -301,13 +301,73 @@ class GenerativeSegmenter:
                     lab = lab.astype(np.int32)
             t_sp = time.perf_counter() - t0 if labels is None else 0.0
             r = self._pipeline.run(image, lab, t_sp)
+        result = self._result(r, lab)
+        result.timings["total"] = time.perf_counter() - t0
+        return result
+
+    def segment_sequence(self, frames: Iterable[np.ndarray], batch_size: Optional[int] = None) -> Iterator[GenerativeResult]:
+        """Segments a sequence of frames in order, faster than one
+        ``segment`` call per frame on a machine with several cores.
+
+        The frames are taken ``batch_size`` at a time; within a batch the
+        work that does not depend on other frames (superpixels, descriptors,
+        cues) runs in parallel, one frame per thread, and EM, the posterior
+        and the painting then run frame after frame. The results, and the
+        parameters carried in temporal mode, are exactly those of calling
+        ``segment`` on each frame in turn (tested); only the throughput
+        differs. With SLIC superpixels the frames are segmented one by one.
+
+        Args:
+            frames: any iterable of images, as ``segment`` takes (a list, or
+                a generator that decodes a video: it is read one batch
+                ahead).
+            batch_size: frames per batch (default: 4 per thread); a batch's
+                results are held in memory together.
+
+        Yields:
+            One ``GenerativeResult`` per frame, in order. Its
+            ``timings["total"]`` is the sum of the frame's own stage times
+            (frames overlap in time, so their wall times do not add up).
+
+        Raises:
+            ValueError, TypeError: as ``segment``, naming the frame
+                (``images[i]``, its index in the batch); the frames before
+                it have been yielded and their state carried.
+        """
+        if batch_size is None:
+            batch_size = 4 * max(1, _core.get_num_threads())
+        if not isinstance(batch_size, (int, np.integer)) or isinstance(batch_size, bool) or batch_size < 1:
+            raise ValueError(f"batch_size: expected an integer >= 1, got {batch_size!r}")
+        if not self._fused:
+            for f in frames:
+                yield self.segment(f)
+            return
+        batch: List[np.ndarray] = []
+        for f in frames:
+            batch.append(f)
+            if len(batch) == batch_size:
+                yield from self._run_batch(batch)
+                batch = []
+        if batch:
+            yield from self._run_batch(batch)
+
+    def _run_batch(self, batch: List[np.ndarray]) -> List[GenerativeResult]:
+        out = []
+        for r in self._pipeline.run_batch(batch):
+            result = self._result(r, r["labels"])
+            result.timings["total"] = sum(result.timings.values())
+            out.append(result)
+        return out
+
+    def _result(self, r: Dict[str, Any], lab: np.ndarray) -> GenerativeResult:
+        """A GenerativeResult from the pipeline's dict (post-filter applied;
+        ``timings["total"]`` is for the caller to set)."""
         t1 = time.perf_counter()
         mask = r["mask"]
         if self._params["post_filter"] == "morphology":
             mask = _morphology(mask, self._params["post_filter_size"])
-        timings = dict(r["timings"])
+        timings = {k: v for k, v in r["timings"].items() if k != "total"}
         timings["post_filter"] = time.perf_counter() - t1
-        timings["total"] = time.perf_counter() - t0
         params = {
             "rates": r["rates"],
             "g_max": r["g_max"],

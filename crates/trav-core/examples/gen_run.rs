@@ -2,9 +2,11 @@
 //! (`perf`, `valgrind --tool=callgrind`): prints the median of each stage
 //! and of the whole call, and the frames per second over the run.
 //!
-//! `cargo run --release -p trav-core --example gen_run -- WxH ROUNDS [--static] FILE.rgb`
+//! `cargo run --release -p trav-core --example gen_run -- WxH ROUNDS [--static] [--batch=N] [--fh-only] FILE.rgb`
 //! (the file holds any number of `W·H·3`-byte frames, row-major interleaved
-//! RGB). Temporal mode (one EM step per frame) unless `--static`.
+//! RGB). Temporal mode (one EM step per frame) unless `--static`;
+//! `--batch=N` runs `N` frames per `run_batch` call (frames in parallel on
+//! rayon's pool, `RAYON_NUM_THREADS`), else one `run` per frame.
 
 use std::time::Instant;
 
@@ -24,6 +26,7 @@ fn main() {
     let (w, h): (usize, usize) = (w.parse().expect(usage), h.parse().expect(usage));
     let rounds: usize = args.get(1).and_then(|s| s.parse().ok()).expect(usage);
     let temporal = !args.iter().any(|a| a == "--static");
+    let batch: usize = args.iter().find_map(|a| a.strip_prefix("--batch=")).map_or(0, |v| v.parse().expect(usage));
     let path = args[2..].iter().find(|a| !a.starts_with("--")).expect(usage);
     let data = std::fs::read(path).expect("readable file");
     let frames: Vec<&[u8]> = data.chunks_exact(w * h * 3).collect();
@@ -46,7 +49,24 @@ fn main() {
     let mut stages: [Vec<f64>; 6] = Default::default();
     let mut calls = Vec::new();
     let t0 = Instant::now();
-    for _ in 0..rounds.max(1) {
+    if batch > 0 {
+        let images: Vec<ImageU8> = frames.iter().map(|f| ImageU8::new(f, h, w, 3).expect("W·H·3 bytes")).collect();
+        for _ in 0..rounds.max(1) {
+            for chunk in images.chunks(batch) {
+                let t = Instant::now();
+                pipe.run_batch(chunk, |p| -> trav_core::Result<()> {
+                    let s = p.timings();
+                    for (v, x) in stages.iter_mut().zip([s.superpixels, s.descriptors, s.cues, s.em, s.paint, s.total]) {
+                        v.push(x);
+                    }
+                    Ok(())
+                })
+                .expect("pipeline");
+                calls.push(t.elapsed().as_secs_f64() / chunk.len() as f64);
+            }
+        }
+    }
+    for _ in 0..if batch > 0 { 0 } else { rounds.max(1) } {
         for f in &frames {
             let image = ImageU8::new(f, h, w, 3).expect("W·H·3 bytes");
             let t = Instant::now();
@@ -58,8 +78,8 @@ fn main() {
             }
         }
     }
-    let fps = calls.len() as f64 / t0.elapsed().as_secs_f64();
+    let fps = stages[5].len() as f64 / t0.elapsed().as_secs_f64();
     let names = ["superpixels", "descriptors", "cues", "em", "paint", "total"];
     let parts: Vec<String> = names.iter().zip(stages.iter_mut()).map(|(n, v)| format!("{n} {:.3}", median(v) * 1e3)).collect();
-    println!("{} frames: {} ms; call {:.3} ms; {fps:.0} frames/s", calls.len(), parts.join(", "), median(&mut calls) * 1e3);
+    println!("{} frames: {} ms; call {:.3} ms per frame; {fps:.0} frames/s", stages[5].len(), parts.join(", "), median(&mut calls) * 1e3);
 }

@@ -9,7 +9,7 @@
 use crate::error::{Result, TravError};
 
 /// A pixel rectangle: columns `x..x + width`, rows `y..y + height`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Rect {
     /// Left column.
     pub x: usize,

@@ -8,7 +8,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use trav_core::descriptors::{Cue, N_CUES};
 use trav_core::generative::em::{self, EmOptions, EmWorkspace, FitReport, Init, ObstacleRate, SplitMix64, Truncation};
-use trav_core::generative::pipeline::{GenerativePipeline, Outcome, PipelineParams, Superpixels, WindowSpec};
+use trav_core::generative::pipeline::{GenerativePipeline, Outcome, PipelineParams, Superpixels, Timings, WindowSpec};
 use trav_core::superpixels::felzenszwalb::FelzenszwalbParams;
 use trav_core::generative::posterior::{self, CueData, Prior};
 use trav_core::generative::prior::RowPrior;
@@ -471,6 +471,35 @@ impl PyGenerativePipeline {
         }
     }
 
+    /// Runs a sequence of frames in order, their superpixels, descriptors
+    /// and cues computed in parallel (one frame per thread at a time) and
+    /// EM frame after frame: the results are those of ``run`` on each
+    /// frame in turn. Returns one dict per frame, as ``run`` (with
+    /// ``labels``). On an error the frames before the bad one have been run
+    /// (the carried state is theirs) but none is returned.
+    fn run_batch<'py>(&mut self, py: Python<'py>, images: Vec<Bound<'py, PyAny>>) -> PyResult<Vec<Bound<'py, PyDict>>> {
+        let args = images
+            .iter()
+            .enumerate()
+            .map(|(i, im)| arrays::image_u8(im, "image", true).map_err(|e| renamed(py, e, &format!("images[{i}]"))))
+            .collect::<PyResult<Vec<_>>>()?;
+        let views = args.iter().map(|a| a.view()).collect::<PyResult<Vec<_>>>()?;
+        let inner = &mut self.inner;
+        let (outs, status) = py.detach(|| {
+            pool::install(|| {
+                let mut outs = Vec::with_capacity(views.len());
+                let status = inner.run_batch(&views, |p| -> trav_core::Result<()> {
+                    outs.push(FrameOut::capture(p, true));
+                    Ok(())
+                });
+                (outs, status)
+            })
+        });
+        // The frames before the bad one were run: it is the next.
+        status.py().map_err(|e| renamed(py, e, &format!("images[{}]", outs.len())))?;
+        outs.into_iter().map(|o| o.into_dict(py)).collect()
+    }
+
     /// Forgets the carried parameters (temporal mode) and restarts the
     /// random initialisation from its seed.
     fn reset(&mut self) {
@@ -507,30 +536,87 @@ impl PyGenerativePipeline {
 
 impl PyGenerativePipeline {
     fn result<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let p = &self.inner;
-        let (h, w) = p.shape();
-        let n = p.n_regions();
+        FrameOut::capture(&self.inner, false).into_dict(py)
+    }
+}
+
+/// `err`, of the same type, about `name` instead of an argument called
+/// "image" (or about `name` first, when it names something else).
+fn renamed(py: Python<'_>, err: PyErr, name: &str) -> PyErr {
+    let msg = err.value(py).to_string();
+    let msg = match msg.strip_prefix("image:") {
+        Some(rest) => format!("{name}:{rest}"),
+        None => format!("{name}: {msg}"),
+    };
+    PyErr::from_type(err.get_type(py), msg)
+}
+
+/// One frame's outputs, copied out of the pipeline (possibly while the GIL
+/// is released) and turned into the dict `run` returns.
+struct FrameOut {
+    shape: (usize, usize),
+    n_regions: usize,
+    model: Model,
+    report: FitReport,
+    reasons: Vec<String>,
+    mask: Vec<bool>,
+    probability: Vec<f32>,
+    log_ratio: Vec<f32>,
+    cues: Vec<f64>,
+    sizes: Vec<f64>,
+    rows: Vec<f64>,
+    superpixel_log_ratio: Vec<f64>,
+    window: Rect,
+    outcome: Outcome,
+    timings: Timings,
+    labels: Option<Vec<i32>>,
+}
+
+impl FrameOut {
+    fn capture(p: &GenerativePipeline, with_labels: bool) -> Self {
+        Self {
+            shape: p.shape(),
+            n_regions: p.n_regions(),
+            model: p.model().clone(),
+            report: p.report().clone(),
+            reasons: p.reasons(),
+            mask: p.mask().to_vec(),
+            probability: p.probability().to_vec(),
+            log_ratio: p.log_ratio_map().to_vec(),
+            cues: p.cues().to_vec(),
+            sizes: p.sizes().to_vec(),
+            rows: p.rows().to_vec(),
+            superpixel_log_ratio: p.log_ratios().to_vec(),
+            window: p.window(),
+            outcome: p.outcome(),
+            timings: p.timings(),
+            labels: with_labels.then(|| p.labels().to_vec()),
+        }
+    }
+
+    fn into_dict(self, py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+        let (h, w) = self.shape;
         let names: Vec<String> = Cue::ALL.iter().map(|c| c.name().to_string()).collect();
-        let d = report_dict(py, p.model(), p.report(), &names, false)?;
-        d.set_item("reasons", p.reasons())?;
-        d.set_item("mask", arrays::array2_from_vec(py, (h, w), p.mask().to_vec())?)?;
-        d.set_item("probability", arrays::array2_from_vec(py, (h, w), p.probability().to_vec())?)?;
-        d.set_item("log_ratio", arrays::array2_from_vec(py, (h, w), p.log_ratio_map().to_vec())?)?;
-        d.set_item("cues", arrays::array2_from_vec(py, (n, N_CUES), p.cues().to_vec())?)?;
-        d.set_item("sizes", Array1::from(p.sizes().to_vec()).into_pyarray(py))?;
-        d.set_item("rows", Array1::from(p.rows().to_vec()).into_pyarray(py))?;
-        d.set_item("superpixel_log_ratio", Array1::from(p.log_ratios().to_vec()).into_pyarray(py))?;
-        let win = p.window();
+        let d = report_dict(py, &self.model, &self.report, &names, false)?;
+        d.set_item("reasons", self.reasons)?;
+        d.set_item("mask", arrays::array2_from_vec(py, (h, w), self.mask)?)?;
+        d.set_item("probability", arrays::array2_from_vec(py, (h, w), self.probability)?)?;
+        d.set_item("log_ratio", arrays::array2_from_vec(py, (h, w), self.log_ratio)?)?;
+        d.set_item("cues", arrays::array2_from_vec(py, (self.n_regions, N_CUES), self.cues)?)?;
+        d.set_item("sizes", Array1::from(self.sizes).into_pyarray(py))?;
+        d.set_item("rows", Array1::from(self.rows).into_pyarray(py))?;
+        d.set_item("superpixel_log_ratio", Array1::from(self.superpixel_log_ratio).into_pyarray(py))?;
+        let win = self.window;
         d.set_item("safe_window", (win.x, win.y, win.width, win.height))?;
         d.set_item(
             "outcome",
-            match p.outcome() {
+            match self.outcome {
                 Outcome::Fitted => "fitted",
                 Outcome::AllTraversable => "all_traversable",
                 Outcome::NoSuperpixels => "no_superpixels",
             },
         )?;
-        let t = p.timings();
+        let t = self.timings;
         let td = PyDict::new(py);
         td.set_item("superpixels", t.superpixels)?;
         td.set_item("descriptors", t.descriptors)?;
@@ -539,6 +625,9 @@ impl PyGenerativePipeline {
         td.set_item("paint", t.paint)?;
         td.set_item("total", t.total)?;
         d.set_item("timings", td)?;
+        if let Some(labels) = self.labels {
+            d.set_item("labels", arrays::array2_from_vec(py, (h, w), labels)?)?;
+        }
         Ok(d)
     }
 }

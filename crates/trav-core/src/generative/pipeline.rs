@@ -48,6 +48,8 @@
 
 use std::time::Instant;
 
+use rayon::prelude::*;
+
 use super::em::{fit, initial_model, EmOptions, EmWorkspace, FitReport, Init, Note, SplitMix64};
 use super::posterior::{probability, CueData, Prior};
 use super::prior::MAX_LOG_ODDS;
@@ -201,26 +203,91 @@ impl Segmenter {
     }
 }
 
+/// The buffers of the per-frame work that does not depend on other frames
+/// (superpixels, descriptors, cues). A pipeline keeps one, and one more per
+/// thread for [`GenerativePipeline::run_batch`].
+#[derive(Debug, Clone)]
+struct FrameWorker {
+    segmenter: Segmenter,
+    bins: PixelBins,
+    hists: Histograms,
+}
+
+/// What the sequential stage (EM, posterior, painting) needs of a frame:
+/// the output of [`FrameWorker::features`].
+#[derive(Debug, Clone, Default)]
+struct FrameFeatures {
+    height: usize,
+    width: usize,
+    window: Rect,
+    n_regions: usize,
+    /// The superpixels (computed ones only; see [`GenerativePipeline::labels`]).
+    labels: Vec<i32>,
+    cues: Vec<f64>,
+    sizes: Vec<f64>,
+    rows: Vec<f64>,
+    /// Share of each superpixel's pixels inside the safe window.
+    window_share: Vec<f64>,
+    /// Seconds spent on superpixels, descriptors and cues.
+    seconds: [f64; 3],
+}
+
+impl FrameWorker {
+    /// Superpixels (with `self`'s method when `labels` is `None`), then
+    /// descriptors and cues, into `out`.
+    fn features(&mut self, params: &PipelineParams, image: ImageU8<'_>, labels: Option<(&[i32], f64)>, out: &mut FrameFeatures) -> Result<()> {
+        let t0 = Instant::now();
+        let (h, w) = (image.height(), image.width());
+        // The safe window is checked before the segmentation's work.
+        let window = params.window.resolve(h, w)?;
+        let superpixel_seconds = match labels {
+            Some((given, seconds)) => {
+                if given.len() != h * w {
+                    return Err(TravError::shape("labels", format!("{h}x{w} labels, one per pixel"), format!("{} values", given.len())));
+                }
+                seconds
+            }
+            None => {
+                self.segmenter.segment_into(image, &mut out.labels)?;
+                t0.elapsed().as_secs_f64()
+            }
+        };
+        let t1 = Instant::now();
+        let labels = labels.map_or(&out.labels[..], |(given, _)| given);
+        let n = count_labels(labels);
+        self.bins.compute(image);
+        self.hists.accumulate(&self.bins, labels, n, &window)?;
+        let t2 = Instant::now();
+        cue_matrix(&self.hists, params.floor, &mut out.cues)?;
+        let hists = &self.hists;
+        out.sizes.clear();
+        out.sizes.extend(hists.sizes().iter().map(|&s| s as f64));
+        out.rows.clear();
+        out.rows.extend((0..n).map(|k| hists.mean_row_from_bottom(k)));
+        out.window_share.clear();
+        out.window_share.extend(hists.window_overlap().iter().zip(&out.sizes).map(|(&o, &s)| if s > 0.0 { o as f64 / s } else { 0.0 }));
+        (out.height, out.width, out.window, out.n_regions) = (h, w, window, n);
+        out.seconds = [superpixel_seconds, (t2 - t1).as_secs_f64(), t2.elapsed().as_secs_f64()];
+        Ok(())
+    }
+}
+
 /// The generative model's per-frame pipeline, with its buffers and (in
 /// temporal mode) the parameters carried between frames.
 #[derive(Debug, Clone)]
 pub struct GenerativePipeline {
     params: PipelineParams,
-    segmenter: Segmenter,
-    labels: Vec<i32>,
-    bins: PixelBins,
-    hists: Histograms,
+    worker: FrameWorker,
+    /// The last frame's features.
+    frame: FrameFeatures,
+    /// [`GenerativePipeline::run_batch`]'s per-thread workers and
+    /// per-frame features.
+    batch_workers: Vec<FrameWorker>,
+    batch_frames: Vec<FrameFeatures>,
     em_ws: EmWorkspace,
     rng: SplitMix64,
     state: Option<Model>,
     // Outputs of the last frame.
-    height: usize,
-    width: usize,
-    window: Rect,
-    n_regions: usize,
-    cues: Vec<f64>,
-    sizes: Vec<f64>,
-    rows: Vec<f64>,
     log_ratio: Vec<f64>,
     model: Model,
     report: FitReport,
@@ -255,20 +322,13 @@ impl GenerativePipeline {
         };
         Ok(Self {
             params,
-            segmenter,
-            labels: Vec::new(),
-            bins: PixelBins::new(),
-            hists: Histograms::new(),
+            worker: FrameWorker { segmenter, bins: PixelBins::new(), hists: Histograms::new() },
+            frame: FrameFeatures::default(),
+            batch_workers: Vec::new(),
+            batch_frames: Vec::new(),
             em_ws: EmWorkspace::new(),
             rng: SplitMix64::new(seed),
             state: None,
-            height: 0,
-            width: 0,
-            window: Rect { x: 0, y: 0, width: 0, height: 0 },
-            n_regions: 0,
-            cues: Vec::new(),
-            sizes: Vec::new(),
-            rows: Vec::new(),
             log_ratio: Vec::new(),
             model: Model::flat(N_CUES, 1.0),
             report: FitReport { iterations: 0, converged: false, active: vec![false; N_CUES], notes: Vec::new() },
@@ -317,19 +377,14 @@ impl GenerativePipeline {
     /// # Errors
     /// As the superpixel method and [`GenerativePipeline::run_with_labels`].
     pub fn run(&mut self, image: ImageU8<'_>) -> Result<()> {
-        let t0 = Instant::now();
-        // The safe window is checked before the segmentation's work.
-        self.params.window.resolve(image.height(), image.width())?;
-        let mut labels = std::mem::take(&mut self.labels);
-        let seg = self.segmenter.segment_into(image, &mut labels);
-        let out = seg.and_then(|_| self.run_with_labels(image, &labels, t0.elapsed().as_secs_f64()));
-        self.labels = labels;
-        out
+        self.worker.features(&self.params, image, None, &mut self.frame)?;
+        self.finish_frame(None)
     }
 
-    /// The superpixel labels of the last [`GenerativePipeline::run`].
+    /// The superpixel labels of the last frame the pipeline segmented
+    /// ([`GenerativePipeline::run`] or [`GenerativePipeline::run_batch`]).
     pub fn labels(&self) -> &[i32] {
-        &self.labels
+        &self.frame.labels
     }
 
     /// Runs one frame on given superpixels: `labels` (row-major, one per
@@ -341,49 +396,89 @@ impl GenerativePipeline {
     /// [`TravError`] for a label map that does not match the image, a safe
     /// window that does not fit it, or a label beyond 2³¹ − 2.
     pub fn run_with_labels(&mut self, image: ImageU8<'_>, labels: &[i32], superpixel_seconds: f64) -> Result<()> {
-        let t0 = Instant::now();
-        let (h, w) = (image.height(), image.width());
-        if labels.len() != h * w {
-            return Err(TravError::shape("labels", format!("{h}x{w} labels, one per pixel"), format!("{} values", labels.len())));
+        self.worker.features(&self.params, image, Some((labels, superpixel_seconds)), &mut self.frame)?;
+        self.finish_frame(Some(labels))
+    }
+
+    /// Runs a sequence of frames, in order, calling `each` after each frame
+    /// with the pipeline holding that frame's outputs (as after
+    /// [`GenerativePipeline::run`]).
+    ///
+    /// The work that does not depend on other frames — superpixels,
+    /// descriptors, cues — is done for all of `images` at once, in
+    /// parallel (each thread of the pool takes consecutive frames); EM, the
+    /// posterior and the painting then run frame after frame, in order.
+    /// The outputs, and the state carried in temporal mode, are therefore
+    /// exactly those of calling [`GenerativePipeline::run`] on each frame in
+    /// turn; only the throughput differs. Each thread keeps one frame's
+    /// buffers, and the batch holds every frame's superpixels and cues.
+    ///
+    /// # Errors
+    /// The first frame's error, in order, as [`GenerativePipeline::run`],
+    /// or the first error of `each`: the frames before it have been run
+    /// (and passed to `each`), the rest are not.
+    pub fn run_batch<E>(&mut self, images: &[ImageU8<'_>], mut each: impl FnMut(&Self) -> std::result::Result<(), E>) -> std::result::Result<(), E>
+    where
+        E: From<TravError>,
+    {
+        if images.is_empty() {
+            return Ok(());
         }
-        let window = self.params.window.resolve(h, w)?;
-        let n = count_labels(labels);
-        self.height = h;
-        self.width = w;
-        self.window = window;
-        self.n_regions = n;
+        let workers = rayon::current_num_threads().clamp(1, images.len());
+        while self.batch_workers.len() < workers {
+            self.batch_workers.push(self.worker.clone());
+        }
+        if self.batch_frames.len() < images.len() {
+            self.batch_frames.resize_with(images.len(), FrameFeatures::default);
+        }
+        let per = images.len().div_ceil(workers);
+        let params = &self.params;
+        let mut status: Vec<Result<()>> = Vec::with_capacity(images.len());
+        status.resize_with(images.len(), || Ok(()));
+        self.batch_workers[..workers]
+            .par_iter_mut()
+            .zip(self.batch_frames[..images.len()].par_chunks_mut(per))
+            .zip(images.par_chunks(per).zip(status.par_chunks_mut(per)))
+            .for_each(|((worker, frames), (images, status))| {
+                for ((frame, &image), st) in frames.iter_mut().zip(images).zip(status) {
+                    *st = worker.features(params, image, None, frame);
+                }
+            });
+        for (i, st) in status.into_iter().enumerate() {
+            st?;
+            std::mem::swap(&mut self.frame, &mut self.batch_frames[i]);
+            self.finish_frame(None)?;
+            each(self)?;
+        }
+        Ok(())
+    }
 
-        self.bins.compute(image);
-        self.hists.accumulate(&self.bins, labels, n, &window)?;
-        let t1 = Instant::now();
-
-        cue_matrix(&self.hists, self.params.floor, &mut self.cues)?;
-        self.sizes.clear();
-        self.sizes.extend(self.hists.sizes().iter().map(|&s| s as f64));
-        self.rows.clear();
-        self.rows.extend((0..n).map(|k| self.hists.mean_row_from_bottom(k)));
-        let t2 = Instant::now();
-
+    /// EM, posterior and painting of the frame in `self.frame`, on the
+    /// given superpixels or else on the frame's own.
+    fn finish_frame(&mut self, given: Option<&[i32]>) -> Result<()> {
+        let t0 = Instant::now();
         self.fit_frame()?;
-        let t3 = Instant::now();
-
-        self.paint_maps(labels)?;
-        let t4 = Instant::now();
-        self.timings = Timings {
-            superpixels: superpixel_seconds,
-            descriptors: (t1 - t0).as_secs_f64(),
-            cues: (t2 - t1).as_secs_f64(),
-            em: (t3 - t2).as_secs_f64(),
-            paint: (t4 - t3).as_secs_f64(),
-            total: superpixel_seconds + (t4 - t0).as_secs_f64(),
-        };
+        let t1 = Instant::now();
+        match given {
+            Some(labels) => self.paint_maps(labels)?,
+            None => {
+                let labels = std::mem::take(&mut self.frame.labels);
+                let painted = self.paint_maps(&labels);
+                self.frame.labels = labels;
+                painted?;
+            }
+        }
+        let [superpixels, descriptors, cues] = self.frame.seconds;
+        let (em, paint) = ((t1 - t0).as_secs_f64(), t1.elapsed().as_secs_f64());
+        self.timings = Timings { superpixels, descriptors, cues, em, paint, total: superpixels + descriptors + cues + em + paint };
         Ok(())
     }
 
     /// EM on the current cue matrix, with the mode's initialisation.
     fn fit_frame(&mut self) -> Result<()> {
-        let data = CueData { x: &self.cues, n_cues: N_CUES, weights: &self.sizes };
-        let prior = Prior::Rows { rows: &self.rows, height: self.height };
+        let f = &self.frame;
+        let data = CueData { x: &f.cues, n_cues: N_CUES, weights: &f.sizes };
+        let prior = Prior::Rows { rows: &f.rows, height: f.height };
         // g_max is the frame's own (the carried rates are in cue units).
         let carried = if self.params.temporal {
             self.state.clone().map(|mut m| {
@@ -396,8 +491,7 @@ impl GenerativePipeline {
         let (init, opts) = match carried {
             Some(m) => (m, EmOptions { max_iter: self.params.temporal_steps, ..self.params.em }),
             None => {
-                let share: Vec<f64> = self.hists.window_overlap().iter().zip(&self.sizes).map(|(&o, &s)| if s > 0.0 { o as f64 / s } else { 0.0 }).collect();
-                let m = initial_model(&data, &prior, self.params.init, Some(&share), &self.params.cues, &self.params.em, &mut self.rng);
+                let m = initial_model(&data, &prior, self.params.init, Some(&f.window_share), &self.params.cues, &self.params.em, &mut self.rng);
                 (m, self.params.em)
             }
         };
@@ -417,8 +511,8 @@ impl GenerativePipeline {
                     self.state = Some(model.clone());
                 }
             }
-            Outcome::AllTraversable => self.log_ratio.resize(self.n_regions, CERTAIN),
-            Outcome::NoSuperpixels => self.log_ratio.resize(self.n_regions, -CERTAIN),
+            Outcome::AllTraversable => self.log_ratio.resize(self.frame.n_regions, CERTAIN),
+            Outcome::NoSuperpixels => self.log_ratio.resize(self.frame.n_regions, -CERTAIN),
         }
         self.model = model;
         self.report = report;
@@ -433,7 +527,7 @@ impl GenerativePipeline {
         self.log_ratio_map.resize(n, 0.0);
         self.probability.resize(n, 0.0);
         self.mask.resize(n, false);
-        let w = self.width;
+        let w = self.frame.width;
         paint(labels, &lr32, -CERTAIN as f32, w, &mut self.log_ratio_map)?;
         paint(labels, &p32, 0.0, w, &mut self.probability)?;
         paint(labels, &trav, false, w, &mut self.mask)?;
@@ -442,32 +536,32 @@ impl GenerativePipeline {
 
     /// Frame size `(height, width)` of the last frame.
     pub fn shape(&self) -> (usize, usize) {
-        (self.height, self.width)
+        (self.frame.height, self.frame.width)
     }
 
     /// The safe window of the last frame.
     pub fn window(&self) -> Rect {
-        self.window
+        self.frame.window
     }
 
     /// Number of superpixels (labels `0..n`) of the last frame.
     pub fn n_regions(&self) -> usize {
-        self.n_regions
+        self.frame.n_regions
     }
 
     /// The cue matrix `X` (row-major, superpixels × six cues).
     pub fn cues(&self) -> &[f64] {
-        &self.cues
+        &self.frame.cues
     }
 
     /// Superpixel sizes `|S_k|`.
     pub fn sizes(&self) -> &[f64] {
-        &self.sizes
+        &self.frame.sizes
     }
 
     /// Superpixel mean rows from the bottom `C_k`.
     pub fn rows(&self) -> &[f64] {
-        &self.rows
+        &self.frame.rows
     }
 
     /// Per-superpixel log posterior ratios `L_k`.
@@ -622,5 +716,123 @@ mod tests {
         assert!(p.state().is_none());
         p.run_with_labels(image, &labels, 0.0).unwrap();
         assert_eq!(p.report().iterations, first);
+    }
+
+    /// Frames of a scene whose floor boundary moves, with per-frame noise.
+    fn clip(w: usize, h: usize, n: usize) -> Vec<Vec<u8>> {
+        let (base, _, _) = scene(w, h);
+        (0..n)
+            .map(|t| {
+                let mut s = 777 + t as u64;
+                let mut img = base.clone();
+                for (i, v) in img.iter_mut().enumerate() {
+                    s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    let y = i / (3 * w);
+                    // The floor rises by a row per frame, and every pixel gets a little noise.
+                    let lift = if y + t >= h / 2 && y < h / 2 { 60 } else { 0 };
+                    *v = v.saturating_add((s >> 61) as u8 + lift);
+                }
+                img
+            })
+            .collect()
+    }
+
+    /// Everything a frame's outputs hold, for comparisons.
+    fn outputs(p: &GenerativePipeline) -> (Vec<i32>, Vec<f64>, Vec<f64>, Model, usize, Vec<bool>, Vec<f32>, Vec<f32>, Option<Model>) {
+        (
+            p.labels().to_vec(),
+            p.cues().to_vec(),
+            p.log_ratios().to_vec(),
+            p.model().clone(),
+            p.report().iterations,
+            p.mask().to_vec(),
+            p.probability().to_vec(),
+            p.log_ratio_map().to_vec(),
+            p.state().cloned(),
+        )
+    }
+
+    #[test]
+    fn a_batch_is_the_frames_run_in_turn() {
+        let (w, h) = (96, 72);
+        let frames = clip(w, h, 7);
+        for params in [
+            PipelineParams { temporal: true, ..Default::default() },
+            PipelineParams::default(),
+            PipelineParams { init: Init::Random { seed: 5 }, temporal: true, ..Default::default() },
+        ] {
+            let mut one = GenerativePipeline::new(params).unwrap();
+            let expected: Vec<_> = frames
+                .iter()
+                .map(|f| {
+                    one.run(ImageU8::new(f, h, w, 3).unwrap()).unwrap();
+                    outputs(&one)
+                })
+                .collect();
+            for threads in [1, 2, 3] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let mut p = GenerativePipeline::new(params).unwrap();
+                let mut got = Vec::new();
+                let images: Vec<ImageU8> = frames.iter().map(|f| ImageU8::new(f, h, w, 3).unwrap()).collect();
+                // Two batches of different lengths: state carries across them too.
+                for part in [&images[..4], &images[4..]] {
+                    pool.install(|| p.run_batch(part, |q| -> Result<()> {
+                        got.push(outputs(q));
+                        Ok(())
+                    }))
+                    .unwrap();
+                }
+                assert_eq!(got.len(), expected.len());
+                for (i, (g, e)) in got.iter().zip(&expected).enumerate() {
+                    assert!(g == e, "frame {i}, {threads} threads, {params:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_batch_stops_at_the_first_bad_frame() {
+        let (w, h) = (64, 48);
+        let frames = clip(w, h, 4);
+        let tiny = vec![0u8; 3 * 2 * 2];
+        let mut images: Vec<ImageU8> = frames.iter().map(|f| ImageU8::new(f, h, w, 3).unwrap()).collect();
+        images.insert(2, ImageU8::new(&tiny, 2, 2, 3).unwrap());
+        let mut p = GenerativePipeline::new(PipelineParams { temporal: true, ..Default::default() }).unwrap();
+        let mut seen = 0;
+        let err = p.run_batch(&images, |_| -> Result<()> {
+            seen += 1;
+            Ok(())
+        });
+        assert!(err.is_err());
+        assert_eq!(seen, 2, "the frames before the bad one are run, the rest are not");
+        // The pipeline holds the second frame's outputs and goes on from there.
+        let mut q = GenerativePipeline::new(PipelineParams { temporal: true, ..Default::default() }).unwrap();
+        for f in &images[..2] {
+            q.run(*f).unwrap();
+        }
+        assert!(outputs(&p) == outputs(&q));
+        // An error of the callback stops the batch too.
+        let mut calls = 0;
+        let r = p.run_batch(&images[3..], |_| {
+            calls += 1;
+            Err(TravError::data("callback", "stop"))
+        });
+        assert!(r.is_err() && calls == 1);
+        assert!(p.run_batch(&[], |_| -> Result<()> { unreachable!() }).is_ok());
+    }
+
+    #[test]
+    fn given_labels_are_painted_and_leave_the_pipelines_own() {
+        let (w, h) = (160, 120);
+        let (img, labels, _) = scene(w, h);
+        let image = ImageU8::new(&img, h, w, 3).unwrap();
+        let mut p = GenerativePipeline::new(PipelineParams::default()).unwrap();
+        p.run(image).unwrap();
+        let own = p.labels().to_vec();
+        p.run_with_labels(image, &labels, 0.0).unwrap();
+        assert_eq!(p.labels(), &own[..]);
+        // Every block of the given grid is painted with its superpixel's value.
+        let lr = p.log_ratios();
+        assert!(p.log_ratio_map().iter().zip(&labels).all(|(&m, &l)| m == lr[l as usize] as f32));
     }
 }
