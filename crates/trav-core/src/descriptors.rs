@@ -395,14 +395,21 @@ const LOWER_ROTATED: [(f64, f64); 4] = [
     (-0.766_044_443_118_978_1, 0.642_787_609_686_539_3),
 ];
 
+/// Elements per task of the min–max reductions: a task of
+/// [`crate::MIN_TASK_PIXELS`] values, so that small frames stay on the
+/// calling thread (a split wakes the pool, which costs more than the work).
+const MIN_MAX_CHUNK: usize = 1 << 14;
+
 fn min_max_f32(v: &[f32]) -> (f32, f32) {
-    v.par_chunks(1 << 14)
+    v.par_chunks(MIN_MAX_CHUNK)
+        .with_min_len(crate::MIN_TASK_PIXELS.div_ceil(MIN_MAX_CHUNK))
         .map(|c| c.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &x| (lo.min(x), hi.max(x))))
         .reduce(|| (f32::INFINITY, f32::NEG_INFINITY), |a, b| (a.0.min(b.0), a.1.max(b.1)))
 }
 
 fn min_max_u16(v: &[u16]) -> (u16, u16) {
-    v.par_chunks(1 << 14)
+    v.par_chunks(MIN_MAX_CHUNK)
+        .with_min_len(crate::MIN_TASK_PIXELS.div_ceil(MIN_MAX_CHUNK))
         .map(|c| c.iter().fold((u16::MAX, 0), |(lo, hi), &x| (lo.min(x), hi.max(x))))
         .reduce(|| (u16::MAX, 0), |a, b| (a.0.min(b.0), a.1.max(b.1)))
 }

@@ -70,8 +70,10 @@ fn c_ln_c(c: u64) -> f64 {
     }
 }
 
-/// Regions from which the cue matrix is computed in parallel.
-const PARALLEL_REGIONS: usize = 64;
+/// Regions from which the cue matrix is computed in parallel: a region's
+/// six G-statistics take about a microsecond, and a split that wakes the
+/// pool costs a few hundred on a busy machine.
+const PARALLEL_REGIONS: usize = 512;
 
 /// The traversability cues of every region: `X[k·6 + j] = G(h_j^{S_k} ‖ h_j^M)`
 /// (row-major, regions × the six cues of [`Cue::ALL`]), each histogram

@@ -38,4 +38,12 @@ pub use error::{Result, TravError};
 /// that a small frame (the generative model's 160×120) runs on the calling
 /// thread alone, where waking other threads would cost more than they save.
 pub(crate) const MIN_TASK_PIXELS: usize = 1 << 16;
+
+/// Images of fewer pixels than this run on the calling thread alone, with
+/// no rayon call that could wake a pool, in Felzenszwalb's segmentation,
+/// the descriptors and histograms, the cue matrix (up to 511 regions), EM,
+/// the posterior and the painting: that is, the whole generative pipeline
+/// of such a frame. Callers that would hand such work to a thread pool can
+/// run it in place instead (the Python bindings do).
+pub const SEQUENTIAL_PIXELS: usize = MIN_TASK_PIXELS;
 pub use image::ImageU8;

@@ -64,7 +64,7 @@ fn descriptor_bins<'py>(py: Python<'py>, image: &Bound<'py, PyAny>) -> PyResult<
     let view = img.view()?;
     let (h, w) = (img.height(), img.width());
     let bins = py.detach(|| {
-        pool::install(|| {
+        pool::install_for(h * w, || {
             let mut b = PixelBins::new();
             b.compute(view);
             b
@@ -88,7 +88,7 @@ pub(crate) fn histograms(py: Python<'_>, image: &Bound<'_, PyAny>, labels: &Boun
     let n = count_labels(values);
     let hists = py
         .detach(|| {
-            pool::install(|| {
+            pool::install_for(h * w, || {
                 let mut b = PixelBins::new();
                 b.compute(view);
                 let mut hs = Histograms::new();

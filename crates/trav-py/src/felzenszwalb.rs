@@ -72,7 +72,7 @@ fn felzenszwalb<'py>(
     let (h, w) = (img.height(), img.width());
     let labels = py
         .detach(|| {
-            pool::install(|| {
+            pool::install_for(h * w, || {
                 let mut labels = vec![0i32; h * w];
                 segment_cached(view, &params, &mut labels).map(|_| labels)
             })

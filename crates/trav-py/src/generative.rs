@@ -459,11 +459,11 @@ impl PyGenerativePipeline {
             Some(labels) => {
                 let lab = labels_i32(labels, "labels", (h, w))?;
                 let values = lab.values();
-                py.detach(|| pool::install(|| inner.run_with_labels(view, values, superpixel_seconds))).py()?;
+                py.detach(|| pool::install_for(h * w, || inner.run_with_labels(view, values, superpixel_seconds))).py()?;
                 self.result(py)
             }
             None => {
-                py.detach(|| pool::install(|| inner.run(view))).py()?;
+                py.detach(|| pool::install_for(h * w, || inner.run(view))).py()?;
                 let d = self.result(py)?;
                 d.set_item("labels", arrays::array2_from_vec(py, (h, w), self.inner.labels().to_vec())?)?;
                 Ok(d)

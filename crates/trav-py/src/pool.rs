@@ -20,6 +20,19 @@ pub fn install<R: Send>(f: impl FnOnce() -> R + Send) -> R {
     }
 }
 
+/// [`install`], except that work on an image of fewer than
+/// [`trav_core::SEQUENTIAL_PIXELS`] pixels runs on the calling thread: the
+/// kernels keep such images on one thread anyway, and handing the call to
+/// a pool thread and back costs about 0.2 ms on a two-core VM (measured) —
+/// a tenth of a 160×120 frame of the generative model.
+pub fn install_for<R: Send>(pixels: usize, f: impl FnOnce() -> R + Send) -> R {
+    if pixels < trav_core::SEQUENTIAL_PIXELS {
+        f()
+    } else {
+        install(f)
+    }
+}
+
 /// Sets the number of worker threads used by every travrs kernel.
 ///
 /// ``n = 0`` restores the default (rayon's global pool: one thread per core,

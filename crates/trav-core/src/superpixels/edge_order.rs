@@ -114,8 +114,10 @@ impl Part {
         let bucket = |key: u32| ((key >> s) as usize).min(buckets);
         {
             let counts = &mut starts[1..];
+            assert_eq!(counts.len(), buckets + 1, "bucket counts");
             for &key in keys {
-                counts[bucket(key)] += 1;
+                // SAFETY: bucket(key) <= buckets < counts.len().
+                unsafe { *counts.get_unchecked_mut(bucket(key)) += 1 };
             }
         }
         for c in 1..starts.len() {
@@ -131,16 +133,22 @@ impl Part {
         self.next.clear();
         self.next.extend_from_slice(&starts[..=buckets]);
         let (items, next) = (&mut self.items[..keys.len()], &mut self.next[..=buckets]);
+        assert_eq!(starts[buckets + 1] as usize, keys.len(), "every id is counted");
         let sub_mask = (1u32 << s) - 1;
         // With 32-bit ids there are no key bits in an item (s = 0, mask 0),
         // and the shift must stay below 32.
         let shift = (32 - s) & 31;
         for (i, &key) in keys.iter().enumerate() {
             let c = bucket(key);
-            let at = next[c] as usize;
-            // Positions stay below the number of keys (counting sort).
-            items[at] = ((key & sub_mask) << shift) | (first + i) as u32;
-            next[c] += 1;
+            // SAFETY: c <= buckets < next.len(); next[c] starts at the
+            // bucket's first position and is bumped once per id of the
+            // bucket (counted above), so it stays below the bucket's end,
+            // at most keys.len() = items.len().
+            unsafe {
+                let at = next.get_unchecked_mut(c);
+                *items.get_unchecked_mut(*at as usize) = ((key & sub_mask) << shift) | (first + i) as u32;
+                *at += 1;
+            }
         }
         filled
     }
