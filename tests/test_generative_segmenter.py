@@ -461,3 +461,22 @@ def test_a_sequence_stops_at_a_bad_frame(rng):
         with pytest.raises(ValueError, match="batch_size"):
             list(travrs.GenerativeSegmenter().segment_sequence(frames, batch_size=bad_size))
     assert list(travrs.GenerativeSegmenter().segment_sequence([])) == []
+
+
+@needs_fh
+def test_small_frames_give_the_same_results_whatever_the_thread_setting(rng):
+    """Frames below trav_core::SEQUENTIAL_PIXELS run on the calling thread
+    instead of the configured pool: the results must not change."""
+    frames = moving_scene(rng, 3)
+    results = {}
+    try:
+        for threads in (0, 1, 2):
+            travrs.set_num_threads(threads)
+            seg = travrs.GenerativeSegmenter(temporal=True)
+            results[threads] = ([seg.segment(f) for f in frames], [travrs.felzenszwalb(f) for f in frames])
+    finally:
+        travrs.set_num_threads(0)
+    for threads in (1, 2):
+        assert_same_results(results[threads][0], results[0][0])
+        for a, b in zip(results[threads][1], results[0][1]):
+            np.testing.assert_array_equal(a, b)
