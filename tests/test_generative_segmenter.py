@@ -459,7 +459,7 @@ def test_a_sequence_stops_at_a_bad_frame(rng):
         list(travrs.GenerativeSegmenter().segment_sequence([frames[0], frames[1].astype(np.float32)]))
     for bad_size in (0, -2, 1.5, True):
         with pytest.raises(ValueError, match="batch_size"):
-            list(travrs.GenerativeSegmenter().segment_sequence(frames, batch_size=bad_size))
+            travrs.GenerativeSegmenter().segment_sequence(frames, batch_size=bad_size)  # raised at the call
     assert list(travrs.GenerativeSegmenter().segment_sequence([])) == []
 
 

@@ -330,14 +330,21 @@ class GenerativeSegmenter:
             (frames overlap in time, so their wall times do not add up).
 
         Raises:
+            ValueError: a ``batch_size`` that is not an integer >= 1 (at
+                the call).
             ValueError, TypeError: as ``segment``, naming the frame
-                (``images[i]``, its index in the batch); the frames before
-                it have been yielded and their state carried.
+                (``images[i]``, its index in the batch), when the iteration
+                reaches it; the frames before it have been yielded and their
+                state carried.
         """
         if batch_size is None:
             batch_size = 4 * max(1, _core.get_num_threads())
         if not isinstance(batch_size, (int, np.integer)) or isinstance(batch_size, bool) or batch_size < 1:
             raise ValueError(f"batch_size: expected an integer >= 1, got {batch_size!r}")
+        # Checked here, when called; the frames are read as the results are.
+        return self._sequence(frames, int(batch_size))
+
+    def _sequence(self, frames: Iterable[np.ndarray], batch_size: int) -> Iterator[GenerativeResult]:
         if not self._fused:
             for f in frames:
                 yield self.segment(f)
@@ -405,7 +412,6 @@ def _morphology(mask: np.ndarray, size: int) -> np.ndarray:
 
     m = mask.astype(np.uint8) * 255
     kernel = np.ones((size, size), np.uint8)
-    m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, kernel, borderType=cv2.BORDER_REPLICATE)
-    m = cv2.medianBlur(m, size)
-    return m > 127
+    closed = cv2.morphologyEx(m, cv2.MORPH_CLOSE, kernel, borderType=cv2.BORDER_REPLICATE)
+    return np.asarray(cv2.medianBlur(closed, size)) > 127
 
