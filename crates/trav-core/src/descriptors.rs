@@ -30,7 +30,9 @@
 
 use rayon::prelude::*;
 
-use crate::color::{hsv_saturation_u8, hsv_value, hue_bin, lab_a, lab_a_row, luma_u8};
+use crate::color::{lab_a, lab_a_row};
+#[cfg(test)]
+use crate::color::{hsv_saturation_u8, hsv_value, hue_bin, luma_u8};
 use crate::error::{Result, TravError};
 use crate::image::ImageU8;
 use crate::safe_window::Rect;
@@ -130,6 +132,8 @@ pub struct PixelBins {
     magnitude: Vec<u16>,
     illumination_range: (f32, f32),
     magnitude_range: (u16, u16),
+    /// Bin of each gradient magnitude up to the frame's maximum.
+    magnitude_bins: Vec<u8>,
 }
 
 impl PixelBins {
@@ -201,20 +205,9 @@ impl PixelBins {
             .for_each(|(blk, ((((hue, sb), sat), luma), ill))| {
                 let start = blk * ROW_BLOCK * w;
                 let px = &data[start * ch..(start + hue.len()) * ch];
-                // a* first (vectorised), then everything else per pixel.
+                // a* first, then everything else; both vectorised.
                 lab_a_row(px, ch, ill);
-                let outs = hue.iter_mut().zip(sb.iter_mut()).zip(sat.iter_mut()).zip(luma.iter_mut()).zip(ill.iter_mut());
-                // Zipped iterators, one loop per channel count: no bounds
-                // checks in the per-pixel work.
-                if ch == 3 {
-                    for (p, ((((h, sb), s), l), i)) in px.chunks_exact(3).zip(outs) {
-                        (*h, *sb, *s, *l, *i) = colour_pixel(p[0], p[1], p[2], *i);
-                    }
-                } else {
-                    for (&v, ((((h, sb), s), l), i)) in px.iter().zip(outs) {
-                        (*h, *sb, *s, *l, *i) = colour_pixel(v, v, v, *i);
-                    }
-                }
+                colour_row(px, ch, hue, sb, sat, luma, ill);
             });
     }
 
@@ -247,10 +240,10 @@ impl PixelBins {
                     }
                     let (s0, s1, s2) = (&sp[..w + 2], &sp[w + 2..2 * (w + 2)], &sp[2 * (w + 2)..]);
                     scharr_row(s0, s1, s2, &mut gx, &mut gy);
-                    for (((m, o), &x), &y) in mag.iter_mut().zip(ori.iter_mut()).zip(&gx).zip(&gy) {
+                    for ((m, &x), &y) in mag.iter_mut().zip(&gx).zip(&gy) {
                         *m = x.unsigned_abs() + y.unsigned_abs();
-                        *o = orientation_bin(x as i32, y as i32);
                     }
+                    orientation_row(&gx, &gy, ori);
                     let (l0, l1, l2) = (&lp[..w + 2], &lp[w + 2..2 * (w + 2)], &lp[2 * (w + 2)..]);
                     lbp_row(l0, l1, l2, lbp);
                 }
@@ -267,6 +260,11 @@ impl PixelBins {
         // floor(32 (M − lo) / (hi − lo)) by an exact reciprocal:
         // numerator · divisor ≤ 32 · 8160² < 2³².
         let recip = if mhi > mlo { (1u64 << 32).div_ceil(mhi - mlo) } else { 0 };
+        // The magnitude's bin of every possible value, |G| <= 8160.
+        let mag_bin = &mut self.magnitude_bins;
+        mag_bin.clear();
+        mag_bin.extend((0..=self.magnitude_range.1 as u64).map(|m| ((((32 * m.saturating_sub(mlo)) * recip) >> 32).min(31)) as u8));
+        let mag_bin = &self.magnitude_bins[..];
         let [_, _, ill_bins, mag_bins, ..] = &mut self.bins;
         ill_bins
             .par_chunks_mut(ROW_BLOCK * w)
@@ -275,17 +273,21 @@ impl PixelBins {
             .zip(self.magnitude.par_chunks(ROW_BLOCK * w))
             .with_min_len(blocks_per_task(w))
             .for_each(|(((ib, mb), ill), mag)| {
-                for i in 0..ib.len() {
-                    ib[i] = (((ill[i] - ilo) as f64 * iscale) as u32).min(31) as u8;
-                    mb[i] = ((((32 * (mag[i] as u64 - mlo)) * recip) >> 32).min(31)) as u8;
+                for (o, &v) in ib.iter_mut().zip(ill) {
+                    *o = (((v - ilo) as f64 * iscale) as u32).min(31) as u8;
+                }
+                for (o, &m) in mb.iter_mut().zip(mag) {
+                    // m <= the range's maximum, the table's last index.
+                    *o = mag_bin[m as usize];
                 }
             });
     }
 }
 
 /// The colour channels of one pixel: `(hue bin, saturation bin,
-/// saturation, luma, illumination)`, the last from the pixel's a*.
-#[inline(always)]
+/// saturation, luma, illumination)`, the last from the pixel's a*. The
+/// reference for [`colour_row`], which computes the same values for rows.
+#[cfg(test)]
 fn colour_pixel(r: u8, g: u8, b: u8, a: f32) -> (u8, u8, u8, u8, f32) {
     let s = hsv_saturation_u8(r, g, b);
     let hue = if s >= HUE_MIN_SATURATION && hsv_value(r, g, b) >= HUE_MIN_VALUE {
@@ -294,6 +296,74 @@ fn colour_pixel(r: u8, g: u8, b: u8, a: f32) -> (u8, u8, u8, u8, f32) {
         NOT_COUNTED
     };
     (hue, s >> 3, s, luma_u8(r, g, b), illumination_from_a(r, g, b, a))
+}
+
+/// Pixels per chunk of [`colour_row`].
+const COLOUR_CHUNK: usize = 64;
+
+crate::simd::multiversion! {
+/// The colour channels of a row of pixels (`channels` 3, or 1 for grey read
+/// as R = G = B), as [`colour_pixel`] gives them for each: hue bin,
+/// saturation bin, saturation, luma, and the illumination channel from the
+/// a* that `ill` holds on entry.
+///
+/// Written without branches or tables so that it vectorises. The integer
+/// divisions are done in `f32`, which is exact here: each numerator is an
+/// integer below 2²⁴ (so exact in `f32`), the correctly rounded quotient is
+/// off by at most 2⁻²⁴ of a value below 256, and a quotient that is not an
+/// integer lies at least 1/1530 (the largest divisor's reciprocal) below the
+/// next one, so the floor never changes. Tested against [`colour_pixel`] on
+/// every grey level and on random pixels.
+fn colour_row(px: &[u8], channels: usize, hue: &mut [u8], sb: &mut [u8], sat: &mut [u8], luma: &mut [u8], ill: &mut [f32]) {
+    const N: usize = COLOUR_CHUNK;
+    let n_px = hue.len();
+    let mut start = 0;
+    while start < n_px {
+        let n = N.min(n_px - start);
+        let (mut r, mut g, mut b) = ([0i32; N], [0i32; N], [0i32; N]);
+        if channels == 3 {
+            for (i, p) in px[3 * start..3 * (start + n)].chunks_exact(3).enumerate() {
+                (r[i], g[i], b[i]) = (p[0] as i32, p[1] as i32, p[2] as i32);
+            }
+        } else {
+            for (i, &v) in px[start..start + n].iter().enumerate() {
+                (r[i], g[i], b[i]) = (v as i32, v as i32, v as i32);
+            }
+        }
+        let mut a = [0f32; N];
+        a[..n].copy_from_slice(&ill[start..start + n]);
+        let (mut h_out, mut s_out, mut l_out, mut i_out) = ([0u8; N], [0u8; N], [0u8; N], [0f32; N]);
+        for i in 0..N {
+            let (ri, gi, bi) = (r[i], g[i], b[i]);
+            let v = ri.max(gi).max(bi);
+            let d = v - ri.min(gi).min(bi);
+            // Saturation round(255 d / v), halves up; 0 for black.
+            let s = ((255 * d + v / 2) as f32 / v.max(1) as f32) as i32;
+            let s = if v == 0 { 0 } else { s };
+            // Hue in units of 60°, times d, in [0, 6d): the channel that is
+            // the maximum decides (red first, then green).
+            let t = gi - bi;
+            let num_r = if t < 0 { t + 6 * d } else { t };
+            let num = if v == ri { num_r } else if v == gi { 2 * d + (bi - ri) } else { 4 * d + (ri - gi) };
+            let h = ((32 * num) as f32 / (6 * d).max(1) as f32) as i32;
+            let counted = d > 0 && s >= HUE_MIN_SATURATION as i32 && v >= HUE_MIN_VALUE as i32;
+            h_out[i] = if counted { h as u8 } else { NOT_COUNTED };
+            s_out[i] = s as u8;
+            l_out[i] = ((299 * ri + 587 * gi + 114 * bi + 500) as f32 / 1000.0) as i32 as u8;
+            // As `illumination_from_a`, operation for operation.
+            let chroma = (331_264 * ri - 749_952 * gi + 418_688 * bi) as f32 * 1e-6;
+            i_out[i] = 128.0 + 0.25 * chroma + 0.5 * a[i];
+        }
+        hue[start..start + n].copy_from_slice(&h_out[..n]);
+        for (o, &s) in sb[start..start + n].iter_mut().zip(&s_out[..n]) {
+            *o = s >> 3;
+        }
+        sat[start..start + n].copy_from_slice(&s_out[..n]);
+        luma[start..start + n].copy_from_slice(&l_out[..n]);
+        ill[start..start + n].copy_from_slice(&i_out[..n]);
+        start += n;
+    }
+}
 }
 
 /// Copies `src` into `dst` (`src.len() + 2` long) with the edge pixels
@@ -387,6 +457,38 @@ pub fn orientation_bin(gx: i32, gy: i32) -> u8 {
     k
 }
 
+/// Pixels per chunk of [`orientation_row`].
+const ORIENTATION_CHUNK: usize = 32;
+
+crate::simd::multiversion! {
+/// [`orientation_bin`] of each `(gx, gy)` of a row, into `out`: the same
+/// `f64` cross products and comparisons, with selects in place of its
+/// branches so that they vectorise (tested equal on every gradient up to
+/// ±300 and on random ones).
+fn orientation_row(gx: &[i16], gy: &[i16], out: &mut [u8]) {
+    const N: usize = ORIENTATION_CHUNK;
+    for ((gx, gy), out) in gx.chunks(N).zip(gy.chunks(N)).zip(out.chunks_mut(N)) {
+        let n = out.len();
+        let (mut x, mut y) = ([0i32; N], [0i32; N]);
+        for i in 0..n {
+            (x[i], y[i]) = (gx[i] as i32, gy[i] as i32);
+        }
+        let mut bins = [0u8; N];
+        for i in 0..N {
+            let lower = y[i] < 0;
+            let (xf, yf) = if lower { (-x[i] as f64, -y[i] as f64) } else { (x[i] as f64, y[i] as f64) };
+            let mut k = 4 * lower as u8;
+            for j in 0..4 {
+                let (c, s) = if lower { LOWER_ROTATED[j] } else { UPPER[j] };
+                k += (c * yf - s * xf >= 0.0) as u8;
+            }
+            bins[i] = if x[i] == 0 && y[i] == 0 { NOT_COUNTED } else { k };
+        }
+        out.copy_from_slice(&bins[..n]);
+    }
+}
+}
+
 /// Boundaries 200°, 240°, 280°, 320° rotated by −180°: 20°, 60°, 100°, 140°.
 const LOWER_ROTATED: [(f64, f64); 4] = [
     (0.939_692_620_785_908_4, 0.342_020_143_325_668_7),
@@ -435,6 +537,7 @@ const STRIDE: usize = TOTAL_BINS + 1;
 /// For each cue, the slot of each per-pixel bin value within a region's
 /// block of [`STRIDE`] counts.
 fn slots() -> &'static [[u16; 256]; N_CUES] {
+    const _: () = assert!(TOTAL_BINS < STRIDE);
     static SLOTS: std::sync::OnceLock<[[u16; 256]; N_CUES]> = std::sync::OnceLock::new();
     SLOTS.get_or_init(|| {
         let mut t = [[TOTAL_BINS as u16; 256]; N_CUES];
@@ -485,12 +588,12 @@ impl Partial {
                     return Some(l);
                 }
                 let block = &mut self.bins[k * STRIDE..(k + 1) * STRIDE];
-                block[t[0][p[0][x] as usize] as usize] += 1;
-                block[t[1][p[1][x] as usize] as usize] += 1;
-                block[t[2][p[2][x] as usize] as usize] += 1;
-                block[t[3][p[3][x] as usize] as usize] += 1;
-                block[t[4][p[4][x] as usize] as usize] += 1;
-                block[t[5][p[5][x] as usize] as usize] += 1;
+                for (j, plane) in p.iter().enumerate() {
+                    let slot = t[j][plane[x] as usize] as usize;
+                    // SAFETY: every slot of `slots()` is at most TOTAL_BINS
+                    // < STRIDE = block.len().
+                    unsafe { *block.get_unchecked_mut(slot) += 1 };
+                }
                 self.sizes[k] += 1;
                 self.row_sums[k] += from_bottom;
             }
@@ -673,6 +776,67 @@ impl Histograms {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn orientation_row_is_orientation_bin() {
+        let mut rng = 99u64;
+        let mut pairs: Vec<(i16, i16)> = (-300..=300).flat_map(|x| (-300..=300).map(move |y| (x, y))).collect();
+        for _ in 0..200_000 {
+            rng = rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            pairs.push((((rng >> 33) % 8161) as i16 - 4080, ((rng >> 13) % 8161) as i16 - 4080));
+        }
+        for portable in [false, true] {
+            crate::simd::force_portable(portable);
+            for row in pairs.chunks(1000) {
+                let (gx, gy): (Vec<i16>, Vec<i16>) = row.iter().copied().unzip();
+                let mut out = vec![0u8; row.len()];
+                orientation_row(&gx, &gy, &mut out);
+                for ((&x, &y), &o) in gx.iter().zip(&gy).zip(&out) {
+                    assert_eq!(o, orientation_bin(x as i32, y as i32), "({x}, {y})");
+                }
+            }
+        }
+        crate::simd::force_portable(false);
+    }
+
+    /// `colour_row` against the per-pixel reference on every 8-bit RGB
+    /// value (each row a run of blue levels, with a* values of both signs),
+    /// in colour and grey, with both instruction sets.
+    #[test]
+    fn colour_row_is_colour_pixel_on_every_rgb_value() {
+        for portable in [false, true] {
+            crate::simd::force_portable(portable);
+            let mut px = vec![0u8; 3 * 256];
+            let (mut hue, mut sb, mut sat, mut luma, mut ill) = (vec![0u8; 256], vec![0u8; 256], vec![0u8; 256], vec![0u8; 256], vec![0f32; 256]);
+            for r in 0..=255u8 {
+                for g in 0..=255u8 {
+                    for (b, p) in px.chunks_exact_mut(3).enumerate() {
+                        p.copy_from_slice(&[r, g, b as u8]);
+                    }
+                    let a: Vec<f32> = (0..256).map(|b| (b as f32 - 128.0) * 0.77 + r as f32 * 0.01).collect();
+                    ill.copy_from_slice(&a);
+                    colour_row(&px, 3, &mut hue, &mut sb, &mut sat, &mut luma, &mut ill);
+                    for b in 0..256 {
+                        let want = colour_pixel(r, g, b as u8, a[b]);
+                        let got = (hue[b], sb[b], sat[b], luma[b], ill[b]);
+                        assert!(got.0 == want.0 && got.1 == want.1 && got.2 == want.2 && got.3 == want.3 && got.4.to_bits() == want.4.to_bits(), "({r}, {g}, {b}): {got:?} != {want:?}");
+                    }
+                }
+            }
+            // Grey rows of every length up to two chunks and a bit.
+            let levels: Vec<u8> = (0..=255u8).collect();
+            for len in [1, 63, 64, 65, 129, 256] {
+                let mut ill = vec![0f32; len];
+                let (mut hue, mut sb, mut sat, mut luma) = (vec![1u8; len], vec![1u8; len], vec![1u8; len], vec![1u8; len]);
+                colour_row(&levels[..len], 1, &mut hue, &mut sb, &mut sat, &mut luma, &mut ill);
+                for (i, &v) in levels[..len].iter().enumerate() {
+                    let want = colour_pixel(v, v, v, 0.0);
+                    assert_eq!((hue[i], sb[i], sat[i], luma[i], ill[i].to_bits()), (want.0, want.1, want.2, want.3, want.4.to_bits()), "grey {v}");
+                }
+            }
+        }
+        crate::simd::force_portable(false);
+    }
 
     fn atan2_bin(gx: i32, gy: i32) -> u8 {
         if gx == 0 && gy == 0 {
