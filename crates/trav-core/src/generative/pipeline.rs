@@ -165,7 +165,9 @@ pub struct Timings {
     pub em: f64,
     /// Painting the maps.
     pub paint: f64,
-    /// The whole frame.
+    /// The sum of the stages: the frame's own work (in
+    /// [`GenerativePipeline::run_batch`] frames overlap, so their totals
+    /// add up to more than the batch's wall time).
     pub total: f64,
 }
 
@@ -233,8 +235,10 @@ struct FrameFeatures {
 }
 
 impl FrameWorker {
-    /// Superpixels (with `self`'s method when `labels` is `None`), then
-    /// descriptors and cues, into `out`.
+    /// Superpixels, then descriptors and cues, into `out`. The superpixels
+    /// are `self`'s own (into `out.labels`) when `labels` is `None`, else
+    /// the caller's `(labels, seconds they took)`, and `out.labels` is left
+    /// as it was.
     fn features(&mut self, params: &PipelineParams, image: ImageU8<'_>, labels: Option<(&[i32], f64)>, out: &mut FrameFeatures) -> Result<()> {
         let t0 = Instant::now();
         let (h, w) = (image.height(), image.width());
