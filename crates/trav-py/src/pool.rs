@@ -11,11 +11,20 @@ use pyo3::prelude::*;
 
 static POOL: RwLock<Option<Arc<rayon::ThreadPool>>> = RwLock::new(None);
 
-/// Runs `f` on the configured pool. Call it inside `py.detach`.
+/// Runs `f` on the configured pool, or else on rayon's global pool. Call it
+/// inside `py.detach`.
+///
+/// Either way `f` runs on one of the pool's threads: every parallel step
+/// inside it then splits among the pool's threads directly. Run on the
+/// calling thread, each parallel step (SLIC has about forty per call) would
+/// be handed to the pool and back on its own, which cost 3 ms of a
+/// 640×480 SLIC call on a two-core VM (8.4 ms against 5.4 ms, measured).
 pub fn install<R: Send>(f: impl FnOnce() -> R + Send) -> R {
     let pool = POOL.read().ok().and_then(|p| p.clone());
     match pool {
         Some(p) => p.install(f),
+        // One hand-over to the global pool, for the whole call.
+        None if rayon::current_thread_index().is_none() => rayon::scope(|_| f()),
         None => f(),
     }
 }
