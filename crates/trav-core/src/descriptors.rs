@@ -313,7 +313,7 @@ crate::simd::multiversion! {
 /// off by at most 2⁻²⁴ of a value below 256, and a quotient that is not an
 /// integer lies at least 1/1530 (the largest divisor's reciprocal) below the
 /// next one, so the floor never changes. Tested against [`colour_pixel`] on
-/// every grey level and on random pixels.
+/// all 2²⁴ RGB values and on grey rows, with both instruction sets.
 fn colour_row(px: &[u8], channels: usize, hue: &mut [u8], sb: &mut [u8], sat: &mut [u8], luma: &mut [u8], ill: &mut [f32]) {
     const N: usize = COLOUR_CHUNK;
     let n_px = hue.len();
@@ -497,9 +497,10 @@ const LOWER_ROTATED: [(f64, f64); 4] = [
     (-0.766_044_443_118_978_1, 0.642_787_609_686_539_3),
 ];
 
-/// Elements per task of the min–max reductions: a task of
-/// [`crate::MIN_TASK_PIXELS`] values, so that small frames stay on the
-/// calling thread (a split wakes the pool, which costs more than the work).
+/// Values per chunk of the min–max reductions. A task takes at least
+/// [`crate::MIN_TASK_PIXELS`] values (four chunks), so that small frames
+/// stay on the calling thread: a split wakes the pool, which costs more
+/// than the work.
 const MIN_MAX_CHUNK: usize = 1 << 14;
 
 fn min_max_f32(v: &[f32]) -> (f32, f32) {
