@@ -295,7 +295,7 @@ fn colour_pixel(r: u8, g: u8, b: u8, a: f32) -> (u8, u8, u8, u8, f32) {
     } else {
         NOT_COUNTED
     };
-    (hue, s >> 3, s, luma_u8(r, g, b), illumination_from_a(r, g, b, a))
+    (hue, s >> 3, s, luma_u8(r, g, b), illumination_from_a(r as i32, g as i32, b as i32, a))
 }
 
 /// Pixels per chunk of [`colour_row`].
@@ -350,9 +350,7 @@ fn colour_row(px: &[u8], channels: usize, hue: &mut [u8], sb: &mut [u8], sat: &m
             h_out[i] = if counted { h as u8 } else { NOT_COUNTED };
             s_out[i] = s as u8;
             l_out[i] = ((299 * ri + 587 * gi + 114 * bi + 500) as f32 / 1000.0) as i32 as u8;
-            // As `illumination_from_a`, operation for operation.
-            let chroma = (331_264 * ri - 749_952 * gi + 418_688 * bi) as f32 * 1e-6;
-            i_out[i] = 128.0 + 0.25 * chroma + 0.5 * a[i];
+            i_out[i] = illumination_from_a(ri, gi, bi, a[i]);
         }
         hue[start..start + n].copy_from_slice(&h_out[..n]);
         for (o, &s) in sb[start..start + n].iter_mut().zip(&s_out[..n]) {
@@ -413,15 +411,16 @@ fn lbp_row(l0: &[u8], l1: &[u8], l2: &[u8], out: &mut [u8]) {
 /// OpenCV's 8-bit Lab. Exactly 128 for grey pixels.
 #[inline]
 pub fn illumination_invariant(r: u8, g: u8, b: u8) -> f32 {
-    illumination_from_a(r, g, b, lab_a(r, g, b))
+    illumination_from_a(r as i32, g as i32, b as i32, lab_a(r, g, b))
 }
 
-/// [`illumination_invariant`] given the pixel's a*.
-#[inline]
-fn illumination_from_a(r: u8, g: u8, b: u8, a: f32) -> f32 {
+/// [`illumination_invariant`] given the pixel's a* (channels as `i32`, so
+/// that [`colour_row`] vectorises it).
+#[inline(always)]
+fn illumination_from_a(r: i32, g: i32, b: i32, a: f32) -> f32 {
     // Cb + Cr = 256 + 0.331264 R − 0.749952 G + 0.418688 B; the integer
     // numerator keeps grey pixels (whose coefficients cancel) exact.
-    let chroma = (331_264 * r as i32 - 749_952 * g as i32 + 418_688 * b as i32) as f32 * 1e-6;
+    let chroma = (331_264 * r - 749_952 * g + 418_688 * b) as f32 * 1e-6;
     128.0 + 0.25 * chroma + 0.5 * a
 }
 

@@ -32,3 +32,13 @@ impl<T> IntoPyResult<T> for Result<T, TravError> {
 pub fn count_arg(name: &'static str, value: i64, expected: impl Into<String>) -> pyo3::PyResult<usize> {
     usize::try_from(value).map_err(|_| to_py(TravError::param(name, expected, value)))
 }
+
+/// `msg` about the argument `to` instead of `from`: its leading `"from:"`
+/// becomes `"to:"` (a message that does not start so gets `"to: "` first).
+/// For core errors raised under a kernel's own argument name.
+pub fn renamed_message(msg: &str, from: &str, to: &str) -> String {
+    match msg.strip_prefix(from).and_then(|rest| rest.strip_prefix(':')) {
+        Some(rest) => format!("{to}:{rest}"),
+        None => format!("{to}: {msg}"),
+    }
+}

@@ -9,7 +9,7 @@ use trav_core::footprint::{patch_grid, projection, shape, viewpoint, Camera, Rig
 
 use crate::arrays::{self, bool_mask, describe, f64_values};
 use crate::camera::PyCamera;
-use crate::errors::IntoPyResult;
+use crate::errors::{renamed_message, IntoPyResult};
 use crate::pool;
 
 /// Reads a 4×4 rigid transform; errors are prefixed with `name`.
@@ -23,10 +23,7 @@ fn rigid(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<RigidTransform> {
 }
 
 fn rigid_values(v: &[f64], name: &str) -> PyResult<RigidTransform> {
-    RigidTransform::from_row_major("T", v).map_err(|e| {
-        let msg = e.to_string();
-        PyValueError::new_err(format!("{name}{}", msg.strip_prefix('T').unwrap_or(&msg)))
-    })
+    RigidTransform::from_row_major("T", v).map_err(|e| PyValueError::new_err(renamed_message(&e.to_string(), "T", name)))
 }
 
 /// Reads a path: N×3 rows of (x, y, yaw).

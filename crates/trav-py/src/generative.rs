@@ -16,7 +16,7 @@ use trav_core::generative::Model;
 use trav_core::safe_window::Rect;
 
 use crate::arrays::{self, f64_values, labels_i32};
-use crate::errors::IntoPyResult;
+use crate::errors::{renamed_message, IntoPyResult};
 use crate::pool;
 
 pub fn truncation_arg(s: &str) -> PyResult<Truncation> {
@@ -541,14 +541,9 @@ impl PyGenerativePipeline {
 }
 
 /// `err`, of the same type, about `name` instead of an argument called
-/// "image" (or about `name` first, when it names something else).
+/// "image" (see [`renamed_message`]).
 fn renamed(py: Python<'_>, err: PyErr, name: &str) -> PyErr {
-    let msg = err.value(py).to_string();
-    let msg = match msg.strip_prefix("image:") {
-        Some(rest) => format!("{name}:{rest}"),
-        None => format!("{name}: {msg}"),
-    };
-    PyErr::from_type(err.get_type(py), msg)
+    PyErr::from_type(err.get_type(py), renamed_message(&err.value(py).to_string(), "image", name))
 }
 
 /// One frame's outputs, copied out of the pipeline (possibly while the GIL
