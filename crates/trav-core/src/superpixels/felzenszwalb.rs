@@ -334,7 +334,8 @@ impl Felzenszwalb {
         }
         let ends = self.graph.endpoint_table();
         let mut sets = self.sets.forest();
-        for &e in self.rejected.as_slice() {
+        let run = IdRun(self.rejected.as_slice());
+        for_each_unjoined(&mut sets, ends, run, (), |sets, _, e, ()| {
             let (a, b) = ends.of(e);
             // SAFETY: `rejected` holds edges of the order (see `merge`),
             // whose ends are pixels.
@@ -343,7 +344,7 @@ impl Felzenszwalb {
             let merge = (ra != rb) & (ca.size.min(cb.size) < min);
             // The union's threshold is no longer used.
             sets.union_if(merge, ra, rb, ca, cb, 0);
-        }
+        });
     }
 }
 
@@ -418,15 +419,48 @@ fn merge_run<R: SortedRun>(
     k: f64,
     min: u32,
     slots: &mut [MaybeUninit<u32>],
-    mut n: usize,
+    n: usize,
 ) -> usize {
-    // Each chunk of edges is first filtered, without branches, down to the
-    // edges not already inside one region (about half of them): an edge
-    // whose ends are in one region at the start of the chunk still is when
-    // it is reached. The filter's lookups are independent of each other,
-    // so they overlap in memory, and they leave the words in cache for the
-    // decisions, which then run on the remaining edges only.
+    for_each_unjoined(sets, ends, run, n, |sets, key, e, n| {
+        let (a, b) = ends.of(e);
+        // SAFETY: the ends of an edge of the graph are pixels (see `merge`).
+        let (ra, rb) = unsafe { (sets.find_unchecked(a), sets.find_unchecked(b)) };
+        let (ca, cb) = (sets.record(ra), sets.record(rb));
+        // No branch on the outcome: the decisions are unpredictable, and a
+        // mispredicted branch costs more than the arithmetic of both cases.
+        let distinct = ra != rb;
+        let merge = distinct & (key <= ca.value) & (key <= cb.value);
+        let record = distinct & !merge & (ca.size.min(cb.size) < min);
+        sets.union_if(merge, ra, rb, ca, cb, threshold(key, ca.size + cb.size, k));
+        push_if(slots, n, record, e)
+    })
+}
+
+/// Calls `step(sets, key, id, state)` for the edges of `run` in order,
+/// except edges whose two ends are certainly in one set already, which no
+/// union-find step could change; threads `state` through the calls and
+/// returns it.
+///
+/// Each chunk of edges is first filtered, without branches, down to the
+/// edges not already inside one region (about half of them in the merge
+/// step, two thirds in the minimum-size pass): an edge whose ends are in
+/// one region at the start of the chunk still is when it is reached, since
+/// sets only grow. The filter's lookups are independent of each other, so
+/// they overlap in memory, and they leave the words in cache for the
+/// steps, which then run on the remaining edges only.
+///
+/// The ends of every edge of `run` must be elements of `sets` (the
+/// filter reads their words without bounds checks).
+#[inline(always)]
+fn for_each_unjoined<R: SortedRun, S>(
+    sets: &mut Forest<'_>,
+    ends: Endpoints,
+    run: R,
+    mut state: S,
+    mut step: impl FnMut(&mut Forest<'_>, u32, u32, S) -> S,
+) -> S {
     const CHUNK: usize = 128;
+    // A local view keeps the forest's fields in registers.
     let mut sets = sets.reborrow();
     let mut keys = [0u32; CHUNK];
     let mut ids = [0u32; CHUNK];
@@ -440,27 +474,38 @@ fn merge_run<R: SortedRun>(
             let (a, b) = ends.of(e);
             keys[m] = key;
             ids[m] = e;
-            // SAFETY: the ends of an edge of the graph are pixels (see
-            // `merge`).
+            // SAFETY: the ends of the run's edges are elements (the
+            // caller's contract).
             m += !unsafe { sets.surely_joined_unchecked(a, b) } as usize;
         }
         for j in 0..m {
-            let (key, e) = (keys[j], ids[j]);
-            let (a, b) = ends.of(e);
-            // SAFETY: as above.
-            let (ra, rb) = unsafe { (sets.find_unchecked(a), sets.find_unchecked(b)) };
-            let (ca, cb) = (sets.record(ra), sets.record(rb));
-            // No branch on the outcome: the decisions are unpredictable, and a
-            // mispredicted branch costs more than the arithmetic of both cases.
-            let distinct = ra != rb;
-            let merge = distinct & (key <= ca.value) & (key <= cb.value);
-            let record = distinct & !merge & (ca.size.min(cb.size) < min);
-            sets.union_if(merge, ra, rb, ca, cb, threshold(key, ca.size + cb.size, k));
-            n = push_if(slots, n, record, e);
+            state = step(&mut sets, keys[j], ids[j], state);
         }
         start = end;
     }
-    n
+    state
+}
+
+/// Edge ids in a fixed order, as a [`SortedRun`] whose keys are all 0:
+/// the edges the merge step recorded, for the minimum-size pass.
+#[derive(Debug, Clone, Copy)]
+struct IdRun<'a>(&'a [u32]);
+
+impl SortedRun for IdRun<'_> {
+    #[inline(always)]
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    #[inline(always)]
+    fn edge(&self, i: usize) -> (u32, u32) {
+        (0, self.0[i])
+    }
+
+    #[inline(always)]
+    fn id_near(&self, i: usize) -> u32 {
+        self.0[i.min(self.0.len() - 1)]
+    }
 }
 
 #[cfg(test)]
