@@ -70,9 +70,12 @@ const MIN_PER_BUCKET: usize = 96;
 /// documentation): 2 × 8 bytes each stay within the L2 cache.
 pub const PACKED_MAX: usize = 1 << 17;
 
-/// Bits of each of the packed sort's two key digits; the high digit spans
-/// bit 25, so that holes (all bits set) sort after every key.
-const PACKED_DIGIT_BITS: u32 = 13;
+/// Bits of the packed sort's low key digit (the high digit has the rest).
+/// Its scatter writes to 2^10 places at once, whose cache lines mostly stay
+/// in the L1 cache: at 160x120 the sort took 20% less time than with the
+/// two 13-bit digits it had before (9 bits measured the same, 8 and 11
+/// slower).
+const PACKED_LOW_BITS: u32 = 10;
 
 /// How [`EdgeOrder::fill_as`] sorts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -220,7 +223,7 @@ impl EdgeOrder {
         self.packed_mode = mode == Mode::Packed;
         if self.packed_mode {
             self.used = 0;
-            self.fill_packed(keys, count);
+            self.fill_packed(keys, count, max_key);
             return;
         }
         let id_bits = u32::BITS - (keys.len() as u32).saturating_sub(1).leading_zeros();
@@ -258,19 +261,29 @@ impl EdgeOrder {
     /// Sorts the edges, packed, by (key, id) with a stable two-digit LSD
     /// radix sort on the key: the keys are read once to count both digits
     /// and once more, in id order, to scatter by the low digit.
-    fn fill_packed(&mut self, keys: &[u32], count: usize) {
-        const B: u32 = PACKED_DIGIT_BITS;
-        const MASK: u32 = (1 << B) - 1;
+    ///
+    /// The low digit is narrow ([`PACKED_LOW_BITS`]), so that its scatter
+    /// writes to few enough places to stay mostly in the L1 cache; the high digit
+    /// takes the remaining bits up to `max_key`, with one more value, past
+    /// every key's, for the holes. Keys are concentrated at small weights,
+    /// so the high digit's scatter writes to few places too.
+    fn fill_packed(&mut self, keys: &[u32], count: usize, max_key: u32) {
+        const LO: u32 = PACKED_LOW_BITS;
+        const LO_MASK: u32 = (1 << LO) - 1;
+        // Keys are at most `max_key`; holes, and only they, are beyond.
+        let holes = (max_key >> LO) as usize + 1;
+        let high_of = |key: u32| ((key >> LO) as usize).min(holes);
         let counts = &mut self.packed_counts;
         counts.clear();
-        counts.resize(2 << B, 0);
-        let (low, high) = counts.split_at_mut(1 << B);
+        // Room for any `max_key`, so that frames of one size allocate once.
+        counts.reserve((1 << LO) + (1 << (KEY_BITS - LO)) + 1);
+        counts.resize((1 << LO) + holes + 1, 0);
+        let (low, high) = counts.split_at_mut(1 << LO);
         for &key in keys {
-            low[(key & MASK) as usize] += 1;
-            high[((key >> B) & MASK) as usize] += 1;
+            low[(key & LO_MASK) as usize] += 1;
+            high[high_of(key)] += 1;
         }
-        // Keys have 25 bits, so every high digit of a hole is MASK.
-        let edges = keys.len() - high[MASK as usize] as usize;
+        let edges = keys.len() - high[holes] as usize;
         assert_eq!(edges, count, "edge count");
         for c in [&mut *low, &mut *high] {
             let mut at = 0;
@@ -284,13 +297,13 @@ impl EdgeOrder {
         self.packed_tmp.resize(keys.len(), 0);
         let tmp = &mut self.packed_tmp[..keys.len()];
         for (id, &key) in keys.iter().enumerate() {
-            let d = (key & MASK) as usize;
+            let d = (key & LO_MASK) as usize;
             tmp[low[d] as usize] = ((key as u64) << 32) | id as u64;
             low[d] += 1;
         }
         let out = &mut self.packed[..keys.len()];
         for &e in tmp.iter() {
-            let d = (((e >> 32) as u32 >> B) & MASK) as usize;
+            let d = high_of((e >> 32) as u32);
             out[high[d] as usize] = e;
             high[d] += 1;
         }
