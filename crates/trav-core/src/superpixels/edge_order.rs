@@ -11,10 +11,12 @@
 //! exactly (key, id) — a pure function of the input. Holes go to a bucket
 //! past the last, never visited, so that no step branches on them.
 //!
-//! For large inputs the edges are split into consecutive id ranges
-//! ("parts") bucketed in parallel, each into its own buffer; a bucket is the
-//! concatenation of its pieces in part order, which is id order. How many
-//! parts there are (it follows the thread count) never changes the order.
+//! For large inputs the counting sort runs on several threads, each over a
+//! consecutive id range: each counts its range's buckets, the counts give
+//! every range its own stretch of each bucket (in range order, which is id
+//! order), and each range then scatters its edges there, into one shared
+//! buffer. The buffer is byte for byte the one-thread result, so the number
+//! of ranges (it follows the thread count) never changes the order.
 //!
 //! Small inputs (up to `PACKED_MAX` ids, which fit in cache) are instead
 //! packed as `key << 32 | id` and sorted by a two-digit LSD radix sort:
@@ -59,12 +61,8 @@ const PAR_MIN_SLOTS: usize = 1 << 19;
 /// buckets sorted on a second thread while the merge visits them.
 const PIPELINE_MIN_SLOTS: usize = 1 << 19;
 
-/// Most parts an input is split into.
-const MAX_PARTS: usize = 4;
-
-/// Inputs are split into parts only when buckets hold this many edges on
-/// average.
-const MIN_PER_BUCKET: usize = 96;
+/// Most id ranges an input's counting sort is split into.
+const MAX_RANGES: usize = 4;
 
 /// Inputs with at most this many ids are sorted packed (see the module
 /// documentation): 2 × 8 bytes each stay within the L2 cache.
@@ -82,76 +80,107 @@ const PACKED_LOW_BITS: u32 = 10;
 enum Mode {
     /// Packed pairs, LSD radix sort.
     Packed,
-    /// Coarse buckets, in up to `max_parts` id ranges (used when the
-    /// buckets are dense).
-    Buckets { max_parts: usize },
+    /// Coarse buckets, counted and scattered in `ranges` id ranges at once.
+    Buckets { ranges: usize },
 }
 
-/// The edges of one id range, bucketed.
+/// The edges, bucketed by coarse key.
 #[derive(Debug, Clone, Default)]
-struct Part {
-    /// `starts[c]..starts[c + 1]`: this part's items of coarse key `c`;
-    /// bucket `buckets` holds the holes.
+struct Buckets {
+    /// `starts[c]..starts[c + 1]`: the items of coarse key `c`; bucket
+    /// `buckets` holds the holes.
     starts: Vec<u32>,
     /// The items; only the first `len` are in use (the buffer never
     /// shrinks, so refilling it does not write it twice).
     items: Vec<u32>,
     len: usize,
-    /// Per-bucket write positions while filling.
+    /// Per-range, per-bucket counts, then write positions, while filling.
     next: Vec<u32>,
 }
 
-impl Part {
+impl Buckets {
     fn piece(&self, c: usize) -> &[u32] {
         &self.items[self.starts[c] as usize..self.starts[c + 1] as usize]
     }
 
-    /// Counts and scatters the edges of `keys` (ids from `first`); returns
-    /// how many edges (not holes) there are.
-    fn fill(&mut self, keys: &[u32], first: usize, buckets: usize, s: u32) -> usize {
-        let starts = &mut self.starts;
-        starts.clear();
-        starts.resize(buckets + 2, 0);
+    /// Counts and scatters the edges of `keys` into `buckets` coarse
+    /// buckets of `2^s` keys (and one for the holes), in `ranges`
+    /// consecutive id ranges at once; returns how many edges (not holes)
+    /// there are. Within each bucket the items are in id order, which the
+    /// counting sorts in `sorted_bucket` rely on, whatever `ranges`.
+    fn fill(&mut self, keys: &[u32], buckets: usize, s: u32, ranges: usize) -> usize {
+        let slots = keys.len();
+        let ranges = ranges.clamp(1, MAX_RANGES);
+        let range = |r: usize| slots * r / ranges..slots * (r + 1) / ranges;
         // Holes (and only they) have keys beyond 25 bits: the clamp sends
         // them to the hole bucket without a branch.
         let bucket = |key: u32| ((key >> s) as usize).min(buckets);
-        {
-            let counts = &mut starts[1..];
-            assert_eq!(counts.len(), buckets + 1, "bucket counts");
-            for &key in keys {
+        let width = buckets + 1;
+        let next = &mut self.next;
+        next.clear();
+        next.resize(ranges * width, 0);
+        let count = |r: usize, counts: &mut [u32]| {
+            assert_eq!(counts.len(), width, "bucket counts");
+            for &key in &keys[range(r)] {
                 // SAFETY: bucket(key) <= buckets < counts.len().
                 unsafe { *counts.get_unchecked_mut(bucket(key)) += 1 };
             }
+        };
+        if ranges == 1 {
+            count(0, next);
+        } else {
+            next.par_chunks_mut(width).enumerate().for_each(|(r, counts)| count(r, counts));
         }
-        for c in 1..starts.len() {
-            starts[c] += starts[c - 1];
+        // Bucket c starts after every bucket before it; within it, range r
+        // after the ranges before r. The counts become those positions.
+        let starts = &mut self.starts;
+        starts.clear();
+        starts.resize(buckets + 2, 0);
+        let mut at = 0u32;
+        for c in 0..width {
+            starts[c] = at;
+            for r in 0..ranges {
+                let n = next[r * width + c];
+                next[r * width + c] = at;
+                at += n;
+            }
         }
+        starts[width] = at;
+        assert_eq!(at as usize, slots, "every id is counted");
         let filled = starts[buckets] as usize;
-        if self.items.len() < keys.len() {
-            self.items.resize(keys.len(), 0);
+        if self.items.len() < slots {
+            self.items.resize(slots, 0);
         }
         self.len = filled;
-        // Scatter in id order: each bucket's items come out id-ordered,
-        // which the counting sorts in `sorted_bucket` rely on.
-        self.next.clear();
-        self.next.extend_from_slice(&starts[..=buckets]);
-        let (items, next) = (&mut self.items[..keys.len()], &mut self.next[..=buckets]);
-        assert_eq!(starts[buckets + 1] as usize, keys.len(), "every id is counted");
+        let out = SharedOut { ptr: self.items.as_mut_ptr(), len: slots };
+        let out = &out;
         let sub_mask = (1u32 << s) - 1;
         // With 32-bit ids there are no key bits in an item (s = 0, mask 0),
         // and the shift must stay below 32.
         let shift = (32 - s) & 31;
-        for (i, &key) in keys.iter().enumerate() {
-            let c = bucket(key);
-            // SAFETY: c <= buckets < next.len(); next[c] starts at the
-            // bucket's first position and is bumped once per id of the
-            // bucket (counted above), so it stays below the bucket's end,
-            // at most keys.len() = items.len().
-            unsafe {
-                let at = next.get_unchecked_mut(c);
-                *items.get_unchecked_mut(*at as usize) = ((key & sub_mask) << shift) | (first + i) as u32;
-                *at += 1;
+        let scatter = |r: usize, next: &mut [u32]| {
+            assert_eq!(next.len(), width, "bucket positions");
+            let ids = range(r);
+            let first = ids.start;
+            for (i, &key) in keys[ids].iter().enumerate() {
+                let c = bucket(key);
+                // SAFETY: c <= buckets < next.len(); next[c] starts at this
+                // range's first position in bucket c and is bumped once per
+                // id of the range in the bucket (counted above), so it stays
+                // within the range's own stretch of the bucket, below
+                // `slots`: no other range writes there, and nothing reads
+                // the buffer until every range is done.
+                unsafe {
+                    let at = next.get_unchecked_mut(c);
+                    out.write(*at as usize, ((key & sub_mask) << shift) | (first + i) as u32);
+                    *at += 1;
+                }
             }
+        };
+        if ranges == 1 {
+            scatter(0, next);
+        } else {
+            next.par_chunks_mut(width).enumerate().for_each(|(r, next)| scatter(r, next));
         }
         filled
     }
@@ -166,11 +195,9 @@ pub struct EdgeOrder {
     packed_counts: Vec<u32>,
     packed_mode: bool,
     packed_len: usize,
-    parts: Vec<Part>,
-    /// How many of `parts` the current fill uses.
-    used: usize,
+    bucketed: Buckets,
     buckets: usize,
-    /// Where a bucket is gathered and sorted.
+    /// Scratch of the bucket sorts of the sequential visit.
     sorted: Vec<u32>,
     /// Radix-sort ping-pong buffer.
     spare: Vec<u32>,
@@ -178,15 +205,13 @@ pub struct EdgeOrder {
     sub_bits: u32,
     /// Ids of the current fill.
     slots: usize,
-    /// Pipelined visit: every bucket sorted, back to back, and where each
-    /// one starts.
+    /// Pipelined visit: every bucket sorted, back to back, where it lies
+    /// in `bucketed`.
     out: Vec<u32>,
-    offsets: Vec<u32>,
     /// Each bucket's state in the pipelined visit.
     state: BucketStates,
     /// The visitor's scratch for buckets it sorts itself.
     own: Vec<u32>,
-    own_tmp: Vec<u32>,
     own_spare: Vec<u32>,
 }
 
@@ -208,9 +233,9 @@ impl EdgeOrder {
         let mode = if keys.len() <= PACKED_MAX {
             Mode::Packed
         } else if keys.len() >= PAR_MIN_SLOTS {
-            Mode::Buckets { max_parts: threads.clamp(1, MAX_PARTS) }
+            Mode::Buckets { ranges: threads.clamp(1, MAX_RANGES) }
         } else {
-            Mode::Buckets { max_parts: 1 }
+            Mode::Buckets { ranges: 1 }
         };
         self.fill_as(keys, count, max_key, mode);
     }
@@ -222,7 +247,6 @@ impl EdgeOrder {
         self.slots = keys.len();
         self.packed_mode = mode == Mode::Packed;
         if self.packed_mode {
-            self.used = 0;
             self.fill_packed(keys, count, max_key);
             return;
         }
@@ -230,31 +254,11 @@ impl EdgeOrder {
         self.sub_bits = MAX_SUB_BITS.min(32 - id_bits);
         let s = self.sub_bits;
         self.buckets = (max_key >> s) as usize + 1;
-        // Parts pay off only when buckets are full enough to amortise
-        // gathering their pieces; either way the order is the same.
-        let dense = count >= MIN_PER_BUCKET * self.buckets;
-        let parts = match mode {
-            Mode::Buckets { max_parts } if dense => max_parts.clamp(1, MAX_PARTS),
-            _ => 1,
+        let ranges = match mode {
+            Mode::Buckets { ranges } => ranges,
+            Mode::Packed => unreachable!("packed mode returned above"),
         };
-        if self.parts.len() < parts {
-            self.parts.resize_with(parts, Part::default);
-        }
-        self.used = parts;
-        let buckets = self.buckets;
-        let slots = keys.len();
-        let filled: usize = if parts == 1 {
-            self.parts[0].fill(keys, 0, buckets, s)
-        } else {
-            self.parts[..parts]
-                .par_iter_mut()
-                .enumerate()
-                .map(|(i, part)| {
-                    let (lo, hi) = (slots * i / parts, slots * (i + 1) / parts);
-                    part.fill(&keys[lo..hi], lo, buckets, s)
-                })
-                .sum()
-        };
+        let filled = self.bucketed.fill(keys, self.buckets, s, ranges);
         assert_eq!(filled, count, "edge count");
     }
 
@@ -315,7 +319,7 @@ impl EdgeOrder {
         if self.packed_mode {
             return self.packed_len;
         }
-        self.parts[..self.used].iter().map(|p| p.len).sum()
+        self.bucketed.len
     }
 
     /// True when no edge is held.
@@ -352,9 +356,6 @@ impl EdgeOrder {
             }
             return;
         }
-        if self.used == 0 {
-            return;
-        }
         if pipeline {
             self.pipelined(f);
             return;
@@ -388,19 +389,11 @@ impl EdgeOrder {
         const VISITOR: u8 = 3;
         let s = self.sub_bits;
         let buckets = self.buckets;
-        let parts = &self.parts[..self.used];
-        let total: usize = parts.iter().map(|p| p.len).sum();
-        // Start of each bucket in the output: the sum of its pieces before.
-        let offsets = &mut self.offsets;
-        offsets.clear();
-        offsets.reserve(buckets + 1);
-        let mut at = 0u32;
-        for c in 0..buckets {
-            offsets.push(at);
-            at += parts.iter().map(|p| p.starts[c + 1] - p.starts[c]).sum::<u32>();
-        }
-        offsets.push(at);
-        assert_eq!(at as usize, total, "bucket sizes");
+        let bucketed = &self.bucketed;
+        let total = bucketed.len;
+        // Each bucket goes where it lies in `bucketed` (holes come last).
+        let offsets = &bucketed.starts[..=buckets];
+        assert_eq!(offsets[buckets] as usize, total, "bucket sizes");
         if self.out.len() < total {
             self.out.resize(total, 0);
         }
@@ -408,11 +401,10 @@ impl EdgeOrder {
         state.clear();
         state.resize_with(buckets, || AtomicU8::new(FREE));
         let state = &self.state.0[..];
-        let offsets = &self.offsets[..];
         let out = SharedOut { ptr: self.out.as_mut_ptr(), len: total };
         let out = &out;
-        let (tmp, spare) = (&mut self.sorted, &mut self.spare);
-        let (own, own_tmp, own_spare) = (&mut self.own, &mut self.own_tmp, &mut self.own_spare);
+        let spare = &mut self.spare;
+        let (own, own_spare) = (&mut self.own, &mut self.own_spare);
         let claim = |c: usize, by: u8| state[c].compare_exchange(FREE, by, Ordering::Acquire, Ordering::Relaxed).is_ok();
         let helper = move || {
             for c in 0..buckets {
@@ -426,7 +418,7 @@ impl EdgeOrder {
                 // visitor reads them only once they are marked done, which
                 // is stored after the last write.
                 let dst = unsafe { out.range_mut(lo, hi) };
-                sort_bucket_into(parts, c, s, dst, tmp, spare);
+                sort_bucket_into(bucketed.piece(c), s, dst, spare);
                 state[c].store(DONE, Ordering::Release);
             }
         };
@@ -455,7 +447,7 @@ impl EdgeOrder {
                     // Claimed here, or the helper's copy is late: sort our own.
                     let _ = ready == FREE && claim(c, VISITOR);
                     own.resize(hi - lo, 0);
-                    sort_bucket_into(parts, c, s, own, own_tmp, own_spare);
+                    sort_bucket_into(bucketed.piece(c), s, own, own_spare);
                     own
                 };
                 f(Run::Bucket(BucketRun { items, base: (c as u32) << s, shift: (32 - s) & 31, sub_mask: (1u32 << s) - 1 }));
@@ -478,33 +470,12 @@ impl EdgeOrder {
     #[inline]
     fn sorted_bucket(&mut self, c: usize) -> Option<BucketRun<'_>> {
         let s = self.sub_bits;
-        let parts = &mut self.parts[..self.used];
-        // With several parts, a bucket often lies in only one of them.
-        let mut only = None;
-        let mut holders = 0;
-        for (i, p) in parts.iter().enumerate() {
-            if p.starts[c] != p.starts[c + 1] {
-                holders += 1;
-                only = Some(i);
-            }
+        let b = &mut self.bucketed;
+        let (lo, hi) = (b.starts[c] as usize, b.starts[c + 1] as usize);
+        if lo == hi {
+            return None;
         }
-        let items: &[u32] = match holders {
-            0 => return None,
-            1 => {
-                // One piece: sort the bucket where it lies.
-                let part = &mut parts[only.unwrap_or(0)];
-                let (lo, hi) = (part.starts[c] as usize, part.starts[c + 1] as usize);
-                sort_in_place(&mut part.items[lo..hi], &mut self.sorted, s)
-            }
-            _ => {
-                let out = &mut self.sorted;
-                out.clear();
-                for p in parts.iter() {
-                    out.extend_from_slice(p.piece(c));
-                }
-                sort_in_place(out, &mut self.spare, s)
-            }
-        };
+        let items = sort_in_place(&mut b.items[lo..hi], &mut self.sorted, s);
         Some(BucketRun { items, base: (c as u32) << s, shift: (32 - s) & 31, sub_mask: (1u32 << s) - 1 })
     }
 }
@@ -546,38 +517,30 @@ impl SharedOut {
         assert!(lo <= hi && hi <= self.len, "SharedOut: range out of bounds");
         std::slice::from_raw_parts(self.ptr.add(lo), hi - lo)
     }
+
+    /// Writes `v` at `i`.
+    ///
+    /// # Safety
+    /// `i < len`, and no reference to position `i` may exist, nor another
+    /// thread access it, until the writers are joined.
+    #[inline(always)]
+    unsafe fn write(&self, i: usize, v: u32) {
+        debug_assert!(i < self.len, "SharedOut: write out of bounds");
+        *self.ptr.add(i) = v;
+    }
 }
 
-/// Bucket `c` of `parts`, gathered and sorted into `dst` (exactly its
-/// size), in the order [`EdgeOrder::sorted_bucket`] gives it.
-fn sort_bucket_into(parts: &[Part], c: usize, s: u32, dst: &mut [u32], tmp: &mut Vec<u32>, spare: &mut Vec<u32>) {
+/// `bucket` (items in id order) sorted into `dst` (exactly its size), in
+/// the order [`EdgeOrder::sorted_bucket`] gives it.
+fn sort_bucket_into(bucket: &[u32], s: u32, dst: &mut [u32], spare: &mut Vec<u32>) {
     let n = dst.len();
-    let one_pass = s != 0 && n > SMALL_BUCKET && !(n <= MEDIUM_BUCKET && s > DIGIT_BITS);
-    let mut holders = parts.iter().filter(|p| !p.piece(c).is_empty());
-    if one_pass {
-        // Counting sort from the piece, or the pieces gathered, into dst.
-        let first = holders.next().map_or(&[][..], |p| p.piece(c));
-        let src: &[u32] = match holders.next() {
-            None => first,
-            Some(second) => {
-                tmp.clear();
-                tmp.extend_from_slice(first);
-                tmp.extend_from_slice(second.piece(c));
-                for p in holders {
-                    tmp.extend_from_slice(p.piece(c));
-                }
-                tmp
-            }
-        };
-        counting_sort_into(src, dst, s);
+    assert_eq!(bucket.len(), n, "bucket size");
+    if s != 0 && n > SMALL_BUCKET && !(n <= MEDIUM_BUCKET && s > DIGIT_BITS) {
+        // The one-pass counting sort, straight into dst.
+        counting_sort_into(bucket, dst, s);
         return;
     }
-    let mut at = 0;
-    for p in holders {
-        let piece = p.piece(c);
-        dst[at..at + piece.len()].copy_from_slice(piece);
-        at += piece.len();
-    }
+    dst.copy_from_slice(bucket);
     if s == 0 {
         // One key per bucket: id order is the order.
     } else if n <= SMALL_BUCKET {
@@ -828,10 +791,10 @@ mod tests {
     /// Every mode, sequential and pipelined, which must agree.
     fn visit(keys: &[u32], max_key: u32) -> Vec<(u32, u32)> {
         let packed = visit_as(keys, max_key, Mode::Packed);
-        for max_parts in 1..=MAX_PARTS {
+        for ranges in 1..=MAX_RANGES {
             for pipeline in [false, true] {
-                let got = visit_with(keys, max_key, Mode::Buckets { max_parts }, pipeline);
-                assert!(packed == got, "packed and {max_parts}-part buckets (pipelined: {pipeline}) disagree");
+                let got = visit_with(keys, max_key, Mode::Buckets { ranges }, pipeline);
+                assert!(packed == got, "packed and buckets in {ranges} ranges (pipelined: {pipeline}) disagree");
             }
         }
         packed
@@ -849,10 +812,10 @@ mod tests {
         let keys = by_id(&edges, 2 * n as usize);
         for threads in [1, 2, 3] {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            for max_parts in [1, 2] {
+            for ranges in [1, 2] {
                 for _ in 0..3 {
-                    let got = pool.install(|| visit_with(&keys, 3_000_000, Mode::Buckets { max_parts }, true));
-                    assert!(got == want, "{threads} threads, {max_parts} parts");
+                    let got = pool.install(|| visit_with(&keys, 3_000_000, Mode::Buckets { ranges }, true));
+                    assert!(got == want, "{threads} threads, {ranges} ranges");
                 }
             }
         }
@@ -888,20 +851,20 @@ mod tests {
         let keys = by_id(&edges, slots);
         let mut want = edges.clone();
         want.sort_unstable();
-        assert_eq!(visit_as(&keys, 4999, Mode::Buckets { max_parts: 1 }), want);
+        assert_eq!(visit_as(&keys, 4999, Mode::Buckets { ranges: 1 }), want);
         let mut o = EdgeOrder::default();
-        o.fill_as(&keys, edges.len(), 4999, Mode::Buckets { max_parts: 1 });
+        o.fill_as(&keys, edges.len(), 4999, Mode::Buckets { ranges: 1 });
         assert_eq!(o.sub_bits, 8);
     }
 
     #[test]
-    fn same_order_whatever_the_number_of_parts() {
-        // Dense buckets, so that `visit` splits them into 1 to 4 parts.
+    fn same_order_whatever_the_number_of_ranges() {
+        // Dense and sparse buckets, counted in 1 to 4 ranges by `visit`.
         let n = 300_000u32;
         let edges = scrambled(n, 90_000, 2);
         let mut want = edges.clone();
         want.sort_unstable();
-        // Keys growing with ids: most buckets lie within one part.
+        // Keys growing with ids: most buckets lie within one range.
         let monotone: Vec<(u32, u32)> = (0..n).map(|i| ((i / 300) * 1024 + i % 7, 2 * i)).collect();
         let mut monotone_sorted = monotone.clone();
         monotone_sorted.sort_unstable();

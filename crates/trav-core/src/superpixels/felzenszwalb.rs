@@ -686,8 +686,8 @@ mod tests {
 
     #[test]
     fn same_labels_whatever_the_thread_count() {
-        // Every parallel step runs at both sizes: bands of rows, parts of
-        // the bucketing and the pipelined bucket sort.
+        // Every parallel step runs at both sizes: bands of rows, id ranges
+        // of the bucketing and the pipelined bucket sort.
         for (h, w) in [(1030, 1024), (480, 640)] {
             let img = texture(h, w, 11);
             let p = FelzenszwalbParams::default();
