@@ -677,7 +677,7 @@ impl Run<'_> {
     }
 }
 
-/// Random access to a sorted, non-empty run, for loops that look ahead.
+/// Random access to a sorted run.
 pub trait SortedRun: Copy {
     /// Number of edges.
     fn len(&self) -> usize;
@@ -686,8 +686,6 @@ pub trait SortedRun: Copy {
     /// # Panics
     /// When `i >= len`.
     fn edge(&self, i: usize) -> (u32, u32);
-    /// Id of the `min(i, len − 1)`-th edge.
-    fn id_near(&self, i: usize) -> u32;
     /// True without edges.
     fn is_empty(&self) -> bool {
         self.len() == 0
@@ -712,10 +710,6 @@ impl SortedRun for PackedRun<'_> {
         ((e >> 32) as u32, e as u32)
     }
 
-    #[inline(always)]
-    fn id_near(&self, i: usize) -> u32 {
-        self.items[i.min(self.items.len() - 1)] as u32
-    }
 }
 
 /// One coarse bucket of an [`EdgeOrder`], sorted.
@@ -748,10 +742,6 @@ impl SortedRun for BucketRun<'_> {
         (self.base | ((v >> self.shift) & self.sub_mask), self.id_of(v))
     }
 
-    #[inline(always)]
-    fn id_near(&self, i: usize) -> u32 {
-        self.id_of(self.items[i.min(self.items.len() - 1)])
-    }
 }
 
 #[cfg(test)]

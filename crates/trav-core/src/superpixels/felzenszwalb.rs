@@ -501,11 +501,6 @@ impl SortedRun for IdRun<'_> {
     fn edge(&self, i: usize) -> (u32, u32) {
         (0, self.0[i])
     }
-
-    #[inline(always)]
-    fn id_near(&self, i: usize) -> u32 {
-        self.0[i.min(self.0.len() - 1)]
-    }
 }
 
 #[cfg(test)]

@@ -312,23 +312,6 @@ impl Forest<'_> {
         }
         size
     }
-
-    /// Asks the processor to start loading element `x`'s word (a hint:
-    /// any `x` is harmless).
-    #[inline(always)]
-    pub fn prefetch(&self, x: u32) {
-        prefetch(self.word.as_ptr().wrapping_add(x as usize));
-    }
-
-    /// Asks the processor to start loading the word of `x`'s parent (or
-    /// of `x` if it is a root). Reads `x`'s word: prefetch it first.
-    #[inline(always)]
-    pub fn prefetch_parent(&self, x: u32) {
-        // The clamp keeps the read in bounds without a branch.
-        let w = self.linked(x.min(self.spare_word));
-        let is_root = ((w as i32) >> 31) as u32;
-        self.prefetch((x & is_root) | (w & !is_root));
-    }
 }
 
 /// [`Forest::find`] for `x` at depth 2 or more; `up2` is its grandparent.
@@ -354,22 +337,6 @@ fn find_deep(word: &mut [u32], x: u32, up2: u32) -> Root {
         y = next;
     }
     Root { index: r, record: w & INDEX_MASK }
-}
-
-/// Hints the processor to load the cache line at `p`; does nothing on
-/// other architectures.
-#[inline(always)]
-fn prefetch<T>(p: *const T) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        // SAFETY: `_mm_prefetch` needs SSE, which every x86-64 processor
-        // has; a prefetch is only a hint and never faults, whatever the
-        // address (which is computed with wrapping arithmetic).
-        unsafe { _mm_prefetch::<_MM_HINT_T0>(p.cast()) }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = p;
 }
 
 #[cfg(test)]
