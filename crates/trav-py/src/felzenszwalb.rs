@@ -3,7 +3,7 @@
 use numpy::PyArray2;
 use pyo3::exceptions::{PyOverflowError, PyValueError};
 use pyo3::prelude::*;
-use std::cell::RefCell;
+use std::sync::Mutex;
 
 use trav_core::superpixels::felzenszwalb::{felzenszwalb_into, Felzenszwalb, FelzenszwalbParams};
 use trav_core::{ImageU8, Result as CoreResult};
@@ -81,33 +81,38 @@ fn felzenszwalb<'py>(
     arrays::array2_from_vec(py, (h, w), labels)
 }
 
-/// Images up to this many pixels reuse a per-thread segmenter's buffers.
+/// Images up to this many pixels reuse a kept segmenter's buffers.
 const CACHE_MAX_PIXELS: usize = 1 << 20;
 
-thread_local! {
-    /// The working buffers of the last image (at most `CACHE_MAX_PIXELS`)
-    /// segmented on this thread: video frames then allocate nothing but
-    /// their output, and the kernel's buffers are not faulted in again.
-    static SEGMENTER: RefCell<Option<Felzenszwalb>> = const { RefCell::new(None) };
-}
+/// Segmenters kept between calls, most recently used last. A call takes the
+/// last one (or makes one) and puts it back: consecutive calls then reuse
+/// the same buffers, already faulted in and sized for the last image (video
+/// frames allocate nothing but their output), and the same record of
+/// whether one thread or the pool has been faster, whichever pool thread
+/// runs them; calls at the same time each take their own. At most
+/// `KEEP_SEGMENTERS` are kept.
+static SEGMENTERS: Mutex<Vec<Felzenszwalb>> = Mutex::new(Vec::new());
+const KEEP_SEGMENTERS: usize = 4;
 
 fn segment_cached(view: ImageU8<'_>, params: &FelzenszwalbParams, labels: &mut [i32]) -> CoreResult<usize> {
     if view.len() > CACHE_MAX_PIXELS {
         return felzenszwalb_into(view, params, labels);
     }
-    SEGMENTER.with(|cell| match cell.try_borrow_mut() {
-        Ok(mut slot) => {
-            let seg = match slot.as_mut() {
-                Some(seg) => {
-                    seg.set_params(*params)?;
-                    seg
-                }
-                None => slot.insert(Felzenszwalb::new(*params)?),
-            };
-            seg.segment_into(view, labels)
+    let kept = SEGMENTERS.lock().ok().and_then(|mut kept| kept.pop());
+    let mut seg = match kept {
+        Some(mut seg) => {
+            seg.set_params(*params)?;
+            seg
         }
-        Err(_) => felzenszwalb_into(view, params, labels),
-    })
+        None => Felzenszwalb::new(*params)?,
+    };
+    let regions = seg.segment_into(view, labels);
+    if let Ok(mut kept) = SEGMENTERS.lock() {
+        if kept.len() < KEEP_SEGMENTERS {
+            kept.push(seg);
+        }
+    }
+    regions
 }
 
 /// `min_size` as a count: a Python int in `[0, 2**63)`. Anything else
