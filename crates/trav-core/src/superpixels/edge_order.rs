@@ -267,9 +267,9 @@ impl EdgeOrder {
     /// and once more, in id order, to scatter by the low digit.
     ///
     /// The low digit is narrow ([`PACKED_LOW_BITS`]), so that its scatter
-    /// writes to few enough places to stay mostly in the L1 cache; the high digit
-    /// takes the remaining bits up to `max_key`, with one more value, past
-    /// every key's, for the holes. Keys are concentrated at small weights,
+    /// writes to few enough places to stay mostly in the L1 cache; the high
+    /// digit takes the remaining bits up to `max_key`, with one more value,
+    /// past every key's, for the holes. Keys are concentrated at small weights,
     /// so the high digit's scatter writes to few places too.
     fn fill_packed(&mut self, keys: &[u32], count: usize, max_key: u32) {
         const LO: u32 = PACKED_LOW_BITS;
@@ -491,15 +491,19 @@ impl Clone for BucketStates {
     }
 }
 
-/// The output buffer of [`EdgeOrder::pipelined`], written by the sorter and
-/// read by the visitor in disjoint ranges.
+/// A buffer that several threads write in disjoint places: the bucketed
+/// items, scattered by the ranges of [`Buckets::fill`], and the sorted
+/// buckets of [`EdgeOrder::pipelined`], written by the sorter and read by
+/// the visitor.
 struct SharedOut {
     ptr: *mut u32,
     len: usize,
 }
 
-// SAFETY: the two threads access disjoint ranges, ordered by an atomic
-// counter (see `EdgeOrder::pipelined`).
+// SAFETY: its users access disjoint places from each thread, and read a
+// place another thread wrote only after synchronising with it: the join of
+// the scatter in `Buckets::fill`, a bucket's release/acquire state in
+// `EdgeOrder::pipelined` (the methods' contracts say so).
 unsafe impl Sync for SharedOut {}
 
 impl SharedOut {
