@@ -5,7 +5,7 @@
 //! One idea per module, in the order data flows:
 //!
 //! * [`grid`]: the `h × w × D` feature grid and its geometry over the image;
-//! * [`reference`]: the prototype `p₀` (eq. 2), or several by k-means;
+//! * [`reference`](mod@reference): the prototype `p₀` (eq. 2), or several by k-means;
 //! * [`alignment`]: superpixel features from patches (coverage rule, the
 //!   authors' code rule, bilinear upsampling; Table 4);
 //! * [`similarity`]: cosine similarity, min–max normalised;

@@ -333,7 +333,7 @@ impl EdgeOrder {
     ///
     /// For inputs of at least `PIPELINE_MIN_SLOTS` ids, on a pool of two
     /// or more threads, the buckets are sorted on another thread, ahead of
-    /// `f` (see [`pipelined`](EdgeOrder::pipelined)); the runs are the
+    /// `f` (see the private `EdgeOrder::pipelined`); the runs are the
     /// same either way.
     #[inline]
     pub fn for_each_run(&mut self, f: impl FnMut(Run<'_>) + Send) {
