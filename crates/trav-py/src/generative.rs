@@ -460,13 +460,11 @@ impl PyGenerativePipeline {
                 let lab = labels_i32(labels, "labels", (h, w))?;
                 let values = lab.values();
                 py.detach(|| pool::install_for(h * w, || inner.run_with_labels(view, values, superpixel_seconds))).py()?;
-                self.result(py)
+                FrameOut::capture(&self.inner, false).into_dict(py)
             }
             None => {
                 py.detach(|| pool::install_for(h * w, || inner.run(view))).py()?;
-                let d = self.result(py)?;
-                d.set_item("labels", arrays::array2_from_vec(py, (h, w), self.inner.labels().to_vec())?)?;
-                Ok(d)
+                FrameOut::capture(&self.inner, true).into_dict(py)
             }
         }
     }
@@ -531,12 +529,6 @@ impl PyGenerativePipeline {
             }
             _ => Err(PyValueError::new_err("rates, g_max, lam: expected all three or none")),
         }
-    }
-}
-
-impl PyGenerativePipeline {
-    fn result<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        FrameOut::capture(&self.inner, false).into_dict(py)
     }
 }
 
