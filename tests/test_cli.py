@@ -237,6 +237,60 @@ def test_an_interrupted_run_leaves_no_half_written_video(tmp_path, capsys, video
     assert len(list((out / "masks").iterdir())) == 2  # the two frames done, each complete
 
 
+def test_segment_video_temporal_matches_the_segmenter_frame_by_frame(tmp_path, capsys, video):
+    # Outputs are written on a background thread while the next frame is
+    # segmented: each frame's files must still be that frame's results, in
+    # order, with the fit carried from frame to frame.
+    out = tmp_path / "t"
+    rc, _, err = run(["segment", video, "--method", "generative", "--temporal", "--out", out], capsys)
+    assert rc == 0, err
+    cap = cv2.VideoCapture(str(video))
+    seg = travrs.GenerativeSegmenter(temporal=True)
+    expected = []
+    while True:
+        ok, bgr = cap.read()
+        if not ok:
+            break
+        expected.append(seg.segment(np.ascontiguousarray(bgr[:, :, ::-1])))
+    cap.release()
+    assert len(expected) == 5
+    for i, r in enumerate(expected):
+        name = f"frame_{i:06d}"
+        np.testing.assert_array_equal(io.read_label_image(out / "masks" / f"{name}.png") > 127, r.mask)
+        np.testing.assert_array_equal(np.load(out / "scores" / f"{name}.npy"), r.log_ratio)
+    with open(out / "timings.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [int(r["frame"]) for r in rows] == list(range(5))
+    assert [float(r["traversable_fraction"]) for r in rows] == [float(r.mask.mean()) for r in expected]
+
+
+def test_a_failed_write_stops_the_run_and_leaves_no_half_written_video(tmp_path, capsys, video, monkeypatch):
+    from travrs.cli import segment as segment_cmd
+
+    real = segment_cmd._save_npy
+    calls = {"n": 0}
+
+    def failing(path, a):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise OSError(28, "No space left on device", str(path))
+        return real(path, a)
+
+    monkeypatch.setattr(segment_cmd, "_save_npy", failing)
+    out = tmp_path / "w"
+    rc, _, err = run(["segment", video, "--method", "generative", "--out", out], capsys)
+    assert rc == 1
+    assert "No space left on device" in err
+    log = Path(err.split("traceback in ")[1].split(";")[0])
+    log.unlink()
+    # The run stopped at the frame whose write failed: nothing after it,
+    # no video, no timings, no partial file.
+    assert sorted(p.name for p in (out / "scores").iterdir()) == ["frame_000000.npy", "frame_000001.npy"]
+    assert len(list((out / "masks").iterdir())) == 3  # the failing frame's mask came before its scores
+    assert not (out / "overlay.mp4").exists() and not (out / "timings.csv").exists()
+    assert no_partial_files(out)
+
+
 def test_debug_prints_the_traceback(tmp_path, capsys, images, monkeypatch):
     def boom(self, image, labels=None):
         raise RuntimeError("kaboom")
@@ -564,3 +618,62 @@ def test_a_broken_model_exits_2(tmp_path, capsys, images):
     rc, _, err = run(["segment", images / "f0.png", "--method", "tarts", "--model", bad, "--out", tmp_path / "o"], capsys)
     assert rc == 2 and "--model" in err and "bad.onnx" in err
     assert not (tmp_path / "o").exists()
+
+
+# ------------------------------------------------------- background writer
+
+
+def test_background_writer_writes_in_order_and_bounds_the_queue():
+    import threading
+
+    from travrs.cli._common import BackgroundWriter
+
+    seen = []
+    started, gate = threading.Event(), threading.Event()
+
+    def write(i):
+        started.set()
+        gate.wait()
+        seen.append((i, threading.current_thread().name))
+
+    w = BackgroundWriter(write, depth=2)
+    w.put(0)
+    assert started.wait(5)  # the thread holds item 0 and waits at the gate
+    w.put(1)
+    w.put(2)  # the queue now holds 2 items: a third put must block
+    blocked = threading.Thread(target=w.put, args=(3,))
+    blocked.start()
+    blocked.join(0.2)
+    assert blocked.is_alive()
+    gate.set()
+    blocked.join(5)
+    assert not blocked.is_alive()
+    for i in range(4, 50):
+        w.put(i)
+    w.close()
+    w.close()  # twice is fine
+    assert [i for i, _ in seen] == list(range(50))
+    assert {name for _, name in seen} == {"travrs-writer"}
+    with pytest.raises(RuntimeError, match="closed"):
+        w.put(99)
+
+
+def test_background_writer_hands_the_first_error_to_the_caller():
+    from travrs.cli._common import BackgroundWriter
+
+    seen = []
+
+    def write(i):
+        if i == 3:
+            raise OSError("disk full")
+        seen.append(i)
+
+    w = BackgroundWriter(write, depth=1)
+    with pytest.raises(OSError, match="disk full"):
+        for i in range(1000):
+            w.put(i)
+    with pytest.raises(OSError, match="disk full"):
+        w.close()
+    assert seen == [0, 1, 2]  # nothing after the failure is written
+    with pytest.raises(ValueError, match="depth"):
+        BackgroundWriter(print, depth=0)

@@ -1,5 +1,6 @@
 """What every command shares: the exit-code convention, console output
-(plain, ``--quiet``, ``--json``), progress bars and atomic video files."""
+(plain, ``--quiet``, ``--json``), progress bars, atomic video files and
+the background writer of per-frame outputs."""
 
 from __future__ import annotations
 
@@ -7,11 +8,13 @@ import argparse
 import datetime
 import json
 import os
+import queue
 import sys
 import tempfile
+import threading
 import traceback
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator, Optional, Tuple, TypeVar
+from typing import Any, Callable, Generic, Iterable, Iterator, Optional, Tuple, TypeVar
 
 import numpy as np
 
@@ -174,3 +177,60 @@ class AtomicVideoWriter:
 
     def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
         self.close(exc_type is None)
+
+
+class BackgroundWriter(Generic[T]):
+    """Calls ``write(item)`` for every item put, in the order put, on one
+    background thread, so that a frame's outputs are encoded and written
+    while the next frame is segmented (the kernels and OpenCV's encoders
+    release the GIL, so the two overlap on a machine with a core to spare).
+
+    At most ``depth`` items wait; ``put`` blocks beyond that, so memory
+    stays bounded when writing is the slower side. The first exception
+    raised by ``write`` stops the writing: the items after it are dropped,
+    and the next ``put``, or ``close``, raises that exception in the
+    caller's thread.
+    """
+
+    _STOP = object()
+
+    def __init__(self, write: Callable[[T], None], depth: int = 4) -> None:
+        if depth < 1:
+            raise ValueError(f"depth: expected an integer >= 1, got {depth!r}")
+        self._write = write
+        self._queue: "queue.Queue[Any]" = queue.Queue(maxsize=depth)
+        self._error: Optional[BaseException] = None
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name="travrs-writer", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            item = self._queue.get()
+            if item is self._STOP:
+                return
+            if self._error is None:
+                try:
+                    self._write(item)
+                except BaseException as e:  # handed to the caller's thread
+                    self._error = e
+
+    def _raise(self) -> None:
+        if self._error is not None:
+            raise self._error
+
+    def put(self, item: T) -> None:
+        """Queues ``item``; raises the writer's exception if it has stopped."""
+        if self._closed:
+            raise RuntimeError("BackgroundWriter.put: the writer is closed")
+        self._raise()
+        self._queue.put(item)
+
+    def close(self) -> None:
+        """Writes every queued item, stops the thread, and raises the
+        writer's exception if there was one. Safe to call twice."""
+        if not self._closed:
+            self._closed = True
+            self._queue.put(self._STOP)
+            self._thread.join()
+        self._raise()

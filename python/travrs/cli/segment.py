@@ -7,11 +7,11 @@ import argparse
 import io as _io
 import time
 from pathlib import Path
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from ._common import AtomicVideoWriter, Console, UsageError, add_common_options, open_recording, output_dir
+from ._common import AtomicVideoWriter, BackgroundWriter, Console, UsageError, add_common_options, open_recording, output_dir
 from ._pipelines import Adaptation, check_reference, make_backbone, make_tarts, reference_from_window
 
 GEN_STAGES = ("superpixels", "descriptors", "cues", "em", "paint", "post_filter")
@@ -120,6 +120,66 @@ def run(args: argparse.Namespace, console: Console) -> int:
     rows: List[List[Any]] = []
     files = 0
     stage_keys = TARTS_STAGES if tarts else GEN_STAGES
+
+    def write_outputs(item: Tuple[Any, Any, Any, float, str]) -> None:
+        """Everything a frame writes, on the writer thread (in frame order)."""
+        nonlocal video, files
+        fr, r, event, t_seg, upd = item
+        t1 = time.perf_counter()
+        if tarts:
+            score, stages = r.similarity, r.times
+            cmap = colourize(r.similarity, 0.0, 1.0, "magma")
+            box = ref_box if (fr.index == 0 and ref_box is not None) else None
+        else:
+            score, stages = r.log_ratio, r.timings
+            cmap = colourize(r.probability, 0.0, 1.0, "viridis")
+            box = r.safe_window
+        write_image(out / "masks" / f"{fr.name}.png", r.mask)
+        files += 1
+        if not args.no_scores:
+            _save_npy(out / "scores" / f"{fr.name}.npy", score)
+            files += 1
+        if not args.no_maps:
+            write_image(out / "maps" / f"{fr.name}.png", cmap)
+            files += 1
+        if not args.no_overlays:
+            caption = f"{fr.name} {args.method}"
+            ov = overlay(fr.image, r.mask, safe_window=box, caption=caption)
+            if event is not None and event.past_image is not None and event.footprint is not None:
+                ov = inset(ov, event.past_image, event.footprint)
+            if video_out:
+                if video is None:
+                    video = AtomicVideoWriter(out / "overlay.mp4", src.fps or 10.0, (ov.shape[1], ov.shape[0]))
+                video.write(ov)
+            else:
+                write_image(out / "overlays" / f"{fr.name}.png", ov)
+                files += 1
+        if args.figures and fr.index % args.figures == 0:
+            if tarts:
+                plots.save_figure(plots.similarity_figure(fr.image, r, f"TARTS, {fr.name}"),
+                                  out / "figures" / f"{fr.name}_similarity.png")
+                files += 1
+            else:
+                plots.save_figure(plots.cue_histograms_figure(r), out / "figures" / f"{fr.name}_cues.png")
+                plots.save_figure(plots.posterior_figure(fr.image, r, f"Generative model, {fr.name}"),
+                                  out / "figures" / f"{fr.name}_posterior.png")
+                files += 2
+            if event is not None and event.past_image is not None and event.footprint is not None:
+                u = event.update
+                plots.save_figure(plots.adaptation_figure(
+                    fr.image, event.past_image, event.footprint,
+                    f"Update at {fr.name}: footprint of the last {u.travelled:.1f} m seen from node {u.node}"),
+                    out / "figures" / f"{fr.name}_adaptation.png")
+                files += 1
+        if recorder is not None:
+            recorder.log_frame(fr, r, args.method, event, T_base_camera=src.T_base_camera)
+        t_write = time.perf_counter() - t1
+        rows.append([fr.index, fr.name, "" if fr.stamp is None else f"{fr.stamp:.6f}", fr.image.shape[1],
+                     fr.image.shape[0], f"{t_seg:.6f}"] + [f"{float(stages.get(k, 0.0)):.6f}" for k in stage_keys]
+                    + [f"{t_write:.6f}", float(r.mask.mean()), upd])
+
+    # Frame i's outputs are written while frame i + 1 is segmented.
+    writer: BackgroundWriter[Tuple[Any, Any, Any, float, str]] = BackgroundWriter(write_outputs)
     n_frames = 0
     t_run = time.perf_counter()
     ok = False
@@ -148,65 +208,23 @@ def run(args: argparse.Namespace, console: Console) -> int:
             except (TypeError, ValueError) as e:
                 raise UsageError(f"{fr.name}: {e}") from None
             t_seg = time.perf_counter() - t0
-            t1 = time.perf_counter()
-            if tarts:
-                score, stages = r.similarity, r.times
-                cmap = colourize(r.similarity, 0.0, 1.0, "magma")
-                box = ref_box if (fr.index == 0 and ref_box is not None) else None
-            else:
-                score, stages = r.log_ratio, r.timings
-                cmap = colourize(r.probability, 0.0, 1.0, "viridis")
-                box = r.safe_window
-            write_image(out / "masks" / f"{fr.name}.png", r.mask)
-            files += 1
-            if not args.no_scores:
-                _save_npy(out / "scores" / f"{fr.name}.npy", score)
-                files += 1
-            if not args.no_maps:
-                write_image(out / "maps" / f"{fr.name}.png", cmap)
-                files += 1
-            if not args.no_overlays:
-                caption = f"{fr.name} {args.method}"
-                ov = overlay(fr.image, r.mask, safe_window=box, caption=caption)
-                if event is not None and event.past_image is not None and event.footprint is not None:
-                    ov = inset(ov, event.past_image, event.footprint)
-                if video_out:
-                    if video is None:
-                        video = AtomicVideoWriter(out / "overlay.mp4", src.fps or 10.0, (ov.shape[1], ov.shape[0]))
-                    video.write(ov)
-                else:
-                    write_image(out / "overlays" / f"{fr.name}.png", ov)
-                    files += 1
-            if args.figures and fr.index % args.figures == 0:
-                if tarts:
-                    plots.save_figure(plots.similarity_figure(fr.image, r, f"TARTS, {fr.name}"),
-                                      out / "figures" / f"{fr.name}_similarity.png")
-                    files += 1
-                else:
-                    plots.save_figure(plots.cue_histograms_figure(r), out / "figures" / f"{fr.name}_cues.png")
-                    plots.save_figure(plots.posterior_figure(fr.image, r, f"Generative model, {fr.name}"),
-                                      out / "figures" / f"{fr.name}_posterior.png")
-                    files += 2
-                if event is not None and event.past_image is not None and event.footprint is not None:
-                    u = event.update
-                    plots.save_figure(plots.adaptation_figure(
-                        fr.image, event.past_image, event.footprint,
-                        f"Update at {fr.name}: footprint of the last {u.travelled:.1f} m seen from node {u.node}"),
-                        out / "figures" / f"{fr.name}_adaptation.png")
-                    files += 1
-            if recorder is not None:
-                recorder.log_frame(fr, r, args.method, event, T_base_camera=src.T_base_camera)
-            t_write = time.perf_counter() - t1
             upd = ""
             if adaptation is not None:
                 log = adaptation.adapter.updates
                 upd = "applied" if event is not None else ("skipped" if log and log[-1].step == adaptation.adapter.steps - 1 else "")
-            rows.append([fr.index, fr.name, "" if fr.stamp is None else f"{fr.stamp:.6f}", fr.image.shape[1],
-                         fr.image.shape[0], f"{t_seg:.6f}"] + [f"{float(stages.get(k, 0.0)):.6f}" for k in stage_keys]
-                        + [f"{t_write:.6f}", float(r.mask.mean()), upd])
+            writer.put((fr, r, event, t_seg, upd))
             n_frames += 1
+        writer.close()
         ok = True
     finally:
+        if not ok:
+            # The frames segmented before the failure are still written in
+            # full (unless writing is what failed); the error that stopped
+            # the run is the one raised.
+            try:
+                writer.close()
+            except BaseException:
+                pass
         if video is not None:
             video.close(ok)
             if ok:
