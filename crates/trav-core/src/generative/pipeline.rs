@@ -742,18 +742,31 @@ mod tests {
     }
 
     /// Everything a frame's outputs hold, for comparisons.
-    fn outputs(p: &GenerativePipeline) -> (Vec<i32>, Vec<f64>, Vec<f64>, Model, usize, Vec<bool>, Vec<f32>, Vec<f32>, Option<Model>) {
-        (
-            p.labels().to_vec(),
-            p.cues().to_vec(),
-            p.log_ratios().to_vec(),
-            p.model().clone(),
-            p.report().iterations,
-            p.mask().to_vec(),
-            p.probability().to_vec(),
-            p.log_ratio_map().to_vec(),
-            p.state().cloned(),
-        )
+    #[derive(Debug, PartialEq)]
+    struct Outputs {
+        labels: Vec<i32>,
+        cues: Vec<f64>,
+        log_ratios: Vec<f64>,
+        model: Model,
+        iterations: usize,
+        mask: Vec<bool>,
+        probability: Vec<f32>,
+        log_ratio_map: Vec<f32>,
+        state: Option<Model>,
+    }
+
+    fn outputs(p: &GenerativePipeline) -> Outputs {
+        Outputs {
+            labels: p.labels().to_vec(),
+            cues: p.cues().to_vec(),
+            log_ratios: p.log_ratios().to_vec(),
+            model: p.model().clone(),
+            iterations: p.report().iterations,
+            mask: p.mask().to_vec(),
+            probability: p.probability().to_vec(),
+            log_ratio_map: p.log_ratio_map().to_vec(),
+            state: p.state().cloned(),
+        }
     }
 
     #[test]
