@@ -126,6 +126,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
         nonlocal video, files
         fr, r, event, t_seg, upd = item
         t1 = time.perf_counter()
+        # A prototype update with its past view and footprint, to show.
+        past_view = event is not None and event.past_image is not None and event.footprint is not None
         if tarts:
             score, stages = r.similarity, r.times
             cmap = colourize(r.similarity, 0.0, 1.0, "magma")
@@ -145,7 +147,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
         if not args.no_overlays:
             caption = f"{fr.name} {args.method}"
             ov = overlay(fr.image, r.mask, safe_window=box, caption=caption)
-            if event is not None and event.past_image is not None and event.footprint is not None:
+            if past_view:
                 ov = inset(ov, event.past_image, event.footprint)
             if video_out:
                 if video is None:
@@ -164,7 +166,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
                 plots.save_figure(plots.posterior_figure(fr.image, r, f"Generative model, {fr.name}"),
                                   out / "figures" / f"{fr.name}_posterior.png")
                 files += 2
-            if event is not None and event.past_image is not None and event.footprint is not None:
+            if past_view:
                 u = event.update
                 plots.save_figure(plots.adaptation_figure(
                     fr.image, event.past_image, event.footprint,
