@@ -9,7 +9,11 @@ on a shared machine affect every method alike; the ratio is each method's
 median over travrs.slic's. Quality is the mean boundary recall
 within 2 px and the undersegmentation error against the ground-truth
 segments (connected regions of each class map), with the mean number of
-superpixels.
+superpixels, over all the labelled images by default (--quality-images):
+a few images per dataset time the methods well but leave means that move by
+about 0.01 from one subset to another. Below each table, each travrs row's
+per-image differences from fast-slic (mean ± standard error, paired on the
+same images) say whether a gap in recall or error is more than that noise.
 
 Compactness scales: travrs (distance="euclidean") and scikit-image use the
 SLIC paper's D = sqrt(d_lab² + (d_xy/S)² m²) on CIELAB; fast-slic uses
@@ -20,7 +24,9 @@ itself) with its defaults (min_size_factor 0.25, subsample_stride 3).
 travrs(distance="manhattan", min_size_factor=0.25) is the like-for-like row.
 
 Usage: python benches/bench_slic.py [--sizes 320x240,640x480,1280x720]
-       [--images 10] [--repeat 11] [--sk-repeat 2]
+       [--images 10] [--quality-images 0] [--repeat 11] [--sk-repeat 2]
+         (--images: per dataset, for the times; --quality-images: per
+         dataset, for recall and error, 0 for all)
        python benches/bench_slic.py --ablation [--images 40] [--sizes 640x480]
          (quality only: travrs.slic's subsample, merge, distance and
          min_size_factor options)
@@ -78,32 +84,48 @@ def methods() -> Dict[str, Callable[[np.ndarray], np.ndarray]]:
 
 
 def load(size: Tuple[int, int], per_dataset: int) -> List[Tuple[np.ndarray, np.ndarray]]:
+    """The first ``per_dataset`` labelled images of each dataset (0: all),
+    resized to ``size``, with their ground-truth segments."""
     root = data_dir()
     if root is None:
         raise SystemExit("evaluation data not found: set TRAVRS_DATA or place it at ../shared/data")
     items = []
     for folder, protocol in DATASETS:
         for i, item in enumerate(load_labelled(root / folder, protocol, size=size)):
-            if i >= per_dataset:
+            if per_dataset and i >= per_dataset:
                 break
             items.append((np.ascontiguousarray(item.image), metrics.connected_segments(item.labels)))
     return items
 
 
-def run(sizes: Sequence[Tuple[int, int]], per_dataset: int, repeat: int, sk_repeat: int) -> None:
+def paired(a: np.ndarray, b: np.ndarray) -> str:
+    """Mean ± standard error of the per-image differences ``a - b``."""
+    d = a - b
+    se = float(d.std(ddof=1) / np.sqrt(len(d))) if len(d) > 1 else float("nan")
+    return f"{float(d.mean()):+.4f} ± {se:.4f}"
+
+
+def run(sizes: Sequence[Tuple[int, int]], per_dataset: int, quality_per_dataset: int, repeat: int,
+        sk_repeat: int) -> None:
     fns = methods()
     names = list(fns)
+    quality_set = f"{quality_per_dataset} per dataset" if quality_per_dataset else "all"
     print(f"travrs {travrs.__version__}, {travrs.get_num_threads()} threads; K = {K}, compactness {COMPACTNESS:g}, "
-          f"max_iter {MAX_ITER}; {per_dataset} images per dataset ({', '.join(d for d, _ in DATASETS)})")
+          f"max_iter {MAX_ITER}; times on {per_dataset} images per dataset, quality on {quality_set} labelled "
+          f"images ({', '.join(d for d, _ in DATASETS)})")
     for size in sizes:
-        images = load(size, per_dataset)
-        quality: Dict[str, List[Tuple[float, float, int]]] = {n: [] for n in names}
-        for img, gt in images:
-            for n in names:
-                lab = fns[n](img)
-                quality[n].append(
+        # Quality: per image, (recall, error, superpixels) of each method.
+        labelled = load(size, quality_per_dataset)
+        quality: Dict[str, np.ndarray] = {}
+        for n in names:
+            quality[n] = np.array(
+                [
                     (metrics.boundary_recall(lab, gt, 2), metrics.undersegmentation_error(lab, gt), int(lab.max()) + 1)
-                )
+                    for lab, gt in ((fns[n](img), gt) for img, gt in labelled)
+                ],
+                dtype=float,
+            )
+        images = load(size, per_dataset)
         # Round-robin timing: every repeat runs every method over all the
         # images (scikit-image, much slower, only on its first repeats).
         # Methods alternate by blocks of images rather than call by call, so
@@ -124,10 +146,23 @@ def run(sizes: Sequence[Tuple[int, int]], per_dataset: int, repeat: int, sk_repe
         base = med["travrs.slic"]
         rows = []
         for n in names:
-            q = np.array(quality[n], dtype=float)
+            q = quality[n]
             rows.append([n, med[n], med[n] / base, float(q[:, 0].mean()), float(q[:, 1].mean()), float(q[:, 2].mean())])
-        print(f"\n{size[0]}x{size[1]} ({len(images)} images; times: median ms)\n")
+        print(f"\n{size[0]}x{size[1]} (times: median ms over {len(images)} images; quality: means over "
+              f"{len(labelled)} images)\n")
         print_table(["method", "median ms", "x travrs.slic", "boundary recall @2", "underseg. error", "superpixels"], rows)
+        ref = "fast-slic SlicAvx2"
+        if ref in quality:
+            print(f"\nPer-image differences from {ref} (mean ± standard error, {len(labelled)} images):\n")
+            print_table(
+                ["method", "speed-up", "recall difference", "error difference"],
+                [
+                    [n, med[ref] / med[n], paired(quality[n][:, 0], quality[ref][:, 0]),
+                     paired(quality[n][:, 1], quality[ref][:, 1])]
+                    for n in names
+                    if n.startswith("travrs")
+                ],
+            )
 
 
 def ablation(sizes: Sequence[Tuple[int, int]], per_dataset: int) -> None:
@@ -161,7 +196,9 @@ def ablation(sizes: Sequence[Tuple[int, int]], per_dataset: int) -> None:
 def main(argv: Sequence[str] = ()) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="320x240,640x480,1280x720")
-    ap.add_argument("--images", type=int, default=10, help="images per dataset")
+    ap.add_argument("--images", type=int, default=10, help="images per dataset for the times")
+    ap.add_argument("--quality-images", type=int, default=0,
+                    help="images per dataset for recall and error (default 0: all)")
     ap.add_argument("--repeat", type=int, default=11)
     ap.add_argument("--sk-repeat", type=int, default=2, help="repeats for scikit-image (slow)")
     ap.add_argument("--ablation", action="store_true", help="quality of travrs.slic's options only")
@@ -170,7 +207,7 @@ def main(argv: Sequence[str] = ()) -> None:
     if a.ablation:
         ablation(sizes, a.images)  # type: ignore[arg-type]
     else:
-        run(sizes, a.images, a.repeat, a.sk_repeat)  # type: ignore[arg-type]
+        run(sizes, a.images, a.quality_images, a.repeat, a.sk_repeat)  # type: ignore[arg-type]
 
 
 if __name__ == "__main__":
