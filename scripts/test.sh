@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Runs every test of the project from a clean state:
 #   1. the Rust core's unit tests (cargo test);
-#   2. builds the abi3 wheel with maturin;
+#   2. builds the abi3 wheel with maturin, linked by zig against glibc 2.17
+#      (manylinux2014: the wheel a user gets, installable on Ubuntu 18.04+,
+#      JetPack 5+, Debian 10+), see scripts/build-wheels.sh;
 #   3. installs that wheel, with the test extras, into a fresh virtual
 #      environment whose PATH has no Rust toolchain, and runs pytest there.
 # Usage: scripts/test.sh [extra pytest arguments]
@@ -16,12 +18,12 @@ cargo test --quiet
 echo "== building the wheel"
 rm -rf dist .venv-test
 "$py" -m venv .venv-test
-.venv-test/bin/python -m pip install --quiet --upgrade pip "maturin>=1.7,<2"
-.venv-test/bin/maturin build --release --quiet --out dist
+.venv-test/bin/python -m pip install --quiet --upgrade pip "maturin>=1.7,<2" "ziglang>=0.13,<0.14"
+PATH="$root/.venv-test/bin:$PATH" .venv-test/bin/maturin build --release --quiet --zig --compatibility manylinux2014 --out dist
 wheel=$(ls dist/travrs-*.whl)
 case "$wheel" in
-  *abi3*) echo "   $wheel" ;;
-  *) echo "expected an abi3 wheel, got $wheel" >&2; exit 1 ;;
+  *abi3*manylinux_2_17*) echo "   $wheel" ;;
+  *) echo "expected an abi3 manylinux_2_17 wheel, got $wheel" >&2; exit 1 ;;
 esac
 
 echo "== installing the wheel into a fresh venv without Rust on PATH"

@@ -2,6 +2,13 @@
 
 from __future__ import annotations
 
+import os
+import re
+import sys
+from pathlib import Path
+
+import pytest
+
 import travrs
 
 
@@ -18,3 +25,30 @@ def test_set_num_threads_round_trip():
     finally:
         travrs.set_num_threads(0)
     assert travrs.get_num_threads() >= 1
+
+
+def _glibc_versions(path: Path) -> set:
+    """The glibc symbol versions an ELF file asks for (``GLIBC_2.N`` strings
+    of its dynamic string table), as (2, N) tuples."""
+    return {(2, int(m)) for m in re.findall(rb"GLIBC_2\.(\d+)", path.read_bytes())}
+
+
+def test_glibc_version_scan_hand_worked(tmp_path):
+    blob = tmp_path / "blob"
+    blob.write_bytes(b"\0GLIBC_2.2.5\0libc.so.6\0GLIBC_2.17\0GLIBC_2.14\0GLIBC_PRIVATE\0")
+    assert _glibc_versions(blob) == {(2, 2), (2, 17), (2, 14)}
+
+
+@pytest.mark.skipif(not os.environ.get("TRAVRS_WHEEL"), reason="tests the built wheel (scripts/test.sh sets TRAVRS_WHEEL)")
+def test_installed_wheel_is_manylinux2014():
+    """The wheel scripts/test.sh built and installed runs on glibc 2.17
+    (Ubuntu 18.04+, JetPack 5+): its tag says so, and the extension module
+    installed from it asks for no newer glibc symbol."""
+    wheel = Path(os.environ["TRAVRS_WHEEL"]).name
+    assert "abi3" in wheel and "manylinux_2_17" in wheel, wheel
+    ext = Path(travrs._core.__file__)
+    assert "site-packages" in ext.parts, f"travrs imported from {ext}, not from the installed wheel"
+    if sys.platform.startswith("linux"):
+        versions = _glibc_versions(ext)
+        assert versions, f"no glibc symbol versions found in {ext}"
+        assert max(versions) <= (2, 17), f"{ext.name} needs glibc {max(versions)}"

@@ -21,6 +21,7 @@
 //! chosen at run time), SSE2 (the x86-64 baseline) and a portable loop
 //! (other architectures; the compiler vectorises it for NEON).
 
+#[cfg(target_arch = "x86_64")]
 use crate::simd::use_avx2;
 
 /// Pixels per block of the vector loops (one AVX2 register, two SSE2 ones).
@@ -326,6 +327,7 @@ mod tests {
         };
         for trial in 0..400 {
             let l1 = trial % 2 == 1;
+            #[cfg_attr(not(target_arch = "x86_64"), allow(unused_mut))] // only x86-64 adds kernels
             let mut kernels: Vec<(&str, Kernel)> =
                 vec![("portable", if l1 { portable::<true> } else { portable::<false> })];
             #[cfg(target_arch = "x86_64")]
