@@ -103,3 +103,13 @@ def test_footprint_to_patches_pipeline():
     f = np.zeros((30, 40, 4), np.float32)
     f[patches] = [1, 2, 3, 4]
     np.testing.assert_array_equal(travrs.masked_mean(f, patches), [1, 2, 3, 4])
+
+
+def test_patch_grid_finer_than_16_cells_per_pixel_is_an_error():
+    # An unchecked grid_shape could ask for terabytes (the process aborted).
+    m = np.ones((10, 12), bool)
+    assert travrs.patch_coverage(m, (160, 192)).shape == (160, 192)  # 16 per pixel: allowed
+    for grid in [(161, 4), (4, 193), (2**31, 2**31), (2**62, 4)]:
+        for fn in (travrs.patch_coverage, travrs.patch_mask):
+            with pytest.raises(ValueError, match=r"^grid_shape: expected at most 16 cells per mask pixel"):
+                fn(m, grid)

@@ -47,7 +47,14 @@ impl ImageArg<'_> {
 pub fn describe(obj: &Bound<'_, PyAny>) -> String {
     if let Ok(a) = obj.cast::<PyUntypedArray>() {
         let dtype = a.dtype().str().map(|s| s.to_string()).unwrap_or_else(|_| "?".into());
-        format!("{dtype} array of shape {:?}", a.shape())
+        // `>f4` reads like float32: say why it is not accepted.
+        let foreign = if cfg!(target_endian = "little") { '>' } else { '<' };
+        let swapped = if dtype.starts_with(foreign) {
+            " in non-native byte order (convert it with .astype(a.dtype.newbyteorder('=')))"
+        } else {
+            ""
+        };
+        format!("{dtype} array of shape {:?}{swapped}", a.shape())
     } else {
         obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "object".into())
     }
@@ -145,7 +152,9 @@ pub fn labels_i32<'py>(obj: &Bound<'py, PyAny>, name: &str, shape: (usize, usize
     }
     if let Ok(a) = untyped.cast::<numpy::PyArray2<i32>>() {
         let ro = a.readonly();
-        if ro.as_slice().is_ok() {
+        // C order only: `as_slice` also accepts a Fortran-ordered array,
+        // whose memory order is column-major.
+        if a.is_c_contiguous() {
             return Ok(LabelsArg { array: Some(ro), owned: None });
         }
         return Ok(LabelsArg { array: None, owned: Some(ro.as_array().iter().copied().collect()) });

@@ -7,7 +7,7 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use trav_core::footprint::{patch_grid, projection, shape, viewpoint, Camera, RigidTransform};
 
-use crate::arrays::{self, bool_mask, describe, f64_values};
+use crate::arrays::{self, bool_mask, describe, f64_values, MaskArg};
 use crate::camera::PyCamera;
 use crate::errors::{renamed_message, IntoPyResult};
 use crate::pool;
@@ -233,9 +233,23 @@ fn select_viewpoint<'py>(
     Ok(sel.map(|s| (s.position, s.visible_fraction, s.distance)))
 }
 
-fn read_grid(grid_shape: (i64, i64)) -> PyResult<(usize, usize)> {
+/// Cells a patch grid may have per mask pixel along each axis: the grid is
+/// a downsampling (TARTS §3.5.2), and a much finer one would only allocate
+/// (an unchecked `grid_shape` could ask for terabytes).
+const MAX_CELLS_PER_PIXEL: i64 = 16;
+
+fn read_grid(grid_shape: (i64, i64), mask: &MaskArg<'_>) -> PyResult<(usize, usize)> {
     if grid_shape.0 < 1 || grid_shape.1 < 1 {
         return Err(PyValueError::new_err(format!("grid_shape: expected two positive sizes (h, w), got {grid_shape:?}")));
+    }
+    let (mh, mw) = (mask.height as i64, mask.width as i64);
+    let (max_h, max_w) = (mh.saturating_mul(MAX_CELLS_PER_PIXEL), mw.saturating_mul(MAX_CELLS_PER_PIXEL));
+    // (An empty mask is left for the kernel to report.)
+    if mh > 0 && mw > 0 && (grid_shape.0 > max_h || grid_shape.1 > max_w) {
+        return Err(PyValueError::new_err(format!(
+            "grid_shape: expected at most {MAX_CELLS_PER_PIXEL} cells per mask pixel along each axis \
+             (h <= {max_h}, w <= {max_w} for a {mh}x{mw} mask), got {grid_shape:?}"
+        )));
     }
     Ok((grid_shape.0 as usize, grid_shape.1 as usize))
 }
@@ -258,7 +272,7 @@ fn read_grid(grid_shape: (i64, i64)) -> PyResult<(usize, usize)> {
 #[pyfunction]
 fn patch_coverage<'py>(py: Python<'py>, mask: &Bound<'py, PyAny>, grid_shape: (i64, i64)) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let m = bool_mask(mask, "mask")?;
-    let grid = read_grid(grid_shape)?;
+    let grid = read_grid(grid_shape, &m)?;
     let (h, w, v) = (m.height, m.width, m.values());
     let cov = py.detach(|| pool::install(|| patch_grid::patch_coverage(v, h, w, grid))).py()?;
     arrays::array2_from_vec(py, grid, cov)
@@ -274,7 +288,7 @@ fn patch_coverage<'py>(py: Python<'py>, mask: &Bound<'py, PyAny>, grid_shape: (i
 #[pyo3(signature = (mask, grid_shape, threshold=0.5))]
 fn patch_mask<'py>(py: Python<'py>, mask: &Bound<'py, PyAny>, grid_shape: (i64, i64), threshold: f64) -> PyResult<Bound<'py, PyArray2<bool>>> {
     let m = bool_mask(mask, "mask")?;
-    let grid = read_grid(grid_shape)?;
+    let grid = read_grid(grid_shape, &m)?;
     let (h, w, v) = (m.height, m.width, m.values());
     let out = py.detach(|| pool::install(|| patch_grid::patch_mask(v, h, w, grid, threshold))).py()?;
     arrays::array2_from_vec(py, grid, out)
@@ -288,9 +302,11 @@ fn mean_of<T: Copy + Into<f64> + numpy::Element + Sync>(
     let view = a.as_array();
     let (h, w, d) = view.dim();
     let owned: Vec<T>;
-    let data: &[T] = match a.as_slice() {
-        Ok(s) => s,
-        Err(_) => {
+    // ndarray's `as_slice` is `Some` only in C order (numpy's would also
+    // take a Fortran-ordered array, in column-major order).
+    let data: &[T] = match view.as_slice() {
+        Some(s) => s,
+        None => {
             owned = view.iter().copied().collect();
             &owned
         }
