@@ -165,6 +165,9 @@ def test_bad_K_type():
         ([0.1, np.nan, 0.0, 0.0], "pinhole", r"^distortion: coefficient 1 is NaN"),
         (np.zeros((2, 4)), "pinhole", r"^distortion: expected a 1-D"),
         ([0.0] * 4, "kannala", r"^model: expected \"pinhole\" or \"fisheye\""),
+        # Folds at once: no pixel would have a valid ray (projections were all NaN).
+        ([1e300, 0.0, 0.0, 0.0], "pinhole", r"^distortion: the lens model is one-to-one only within"),
+        ([-1e300, 0.0, 0.0, 0.0], "fisheye", r"^distortion: the lens model is one-to-one only within"),
     ],
 )
 def test_bad_distortion(D, model, match):

@@ -416,3 +416,18 @@ def test_results_do_not_depend_on_thread_count(shared_data, rng):
     np.testing.assert_array_equal(a[0], b[0])
     for cue in CUES:
         np.testing.assert_array_equal(a[1][cue], b[1][cue])
+
+
+def test_largest_int32_label_is_an_error_naming_labels():
+    # max + 1 overflowed i32: the message said "0 regions".
+    img = np.zeros((4, 4, 3), np.uint8)
+    labels = np.zeros((4, 4), np.int32)
+    labels[0, 0] = np.iinfo(np.int32).max
+    with pytest.raises(ValueError, match=r"^labels: expected labels below the number of pixels \(16\), got 2147483648"):
+        travrs.superpixel_histograms(img, labels, (0, 0, 2, 2))
+
+
+def test_byte_swapped_arrays_are_named_as_such():
+    features = np.ones((2, 2, 3), dtype=">f4")
+    with pytest.raises(TypeError, match="non-native byte order"):
+        travrs.masked_mean(features, np.ones((2, 2), bool))

@@ -105,6 +105,20 @@ def test_log_ratio_is_finite_at_the_extremes():
     got = travrs.generative_log_ratio(x, rates, [5.0], [0.0, 119.0, 50.0], 120, 1e3)
     assert np.all(np.isfinite(got))
     assert got[0] > 0 > got[1]
+    # Decays that overflow float64 (α·g = 1e600) were NaN; they are read as
+    # the EM's bound of 1000, as the docstring says.
+    x = np.array([[0.0], [0.5e300], [1e300]])
+    for rates in ([[1e300, 1e300]], [[1e308, -1e308]]):
+        got = travrs.generative_log_ratio(x, rates, [1e300], prior=[0.5, 0.5, 0.5])
+        # ln of b e^{b t} / (e^b − 1) on t = x/g in [0, 1], overflow-free; the
+        # classes' densities are e^{−u t} with decays u = α₁g and −α₂g, clipped.
+        def log_density(t, b):
+            return np.log(abs(b)) + (b * (t - 1) - np.log(-np.expm1(-b)) if b > 0 else b * t - np.log(-np.expm1(b)))
+
+        u1, u2 = np.clip([rates[0][0] * 1e300, -rates[0][1] * 1e300], -1000, 1000)
+        t = x[:, 0] / 1e300
+        want = log_density(t, -u1) - log_density(t, -u2)
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
 
 
 def test_paint(rng):

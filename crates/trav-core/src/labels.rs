@@ -55,7 +55,8 @@ pub fn compact_labels(labels: &mut [i32], bound: usize) -> usize {
 /// Number of distinct labels, assuming labels are contiguous from 0
 /// (the maximum plus one; 0 for an empty map).
 pub fn count_labels(labels: &[i32]) -> usize {
-    labels.iter().copied().max().map_or(0, |m| (m + 1).max(0) as usize)
+    // In i64: the largest i32 label, 2³¹ − 1, would overflow `m + 1`.
+    labels.iter().copied().max().map_or(0, |m| (m as i64 + 1).max(0) as usize)
 }
 
 /// Checks that `labels` (height × width) is contiguous from 0 and that every
@@ -169,6 +170,14 @@ fn neighbour_offsets(c: Connectivity) -> &'static [(isize, isize)] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn counts_up_to_the_largest_label() {
+        assert_eq!(count_labels(&[]), 0);
+        assert_eq!(count_labels(&[-1, -1]), 0);
+        assert_eq!(count_labels(&[0, 4, -1, 2]), 5);
+        assert_eq!(count_labels(&[i32::MAX]), 1 << 31); // `m + 1` overflowed i32
+    }
 
     #[test]
     fn relabels_in_raster_order() {

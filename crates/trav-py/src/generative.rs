@@ -271,7 +271,9 @@ fn fit_generative_model<'py>(
 ///
 /// Args:
 ///     cues: ``n×J`` cue values in ``[0, g_max]``.
-///     rates: ``J×2`` ``[α₁, α₂]`` (eq. 5–6's signs; 0 is uniform).
+///     rates: ``J×2`` ``[α₁, α₂]`` (eq. 5–6's signs; 0 is uniform). A
+///         decay ``α·g_max`` beyond ±1000, the bound the EM keeps, is read
+///         as ±1000 (the same law to within ``g_max/1000``).
 ///     g_max: ``J`` truncation points (> 0 for a used cue).
 ///     rows, height, lam: the row prior (eq. 3–4); or ``prior``: fixed
 ///         ``P(traversable)`` per superpixel.

@@ -183,6 +183,19 @@ impl Camera {
             frustum: Vec::new(),
         };
         cam.max_radius = cam.fold_radius();
+        // Coefficients so large that the lens folds within a pixel of the
+        // principal point leave no field of view: every projection would be
+        // outside it (NaN).
+        if !(cam.max_radius * fx.max(fy) >= 1.0) {
+            return Err(TravError::data(
+                "distortion",
+                format!(
+                    "the lens model is one-to-one only within {:.3e} px of the principal point, so no pixel \
+                     has a valid ray; coefficients {distortion:?}",
+                    cam.max_radius * fx.max(fy)
+                ),
+            ));
+        }
         cam.frustum = cam.build_frustum();
         Ok(cam)
     }

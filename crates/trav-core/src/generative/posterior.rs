@@ -13,7 +13,7 @@
 //! on `L`.
 
 use super::prior::{RowPrior, MAX_LOG_ODDS};
-use super::truncexp::LogDensity;
+use super::truncexp::{LogDensity, MAX_DECAY};
 use super::Model;
 use crate::error::{Result, TravError};
 
@@ -132,11 +132,17 @@ impl Prior<'_> {
 }
 
 /// The two classes' log densities of cue `j` under `model`.
+///
+/// A decay `α·g` beyond ±[`MAX_DECAY`] (the bound the EM's M-step keeps) is
+/// read as ±[`MAX_DECAY`]: numerically the same law, all its mass within
+/// `g/1000` of one end, and every log density stays finite (`α·g` could
+/// otherwise overflow to infinity and the log ratio be NaN).
 #[inline]
 pub fn class_densities(model: &Model, j: usize) -> (LogDensity, LogDensity) {
     let g = model.g[j];
     let [a1, a2] = model.rates[j];
-    (LogDensity::new(a1 * g, g), LogDensity::new(-a2 * g, g))
+    let decay = |u: f64| u.clamp(-MAX_DECAY, MAX_DECAY);
+    (LogDensity::new(decay(a1 * g), g), LogDensity::new(decay(-a2 * g), g))
 }
 
 /// Log posterior ratios `L_k` (eq. 1–2) of every superpixel into `out`,
@@ -177,6 +183,29 @@ pub fn probability(log_ratio: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn huge_decays_give_finite_log_ratios() {
+        // α·g overflowed to ±inf: the log ratio was NaN.
+        let x = [0.0, 0.5e300, 1e300];
+        let w = [1.0; 3];
+        let data = CueData { x: &x, n_cues: 1, weights: &w };
+        let prior = Prior::Fixed { traversable: &[0.5; 3] };
+        for rates in [[1e300, 1e300], [1e308, -1e308], [-1e300, 5.0]] {
+            let model = Model { rates: vec![rates], g: vec![1e300], lambda: 1.0 };
+            let mut out = [0.0; 3];
+            log_ratios(&data, &prior, &model, &[true], &mut out);
+            assert!(out.iter().all(|l| l.is_finite()), "{rates:?}: {out:?}");
+            // The same as the decays at the bound.
+            let u = |v: f64| (v * 1e300).clamp(-MAX_DECAY, MAX_DECAY) / 1e300;
+            let bounded = Model { rates: vec![[u(rates[0]), u(rates[1])]], g: vec![1e300], lambda: 1.0 };
+            let mut want = [0.0; 3];
+            log_ratios(&data, &prior, &bounded, &[true], &mut want);
+            for (o, w) in out.iter().zip(&want) {
+                assert!((o - w).abs() <= 1e-9 * (1.0 + w.abs()), "{rates:?}: {out:?} against {want:?}");
+            }
+        }
+    }
 
     #[test]
     fn probability_is_logistic_and_safe() {
