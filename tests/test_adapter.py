@@ -234,6 +234,15 @@ def test_bad_poses_and_inputs():
         args.update(kw)
         with pytest.raises(ValueError, match=msg):
             travrs.OnlineAdapter(seg, seq.T_base_camera, **args, camera=cam)
+    for kw, msg in [(dict(momentum=None), "momentum"), (dict(rho="x"), "rho"), (dict(width="0.6"), "width")]:
+        args = dict(width=0.6, length=0.0)
+        args.update(kw)
+        with pytest.raises(TypeError, match=f"^{msg}: expected a number"):
+            travrs.OnlineAdapter(seg, seq.T_base_camera, **args, camera=cam)
+    with pytest.raises(ValueError, match="^feature_dtype: expected 'float16' or 'float32'"):
+        travrs.OnlineAdapter(seg, seq.T_base_camera, 0.6, 0.0, camera=cam, feature_dtype="int8")
+    with pytest.raises(TypeError, match="^pose: expected"):
+        ad.step(img, "abc")
     with pytest.raises(ValueError, match="T_base_camera"):
         travrs.OnlineAdapter(seg, np.eye(4) * 2, 0.6, 0.0)
     with pytest.raises(TypeError, match="segmenter"):

@@ -316,6 +316,51 @@ def test_bad_arguments(rng):
             travrs.GenerativeSegmenter(**kw)
 
 
+def test_labels_outside_int32_are_an_error_not_wrapped(rng):
+    # astype(int32) used to wrap them onto valid labels silently.
+    img, _ = scene(rng)
+    labels = grid_labels(*img.shape[:2]).astype(np.int64)
+    seg = travrs.GenerativeSegmenter()
+    for bad in (labels + 2**32, labels - 2**32, labels.astype(np.uint64) + np.uint64(2**63)):
+        with pytest.raises(ValueError, match="^labels: expected labels that fit int32"):
+            seg.segment(img, labels=bad)
+    r = seg.segment(img, labels=labels)  # int64 values that fit: read, and returned as int32
+    assert r.labels.dtype == np.int32 and np.array_equal(r.labels, labels)
+
+
+def test_parameters_of_the_wrong_kind_are_named_not_coerced():
+    # int(1.5), bool("no") and list("hue") used to pass silently.
+    wrong_type = [
+        dict(min_size=1.5),
+        dict(n_segments=2.9),
+        dict(max_iter=2.0),
+        dict(temporal_steps=True),
+        dict(seed=True),
+        dict(grey="no"),
+        dict(temporal="no"),
+        dict(sigma="x"),
+        dict(k=None),
+        dict(cues="hue"),
+        dict(cues=["hue", 3]),
+        dict(safe_window=(1.5, 2.5, 3.7, 4.2)),
+        dict(safe_window=(0, 0, 1)),
+        dict(post_filter_size=5.0),
+    ]
+    for kw in wrong_type:
+        name = next(iter(kw))
+        with pytest.raises(TypeError, match=f"^{name}"):
+            travrs.GenerativeSegmenter(**kw)
+    out_of_range = [dict(min_size=2**64), dict(max_iter=2**63), dict(seed=2**64), dict(floor=1.0),
+                    dict(sigma=float("nan")), dict(compactness=float("inf"))]
+    for kw in out_of_range:
+        name = next(iter(kw))
+        with pytest.raises(ValueError, match=f"^{name}"):
+            travrs.GenerativeSegmenter(**kw)
+    # NumPy scalars are numbers and flags like any other.
+    seg = travrs.GenerativeSegmenter(min_size=np.int64(50), sigma=np.float32(0.5), grey=np.bool_(True))
+    assert seg.params["min_size"] == 50 and seg.params["grey"] is True
+
+
 # ----------------------------------------------------------------------------
 # Accuracy on the Static Traversability images and the initialisation
 # experiment (the paper's §3.1.2), with travrs's own superpixels
@@ -480,3 +525,10 @@ def test_small_frames_give_the_same_results_whatever_the_thread_setting(rng):
         assert_same_results(results[threads][0], results[0][0])
         for a, b in zip(results[threads][1], results[0][1]):
             np.testing.assert_array_equal(a, b)
+
+
+def test_paper_safe_window_takes_integer_sizes():
+    assert travrs.paper_safe_window(120, 160) == (53, 120 - 17, 53, 15)
+    for h, w in ((float("nan"), 160), (120.5, 160), ("a", 3)):
+        with pytest.raises(TypeError, match="^(height|width): expected an integer"):
+            travrs.paper_safe_window(h, w)

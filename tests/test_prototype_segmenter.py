@@ -173,6 +173,22 @@ def test_bad_references(backbone):
         travrs.PrototypeSegmenter(backbone, [np.zeros((32, 32, 3), np.uint8), np.zeros((32, 32, 3))])
 
 
+def test_parameters_of_the_wrong_kind_are_named_not_coerced(backbone):
+    ref = np.ones(25, np.float32)
+    for kw in [dict(n_segments=1.5), dict(n_segments="400"), dict(eta="x"), dict(compactness="x"),
+               dict(n_prototypes=True)]:
+        name = next(iter(kw))
+        with pytest.raises(TypeError, match=f"^{name}: expected"):
+            travrs.PrototypeSegmenter(backbone, ref, **kw)
+    for kw in [dict(eta=1.0), dict(n_segments=0), dict(compactness=float("nan"))]:
+        name = next(iter(kw))
+        with pytest.raises(ValueError, match=f"^{name}: expected"):
+            travrs.PrototypeSegmenter(backbone, ref, **kw)
+    for bad in (1.9, "x", None, 0):
+        with pytest.raises((TypeError, ValueError), match="^patch_size: expected an integer"):
+            travrs.HandcraftedBackbone(bad)
+
+
 def test_image_that_does_not_match_the_backbone(rng, backbone):
     img, _ = scene(rng)
 

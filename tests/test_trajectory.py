@@ -195,3 +195,12 @@ def test_low_level_select_viewpoint_checks_lists():
     bad[1, 3] = [0, 0, 1, 1]
     with pytest.raises(ValueError, match=r"^T_world_cameras\[1\]: last row"):
         travrs._core.select_viewpoint([cam, cam], bad, [0, 1], path, 0.5, older_than=5)
+
+
+def test_forward_camera_mount_rejects_non_numbers():
+    for kw in (dict(height=float("nan")), dict(pitch=float("inf")), dict(yaw="x"), dict(x=None)):
+        name = next(iter(kw))
+        args = dict(height=1.0)
+        args.update(kw)
+        with pytest.raises((TypeError, ValueError), match=f"^{name}: expected"):
+            travrs.forward_camera_mount(**args)

@@ -33,7 +33,7 @@ from typing import Any, List, Optional
 
 import numpy as np
 
-from . import _core
+from . import _args, _core
 from .trajectory import TrajectoryMemory, world_from_base
 
 __all__ = ["OnlineAdapter", "AdapterUpdate", "NORMALIZATIONS", "VIEWPOINT_RULES"]
@@ -81,22 +81,6 @@ class AdapterUpdate:
     mask_pixels: int = 0
     patches: int = 0
     change: float = 0.0
-
-
-def _choice(name: str, value: str, options: Any) -> str:
-    if value not in options:
-        raise ValueError(f"{name}: expected one of {', '.join(repr(o) for o in options)}, got {value!r}")
-    return value
-
-
-def _positive(name: str, v: Any, allow_zero: bool = False) -> float:
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name}: expected a number, got {v!r}") from None
-    if not math.isfinite(f) or f < 0 or (f == 0 and not allow_zero):
-        raise ValueError(f"{name}: expected a finite number {'>=' if allow_zero else '>'} 0, got {v!r}")
-    return f
 
 
 class OnlineAdapter:
@@ -162,32 +146,27 @@ class OnlineAdapter:
                 raise TypeError(f"segmenter: expected an object with segment() and update(), missing {attr}()")
         self.segmenter = segmenter
         self.T_base_camera = _core.check_rigid_transform(T_base_camera, "T_base_camera")
-        self.width = _positive("width", width)
-        self.length = _positive("length", length, allow_zero=True)
-        self.update_every = _positive("update_every", update_every)
-        m = float(momentum)
-        if not (math.isfinite(m) and 0.0 <= m <= 1.0):
-            raise ValueError(f"momentum: expected a number in [0, 1], got {momentum!r}")
-        self.momentum = m
-        r = float(rho)
-        if not (math.isfinite(r) and 0.0 <= r <= 1.0):
-            raise ValueError(f"rho: expected a number in [0, 1], got {rho!r}")
-        self.rho = r
-        mj = float(majority)
-        if not (math.isfinite(mj) and 0.0 <= mj < 1.0):
-            raise ValueError(f"majority: expected a number in [0, 1), got {majority!r}")
-        self.majority = mj
-        self.max_jump = _positive("max_jump", max_jump)
-        self.sample_spacing = None if sample_spacing is None else _positive("sample_spacing", sample_spacing)
-        self.viewpoint = _choice("viewpoint", viewpoint, VIEWPOINT_RULES)
-        self.normalize = _choice("normalize", normalize, NORMALIZATIONS)
+        self.width = _args.positive("width", width)
+        self.length = _args.positive("length", length, allow_zero=True)
+        self.update_every = _args.positive("update_every", update_every)
+        self.momentum = _args.real("momentum", momentum, lo=0.0, hi=1.0)
+        self.rho = _args.real("rho", rho, lo=0.0, hi=1.0)
+        self.majority = _args.real("majority", majority, lo=0.0, hi=1.0, hi_open=True)
+        self.max_jump = _args.positive("max_jump", max_jump)
+        self.sample_spacing = None if sample_spacing is None else _args.positive("sample_spacing", sample_spacing)
+        self.viewpoint = _args.choice("viewpoint", viewpoint, VIEWPOINT_RULES)
+        self.normalize = _args.choice("normalize", normalize, NORMALIZATIONS)
         self.camera = camera
-        sp = _positive("spacing", spacing, allow_zero=True)
+        sp = _args.positive("spacing", spacing, allow_zero=True)
         # Stored when the robot has moved `spacing` to within 1 µm, like the
         # update distance: frames exactly `spacing` apart (0.1 m steps, or the
         # chord of a 0.1 m arc) would otherwise fall an ulp short and be
         # stored only every other frame.
-        self.memory = TrajectoryMemory(max_nodes, max(sp - 1e-6, 0.0), feature_dtype)
+        try:
+            self.memory = TrajectoryMemory(max_nodes, max(sp - 1e-6, 0.0), feature_dtype)
+        except ValueError as e:  # the memory's "dtype" is this constructor's feature_dtype
+            msg = str(e)
+            raise ValueError("feature_dtype" + msg[len("dtype"):] if msg.startswith("dtype:") else msg) from None
         #: The adaptation log, oldest first.
         self.updates: List[AdapterUpdate] = []
         self.steps = 0
@@ -242,7 +221,10 @@ class OnlineAdapter:
         cam = camera if camera is not None else self.camera
         if cam is None:
             raise ValueError("camera: no camera given to step() and none to the constructor")
-        p = np.asarray(pose, dtype=np.float64)
+        try:
+            p = np.asarray(pose, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise TypeError(f"pose: expected (x, y, yaw), three numbers, got {pose!r}") from None
         if p.shape != (3,):
             raise ValueError(f"pose: expected (x, y, yaw), shape (3,), got shape {p.shape}")
         shape = np.shape(image)

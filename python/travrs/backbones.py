@@ -22,7 +22,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from . import _core
+from . import _args, _core
 
 __all__ = [
     "IMAGENET_MEAN",
@@ -95,9 +95,7 @@ class HandcraftedBackbone:
     dim = int(_core.HANDCRAFTED_DIM)
 
     def __init__(self, patch_size: int = 16) -> None:
-        if int(patch_size) < 1:
-            raise ValueError(f"patch_size: expected an integer >= 1, got {patch_size}")
-        self.patch_size = int(patch_size)
+        self.patch_size = _args.integer("patch_size", patch_size, 1, 2**31 - 1)
 
     def __call__(self, image: np.ndarray) -> np.ndarray:
         img = check_image(image)

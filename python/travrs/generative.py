@@ -25,7 +25,7 @@ from typing import Any, Dict, Iterable, Iterator, List, Optional, Sequence, Tupl
 
 import numpy as np
 
-from . import _core
+from . import _args, _core
 
 __all__ = ["CUES", "GenerativeResult", "GenerativeSegmenter", "paper_safe_window"]
 
@@ -41,12 +41,21 @@ CUES: Tuple[str, ...] = (
 
 _SUPERPIXELS = ("felzenszwalb", "slic")
 _POST_FILTERS = (None, "morphology")
+# Counts the Rust side stores as 64-bit integers.
+_MAX_COUNT = 2**63 - 1
 
 
 def paper_safe_window(height: int, width: int) -> Tuple[int, int, int, int]:
     """The paper's safe window ``(x, y, width, height)`` for an image size:
     ``W/3`` wide, ``H/8`` high, top-left corner at ``(W/3, H - H/7)``
-    (integer division; §3, Table 2)."""
+    (integer division; §3, Table 2).
+
+    Raises:
+        TypeError: ``height`` or ``width`` not an integer.
+        ValueError: an image smaller than 8 rows or 3 columns.
+    """
+    height = _args.integer("height", height)
+    width = _args.integer("width", width)
     if height < 8 or width < 3:
         raise ValueError(f"image: expected at least 3 columns and 8 rows for the safe window, got {height}x{width}")
     return (width // 3, height - height // 7, width // 3, height // 8)
@@ -141,6 +150,8 @@ class GenerativeSegmenter:
         post_filter_size: odd kernel size of the post-filter (5).
 
     Raises:
+        TypeError: a value of the wrong kind (a float for an integer, a
+            string for a number or a flag, a lone string for ``cues``).
         ValueError: an unknown option or a value out of range.
     """
 
@@ -168,43 +179,35 @@ class GenerativeSegmenter:
         post_filter: Optional[str] = None,
         post_filter_size: int = 5,
     ) -> None:
-        if superpixels not in _SUPERPIXELS:
-            raise ValueError(f"superpixels: expected one of {_SUPERPIXELS}, got {superpixels!r}")
-        if post_filter not in _POST_FILTERS:
-            raise ValueError(f"post_filter: expected None or 'morphology', got {post_filter!r}")
-        if not isinstance(post_filter_size, (int, np.integer)) or post_filter_size < 1 or post_filter_size % 2 == 0:
+        _args.choice("superpixels", superpixels, _SUPERPIXELS)
+        _args.choice("post_filter", post_filter, _POST_FILTERS)
+        post_filter_size = _args.integer("post_filter_size", post_filter_size, 1, _MAX_COUNT)
+        if post_filter_size % 2 == 0:
             raise ValueError(f"post_filter_size: expected an odd integer >= 1, got {post_filter_size!r}")
-        if not isinstance(max_iter, (int, np.integer)) or isinstance(max_iter, bool) or max_iter < 0:
-            raise ValueError(f"max_iter: expected an integer >= 0, got {max_iter!r}")
-        if not isinstance(temporal_steps, (int, np.integer)) or isinstance(temporal_steps, bool) or temporal_steps < 1:
-            raise ValueError(f"temporal_steps: expected an integer >= 1, got {temporal_steps!r}")
-        if not isinstance(seed, (int, np.integer)) or seed < 0 or seed >= 2**64:
-            raise ValueError(f"seed: expected an integer in [0, 2**64), got {seed!r}")
-        cue_list = list(CUES) if cues is None else [str(c) for c in cues]
+        cue_list = list(CUES) if cues is None else list(_args.names("cues", cues))
         self._params: Dict[str, Any] = dict(
             cues=tuple(cue_list),
             superpixels=superpixels,
-            sigma=float(sigma),
-            k=float(k),
-            min_size=int(min_size),
-            grey=bool(grey),
-            n_segments=int(n_segments),
-            compactness=float(compactness),
-            safe_window=None if safe_window is None else tuple(int(v) for v in safe_window),
+            sigma=_args.real("sigma", sigma, lo=0.0),
+            k=_args.positive("k", k),
+            min_size=_args.integer("min_size", min_size, 0, _MAX_COUNT),
+            grey=_args.flag("grey", grey),
+            n_segments=_args.integer("n_segments", n_segments, 1, _MAX_COUNT),
+            compactness=_args.positive("compactness", compactness),
+            safe_window=None if safe_window is None else _args.int_tuple("safe_window", safe_window, 4),
             init=init,
-            seed=int(seed),
+            seed=_args.integer("seed", seed, 0, 2**64 - 1),
             truncation=truncation,
             obstacle_rate=obstacle_rate,
-            max_iter=int(max_iter),
-            tol=float(tol),
-            floor=float(floor),
-            temporal=bool(temporal),
-            temporal_steps=int(temporal_steps),
+            max_iter=_args.integer("max_iter", max_iter, 0, _MAX_COUNT),
+            tol=_args.real("tol", tol, lo=0.0),
+            floor=_args.real("floor", floor, lo=0.0, lo_open=True, hi=1.0, hi_open=True),
+            temporal=_args.flag("temporal", temporal),
+            temporal_steps=_args.integer("temporal_steps", temporal_steps, 1, _MAX_COUNT),
             post_filter=post_filter,
-            post_filter_size=int(post_filter_size),
+            post_filter_size=post_filter_size,
         )
         p = self._params
-        self._check_superpixel_params()
         fused = superpixels == "felzenszwalb"
         self._pipeline = _core.GenerativePipeline(
             cues=cue_list,
@@ -221,21 +224,6 @@ class GenerativeSegmenter:
             **(dict(sigma=p["sigma"], k=p["k"], min_size=p["min_size"], grey=p["grey"]) if fused else {}),
         )
         self._fused = fused
-
-    def _check_superpixel_params(self) -> None:
-        p = self._params
-        if p["superpixels"] == "felzenszwalb":
-            if not np.isfinite(p["sigma"]) or p["sigma"] < 0:
-                raise ValueError(f"sigma: expected a finite number >= 0, got {p['sigma']}")
-            if not np.isfinite(p["k"]) or p["k"] <= 0:
-                raise ValueError(f"k: expected a finite number > 0, got {p['k']}")
-            if p["min_size"] < 0:
-                raise ValueError(f"min_size: expected an integer >= 0, got {p['min_size']}")
-        else:
-            if p["n_segments"] < 1:
-                raise ValueError(f"n_segments: expected an integer >= 1, got {p['n_segments']}")
-            if not np.isfinite(p["compactness"]) or p["compactness"] <= 0:
-                raise ValueError(f"compactness: expected a finite number > 0, got {p['compactness']}")
 
     @property
     def params(self) -> Dict[str, Any]:
@@ -296,11 +284,13 @@ class GenerativeSegmenter:
             if labels is None:
                 lab = self.superpixels(image)
             else:
+                # The pipeline reads any integer dtype and layout, and rejects
+                # values outside int32 (an astype here would wrap them).
                 lab = np.asarray(labels)
-                if lab.dtype != np.int32 and np.issubdtype(lab.dtype, np.integer):
-                    lab = lab.astype(np.int32)
             t_sp = time.perf_counter() - t0 if labels is None else 0.0
             r = self._pipeline.run(image, lab, t_sp)
+            if lab.dtype != np.int32:
+                lab = lab.astype(np.int32)  # the values fit: the pipeline checked them
         result = self._result(r, lab)
         result.timings["total"] = time.perf_counter() - t0
         return result

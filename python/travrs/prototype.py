@@ -16,7 +16,7 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Union
 
 import numpy as np
 
-from . import _core
+from . import _args, _core
 from .backbones import check_image
 
 __all__ = ["PrototypeSegmenter", "PrototypeResult", "THRESHOLDS", "ALIGNMENTS", "WEIGHTINGS"]
@@ -60,12 +60,6 @@ class PrototypeResult:
     scores: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))
     cosine: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float64))
     times: Dict[str, float] = field(default_factory=dict)
-
-
-def _choice(name: str, value: str, options: Sequence[str]) -> str:
-    if value not in options:
-        raise ValueError(f"{name}: expected one of {', '.join(repr(o) for o in options)}, got {value!r}")
-    return value
 
 
 def _as_features(f: Any, name: str) -> np.ndarray:
@@ -126,21 +120,13 @@ class PrototypeSegmenter:
         if not callable(backbone):
             raise TypeError(f"backbone: expected a callable image -> features, got {type(backbone).__name__}")
         self.backbone = backbone
-        self.threshold = _choice("threshold", threshold, THRESHOLDS)
-        self.alignment = _choice("alignment", alignment, ALIGNMENTS)
-        self.weighting = _choice("weighting", weighting, WEIGHTINGS)
-        if not (np.isfinite(eta) and 0.0 <= eta < 1.0):
-            raise ValueError(f"eta: expected a coverage fraction in [0, 1), got {eta}")
-        self.eta = float(eta)
-        if int(n_segments) < 1:
-            raise ValueError(f"n_segments: expected an integer >= 1, got {n_segments}")
-        if not (np.isfinite(compactness) and compactness > 0):
-            raise ValueError(f"compactness: expected a finite number > 0, got {compactness}")
-        self.n_segments = int(n_segments)
-        self.compactness = float(compactness)
-        if int(n_prototypes) < 1:
-            raise ValueError(f"n_prototypes: expected an integer >= 1, got {n_prototypes}")
-        self.n_prototypes = int(n_prototypes)
+        self.threshold = _args.choice("threshold", threshold, THRESHOLDS)
+        self.alignment = _args.choice("alignment", alignment, ALIGNMENTS)
+        self.weighting = _args.choice("weighting", weighting, WEIGHTINGS)
+        self.eta = _args.real("eta", eta, lo=0.0, hi=1.0, hi_open=True)
+        self.n_segments = _args.integer("n_segments", n_segments, 1, 2**31 - 1)
+        self.compactness = _args.positive("compactness", compactness)
+        self.n_prototypes = _args.integer("n_prototypes", n_prototypes, 1, 2**31 - 1)
         self.superpixels = superpixels
         self._prototypes = self._make_prototypes(reference)
 

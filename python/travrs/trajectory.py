@@ -22,7 +22,7 @@ from typing import Deque, Iterator, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 
-from . import _core
+from . import _args, _core
 
 DTypeLike = Union[str, type, np.dtype]
 
@@ -46,7 +46,13 @@ def forward_camera_mount(height: float, pitch: float = 0.0, x: float = 0.0, y: f
     +x, tilted down by ``pitch`` radians (positive = towards the ground), then
     turned by ``yaw`` about base +z, its centre at ``(x, y, height)`` in the
     base frame. At ``pitch = yaw = 0`` the rotation's columns (camera x, y, z
-    in base coordinates) are ``(0, −1, 0), (0, 0, −1), (1, 0, 0)``."""
+    in base coordinates) are ``(0, −1, 0), (0, 0, −1), (1, 0, 0)``.
+
+    Raises:
+        TypeError, ValueError: an argument that is not a finite number.
+    """
+    height, pitch, x, y, yaw = (_args.real(n, v) for n, v in
+                                (("height", height), ("pitch", pitch), ("x", x), ("y", y), ("yaw", yaw)))
     cp, sp = math.cos(pitch), math.sin(pitch)
     level = np.array([[0.0, -sp, cp], [-1.0, 0.0, 0.0], [0.0, -cp, -sp]])
     cy, sy = math.cos(yaw), math.sin(yaw)
