@@ -34,7 +34,7 @@
 
 use rayon::prelude::*;
 
-use crate::color::rgb_to_lab;
+use crate::color::lab_planes;
 use crate::error::{Result, TravError};
 use crate::image::ImageU8;
 use crate::prototype::grid::PatchGrid;
@@ -118,14 +118,11 @@ pub fn patch_features(image: ImageU8, rows: usize, cols: usize, standardise: boo
     }
     let (h, w) = (image.height(), image.width());
     let grid = PatchGrid::new(rows, cols, h, w)?;
-    // CIELAB of every pixel
-    let mut lab = vec![[0f32; 3]; h * w];
-    lab.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-        let src = image.row(y);
-        for (x, o) in row.iter_mut().enumerate() {
-            *o = rgb_to_lab(src[3 * x], src[3 * x + 1], src[3 * x + 2]);
-        }
-    });
+    // CIELAB of every pixel: the conversion SLIC uses, which calls no libm
+    // function, so that the features are the same bits on every platform
+    // (a libm `cbrt` differs by an ulp between x86-64 and aarch64).
+    let planes = lab_planes(&image);
+    let lab_at = |i: usize| [planes.l[i], planes.a[i], planes.b[i]];
     // L with a one-pixel replicated border, so that neighbours need no clamping
     let pw = w + 2;
     let mut lpad = vec![0f32; (h + 2) * pw];
@@ -133,7 +130,7 @@ pub fn patch_features(image: ImageU8, rows: usize, cols: usize, standardise: boo
         let y = yp.saturating_sub(1).min(h - 1);
         for xp in 0..pw {
             let x = xp.saturating_sub(1).min(w - 1);
-            lpad[yp * pw + xp] = lab[y * w + x][0];
+            lpad[yp * pw + xp] = planes.l[y * w + x];
         }
     }
     // pixel (x, y) is lpad[(y + 1) * pw + x + 1]; offsets dx, dy in -1..=1
@@ -155,7 +152,7 @@ pub fn patch_features(image: ImageU8, rows: usize, cols: usize, standardise: boo
                 for x in 0..w {
                     let xi = x as isize;
                     let s = &mut cells[col_of[x]];
-                    let p = lab[y * w + x];
+                    let p = lab_at(y * w + x);
                     s.n += 1.0;
                     for ((sum, sq), &v) in s.sum.iter_mut().zip(s.sq.iter_mut()).zip(p.iter()) {
                         *sum += v as f64;
@@ -196,6 +193,7 @@ pub fn patch_features(image: ImageU8, rows: usize, cols: usize, standardise: boo
             cells
         })
         .collect();
+    planes.recycle();
     let mut out = vec![0f32; rows * cols * DIM];
     for (r, band) in stats.iter().enumerate() {
         for (c, s) in band.iter().enumerate() {
@@ -232,6 +230,7 @@ pub fn patch_features(image: ImageU8, rows: usize, cols: usize, standardise: boo
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::color::rgb_to_lab;
 
     #[test]
     fn model_constants_follow_their_definitions() {
