@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Any, Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -74,10 +74,80 @@ def _pairs(pred: Path, gt: Path, label_suffixes: Tuple[str, ...]) -> Tuple[List[
     return out, len(labels) - len(out)
 
 
+def _one_line(text: Any) -> str:
+    """``str(text)`` with every run of whitespace (newlines too) one space."""
+    return " ".join(str(text).split())
+
+
+def _read_labels(path: Path) -> np.ndarray:
+    """A mask or label image (``travrs.io.read_label_image``), decoded in
+    full; a file that cannot be read or decoded (missing, truncated, not an
+    image) is a usage error whose one-line message names the file."""
+    import struct
+    import zlib
+
+    from ..io import read_label_image
+
+    try:
+        return read_label_image(path)
+    except (OSError, ValueError, SyntaxError, EOFError, struct.error, zlib.error) as e:
+        msg = _one_line(e) or type(e).__name__
+    except Exception as e:  # PIL's DecompressionBombError derives from Exception alone
+        if type(e).__name__ != "DecompressionBombError":
+            raise
+        msg = _one_line(e)
+    raise UsageError(msg if str(path) in msg else f"{path}: {msg}")
+
+
+def _read_scores(path: Path, shape: Tuple[int, ...], valid: np.ndarray) -> np.ndarray:
+    """The score map ``path`` for ``--roc``: a float ``NPY`` of ``shape``
+    without NaN on the ``valid`` pixels; anything else is a usage error
+    naming the file."""
+    try:
+        sc = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError) as e:
+        raise UsageError(f"--roc: {path}: not a NumPy score map ({_one_line(e) or type(e).__name__})") from None
+    if not isinstance(sc, np.ndarray):  # an .npz archive under a .npy name
+        raise UsageError(f"--roc: {path}: not a NumPy score map (an .npz archive, not one array)")
+    if sc.shape != shape or not np.issubdtype(sc.dtype, np.floating):
+        raise UsageError(f"--roc: {path}: expected a float map of shape {shape}, got {sc.dtype} {sc.shape}")
+    if np.isnan(sc[valid]).any():
+        raise UsageError(f"--roc: {path}: holds NaN values")
+    return sc
+
+
+def _write_all(out: Path, outputs: List[Tuple[Path, Callable[[Path], Path]]]) -> None:
+    """Writes every output (each atomically), in order. If one fails or the
+    run is interrupted part-way, the files this run already wrote are
+    removed, and so are the folders it created for them (when left empty)."""
+    made: List[Path] = []  # the folders mkdir will create, deepest first
+    q = out
+    while not q.exists() and q != q.parent:
+        made.append(q)
+        q = q.parent
+    done: List[Path] = []
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        for path, write in outputs:
+            write(path)
+            done.append(path)
+    except BaseException:
+        for path in done:
+            try:
+                path.unlink()
+            except OSError:
+                pass
+        for path in made:
+            try:
+                path.rmdir()
+            except OSError:
+                break  # not empty (or gone): leave it and the folders above it
+        raise
+
+
 def run(args: argparse.Namespace, console: Console) -> int:
     from .. import metrics
     from ..datasets import get_protocol, ground_truth
-    from ..io import read_label_image
     from ..report import format_table, write_csv, write_json
 
     pred = Path(args.pred)
@@ -121,15 +191,14 @@ def run(args: argparse.Namespace, console: Console) -> int:
             raise UsageError(f"--roc: score maps NAME.npy for all {len(pairs)} images not found in {where}")
     out = output_dir(args.out, str(run_dir if run_dir is not None else pred))
 
+    # Every input is read and checked, and everything computed, before the
+    # first file is written: a bad input, a failed ROC or Ctrl-C leaves no output.
     per: List[Any] = []
     rows = []
     roc_s, roc_p, roc_v = [], [], []
     for n, mpath, lpath in console.progress(pairs, total=len(pairs), desc="eval"):
-        try:
-            mask = read_label_image(mpath) > 0
-            lab = read_label_image(lpath)
-        except (OSError, ValueError) as e:
-            raise UsageError(str(e)) from None
+        mask = _read_labels(mpath) > 0
+        lab = _read_labels(lpath)
         if mask.shape != lab.shape[:2]:
             raise UsageError(f"{mpath}: size {mask.shape[1]}×{mask.shape[0]} differs from its labels' "
                              f"{lab.shape[1]}×{lab.shape[0]} ({lpath})")
@@ -138,14 +207,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
         per.append(s)
         rows.append([n] + [getattr(s, k) for k in metrics.MEASURES] + [s.tp, s.fp, s.fn, s.tn])
         if score_dir is not None:
-            try:
-                sc = np.load(score_dir / f"{n}.npy", allow_pickle=False)
-            except (OSError, ValueError) as e:
-                raise UsageError(f"{score_dir / (n + '.npy')}: not a NumPy score map ({e})") from None
-            if sc.shape != mask.shape or not np.issubdtype(sc.dtype, np.floating):
-                raise UsageError(f"{score_dir / (n + '.npy')}: expected a float map of shape {mask.shape}, "
-                                 f"got {sc.dtype} {sc.shape}")
-            roc_s.append(sc)
+            roc_s.append(_read_scores(score_dir / f"{n}.npy", mask.shape, valid))
             roc_p.append(pos)
             roc_v.append(valid)
     summ = metrics.summarize(per)
@@ -162,14 +224,18 @@ def run(args: argparse.Namespace, console: Console) -> int:
     headers = ["measure", "mean %", "sd %", "pooled %"]
     table = format_table(headers, [[k] + [f"{100 * summ[k][a]:.1f}" for a in ("mean", "std", "pooled")]
                                    for k in metrics.MEASURES])
-    files = []
-    out.mkdir(parents=True, exist_ok=True)
-    files.append(write_csv(out / "eval.csv", ["name"] + list(metrics.MEASURES) + ["tp", "fp", "fn", "tn"],
-                           rows + [["mean"] + [summ[k]["mean"] for k in metrics.MEASURES] + ["", "", "", ""],
-                                   ["std"] + [summ[k]["std"] for k in metrics.MEASURES] + ["", "", "", ""],
-                                   ["pooled"] + [summ[k]["pooled"] for k in metrics.MEASURES] + ["", "", "", ""]]))
+    # (path, writer) of every output, in the order written; eval.json last.
+    outputs: List[Tuple[Path, Callable[[Path], Path]]] = []
+    csv_rows = rows + [["mean"] + [summ[k]["mean"] for k in metrics.MEASURES] + ["", "", "", ""],
+                       ["std"] + [summ[k]["std"] for k in metrics.MEASURES] + ["", "", "", ""],
+                       ["pooled"] + [summ[k]["pooled"] for k in metrics.MEASURES] + ["", "", "", ""]]
+    csv_headers = ["name"] + list(metrics.MEASURES) + ["tp", "fp", "fn", "tn"]
+    outputs.append((out / "eval.csv", lambda q: write_csv(q, csv_headers, csv_rows)))
     if score_dir is not None:
+        import io as _io
+
         from .. import plots
+        from ..io import write_bytes_atomic
 
         try:
             curve = metrics.roc_curve(roc_s, roc_p, roc_v)
@@ -179,19 +245,22 @@ def run(args: argparse.Namespace, console: Console) -> int:
         for s in per[1:]:
             pooled = pooled + s
         op = (pooled.fp / max(1, pooled.fp + pooled.tn), pooled.tp / max(1, pooled.tp + pooled.fn))
-        files.append(plots.save_figure(plots.roc_figure({name: curve}, {name: op},
-                                                        f"ROC, {len(per)} images ({protocol.name}); dot: the masks"),
-                                       out / "roc.png"))
+        fig = plots.roc_figure({name: curve}, {name: op}, f"ROC, {len(per)} images ({protocol.name}); dot: the masks")
+        buf = _io.BytesIO()
+        fig.savefig(buf, format="png")  # rendered now, written with the others
+        png = buf.getvalue()
+        outputs.append((out / "roc.png", lambda q: write_bytes_atomic(q, png)))
         step = max(1, len(curve.thresholds) // 2000)  # at most ~2000 points in the file
         idx = np.r_[np.arange(0, len(curve.fpr), step), len(curve.fpr) - 1]
-        files.append(write_csv(out / "roc.csv", ["threshold", "fpr", "tpr"],
-                               [[("" if i == 0 else float(curve.thresholds[i - 1])), float(curve.fpr[i]), float(curve.tpr[i])]
-                                for i in np.unique(idx)]))
+        roc_rows = [[("" if i == 0 else float(curve.thresholds[i - 1])), float(curve.fpr[i]), float(curve.tpr[i])]
+                    for i in np.unique(idx)]
+        outputs.append((out / "roc.csv", lambda q: write_csv(q, ["threshold", "fpr", "tpr"], roc_rows)))
         result["roc"] = {"auc": curve.auc, "positives": curve.positives, "negatives": curve.negatives,
                          "operating_point": {"fpr": op[0], "tpr": op[1]}, "scores": str(score_dir)}
-    files.append(out / "eval.json")
+    outputs.append((out / "eval.json", lambda q: write_json(q, result)))
+    files = [q for q, _ in outputs]
     result["files"] = [str(f) for f in files]
-    write_json(out / "eval.json", result)
+    _write_all(out, outputs)
     console.print(f"travrs eval: {name}, {len(per)} images, protocol {protocol.name}"
                   + (f", ignoring {list(protocol.ignore)}" if protocol.ignore else "")
                   + (f" ({unmatched} label files without a prediction left out)" if unmatched else ""))
