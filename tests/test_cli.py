@@ -116,6 +116,9 @@ def test_demo_json_is_machine_readable(tmp_path, capsys):
     (["--size", "12x8"], "--size"),
     (["--size", "big"], "--size"),
     (["--frames", "3"], "--frames"),
+    (["--frames", "1000000000"], "--frames"),
+    (["--seed", "-1"], "--seed"),
+    (["--threads", "5000"], "--threads"),
     (["--model", "no-such-model.onnx"], "--model"),
 ])
 def test_demo_bad_options_exit_2_and_write_nothing(tmp_path, capsys, argv, needle):
@@ -677,3 +680,196 @@ def test_background_writer_hands_the_first_error_to_the_caller():
     assert seen == [0, 1, 2]  # nothing after the failure is written
     with pytest.raises(ValueError, match="depth"):
         BackgroundWriter(print, depth=0)
+
+
+# ----------------------------------------------------------------- eval: bad inputs found late, interrupted runs
+
+
+def _eval_with_scores(tmp_path):
+    """A `travrs segment`-like folder (masks/, scores/) of two noisy 64×48
+    images (large enough that half a PNG cuts its pixel data) and labels."""
+    run_dir, gt = tmp_path / "o", tmp_path / "lab"
+    (run_dir / "masks").mkdir(parents=True)
+    (run_dir / "scores").mkdir()
+    gt.mkdir()
+    rng = np.random.default_rng(7)
+    for n in ("001", "002"):
+        io.write_image(gt / f"{n}_gt.png", (rng.random((48, 64)) > 0.5).astype(np.uint8) * 255)
+        io.write_image(run_dir / "masks" / f"{n}.png", rng.random((48, 64)) > 0.5)
+        np.save(run_dir / "scores" / f"{n}.npy", rng.random((48, 64)))
+    return run_dir, gt
+
+
+def _no_eval_outputs(folder: Path) -> bool:
+    return not [p for p in folder.rglob("*") if p.name.startswith(("eval.", "roc.")) or ".part" in p.name]
+
+
+def _truncate(path: Path) -> None:
+    b = path.read_bytes()
+    path.write_bytes(b[: len(b) // 2])
+
+
+@pytest.mark.parametrize("case", ["nan scores", "empty scores", "truncated mask", "truncated labels"])
+@pytest.mark.parametrize("out_opt", [False, True])
+def test_eval_bad_input_found_late_exits_2_names_the_file_and_writes_nothing(tmp_path, capsys, case, out_opt):
+    run_dir, gt = _eval_with_scores(tmp_path)
+    bad = {"nan scores": run_dir / "scores" / "002.npy", "empty scores": run_dir / "scores" / "002.npy",
+           "truncated mask": run_dir / "masks" / "002.png", "truncated labels": gt / "002_gt.png"}[case]
+    if case == "nan scores":
+        s = np.load(bad)
+        s[3, 4] = np.nan
+        np.save(bad, s)
+    elif case == "empty scores":
+        bad.write_bytes(b"")
+    else:
+        _truncate(bad)
+    out = tmp_path / "e"
+    argv = ["eval", "--pred", run_dir, "--gt", gt] + (["--roc"] if "scores" in case else []) + (["--out", out] if out_opt else [])
+    rc, _, err = run(argv, capsys)
+    assert rc == 2, err
+    ours = [line for line in err.splitlines() if line.startswith("travrs eval: ")]
+    assert len(ours) == 1 and err.endswith(ours[0] + "\n"), err  # a decoder may print before it, never after
+    assert str(bad) in ours[0], err
+    if case == "nan scores":
+        assert ours[0] == f"travrs eval: --roc: {bad}: holds NaN values"
+    assert "internal error" not in err and "scores[" not in err
+    assert not out.exists()
+    assert _no_eval_outputs(run_dir), sorted(run_dir.rglob("*"))
+
+
+def test_eval_interrupted_in_the_roc_plot_leaves_no_output(tmp_path, capsys, monkeypatch):
+    from travrs import plots
+
+    run_dir, gt = _eval_with_scores(tmp_path)
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(plots, "roc_figure", interrupted)
+    rc, _, err = run(["eval", "--pred", run_dir, "--gt", gt, "--roc"], capsys)
+    assert rc == 130, err
+    assert _no_eval_outputs(run_dir), sorted(run_dir.rglob("*"))
+
+
+def test_eval_interrupted_while_writing_removes_what_it_wrote(tmp_path, capsys, monkeypatch):
+    from travrs import report
+
+    run_dir, gt = _eval_with_scores(tmp_path)
+
+    def interrupted(*a, **k):  # eval.json is the last file written
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(report, "write_json", interrupted)
+    out = tmp_path / "new" / "e"
+    rc, _, err = run(["eval", "--pred", run_dir, "--gt", gt, "--roc", "--out", out], capsys)
+    assert rc == 130, err
+    assert not (tmp_path / "new").exists()
+    rc, _, err = run(["eval", "--pred", run_dir, "--gt", gt, "--roc"], capsys)  # into the existing run folder
+    assert rc == 130, err
+    assert _no_eval_outputs(run_dir), sorted(run_dir.rglob("*"))
+    assert (run_dir / "masks").is_dir() and (run_dir / "scores").is_dir()
+    monkeypatch.undo()
+    rc, _, err = run(["eval", "--pred", run_dir, "--gt", gt, "--roc", "-q"], capsys)
+    assert rc == 0, err
+    assert sorted(p.name for p in run_dir.iterdir()) == ["eval.csv", "eval.json", "masks", "roc.csv", "roc.png", "scores"]
+
+
+
+# ------------------------------------------------- found by fuzzing the CLI
+
+
+def _truncated_jpeg(path: Path, image: np.ndarray) -> Path:
+    ok, enc = cv2.imencode(".jpg", np.ascontiguousarray(image[:, :, ::-1]))
+    assert ok
+    path.write_bytes(enc.tobytes()[: enc.size // 2])
+    return path
+
+
+@pytest.mark.parametrize("case", ["threads", "compactness", "n-segments", "robot-width", "out under a file",
+                                  "dangling out", "rerun folder", "truncated jpeg in folder", "float tiff"])
+def test_segment_options_and_inputs_checked_before_anything_is_written(tmp_path, capsys, images, frames, case):
+    out = tmp_path / "out"
+    img = images / "f0.png"
+    (tmp_path / "afile").write_text("x")
+    args = {
+        "threads": [img, "--method", "generative", "--threads", "100000"],
+        "compactness": [img, "--method", "tarts", "--compactness", "nan"],
+        "n-segments": [img, "--method", "tarts", "--n-segments", "99999999999999999999"],
+        "robot-width": [img, "--method", "tarts", "--robot-width", "inf"],
+        "out under a file": [img, "--method", "generative"],
+        "dangling out": [img, "--method", "generative"],
+        "rerun folder": [img, "--method", "generative", "--rerun", tmp_path],
+        "truncated jpeg in folder": [tmp_path / "in", "--method", "generative"],
+        "float tiff": [img, tmp_path / "f.tiff", "--method", "generative"],
+    }[case]
+    needle = {"threads": "--threads", "compactness": "--compactness", "n-segments": "--n-segments",
+              "robot-width": "--robot-width", "out under a file": "--out", "dangling out": "--out",
+              "rerun folder": "--rerun", "truncated jpeg in folder": "b.jpg", "float tiff": "f.tiff"}[case]
+    if case == "out under a file":
+        out = tmp_path / "afile" / "sub"
+    if case == "dangling out":
+        out = tmp_path / "loop"
+        os.symlink(out, out)  # a link to itself
+    if case == "truncated jpeg in folder":
+        (tmp_path / "in").mkdir()
+        io.write_image(tmp_path / "in" / "a.png", frames[1][0].image)
+        _truncated_jpeg(tmp_path / "in" / "b.jpg", frames[1][1].image)
+    if case == "float tiff":
+        from PIL import Image
+
+        Image.fromarray(np.zeros((H, W), np.float32)).save(tmp_path / "f.tiff")
+    rc, _, err = run(["segment"] + args + ["--out", out], capsys)
+    assert rc == 2, err
+    assert needle in err, err
+    assert err.startswith("travrs segment: ") and err.count("\n") == 1, err
+    assert err.count(str(needle)) == 1 or needle.startswith("--"), err  # a path said once
+    assert not os.path.isdir(out)
+    assert not list(tmp_path.glob(".*.part*"))
+
+
+def test_segment_tarts_on_a_16x16_frame_lowers_n_segments(tmp_path, capsys, frames):
+    # The documented minimum (one 16×16 patch) was refused: 400 seeds > 256 pixels.
+    small = tmp_path / "t.png"
+    io.write_image(small, cv2.resize(frames[1][0].image, (16, 16), interpolation=cv2.INTER_AREA))
+    rc, _, err = run(["segment", small, "--method", "tarts", "--out", tmp_path / "o", "-q"], capsys)
+    assert rc == 0, err
+    mask = io.read_label_image(tmp_path / "o" / "masks" / "t.png")
+    assert mask.shape == (16, 16)
+
+
+def test_segment_warns_when_a_video_ends_before_its_frame_count(tmp_path, capsys, frames):
+    p = tmp_path / "v.avi"
+    vw = cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (W, H))
+    for f in frames[1][:20]:
+        vw.write(np.ascontiguousarray(f.image[:, :, ::-1]))
+    vw.release()
+    data = p.read_bytes()
+    cut = tmp_path / "cut.avi"
+    cut.write_bytes(data[: len(data) // 2])
+    cap = cv2.VideoCapture(str(cut))
+    announced = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    cap.release()
+    if announced != 20:
+        pytest.skip(f"this OpenCV build gives {announced} frames for the cut file's header")
+    rc, _, err = run(["segment", cut, "--method", "generative", "--out", tmp_path / "o", "-q"], capsys)
+    assert rc == 0, err
+    assert "warning" in err and "of the 20 frames" in err and err.count("\n") == 1, err
+    n = len(list((tmp_path / "o" / "masks").glob("*.png")))
+    assert 0 < n < 20 and f"after {n} of the 20 frames" in err
+    rec = json.loads((tmp_path / "o" / "run.json").read_text())
+    assert rec["warnings"] and "cut.avi" in rec["warnings"][0]
+
+
+def test_demo_failing_after_the_frames_leaves_no_video(tmp_path, capsys, monkeypatch):
+    # The video was renamed into place as soon as the frame loop ended.
+    from travrs.cli import demo
+
+    def fail(*a, **k):
+        raise RuntimeError("simulated failure in the plots")
+
+    monkeypatch.setattr(demo, "_plots", fail)
+    out = tmp_path / "d"
+    rc, _, err = run(["demo", "--out", out, "--frames", "10", "--size", "64x48", "-q"], capsys)
+    assert rc == 1 and "simulated failure" in err
+    assert not (out / "overlays.mp4").exists()
+    assert no_partial_files(out)

@@ -80,15 +80,45 @@ def read_label_image(path: PathLike) -> np.ndarray:
     return img.astype(np.int32)
 
 
-def _atomic_target(path: Path) -> tuple[int, str]:
+def _umask() -> int:
+    """The process's umask, read without changing it where the system says
+    (Linux: ``/proc/self/status``); elsewhere set and restored at once."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def temp_file_for(path: Path, suffix: str = ".part") -> tuple[int, str]:
+    """A new temporary file ``.NAME.XXXX<suffix>`` in ``path``'s folder (made
+    if missing), for writing ``path`` atomically: ``(fd, name)``. Its mode is
+    that of a file the process creates, ``0o666`` less the umask, so that the
+    renamed file is readable like any other (``mkstemp`` makes it ``0o600``)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    return tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=str(path.parent))
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=str(path.parent))
+    try:
+        mode = 0o666 & ~_umask()
+        if hasattr(os, "fchmod"):
+            os.fchmod(fd, mode)
+        else:  # pragma: no cover - Windows
+            os.chmod(tmp, mode)
+    except BaseException:
+        os.close(fd)
+        os.unlink(tmp)
+        raise
+    return fd, tmp
 
 
 def write_bytes_atomic(path: PathLike, data: bytes) -> Path:
     """Writes ``data`` to ``path`` through a temporary file and a rename."""
     p = Path(path)
-    fd, tmp = _atomic_target(p)
+    fd, tmp = temp_file_for(p)
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)

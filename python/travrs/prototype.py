@@ -81,7 +81,8 @@ class PrototypeSegmenter:
         reference: a reference image (``H×W×3`` uint8) of the traversable
             terrain, a list of them (all their patches are pooled), or a
             precomputed prototype: a float vector ``(D,)`` or ``(k, D)``.
-        n_segments, compactness: SLIC parameters (paper: K = 400, 30).
+        n_segments, compactness: SLIC parameters (paper: K = 400, 30); a
+            frame with fewer pixels than ``n_segments`` gets one seed per pixel.
         threshold: ``"valley"`` (default, the paper's valley-emphasis Otsu),
             ``"otsu"``, ``"mean"``, ``"median"``, or ``"valley-code"``.
         alignment: ``"coverage"`` (default, the paper's rule with ``eta``),
@@ -242,8 +243,10 @@ class PrototypeSegmenter:
                 f"features: the backbone returned D = {feats.shape[2]}, but the prototype has D = {self.dim}"
             )
         if self.superpixels is None:  # SLIC and matching in one Rust call
+            # A frame with fewer pixels than n_segments gets one seed per pixel.
+            k = min(self.n_segments, img.shape[0] * img.shape[1])
             r = _core.segment_frame(
-                img, feats, self._prototypes, self.n_segments, self.compactness,
+                img, feats, self._prototypes, k, self.compactness,
                 self.alignment, self.eta, self.threshold, self.weighting,
             )
             labels = r["labels"]

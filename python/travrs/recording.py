@@ -17,11 +17,12 @@ name and renamed when the recording is closed.
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 from typing import Any, List, Optional, Union
 
 import numpy as np
+
+from .io import temp_file_for
 
 __all__ = ["RerunRecording"]
 
@@ -52,8 +53,7 @@ class RerunRecording:
         rr = _rerun()
         self.rr = rr
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=".part.rrd", dir=str(self.path.parent))
+        fd, tmp = temp_file_for(self.path, ".part.rrd")
         os.close(fd)
         self._tmp = Path(tmp)
         self.rec = rr.RecordingStream(application)

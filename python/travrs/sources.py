@@ -68,7 +68,12 @@ class Source:
     None); ``skipped`` the bag frames that had no pose."""
 
     def __init__(self, kind: str, description: str, count: Optional[int], frames: Any, fps: Optional[float] = None,
-                 T_base_camera: Optional[np.ndarray] = None, bag: Any = None) -> None:
+                 T_base_camera: Optional[np.ndarray] = None, bag: Any = None,
+                 warnings: Optional[List[str]] = None) -> None:
+        #: What reading the frames found wrong without stopping (a video
+        #: that ended before the frame count its container gives), filled in
+        #: as the frames are read.
+        self.warnings: List[str] = warnings if warnings is not None else []
         self.kind = kind
         self.description = description
         self.count = count
@@ -102,36 +107,37 @@ def _check_size(p: Path, w: int, h: int, min_size: Optional[Tuple[int, int]]) ->
         raise InputError(f"{p}: {w}×{h} is too small for this method (at least {min_size[0]}×{min_size[1]})")
 
 
+def _input_error(p: Path, e: Exception) -> InputError:
+    """``e`` as an input error about ``p``, the path said once."""
+    msg = str(e)
+    return InputError(msg if msg.startswith(str(p)) else f"{p}: {msg}")
+
+
 def _verify_image(p: Path, min_size: Optional[Tuple[int, int]] = None) -> None:
-    """Opens the file and checks that it is a decodable image (PIL's verify,
-    which reads the whole file without decoding pixels; OpenCV otherwise)
-    of at least ``min_size = (W, H)``."""
+    """Checks that the file is an image the frames will decode, of at least
+    ``min_size = (W, H)``: PIL's verify first (its messages say what the file
+    is), then a full decode by OpenCV, the decoder that reads the frames (PIL
+    passes a truncated JPEG or a float TIFF that OpenCV then rejects)."""
     if not p.is_file():
         raise InputError(f"{p}: no such file")
     try:
         from PIL import Image
 
         with Image.open(p) as im:
-            size = im.size
             im.verify()
-        _check_size(p, size[0], size[1], min_size)
-        return
     except ImportError:  # pragma: no cover - PIL comes with matplotlib
         pass
     except Exception as e:
-        if isinstance(e, InputError):
-            raise
-        # PIL does not read every format OpenCV does; fall back to a full decode.
-        try:
-            img = read_image(p)
-            _check_size(p, img.shape[1], img.shape[0], min_size)
-            return
-        except (OSError, ValueError):
-            raise InputError(f"{p}: not a readable image ({type(e).__name__}: {e})") from None
+        # PIL does not read every format OpenCV does: OpenCV decides below.
+        pil_error: Optional[Exception] = e
+    else:
+        pil_error = None
     try:
         img = read_image(p)
     except (OSError, ValueError) as e:
-        raise InputError(f"{p}: {e}") from None
+        if pil_error is not None:
+            raise InputError(f"{p}: not a readable image ({type(pil_error).__name__}: {pil_error})") from None
+        raise _input_error(p, e) from None
     _check_size(p, img.shape[1], img.shape[0], min_size)
 
 
@@ -155,7 +161,7 @@ def _images(paths: List[Path], min_size: Optional[Tuple[int, int]] = None) -> So
             try:
                 img = read_image(p)
             except (OSError, ValueError) as e:
-                raise InputError(f"{p}: {e}") from None
+                raise _input_error(p, e) from None
             yield SourceFrame(i, n, img)
 
     desc = f"{len(paths)} image{'s' if len(paths) != 1 else ''}"
@@ -183,6 +189,8 @@ def _video(p: Path, max_frames: Optional[int], min_size: Optional[Tuple[int, int
     if max_frames is not None and count is not None:
         count = min(count, max_frames)
 
+    warnings: List[str] = []
+
     def frames() -> Iterator[SourceFrame]:
         cap = cv2.VideoCapture(str(p))
         try:
@@ -190,13 +198,17 @@ def _video(p: Path, max_frames: Optional[int], min_size: Optional[Tuple[int, int
             while max_frames is None or i < max_frames:
                 ok, f = cap.read()
                 if not ok:
+                    # A truncated or damaged file ends early: say so.
+                    if count is not None and i < count:
+                        warnings.append(f"{p}: the video ended after {i} of the {count} frames its container "
+                                        "announces (a truncated or damaged file?)")
                     break
                 yield SourceFrame(i, f"frame_{i:06d}", np.ascontiguousarray(cv2.cvtColor(f, cv2.COLOR_BGR2RGB)), i / fps)
                 i += 1
         finally:
             cap.release()
 
-    return Source("video", f"video {p.name} ({fps:g} fps)", count, frames, fps=fps)
+    return Source("video", f"video {p.name} ({fps:g} fps)", count, frames, fps=fps, warnings=warnings)
 
 
 def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_info_topic: Optional[str],

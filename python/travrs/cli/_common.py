@@ -18,6 +18,7 @@ from typing import Any, Callable, Generic, Iterable, Iterator, Optional, Tuple, 
 
 import numpy as np
 
+from ..io import temp_file_for
 from ..report import jsonable
 
 T = TypeVar("T")
@@ -29,6 +30,10 @@ EXIT_OK, EXIT_INTERNAL, EXIT_USAGE = 0, 1, 2
 class UsageError(Exception):
     """Bad usage or input: the command exits with code 2 and prints the
     message (which names the file or option) on one line."""
+
+
+# The bindings' limit on worker threads (travrs.set_num_threads).
+MAX_THREADS = 1024
 
 
 def add_common_options(p: argparse.ArgumentParser) -> None:
@@ -79,8 +84,8 @@ def run_guarded(command: str, func: Callable[[argparse.Namespace, Console], int]
     console = Console(getattr(args, "quiet", False), getattr(args, "json", False))
     threads = getattr(args, "threads", 0) or 0
     try:
-        if threads < 0:
-            raise UsageError(f"--threads: expected an integer >= 0, got {threads}")
+        if not 0 <= threads <= MAX_THREADS:
+            raise UsageError(f"--threads: expected an integer in [0, {MAX_THREADS}], got {threads}")
         if threads:
             from .. import set_num_threads
 
@@ -119,18 +124,45 @@ def open_recording(path: Optional[str], application: str) -> Any:
         return None
     from ..recording import RerunRecording
 
+    p = Path(path)
+    if os.path.isdir(p):
+        raise UsageError(f"--rerun: {p} is a folder; expected a file name such as run.rrd")
+    _check_can_create("--rerun", p)
     try:
-        return RerunRecording(path, application=application)
+        return RerunRecording(p, application=application)
     except ImportError as e:
         raise UsageError(f"--rerun: {e}") from None
 
 
+def _check_can_create(option: str, p: Path) -> None:
+    """Raises a ``UsageError`` naming ``option`` unless ``p`` (a file or
+    folder) can be created or replaced: its nearest existing ancestor must be
+    a writable folder, and ``p`` itself not a dangling or looping link."""
+    if os.path.islink(p) and not os.path.exists(p):
+        raise UsageError(f"{option}: {p} is a symbolic link that leads nowhere (dangling or a loop)")
+    parent = p.absolute().parent
+    while not os.path.lexists(parent) and parent != parent.parent:
+        parent = parent.parent
+    if not os.path.isdir(parent):
+        raise UsageError(f"{option}: {parent} is not a folder, so {p} cannot be created")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UsageError(f"{option}: cannot write in {parent} (permission denied or a read-only file system)")
+
+
 def output_dir(path: Optional[str], default: str) -> Path:
-    """The output folder (not created yet): ``path`` or ``default``; an
-    existing file there is a usage error."""
+    """The output folder (not created yet): ``path`` or ``default``. A usage
+    error, before any work, when it exists and is not a folder or cannot be
+    created or written."""
     p = Path(path if path else default)
-    if p.exists() and not p.is_dir():
+    if os.path.lexists(p) and not os.path.isdir(p):
+        if os.path.islink(p) and not os.path.exists(p):
+            raise UsageError(f"--out: {p} is a symbolic link that leads nowhere (dangling or a loop)")
         raise UsageError(f"--out: {p} exists and is not a folder")
+    if os.path.isdir(p):
+        if not os.access(p, os.W_OK | os.X_OK):
+            raise UsageError(f"--out: cannot write in {p} (permission denied or a read-only file system)")
+    else:
+        _check_can_create("--out", p)
     return p
 
 
@@ -143,8 +175,7 @@ class AtomicVideoWriter:
         import cv2
 
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=".part" + self.path.suffix, dir=str(self.path.parent))
+        fd, tmp = temp_file_for(self.path, ".part" + self.path.suffix)
         os.close(fd)
         self.tmp = Path(tmp)
         codec = "mp4v" if self.path.suffix.lower() == ".mp4" else "MJPG"

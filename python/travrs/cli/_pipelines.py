@@ -47,13 +47,17 @@ def reference_from_window(image: np.ndarray) -> Tuple[np.ndarray, Tuple[int, int
     return np.ascontiguousarray(image[y:y + h, x:x + w]), (x, y, w, h)
 
 
-def make_tarts(backbone: Any, reference: np.ndarray, n_segments: int, compactness: float, threshold: str) -> Any:
+def make_tarts(backbone: Any, reference: np.ndarray, n_segments: int, compactness: float, threshold: str,
+               about: str = "--reference") -> Any:
+    """The TARTS segmenter; an error in its construction (the parameters are
+    checked before, so it is the reference's) is a usage error about
+    ``about``: the option, or the frame whose window is the reference."""
     from .. import PrototypeSegmenter
 
     try:
         return PrototypeSegmenter(backbone, reference, n_segments=n_segments, compactness=compactness, threshold=threshold)
     except (TypeError, ValueError) as e:
-        raise UsageError(f"--reference: {e}") from None
+        raise UsageError(f"{about}: {e}") from None
 
 
 @dataclass

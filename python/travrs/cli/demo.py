@@ -20,6 +20,10 @@ _SHORT = {"generative": "generative", "TARTS- (fixed prototype)": "tarts_fixed",
 ROC_STRIDE = 4  # the ROC pools every 4th pixel of every 4th row
 
 
+# The longest drive: 10 km at 0.1 m a frame (the scene is built for the whole drive at once).
+MAX_FRAMES = 100_000
+
+
 def add_parser(sub: Any) -> None:
     p = sub.add_parser(
         "demo",
@@ -54,12 +58,26 @@ def parse_size(text: str, option: str = "--size") -> tuple:
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
+    videos: List[AtomicVideoWriter] = []
+    try:
+        return _run(args, console, videos)
+    except BaseException:
+        # The overlay video is renamed into place only when the whole run,
+        # tables and plots included, ends without error.
+        for v in videos:
+            v.close(False)
+        raise
+
+
+def _run(args: argparse.Namespace, console: Console, videos: List["AtomicVideoWriter"]) -> int:
     from .. import GenerativeSegmenter, metrics, synth
     from ..report import format_table, write_csv, write_json
 
     w, h = parse_size(args.size)
-    if args.frames < 10:
-        raise UsageError(f"--frames: expected at least 10, got {args.frames}")
+    if not 10 <= args.frames <= MAX_FRAMES:
+        raise UsageError(f"--frames: expected an integer in [10, {MAX_FRAMES}], got {args.frames}")
+    if not 0 <= args.seed < 2**32:
+        raise UsageError(f"--seed: expected an integer in [0, 2**32), got {args.seed}")
     out = output_dir(args.out, "travrs-demo")
     backbone = make_backbone(args.model)
     recorder = open_recording(args.rerun, "travrs demo")
@@ -133,19 +151,14 @@ def run(args: argparse.Namespace, console: Console) -> int:
                     if video is None:
                         try:
                             video = AtomicVideoWriter(out / "overlays.mp4", 10.0, (panel.shape[1], panel.shape[0]))
+                            videos.append(video)
                         except RuntimeError as e:
                             console.print(f"  (no overlay video: {e})")
                             args.no_video = True
                     if video is not None:
                         video.write(panel)
-        if video is not None:
-            video.close(True)
-            files.append(video.path)
-            video = None
         ok = True
     finally:
-        if video is not None:
-            video.close(False)
         if recorder is not None:
             recorder.close(ok)
             if ok:
@@ -200,8 +213,13 @@ def run(args: argparse.Namespace, console: Console) -> int:
         "render_seconds": render_t,
         "files": [str(p) for p in files],
     }
+    if video is not None:
+        record["files"].append(str(video.path))
     files.append(write_json(out / "metrics.json", record))
     record["files"].append(str(out / "metrics.json"))
+    if video is not None:  # last: the run has succeeded
+        video.close(True)
+        files.append(video.path)
     console.print()
     console.print(table)
     console.print()

@@ -4,6 +4,8 @@ images, a folder, a video or a ROS bag."""
 from __future__ import annotations
 
 import argparse
+import math
+import sys
 import io as _io
 import time
 from pathlib import Path
@@ -93,9 +95,12 @@ def run(args: argparse.Namespace, console: Console) -> int:
                 raise UsageError(f"{opt}: applies to --method tarts only")
     if args.figures < 0:
         raise UsageError(f"--figures: expected an integer >= 0, got {args.figures}")
-    if args.n_segments < 1:
-        raise UsageError(f"--n-segments: expected an integer >= 1, got {args.n_segments}")
-    if not (args.robot_width > 0 and args.robot_length >= 0):
+    if not 1 <= args.n_segments < 2**31:
+        raise UsageError(f"--n-segments: expected an integer in [1, 2**31), got {args.n_segments}")
+    if not (math.isfinite(args.compactness) and args.compactness > 0):
+        raise UsageError(f"--compactness: expected a finite number > 0, got {args.compactness}")
+    if not (math.isfinite(args.robot_width) and math.isfinite(args.robot_length)
+            and args.robot_width > 0 and args.robot_length >= 0):
         raise UsageError(f"--robot-width/--robot-length: expected width > 0 and length >= 0, got "
                          f"{args.robot_width}, {args.robot_length}")
     out = output_dir(args.out, "travrs-out")
@@ -187,16 +192,12 @@ def run(args: argparse.Namespace, console: Console) -> int:
     ok = False
     try:
         for fr in console.progress(src, total=src.count, desc="segment"):
-            if n_frames == 0:
-                out.mkdir(parents=True, exist_ok=True)
-                for d in ("masks",) + (() if args.no_scores else ("scores",)) + (() if args.no_maps else ("maps",)) \
-                        + (() if args.no_overlays or video_out else ("overlays",)) + (("figures",) if args.figures else ()):
-                    (out / d).mkdir(exist_ok=True)
             if tarts and seg is None:
-                ref = reference
-                if ref is None:
+                ref, about = reference, "--reference"
+                if ref is None:  # the first frame's own window: its errors are the frame's
                     ref, ref_box = reference_from_window(fr.image)
-                seg = make_tarts(backbone, ref, args.n_segments, args.compactness, args.threshold)
+                    about = f"{fr.name} (the reference window of the first frame)"
+                seg = make_tarts(backbone, ref, args.n_segments, args.compactness, args.threshold, about=about)
                 if src.T_base_camera is not None and not args.no_adapt:
                     adaptation = Adaptation(seg, src.T_base_camera, args.robot_width, args.robot_length,
                                             keep_images=not args.no_overlays or recorder is not None)
@@ -214,6 +215,11 @@ def run(args: argparse.Namespace, console: Console) -> int:
             if adaptation is not None:
                 log = adaptation.adapter.updates
                 upd = "applied" if event is not None else ("skipped" if log and log[-1].step == adaptation.adapter.steps - 1 else "")
+            if n_frames == 0:  # once the first frame is segmented: a failure before leaves no folder
+                out.mkdir(parents=True, exist_ok=True)
+                for d in ("masks",) + (() if args.no_scores else ("scores",)) + (() if args.no_maps else ("maps",)) \
+                        + (() if args.no_overlays or video_out else ("overlays",)) + (("figures",) if args.figures else ()):
+                    (out / d).mkdir(exist_ok=True)
             writer.put((fr, r, event, t_seg, upd))
             n_frames += 1
         writer.close()
@@ -236,6 +242,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
     if n_frames == 0:
         raise UsageError(f"INPUT: {src.description} gave no frame" +
                          (f" ({len(src.skipped)} bag frames without a pose)" if src.skipped else ""))
+    for w in src.warnings:
+        print(f"travrs segment: warning: {w}", file=sys.stderr)
     headers = ["frame", "name", "stamp", "width", "height", "segment_s"] + [f"{k}_s" for k in stage_keys] \
         + ["write_s", "traversable_fraction", "update"]
     write_csv(out / "timings.csv", headers, rows)
@@ -249,6 +257,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
         "median_segment_ms": 1e3 * float(np.median(seg_times)),
         "wall_s": time.perf_counter() - t_run,
         "skipped": [{"index": s.index, "stamp": s.stamp, "reason": s.reason} for s in src.skipped],
+        "warnings": list(src.warnings),
         "options": {k: v for k, v in vars(args).items() if k not in ("func",) and not callable(v)},
     }
     if adaptation is not None:
