@@ -367,6 +367,28 @@ def test_segment_bag_unknown_topic_exits_2(tmp_path, capsys, bag):
     assert not out.exists()
 
 
+@pytest.mark.parametrize("case", ["base frame", "no camera-info topic", "no static transforms"])
+def test_segment_bag_errors_speak_of_options_not_python_arguments(tmp_path, capsys, bag, frames, case):
+    path, bh = bag
+    seq, fr = frames
+    common = ["--method", "tarts", "--image-topic", bh.IMAGE_TOPIC, "--odom-topic", bh.ODOM_TOPIC]
+    if case == "base frame":
+        argv = [path] + common + ["--camera-info-topic", bh.INFO_TOPIC, "--base-frame", "nope"]
+        needle = "--base-frame: base frame 'nope' is not in the static transforms"
+    elif case == "no camera-info topic":
+        argv = [path] + common
+        needle = "--camera-info-topic: needed with --odom-topic"
+    else:
+        bare = bh.write_bag(tmp_path / "bare", fr[:3], "ros1", T_base_camera=seq.T_base_camera, with_tf=False)
+        argv = [bare] + common + ["--camera-info-topic", bh.INFO_TOPIC]
+        needle = "the bag has no static transforms on '/tf_static'"
+    rc, _, err = run(["segment"] + argv + ["--out", tmp_path / "o"], capsys)
+    assert rc == 2, err
+    assert needle in err and err.count("\n") == 1, err
+    assert "pass camera=" not in err and "T_base_camera=" not in err
+    assert not (tmp_path / "o").exists()
+
+
 def _garbage(path: Path) -> Path:
     path.write_bytes(b"this is not an image or a video" * 10)
     return path

@@ -211,6 +211,23 @@ def _video(p: Path, max_frames: Optional[int], min_size: Optional[Tuple[int, int
     return Source("video", f"video {p.name} ({fps:g} fps)", count, frames, fps=fps, warnings=warnings)
 
 
+def _bag_message(p: Path, msg: str) -> str:
+    """A ``travrs.rosbag`` error in the CLI's words: its arguments become the
+    options, and advice about Python arguments the CLI has no option for
+    (``camera=``, ``T_base_camera=``) goes."""
+    for arg, opt in (("image_topic", "--image-topic"), ("odometry_topic", "--odom-topic"),
+                     ("camera_info_topic", "--camera-info-topic"), ("base frame", "--base-frame: base frame")):
+        if msg.startswith(arg):
+            return opt + msg[len(arg):]
+    if msg.startswith("camera: no camera given"):
+        return "--camera-info-topic: needed with --odom-topic (the bag's CameraInfo topic)" + msg[msg.find(" (topics"):]
+    if msg.startswith("T_base_camera: not given and the bag has no static transforms"):
+        where = msg.split(" on ", 1)[1].split(";")[0] if " on " in msg else "/tf_static"
+        return (f"{p}: the bag has no static transforms on {where}, so where the camera sits on the robot is unknown "
+                "(online adaptation reads it from there)")
+    return msg
+
+
 def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_info_topic: Optional[str],
          base_frame: Optional[str], max_frames: Optional[int]) -> Source:
     from . import rosbag
@@ -258,11 +275,7 @@ def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_
     try:
         bag = rosbag.BagSequence(p, image_topic, odom_topic, camera_info_topic, base_frame=base_frame)
     except ValueError as e:
-        msg = str(e)
-        for arg, opt in (("image_topic", "--image-topic"), ("odometry_topic", "--odom-topic"),
-                         ("camera_info_topic", "--camera-info-topic"), ("camera:", "--camera-info-topic:")):
-            msg = msg.replace(arg, opt, 1) if msg.startswith(arg) else msg
-        raise InputError(msg) from None
+        raise InputError(_bag_message(p, str(e))) from None
 
     def posed() -> Iterator[SourceFrame]:
         try:

@@ -92,7 +92,9 @@ def run_guarded(command: str, func: Callable[[argparse.Namespace, Console], int]
             set_num_threads(threads)
         return int(func(args, console))
     except (UsageError, InputError) as e:
-        print(f"travrs {command}: {e}", file=sys.stderr)
+        # One line, whatever a library put in the message (a YAML parser's
+        # report spans several).
+        print(f"travrs {command}: {' '.join(str(e).split())}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"travrs {command}: interrupted", file=sys.stderr)
