@@ -808,7 +808,8 @@ def _truncated_jpeg(path: Path, image: np.ndarray) -> Path:
 
 
 @pytest.mark.parametrize("case", ["threads", "compactness", "n-segments", "robot-width", "out under a file",
-                                  "dangling out", "rerun folder", "truncated jpeg in folder", "float tiff"])
+                                  "dangling out", "rerun folder", "truncated jpeg in folder", "float tiff",
+                                  "looping input"])
 def test_segment_options_and_inputs_checked_before_anything_is_written(tmp_path, capsys, images, frames, case):
     out = tmp_path / "out"
     img = images / "f0.png"
@@ -823,10 +824,12 @@ def test_segment_options_and_inputs_checked_before_anything_is_written(tmp_path,
         "rerun folder": [img, "--method", "generative", "--rerun", tmp_path],
         "truncated jpeg in folder": [tmp_path / "in", "--method", "generative"],
         "float tiff": [img, tmp_path / "f.tiff", "--method", "generative"],
+        "looping input": [tmp_path / "loop.png", "--method", "generative"],
     }[case]
     needle = {"threads": "--threads", "compactness": "--compactness", "n-segments": "--n-segments",
               "robot-width": "--robot-width", "out under a file": "--out", "dangling out": "--out",
-              "rerun folder": "--rerun", "truncated jpeg in folder": "b.jpg", "float tiff": "f.tiff"}[case]
+              "rerun folder": "--rerun", "truncated jpeg in folder": "b.jpg", "float tiff": "f.tiff",
+              "looping input": "loop.png: a symbolic link that leads nowhere"}[case]
     if case == "out under a file":
         out = tmp_path / "afile" / "sub"
     if case == "dangling out":
@@ -836,6 +839,8 @@ def test_segment_options_and_inputs_checked_before_anything_is_written(tmp_path,
         (tmp_path / "in").mkdir()
         io.write_image(tmp_path / "in" / "a.png", frames[1][0].image)
         _truncated_jpeg(tmp_path / "in" / "b.jpg", frames[1][1].image)
+    if case == "looping input":
+        os.symlink(tmp_path / "loop.png", tmp_path / "loop.png")
     if case == "float tiff":
         from PIL import Image
 

@@ -107,6 +107,14 @@ def _check_size(p: Path, w: int, h: int, min_size: Optional[Tuple[int, int]]) ->
         raise InputError(f"{p}: {w}×{h} is too small for this method (at least {min_size[0]}×{min_size[1]})")
 
 
+def _missing(p: Path, what: str = "no such file") -> InputError:
+    """The error for an input that is not there (a link to nowhere is named
+    as such: "no such file" would puzzle whoever sees it listed)."""
+    if os.path.islink(p):
+        return InputError(f"{p}: a symbolic link that leads nowhere (dangling or a loop)")
+    return InputError(f"{p}: {what}")
+
+
 def _input_error(p: Path, e: Exception) -> InputError:
     """``e`` as an input error about ``p``, the path said once."""
     msg = str(e)
@@ -119,7 +127,7 @@ def _verify_image(p: Path, min_size: Optional[Tuple[int, int]] = None) -> None:
     is), then a full decode by OpenCV, the decoder that reads the frames (PIL
     passes a truncated JPEG or a float TIFF that OpenCV then rejects)."""
     if not p.is_file():
-        raise InputError(f"{p}: no such file")
+        raise _missing(p)
     try:
         from PIL import Image
 
@@ -172,7 +180,7 @@ def _video(p: Path, max_frames: Optional[int], min_size: Optional[Tuple[int, int
     import cv2
 
     if not p.is_file():
-        raise InputError(f"{p}: no such file")
+        raise _missing(p)
     # FFmpeg's own complaints ("moov atom not found") would print beside our one-line message.
     os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
     cap = cv2.VideoCapture(str(p))
@@ -233,7 +241,7 @@ def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_
     from . import rosbag
 
     if not p.exists():
-        raise InputError(f"{p}: no such file or bag directory")
+        raise _missing(p, "no such file or bag directory")
     try:
         topics = rosbag.list_topics(p)
     except ImportError as e:
@@ -359,7 +367,7 @@ def open_source(
         return src
     for p in paths:
         if not p.exists():
-            raise InputError(f"{p}: no such file")
+            raise _missing(p)
         if p.suffix.lower() not in IMAGE_SUFFIXES:
             raise InputError(
                 f"{p}: not an image, video or bag (image suffixes: {', '.join(IMAGE_SUFFIXES)}; "
