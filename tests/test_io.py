@@ -37,3 +37,42 @@ def test_atomic_files_get_the_mode_of_any_new_file(tmp_path, umask):
     for p in written:
         assert stat.S_IMODE(p.stat().st_mode) == want, p
     assert not list(tmp_path.rglob("*.part*"))
+
+
+def test_read_label_image_returns_values_untouched_or_refuses(tmp_path):
+    from PIL import Image
+
+    grey_rgb = np.zeros((2, 3, 3), np.uint8)
+    grey_rgb[0, 1] = 7
+    Image.fromarray(grey_rgb).save(tmp_path / "grey_as_rgb.png")
+    np.testing.assert_array_equal(io.read_label_image(tmp_path / "grey_as_rgb.png"), grey_rgb[..., 0])
+    pal = Image.fromarray(np.array([[0, 3, 5]], np.uint8), mode="P")
+    pal.putpalette([0, 0, 0, 255, 0, 0, 0, 255, 0, 0, 0, 255, 9, 9, 9, 1, 2, 3] * 2)
+    pal.save(tmp_path / "pal.png")
+    np.testing.assert_array_equal(io.read_label_image(tmp_path / "pal.png"), [[0, 3, 5]])
+    # Colours and floats used to come back as luminance / truncated values.
+    colour = np.zeros((1, 2, 3), np.uint8)
+    colour[0, 0] = (255, 0, 0)
+    colour[0, 1] = (0, 0, 255)
+    Image.fromarray(colour).save(tmp_path / "colour.png")
+    with pytest.raises(ValueError, match="colour.png: a colour label image"):
+        io.read_label_image(tmp_path / "colour.png")
+    Image.fromarray(np.array([[0.5, 2.7]], np.float32)).save(tmp_path / "f.tiff")
+    with pytest.raises(ValueError, match="f.tiff: pixels of mode 'F' are not labels"):
+        io.read_label_image(tmp_path / "f.tiff")
+    (tmp_path / "junk.png").write_bytes(b"not an image")
+    with pytest.raises(ValueError, match="junk.png: not a readable label image"):
+        io.read_label_image(tmp_path / "junk.png")
+    io.write_image(tmp_path / "big.png", np.random.default_rng(0).integers(0, 256, (64, 64), dtype=np.uint8))
+    data = (tmp_path / "big.png").read_bytes()
+    (tmp_path / "cut.png").write_bytes(data[: len(data) // 2])
+    with pytest.raises(ValueError, match="cut.png: not a readable label image"):
+        io.read_label_image(tmp_path / "cut.png")
+
+
+def test_write_image_refuses_empty_images_and_unknown_formats(tmp_path):
+    with pytest.raises(ValueError, match="^image: expected at least one pixel"):
+        io.write_image(tmp_path / "e.png", np.zeros((0, 0), np.uint8))
+    with pytest.raises(ValueError, match="a.xyz: OpenCV cannot encode images as .xyz"):
+        io.write_image(tmp_path / "a.xyz", np.zeros((4, 4, 3), np.uint8))
+    assert not list(tmp_path.iterdir())

@@ -33,6 +33,35 @@ def test_overlay_bad_input():
         plots.overlay(np.zeros((4, 4, 3), np.uint8), np.zeros((3, 4), bool))
 
 
+def test_plot_arguments_are_checked_and_small_frames_work(rng):
+    img = rng.integers(0, 256, (10, 10, 3), dtype=np.uint8)
+    full = np.ones((10, 10), bool)
+    for alpha in (float("nan"), 5.0, -0.1):  # NaN painted white; 5 saturated
+        with pytest.raises(ValueError, match="^alpha: expected a finite number >= 0 and <= 1"):
+            plots.overlay(img, full, alpha=alpha)
+    with pytest.raises(TypeError, match="^caption: expected a string"):
+        plots.overlay(img, None, caption=5)
+    with pytest.raises(ValueError, match="^image: expected an H×W×3 uint8 RGB array"):
+        plots.overlay(np.zeros((0, 0, 3), np.uint8), None)
+    # A huge window is clipped, not an OpenCV error; one outside draws nothing.
+    big = plots.overlay(img, None, safe_window=(0, 0, 2**40, 2**40))
+    assert (big[0] != img[0]).any()
+    np.testing.assert_array_equal(plots.overlay(img, None, safe_window=(50, 50, 5, 5)), img)
+    # The inset on frames narrower than its 16-px minimum (a broadcast error before).
+    for shape in ((10, 10, 3), (40, 12, 3), (1, 40, 3)):
+        frame = rng.integers(0, 256, shape, dtype=np.uint8)
+        out = plots.inset(frame, img, None)
+        assert out.shape == frame.shape and out.dtype == np.uint8
+    with pytest.raises(ValueError, match="^past: expected"):
+        plots.inset(img, np.zeros((0, 4, 3), np.uint8), None)
+    with pytest.raises(ValueError, match="^images: expected at least one image"):
+        plots.side_by_side([])
+    with pytest.raises(ValueError, match="^gap: expected an integer in"):
+        plots.side_by_side([img, img], gap=-1)
+    with pytest.raises(ValueError, match="^cmap: expected a matplotlib colour map name"):
+        plots.colourize(np.zeros((2, 2)), 0, 1, "nope")
+
+
 def test_colourize_ends_and_nan():
     from matplotlib import colormaps
 

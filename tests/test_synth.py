@@ -247,3 +247,23 @@ def test_bad_input_is_rejected_clearly():
         seq.scene.render(seq.camera, np.full((4, 4), np.nan))
     with pytest.raises(IndexError):
         seq[3]
+
+
+def test_sequence_arguments_are_checked():
+    # fps=0 gave stamps [nan, inf]; hfov 0 a ZeroDivisionError; width 33.7
+    # became 33 with K computed from 33.7; n_frames=True one frame.
+    for kw, err, name in [(dict(fps=0.0), ValueError, "fps"), (dict(fps=float("nan")), ValueError, "fps"),
+                          (dict(fps=-10.0), ValueError, "fps"), (dict(hfov_deg=0.0), ValueError, "hfov_deg"),
+                          (dict(width=33.7), TypeError, "width"), (dict(n_frames=True), TypeError, "n_frames"),
+                          (dict(n_frames=2.0), TypeError, "n_frames"), (dict(step=float("inf")), ValueError, "step"),
+                          (dict(T_base_camera=np.eye(4) * 2), ValueError, "T_base_camera")]:
+        with pytest.raises(err, match=f"^{name}"):
+            synth.default_sequence(**{"n_frames": 3, **kw})
+    for kw, name in [(dict(length=1.0), "length"), (dict(n_obstacles=-1), "n_obstacles"), (dict(seed=-1), "seed")]:
+        with pytest.raises(ValueError, match=f"^{name}"):
+            synth.default_scene(**kw)
+    seq = synth.default_sequence(3, width=64, height=48)
+    with pytest.raises(ValueError, match="^pixels"):
+        seq.reference_image(pixels=0)
+    with pytest.raises(ValueError, match="^stamps: expected finite times"):
+        synth.SyntheticSequence(seq.scene, seq.poses, seq.camera, seq.T_base_camera, stamps=[np.nan, 1.0, 2.0])

@@ -204,3 +204,20 @@ def test_forward_camera_mount_rejects_non_numbers():
         args.update(kw)
         with pytest.raises((TypeError, ValueError), match=f"^{name}: expected"):
             travrs.forward_camera_mount(**args)
+
+
+def test_memory_add_and_select_check_their_arguments():
+    cam = travrs.Camera([[100.0, 0, 32], [0, 100.0, 24], [0, 0, 1]], 64, 48)
+    T = travrs.world_from_base([0.0, 0.0, 0.0]) @ travrs.forward_camera_mount(0.5, 0.3)
+    f = np.zeros((3, 4, 2), np.float32)
+    mem = travrs.TrajectoryMemory(5, 0.1)
+    with pytest.raises(TypeError, match="^force: expected True or False"):
+        mem.add((0, 0, 0), T, cam, f, force="no")  # "no" used to force the add
+    with pytest.raises(TypeError, match="^timestamp: expected a number"):
+        mem.add((0, 0, 0), T, cam, f, timestamp="abc")
+    assert mem.add((0, 0, 0), T, cam, f, timestamp=1.5) and len(mem) == 1
+    path = np.array([[0.5, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    a = mem.select_viewpoint(path, 0.4, older_than=10)
+    for huge in (2**70, -2**70):  # OverflowError before
+        b = mem.select_viewpoint(path, 0.4, older_than=huge)
+        assert (a is None) == (b is None) if huge > 0 else b is None

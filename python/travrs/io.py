@@ -41,7 +41,10 @@ def read_image(path: PathLike) -> np.ndarray:
         raise FileNotFoundError(f"image file not found: {p}")
     cv2 = _cv2()
     buf = np.fromfile(str(p), dtype=np.uint8)
-    img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED) if buf.size else None
+    try:
+        img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED) if buf.size else None
+    except cv2.error as e:  # e.g. a header announcing more pixels than OpenCV allows
+        raise ValueError(f"{p}: OpenCV cannot decode this image ({' '.join(str(e).split())})") from None
     if img is None:
         raise ValueError(f"{p}: not an image file that OpenCV can decode")
     if img.dtype == np.uint16:
@@ -58,7 +61,15 @@ def read_image(path: PathLike) -> np.ndarray:
 def read_label_image(path: PathLike) -> np.ndarray:
     """Reads a label or mask image as an ``H×W`` integer array, values untouched.
 
-    Palette PNGs give their palette indices; grey images their grey values.
+    Palette PNGs give their palette indices; grey images (8- or 16-bit, or
+    grey stored as RGB/RGBA with equal channels) their grey values; 1-bit
+    images 0/1.
+
+    Raises:
+        FileNotFoundError: the file does not exist.
+        ValueError: not a readable image, or one whose pixels are not one
+            value each: colours (map them to class indices first), or
+            floats.
     """
     p = Path(path)
     if not p.is_file():
@@ -68,11 +79,24 @@ def read_label_image(path: PathLike) -> np.ndarray:
     except ImportError:  # pragma: no cover - PIL ships with matplotlib
         Image = None
     if Image is not None:
-        with Image.open(p) as im:
-            if im.mode in ("P", "L", "I", "I;16"):
-                return np.asarray(im).astype(np.int32)
-            arr = np.asarray(im.convert("L"))
+        try:
+            with Image.open(p) as im:
+                mode = im.mode
+                arr = np.asarray(im)
+        except Exception as e:  # PIL's UnidentifiedImageError, truncation (OSError), DecompressionBombError
+            msg = " ".join(str(e).split()) or type(e).__name__
+            raise ValueError(f"{p}: not a readable label image ({type(e).__name__}: {msg})") from None
+        if mode in ("P", "L", "I", "I;16", "I;16B", "I;16L", "1"):
             return arr.astype(np.int32)
+        if mode in ("LA", "PA"):
+            return arr[..., 0].astype(np.int32)
+        if mode in ("RGB", "RGBA") and arr.ndim == 3:
+            rgb = arr[..., :3]
+            if np.array_equal(rgb[..., 0], rgb[..., 1]) and np.array_equal(rgb[..., 0], rgb[..., 2]):
+                return rgb[..., 0].astype(np.int32)  # grey stored as colour
+            raise ValueError(f"{p}: a colour label image ({mode} with distinct channels); expected one value per "
+                             "pixel (palette or grey): map its colours to class indices first")
+        raise ValueError(f"{p}: pixels of mode {mode!r} are not labels; expected a palette or grey image")
     cv2 = _cv2()
     img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
     if img is None:
@@ -151,9 +175,14 @@ def write_image(path: PathLike, image: np.ndarray) -> Path:
         a = a[:, :, ::-1]
     elif a.ndim != 2:
         raise ValueError(f"image: expected shape (H, W, 3) or (H, W), got {a.shape}")
+    if a.shape[0] == 0 or a.shape[1] == 0:
+        raise ValueError(f"image: expected at least one pixel, got shape {a.shape}")
     cv2 = _cv2()
     suffix = p.suffix.lower() or ".png"
-    ok, enc = cv2.imencode(suffix, np.ascontiguousarray(a))
+    try:
+        ok, enc = cv2.imencode(suffix, np.ascontiguousarray(a))
+    except cv2.error:
+        ok = False
     if not ok:
         raise ValueError(f"{p}: OpenCV cannot encode images as {suffix}")
     return write_bytes_atomic(p, enc.tobytes())

@@ -29,6 +29,7 @@ from typing import Any, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from . import _args
 from .io import write_bytes_atomic
 
 __all__ = [
@@ -55,10 +56,10 @@ _FOOTPRINT = (255, 60, 200)  # adaptation footprint
 _MISSED = (230, 40, 40)  # ground truth traversable, predicted not
 
 
-def _rgb(image: np.ndarray) -> np.ndarray:
+def _rgb(image: np.ndarray, name: str = "image") -> np.ndarray:
     a = np.asarray(image)
-    if a.dtype != np.uint8 or a.ndim != 3 or a.shape[2] != 3:
-        raise ValueError(f"image: expected an H×W×3 uint8 RGB array, got {a.dtype} array of shape {a.shape}")
+    if a.dtype != np.uint8 or a.ndim != 3 or a.shape[2] != 3 or a.shape[0] == 0 or a.shape[1] == 0:
+        raise ValueError(f"{name}: expected an H×W×3 uint8 RGB array (H, W ≥ 1), got {a.dtype} array of shape {a.shape}")
     return a
 
 
@@ -100,6 +101,9 @@ def overlay(
 
     img = _rgb(image)
     shape = img.shape[:2]
+    alpha = _args.real("alpha", alpha, lo=0.0, hi=1.0)
+    if caption is not None and not isinstance(caption, str):
+        raise TypeError(f"caption: expected a string, got {caption!r}")
     res = img.copy()
 
     def tint(where: np.ndarray, colour: Tuple[int, int, int]) -> None:
@@ -124,8 +128,12 @@ def overlay(
         cs, _ = cv2.findContours(f.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
         cv2.drawContours(res, cs, -1, _FOOTPRINT, thick)
     if safe_window is not None:
-        x, y, w, h = (int(v) for v in safe_window)
-        cv2.rectangle(res, (x, y), (x + w - 1, y + h - 1), _WINDOW, thick)
+        x, y, w, h = _args.int_tuple("safe_window", safe_window, 4)
+        # Clipped to the image (OpenCV refuses coordinates beyond ±2³¹).
+        x0, y0 = max(x, -1), max(y, -1)
+        x1, y1 = min(x + w - 1, shape[1]), min(y + h - 1, shape[0])
+        if w > 0 and h > 0 and x0 <= x1 and y0 <= y1:
+            cv2.rectangle(res, (x0, y0), (x1, y1), _WINDOW, thick)
     if caption:
         scale = max(0.35, min(shape) / 600)
         (tw, th), base = cv2.getTextSize(caption, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)
@@ -141,11 +149,14 @@ def inset(frame: np.ndarray, past: np.ndarray, footprint: Optional[np.ndarray],
     top-right corner: what TARTS's adaptation used at this frame (§3.5)."""
     import cv2
 
-    img = _rgb(frame)
+    img = _rgb(frame, "frame")
     h, w = img.shape[:2]
-    small = overlay(past, None, footprint=footprint, caption=caption)
-    sw = max(16, w // 3)
-    sh = max(8, int(round(past.shape[0] * sw / past.shape[1])))
+    small = overlay(_rgb(past, "past"), None, footprint=footprint, caption=caption)
+    if w < 4 or h < 4:  # no room for an inset: the frame as it is
+        return img.copy()
+    # A third of the frame's width, at least 16 px where the frame allows.
+    sw = min(max(16, w // 3), w - 2)
+    sh = max(1, int(round(past.shape[0] * sw / past.shape[1])))
     small = cv2.resize(small, (sw, sh), interpolation=cv2.INTER_AREA)
     out = img.copy()
     sh = min(sh, h - 2)
@@ -162,6 +173,8 @@ def colourize(values: np.ndarray, vmin: float, vmax: float, cmap: str = "viridis
     v = np.asarray(values, dtype=np.float64)
     if not (np.isfinite(vmin) and np.isfinite(vmax) and vmax > vmin):
         raise ValueError(f"vmin, vmax: expected finite numbers with vmin < vmax, got {vmin}, {vmax}")
+    if cmap not in colormaps:
+        raise ValueError(f"cmap: expected a matplotlib colour map name such as 'viridis', got {cmap!r}")
     lut = (np.asarray(colormaps[cmap](np.linspace(0, 1, 256)))[:, :3] * 255 + 0.5).astype(np.uint8)
     idx = np.clip((v - vmin) / (vmax - vmin) * 255 + 0.5, 0, 255)
     out = lut[np.nan_to_num(idx).astype(np.intp)]
@@ -171,7 +184,10 @@ def colourize(values: np.ndarray, vmin: float, vmax: float, cmap: str = "viridis
 
 def side_by_side(images: Sequence[np.ndarray], gap: int = 4) -> np.ndarray:
     """Images of equal height joined left to right with a white gap."""
-    ims = [_rgb(i) for i in images]
+    ims = [_rgb(i, f"images[{k}]") for k, i in enumerate(images)]
+    if not ims:
+        raise ValueError("images: expected at least one image, got none")
+    gap = _args.integer("gap", gap, 0, 1 << 16)
     h = ims[0].shape[0]
     if any(i.shape[0] != h for i in ims):
         raise ValueError(f"images: expected equal heights, got {[i.shape[0] for i in ims]}")
@@ -235,6 +251,7 @@ def cue_histograms_figure(result: Any, title: Optional[str] = None, bins: int = 
 
     from .generative import CUES
 
+    bins = _args.integer("bins", bins, 1, 10_000)
     cues = np.asarray(result.cues, dtype=np.float64)
     sizes = np.asarray(result.sizes, dtype=np.float64)
     post = np.asarray(result.superpixel_probability, dtype=np.float64)
@@ -326,6 +343,7 @@ def similarity_figure(image: np.ndarray, result: Any, title: Optional[str] = Non
     the segmenter (valley-emphasis Otsu by default), and the mask
     (``score ≥ τ``) on the frame. ``result`` is a :class:`travrs.PrototypeResult`."""
     img = _rgb(image)
+    bins = _args.integer("bins", bins, 1, 10_000)
     fig = _figure(13, 3.9)
     a, b, c = fig.subplots(1, 3)
     im = a.imshow(np.asarray(result.similarity), vmin=0, vmax=1, cmap="magma")

@@ -41,6 +41,8 @@ from typing import Dict, Iterator, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from . import _args
+from ._core import check_rigid_transform
 from .camera import Camera
 from .trajectory import forward_camera_mount, world_from_base
 
@@ -334,6 +336,10 @@ def default_camera(width: int = 320, height: int = 240, hfov_deg: float = 70.0,
     (measured without distortion: ``f = (W/2) / tan(hfov/2)`` for the pinhole
     model, ``f = (W/2) / (hfov/2)`` for the equidistant fisheye), square
     pixels and the principal point at the image centre."""
+    width = _args.integer("width", width, 1)
+    height = _args.integer("height", height, 1)
+    hfov_deg = _args.real("hfov_deg", hfov_deg, lo=0.0, lo_open=True,
+                          hi=(360.0 if model == "fisheye" else 180.0), hi_open=True)
     half = math.radians(hfov_deg) / 2.0
     f = (width / 2.0) / (half if model == "fisheye" else math.tan(half))
     K = [[f, 0.0, (width - 1) / 2.0], [0.0, f, (height - 1) / 2.0], [0.0, 0.0, 1.0]]
@@ -655,6 +661,10 @@ def default_scene(seed: int = 0, n_obstacles: int = 14, length: float = 32.0, **
     boxes and cylinders placed beside the road (partly overlapping its edge
     but clear of the robot's lane, |lateral| >= 0.9 m), a tree line and sky.
     Obstacle placement depends only on ``seed``."""
+    seed = _args.integer("seed", seed, 0)
+    n_obstacles = _args.integer("n_obstacles", n_obstacles, 0)
+    # Obstacles are placed from 2 m on, and the road needs some length.
+    length = _args.real("length", length, lo=2.0, hi=1e6)
     kwargs.setdefault("wall_centre", (length / 2.0, 0.0))
     kwargs.setdefault("wall_radius", length / 2.0 + 25.0)
     scene = Scene(seed=seed, **kwargs)  # type: ignore[arg-type]
@@ -730,9 +740,7 @@ class SyntheticSequence:
             raise ValueError(f"poses: expected an N×3 array of (x, y, yaw), got shape {poses.shape}")
         if not np.all(np.isfinite(poses)):
             raise ValueError("poses: expected finite values, got NaN or infinity")
-        T = np.asarray(T_base_camera, np.float64)
-        if T.shape != (4, 4):
-            raise ValueError(f"T_base_camera: expected a 4×4 matrix, got shape {T.shape}")
+        T = check_rigid_transform(T_base_camera, "T_base_camera")
         self.scene = scene
         self.poses = poses
         self.camera = _as_camera(camera)
@@ -742,6 +750,8 @@ class SyntheticSequence:
         self.stamps = np.asarray(stamps, np.float64)
         if self.stamps.shape != (len(poses),):
             raise ValueError(f"stamps: expected shape ({len(poses)},), got {self.stamps.shape}")
+        if not np.all(np.isfinite(self.stamps)):
+            raise ValueError("stamps: expected finite times (check fps and start_stamp), got NaN or infinity")
         self._rays: Optional[Tuple[np.ndarray, np.ndarray]] = None
 
     def __len__(self) -> int:
@@ -777,6 +787,8 @@ class SyntheticSequence:
         """A top-down patch of the road surface under pose ``at`` (see
         :meth:`Scene.ground_patch`): the reference image of the terrain the
         robot starts on."""
+        pixels = _args.integer("pixels", pixels, 1, 4096)
+        size = _args.positive("size", size)
         x, y, _ = self.poses[at]
         return self.scene.ground_patch(float(x), float(y), size, pixels)
 
@@ -808,10 +820,10 @@ def default_sequence(
     turns from asphalt to gravel between 14 and 17 m, so the change is in
     view from about frame 100.
     """
-    if n_frames < 1:
-        raise ValueError(f"n_frames: expected at least 1, got {n_frames}")
-    if not step > 0:
-        raise ValueError(f"step: expected a positive distance, got {step}")
+    n_frames = _args.integer("n_frames", n_frames, 1)
+    step = _args.positive("step", step)
+    fps = _args.positive("fps", fps)
+    weave = _args.real("weave", weave)
     sc = scene if scene is not None else default_scene(seed, length=(n_frames - 1) * step + 12.0)
     poses = sc.path(0.0, (n_frames - 1) * step, step, weave=weave)[:n_frames]
     if model not in ("pinhole", "fisheye"):

@@ -204,6 +204,8 @@ class TrajectoryMemory:
                 float16's range, 65504, need ``dtype="float32"``).
             TypeError: camera not a ``Camera``.
         """
+        force = _args.flag("force", force)
+        ts = None if timestamp is None else _args.real("timestamp", timestamp)
         p = np.array(_pose(pose), dtype=np.float64)
         if not force and not self.should_add(p):
             return False
@@ -223,7 +225,6 @@ class TrajectoryMemory:
         stored.setflags(write=False)
         T.setflags(write=False)
         p.setflags(write=False)
-        ts = None if timestamp is None else float(timestamp)
         self._nodes.append(TrajectoryNode(self._next_index, ts, p, T, camera, stored))
         self._next_index += 1
         self._stack = None
@@ -295,6 +296,8 @@ class TrajectoryMemory:
             min_distance = AUTHORS_MIN_DISTANCE if rule == "authors" else 0.0
         if isinstance(older_than, bool) or not isinstance(older_than, (int, np.integer)):
             raise TypeError(f"older_than: expected a node index (int), got {older_than!r}")
+        # Beyond the newest node or below the oldest, the selection is the same (and fits 64 bits).
+        older_than = max(-1, min(int(older_than), self._next_index))
         if self._stack is None:
             nodes = list(self._nodes)
             T = np.stack([n.T_world_camera for n in nodes]) if nodes else np.zeros((0, 4, 4))
