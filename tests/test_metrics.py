@@ -93,3 +93,72 @@ def test_protocols():
     assert pos.tolist() == [[False, True, True, False]] and valid.all()
     with pytest.raises(ValueError, match="protocol"):
         ground_truth(lab, "nope")
+
+
+def test_connected_segments_rejects_nan_and_bad_connectivity():
+    with pytest.raises(ValueError, match="classes.*NaN"):
+        metrics.connected_segments(np.array([[np.nan, 1.0]]))
+    for bad, err in ((6, ValueError), (4.0, TypeError), ("8", TypeError), (True, TypeError)):
+        with pytest.raises(err, match="connectivity"):
+            metrics.connected_segments(np.eye(3), connectivity=bad)
+    # the two diagonal 1s: 2 segments of class 1 with 4-connectivity, 1 with 8
+    eye = np.eye(2)
+    assert len(np.unique(metrics.connected_segments(eye, connectivity=4))) == 4
+    assert len(np.unique(metrics.connected_segments(eye, connectivity=8))) == 2
+
+
+def test_adjusted_rand_index_needs_same_shape():
+    a = np.array([[0, 0, 1], [1, 2, 2]])
+    with pytest.raises(ValueError, match=r"a: expected shape \(3, 2\) \(the same as b's\), got \(2, 3\)"):
+        metrics.adjusted_rand_index(a, a.T.copy())
+    with pytest.raises(ValueError, match="a, b: expected non-empty"):
+        metrics.adjusted_rand_index(np.zeros(0), np.zeros(0))
+    with pytest.raises(ValueError, match="labels, ground_truth: expected non-empty"):
+        metrics.undersegmentation_error(np.zeros((0, 0)), np.zeros((0, 0)))
+    with pytest.raises(ValueError, match="labels: expected shape"):
+        metrics.undersegmentation_error(np.zeros((2, 3)), np.zeros((3, 2)))
+
+
+def test_binary_scores_rejects_non_bool_masks():
+    gt = np.zeros((2, 2), bool)
+    with pytest.raises(TypeError, match="pred: .*float64.*threshold"):
+        metrics.binary_scores(np.full((2, 2), np.nan), gt)
+    with pytest.raises(TypeError, match="pred"):
+        metrics.binary_scores(np.array([[0.2, 0.0], [0.0, 0.0]]), gt)
+    with pytest.raises(TypeError, match="positive: .*several non-zero values"):
+        metrics.binary_scores(gt, np.array([[0, 1], [2, 255]], np.uint8))  # class labels, not a mask
+    with pytest.raises(TypeError, match="valid"):
+        metrics.binary_scores(gt, gt, np.full((2, 2), 0.5))
+    # 0/1 and 0/255 mask images are masks: the same counts as the bool form
+    pred = np.array([[1, 1, 0], [0, 1, 0]], np.uint8)
+    truth = np.array([[1, 0, 0], [1, 1, 0]])
+    want = metrics.binary_scores(pred.astype(bool), truth.astype(bool))
+    assert metrics.binary_scores(pred, truth) == want
+    assert metrics.binary_scores(pred * 255, truth * 255) == want
+
+
+def test_boundary_recall_checks_tolerance_and_dims():
+    gt = np.zeros((6, 6), int)
+    gt[:, 3:] = 1
+    sp = np.zeros((6, 6), int)
+    sp[:, 5:] = 1
+    for bad, err in ((float("nan"), TypeError), (float("inf"), TypeError), ("2", TypeError),
+                     (None, TypeError), (1.7, TypeError), (-1, ValueError)):
+        with pytest.raises(err, match="tolerance"):
+            metrics.boundary_recall(sp, gt, tolerance=bad)
+    # a tolerance past the image reaches every pixel, as does the larger side
+    assert metrics.boundary_recall(sp, gt, tolerance=10**6) == 1.0
+    assert metrics.boundary_recall(sp, gt, tolerance=np.int64(2)) == 1.0
+    with pytest.raises(ValueError, match="labels: expected a 2-D"):
+        metrics.boundary_recall(np.array([0, 1]), np.array([0, 1]))
+    with pytest.raises(ValueError, match="ground_truth: expected a 2-D"):
+        metrics.boundary_recall(np.zeros((3, 3)), np.arange(27).reshape(3, 3, 3))
+    with pytest.raises(ValueError, match="labels: expected a 2-D"):
+        metrics.boundary_map(np.zeros((3, 3, 3)))
+
+
+def test_summarize_rejects_non_scores():
+    with pytest.raises(TypeError, match=r"scores\[0\]: expected a Scores"):
+        metrics.summarize([1, 2])
+    with pytest.raises(TypeError, match="scores: expected a sequence of Scores"):
+        metrics.summarize(5)

@@ -65,3 +65,45 @@ def test_perfect_and_inverted_scores():
 def test_bad_input(scores, positive, msg):
     with pytest.raises(ValueError, match=msg):
         metrics.roc_curve(scores, positive)
+
+
+def test_at_checks_threshold():
+    c = metrics.roc_curve(np.array([0.1, 0.9]), np.array([False, True]))
+    with pytest.raises(ValueError, match="threshold"):
+        c.at(float("nan"))
+    for bad in ("0.5", None, True):
+        with pytest.raises(TypeError, match="threshold"):
+            c.at(bad)
+    # inf: nothing predicted; -inf: everything; in between: the brute-force rates
+    assert c.at(float("inf")) == (0.0, 0.0)
+    assert c.at(-float("inf")) == (1.0, 1.0)
+    assert c.at(0.5) == (0.0, 1.0) and c.at(0.9) == (0.0, 1.0) and c.at(np.float64(0.1)) == (1.0, 1.0)
+    assert c.at(np.float32(0.5)) == (0.0, 1.0) and c.at(0) == (1.0, 1.0)
+
+
+def test_rejects_non_bool_masks_and_non_real_scores():
+    s = np.array([0.1, 0.9])
+    with pytest.raises(TypeError, match=r"positive\[0\]"):
+        metrics.roc_curve(s, np.array([0.0, 0.7]))
+    with pytest.raises(TypeError, match=r"valid\[0\]"):
+        metrics.roc_curve(s, np.array([False, True]), np.array([1.0, np.nan]))
+    with pytest.raises(TypeError, match=r"scores\[0\]"):
+        metrics.roc_curve(np.array(["a", "b"]), np.array([False, True]))
+    # 0/1 integer masks give the bool masks' curve
+    c = metrics.roc_curve(s, np.array([0, 1]))
+    assert c.auc == 1.0
+
+
+def test_integer_scores_are_exact_beyond_2_53():
+    big = 2**53
+    s = np.array([big, big + 1, big + 2, big + 1], np.int64)  # float64 would merge big and big+1
+    p = np.array([False, True, True, False])
+    c = metrics.roc_curve(s, p)
+    ts, tpr, fpr = brute_force(s, p)
+    np.testing.assert_array_equal(c.thresholds, ts)
+    np.testing.assert_allclose(c.tpr, tpr)
+    np.testing.assert_allclose(c.fpr, fpr)
+    assert c.auc == pytest.approx(rank_auc(s, p))  # 0.875
+    assert c.at(big + 1) == (0.5, 1.0)
+    u = metrics.roc_curve(np.array([3, 1, 2], np.uint8), np.array([True, False, True]))
+    assert list(u.thresholds) == [3, 2, 1] and u.auc == 1.0

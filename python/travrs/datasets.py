@@ -21,6 +21,7 @@ from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ._args import int_tuple, integer, names
 from .io import IMAGE_SUFFIXES, read_image, read_label_image
 
 __all__ = ["Protocol", "PROTOCOLS", "ground_truth", "LabelledImage", "find_pairs", "load_labelled"]
@@ -45,10 +46,26 @@ PROTOCOLS: Dict[str, Protocol] = {
 }
 
 
-def get_protocol(protocol: "str | Protocol", ignore: Sequence[int] = ()) -> Protocol:
-    """Looks a protocol up by name; ``ignore`` adds label values to leave out."""
+def _ignore_values(ignore: Optional[Sequence[int]]) -> Tuple[int, ...]:
+    """``ignore`` as a tuple of ints: None, or any sequence or array of
+    integers (not a string, a lone number or floats)."""
+    if ignore is None:
+        return ()
+    if isinstance(ignore, np.ndarray):
+        ignore = ignore.tolist()  # a 0-d array becomes a lone number, floats stay floats
+    if isinstance(ignore, (str, bytes)) or not hasattr(ignore, "__iter__"):
+        raise TypeError(f"ignore: expected a list of integer label values, got {ignore!r}")
+    return tuple(integer(f"ignore[{i}]", v) for i, v in enumerate(ignore))
+
+
+def get_protocol(protocol: "str | Protocol", ignore: Optional[Sequence[int]] = ()) -> Protocol:
+    """Looks a protocol up by name; ``ignore`` adds label values to leave out
+    (a list, tuple or array of integers; None or empty adds none)."""
+    extra = _ignore_values(ignore)
     if isinstance(protocol, Protocol):
         p = protocol
+    elif not isinstance(protocol, str):
+        raise TypeError(f"protocol: expected a protocol name or a Protocol, got {protocol!r}")
     else:
         try:
             p = PROTOCOLS[protocol]
@@ -56,12 +73,12 @@ def get_protocol(protocol: "str | Protocol", ignore: Sequence[int] = ()) -> Prot
             raise ValueError(
                 f"protocol: expected one of {', '.join(sorted(PROTOCOLS))}, got {protocol!r}"
             ) from None
-    if ignore:
-        p = Protocol(p.name, p.positive, tuple(p.ignore) + tuple(int(v) for v in ignore), p.threshold, p.label_suffixes)
+    if extra:
+        p = Protocol(p.name, p.positive, tuple(p.ignore) + extra, p.threshold, p.label_suffixes)
     return p
 
 
-def ground_truth(labels: np.ndarray, protocol: "str | Protocol", ignore: Sequence[int] = ()) -> Tuple[np.ndarray, np.ndarray]:
+def ground_truth(labels: np.ndarray, protocol: "str | Protocol", ignore: Optional[Sequence[int]] = ()) -> Tuple[np.ndarray, np.ndarray]:
     """``(positive, valid)`` boolean masks of a label image under a protocol."""
     p = get_protocol(protocol, ignore)
     lab = np.asarray(labels)
@@ -91,8 +108,12 @@ class LabelledImage:
 def find_pairs(folder: "str | Path", suffixes: Sequence[str] = ("_gt", "_labels")) -> List[Tuple[Path, Path]]:
     """``(image, label)`` file pairs of a folder, sorted by image name.
 
-    A label file is ``NAME<suffix>.png`` for an image ``NAME.<ext>``.
+    A label file is ``NAME<suffix>.png`` for an image ``NAME.<ext>``;
+    ``suffixes`` is a list or tuple of non-empty strings.
     """
+    suffixes = names("suffixes", suffixes)
+    if "" in suffixes:
+        raise ValueError(f"suffixes: expected non-empty suffixes, got {suffixes!r}")
     d = Path(folder)
     if not d.is_dir():
         raise NotADirectoryError(f"not a folder: {d}")
@@ -117,6 +138,10 @@ def load_labelled(folder: "str | Path", protocol: "str | Protocol", size: Option
             interpolation and labels with nearest neighbour.
     """
     p = get_protocol(protocol)
+    if size is not None:
+        size = int_tuple("size", size, 2)
+        if min(size) < 1:
+            raise ValueError(f"size: expected a (width, height) of positive integers, got {size!r}")
     pairs = find_pairs(folder, p.label_suffixes)
     if not pairs:
         raise FileNotFoundError(f"{folder}: no image with a _gt.png or _labels.png label file")

@@ -10,10 +10,14 @@ Superpixels: boundary recall within a tolerance, undersegmentation error
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
 from typing import Dict, Iterable, Optional, Sequence, Tuple
 
 import numpy as np
+
+from ._args import integer
 
 __all__ = [
     "Scores",
@@ -100,9 +104,12 @@ def binary_scores(pred: np.ndarray, positive: np.ndarray, valid: Optional[np.nda
         pred: predicted traversable mask (bool, ``H×W``).
         positive: ground-truth traversable mask (bool, ``H×W``).
         valid: pixels that count (bool, ``H×W``); ``None`` counts every pixel.
+
+    A mask may also be an integer array of 0s and 1s; a score map (floats)
+    or any other value raises ``TypeError``: threshold it first.
     """
-    pred = np.asarray(pred, dtype=bool)
-    positive = np.asarray(positive, dtype=bool)
+    pred = _mask(pred, "pred")
+    positive = _mask(positive, "positive")
     if pred.shape != positive.shape:
         raise ValueError(f"pred: expected shape {positive.shape} (the ground truth's), got {pred.shape}")
     valid = _valid_mask(valid, pred.shape, "valid")
@@ -120,9 +127,15 @@ def summarize(scores: Sequence[Scores]) -> Dict[str, Dict[str, float]]:
     Returns ``{measure: {"mean": .., "std": .., "pooled": ..}}`` for
     precision, recall, f_score, iou and accuracy, plus ``{"images": {"n": N}}``.
     """
-    scores = list(scores)
+    try:
+        scores = list(scores)
+    except TypeError:
+        raise TypeError(f"scores: expected a sequence of Scores, got {scores!r}") from None
     if not scores:
         raise ValueError("scores: expected at least one image, got none")
+    for i, s in enumerate(scores):
+        if not isinstance(s, Scores):
+            raise TypeError(f"scores[{i}]: expected a Scores (from binary_scores), got {s!r}")
     pooled = scores[0]
     for s in scores[1:]:
         pooled = pooled + s
@@ -139,18 +152,42 @@ def summarize(scores: Sequence[Scores]) -> Dict[str, Dict[str, float]]:
 
 def boundary_map(labels: np.ndarray) -> np.ndarray:
     """Pixels whose right or lower neighbour has another label (bool ``H×W``)."""
-    lab = np.asarray(labels)
+    lab = _label_map(labels, "labels")
     b = np.zeros(lab.shape, dtype=bool)
     b[:, :-1] |= lab[:, :-1] != lab[:, 1:]
     b[:-1, :] |= lab[:-1, :] != lab[1:, :]
     return b
 
 
+def _label_map(labels: np.ndarray, name: str) -> np.ndarray:
+    """``labels`` as a 2-D array, or ``ValueError`` naming it."""
+    lab = np.asarray(labels)
+    if lab.ndim != 2:
+        raise ValueError(f"{name}: expected a 2-D label map, got shape {lab.shape}")
+    return lab
+
+
+def _mask(m: np.ndarray, name: str) -> np.ndarray:
+    """``m`` as a bool array: bool values, or a mask image's integers, 0 and
+    one other value (0/1, 0/255: non-zero is True). Anything else (a float
+    score map, NaN, several non-zero values) raises ``TypeError``."""
+    a = np.asarray(m)
+    if a.dtype == bool:
+        return a
+    if a.dtype.kind in "iu" and np.unique(a[a != 0]).size <= 1:
+        return a != 0
+    if a.size == 0 and a.dtype.kind == "f":  # np.asarray([]) is float64
+        return a.astype(bool)
+    kind = f"{a.dtype} values" if a.dtype.kind not in "iu" else "integers with several non-zero values"
+    raise TypeError(f"{name}: expected a bool mask (or a 0/1, 0/255 mask image), got {kind} "
+                    f"(threshold a score map first, e.g. scores > t)")
+
+
 def _valid_mask(valid: Optional[np.ndarray], shape: Tuple[int, ...], name: str) -> np.ndarray:
     """``valid`` as a bool mask of ``shape`` (all True for None)."""
     if valid is None:
         return np.ones(shape, dtype=bool)
-    v = np.asarray(valid, dtype=bool)
+    v = _mask(valid, name)
     if v.shape != shape:
         raise ValueError(f"{name}: expected shape {shape}, got {v.shape}")
     return v
@@ -171,26 +208,32 @@ def boundary_recall(labels: np.ndarray, ground_truth: np.ndarray, tolerance: int
 
     Both boundary maps mark a pixel whose right or lower neighbour differs
     (:func:`boundary_map`). Returns 1.0 when the ground truth has no boundary.
+    ``tolerance`` is an integer >= 0; one at least the image's larger side
+    reaches every pixel (and is computed as that).
     """
-    lab = np.asarray(labels)
-    gt = np.asarray(ground_truth)
+    lab = _label_map(labels, "labels")
+    gt = _label_map(ground_truth, "ground_truth")
     if lab.shape != gt.shape:
         raise ValueError(f"labels: expected shape {gt.shape} (the ground truth's), got {lab.shape}")
-    if tolerance < 0:
-        raise ValueError(f"tolerance: expected an integer >= 0, got {tolerance}")
+    tolerance = integer("tolerance", tolerance, lo=0)
     gb = boundary_map(gt)
     n = int(gb.sum())
     if n == 0:
         return 1.0
-    sb = _dilate(boundary_map(lab), int(tolerance))
+    sb = _dilate(boundary_map(lab), min(tolerance, max(lab.shape)))
     return float(np.count_nonzero(gb & sb)) / n
 
 
-def _contingency(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    a = np.asarray(a).ravel()
-    b = np.asarray(b).ravel()
+def _contingency(a: np.ndarray, b: np.ndarray, names: Tuple[str, str]) -> np.ndarray:
+    """Contingency table of two label maps of one (non-empty) shape;
+    ``names`` are the arguments' names, for the errors."""
+    a = np.asarray(a)
+    b = np.asarray(b)
     if a.shape != b.shape:
-        raise ValueError(f"label maps differ in size: {a.size} and {b.size}")
+        raise ValueError(f"{names[0]}: expected shape {b.shape} (the same as {names[1]}'s), got {a.shape}")
+    if a.size == 0:
+        raise ValueError(f"{names[0]}, {names[1]}: expected non-empty label maps, got shape {a.shape}")
+    a, b = a.ravel(), b.ravel()
     _, ai = np.unique(a, return_inverse=True)
     _, bi = np.unique(b, return_inverse=True)
     na, nb = int(ai.max()) + 1, int(bi.max()) + 1
@@ -203,10 +246,7 @@ def undersegmentation_error(labels: np.ndarray, ground_truth: np.ndarray) -> flo
     segments ``g`` and superpixels ``s``; 0 is perfect.
     """
     lab = np.asarray(labels)
-    gt = np.asarray(ground_truth)
-    if lab.shape != gt.shape:
-        raise ValueError(f"labels: expected shape {gt.shape} (the ground truth's), got {lab.shape}")
-    c = _contingency(lab, gt)  # superpixels × segments
+    c = _contingency(lab, ground_truth, ("labels", "ground_truth"))  # superpixels × segments
     size = c.sum(axis=1, keepdims=True)
     err = np.minimum(c, size - c)
     return float(err[c > 0].sum()) / lab.size
@@ -215,7 +255,7 @@ def undersegmentation_error(labels: np.ndarray, ground_truth: np.ndarray) -> flo
 def adjusted_rand_index(a: np.ndarray, b: np.ndarray) -> float:
     """Adjusted Rand index (Hubert & Arabie, 1985) of two label maps of the
     same shape; 1 for identical partitions, about 0 for independent ones."""
-    c = _contingency(a, b).astype(np.float64)
+    c = _contingency(a, b, ("a", "b")).astype(np.float64)
     n = c.sum()
 
     def comb2(x: np.ndarray) -> float:
@@ -234,12 +274,17 @@ def adjusted_rand_index(a: np.ndarray, b: np.ndarray) -> float:
 
 def connected_segments(classes: np.ndarray, connectivity: int = 4) -> np.ndarray:
     """Splits a class map into connected regions: a label map (int32, from 0)
-    in which each connected region of one class is one segment."""
+    in which each connected region of one class is one segment.
+    ``connectivity`` is 4 or 8; NaN classes raise ``ValueError``."""
     import cv2
 
     cls = np.asarray(classes)
     if cls.ndim != 2:
         raise ValueError(f"classes: expected a 2-D class map, got shape {cls.shape}")
+    if integer("connectivity", connectivity) not in (4, 8):
+        raise ValueError(f"connectivity: expected 4 or 8, got {connectivity!r}")
+    if cls.dtype.kind in "fc" and np.isnan(cls).any():
+        raise ValueError("classes: holds NaN values")
     out = np.full(cls.shape, -1, dtype=np.int32)
     nxt = 0
     for v in np.unique(cls):
@@ -259,8 +304,10 @@ class RocCurve:
     over every distinct score ``t`` (highest first).
 
     Attributes:
-        thresholds: the distinct scores, decreasing (float64); point ``i``
-            predicts positive where ``score >= thresholds[i]``.
+        thresholds: the distinct scores, decreasing (float64, or the
+            scores' integer type when every map holds integers, so that
+            integers beyond 2**53 stay exact); point ``i`` predicts
+            positive where ``score >= thresholds[i]``.
         tpr, fpr: true- and false-positive rates at each threshold, with the
             point (0, 0) (nothing predicted) prepended, so both have
             ``len(thresholds) + 1`` values.
@@ -276,8 +323,15 @@ class RocCurve:
     negatives: int
 
     def at(self, threshold: float) -> "tuple[float, float]":
-        """``(fpr, tpr)`` of the decision ``score >= threshold``."""
-        k = int(np.searchsorted(-self.thresholds, -float(threshold), side="right"))
+        """``(fpr, tpr)`` of the decision ``score >= threshold`` (any real
+        number or ±infinity; not NaN)."""
+        if isinstance(threshold, (bool, np.bool_)) or not isinstance(threshold, numbers.Real):
+            raise TypeError(f"threshold: expected a number, got {threshold!r}")
+        if math.isnan(threshold):
+            raise ValueError("threshold: expected a number, got NaN")
+        # k: how many thresholds are >= threshold (they decrease)
+        t = self.thresholds
+        k = len(t) - int(np.searchsorted(t[::-1], threshold, side="left"))
         return float(self.fpr[k]), float(self.tpr[k])
 
 
@@ -294,13 +348,16 @@ def roc_curve(
 
     Args:
         scores: one ``H×W`` score map or a list of them (any real values;
-            higher means "more traversable").
+            higher means "more traversable"); integer scores are compared
+            exactly.
         positive: the ground-truth traversable masks, same shapes.
         valid: the pixels that count (None: all).
 
     Raises:
         ValueError: shapes that differ, NaN scores, or no positive or no
             negative pixel (a rate would be undefined).
+        TypeError: scores that are not real numbers, masks that are not
+            bool (or a 0/1 or 0/255 mask image).
     """
     def as_list(x: "np.ndarray | Sequence[np.ndarray]") -> list:
         return [x] if isinstance(x, np.ndarray) else list(x)
@@ -313,8 +370,12 @@ def roc_curve(
         )
     ss, ps = [], []
     for i, (s, p, v) in enumerate(zip(s_list, p_list, v_list)):
-        s = np.asarray(s, dtype=np.float64)
-        p = np.asarray(p, dtype=bool)
+        s = np.asarray(s)
+        if s.dtype.kind not in "iu":
+            if s.dtype.kind not in "fb":
+                raise TypeError(f"scores[{i}]: expected real numbers, got {s.dtype} values")
+            s = s.astype(np.float64)
+        p = _mask(p, f"positive[{i}]")
         if s.shape != p.shape:
             raise ValueError(f"scores[{i}]: expected shape {p.shape} (the ground truth's), got {s.shape}")
         v = _valid_mask(v, p.shape, f"valid[{i}]")
@@ -330,7 +391,7 @@ def roc_curve(
         raise ValueError(
             f"positive: a ROC needs both classes among the valid pixels, got {n_pos} positive and {n_neg} negative"
         )
-    order = np.argsort(-s, kind="stable")
+    order = np.argsort(s, kind="stable")[::-1]  # not -s: unsigned integers
     s, p = s[order], p[order]
     tp = np.cumsum(p, dtype=np.int64)
     fp = np.cumsum(~p, dtype=np.int64)

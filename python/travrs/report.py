@@ -7,6 +7,7 @@ import csv
 import io as _io
 import json
 import math
+import numbers
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Sequence, Union
 
@@ -15,7 +16,26 @@ from .io import write_text_atomic
 __all__ = ["format_table", "write_json", "write_csv", "jsonable"]
 
 
+def _plain(v: Any) -> Any:
+    """A NumPy (or other) integer or real scalar as a Python int or float."""
+    if isinstance(v, numbers.Integral) and not isinstance(v, (int, bool)):
+        return int(v)
+    if isinstance(v, numbers.Real) and not isinstance(v, (int, float)):
+        return float(v)
+    return v
+
+
+def _check_rows(headers: Sequence[str], rows: Sequence[Sequence[Any]]) -> List[List[Any]]:
+    """``rows`` as lists, each of one cell per header (else ``ValueError``)."""
+    out = [list(r) for r in rows]
+    for i, r in enumerate(out):
+        if len(r) != len(headers):
+            raise ValueError(f"rows[{i}]: expected {len(headers)} cells (one per header), got {len(r)}")
+    return out
+
+
 def _cell(v: Any) -> str:
+    v = _plain(v)
     if isinstance(v, float):
         if not math.isfinite(v):
             return "–"
@@ -25,7 +45,9 @@ def _cell(v: Any) -> str:
 
 def format_table(headers: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
     """A GitHub-flavoured Markdown table, columns padded to line up
-    (floats with 3 significant digits, non-finite as "–")."""
+    (floats with 3 significant digits, non-finite as "–"; NumPy scalars
+    like Python ones). Every row has one cell per header."""
+    rows = _check_rows(headers, rows)
     cells = [[_cell(c) for c in r] for r in rows]
     widths = [max([len(h)] + [len(r[i]) for r in cells]) for i, h in enumerate(headers)]
     lines = ["| " + " | ".join(h.ljust(w) for h, w in zip(headers, widths)) + " |",
@@ -60,12 +82,15 @@ def write_json(path: Union[str, Path], obj: Any) -> Path:
 
 
 def write_csv(path: Union[str, Path], headers: Sequence[str], rows: Sequence[Sequence[Any]]) -> Path:
-    """Writes a CSV file (comma-separated, a header line), atomically."""
+    """Writes a CSV file (comma-separated, a header line), atomically.
+    Every row has one cell per header; a non-finite float (Python or NumPy)
+    is an empty cell."""
+    rows = _check_rows(headers, rows)
     buf = _io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(list(headers))
     for r in rows:
-        w.writerow([("" if (isinstance(c, float) and not math.isfinite(c)) else c) for c in r])
+        w.writerow([("" if (isinstance(_plain(c), float) and not math.isfinite(c)) else c) for c in r])
     return write_text_atomic(path, buf.getvalue())
 
 
