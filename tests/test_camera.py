@@ -378,3 +378,124 @@ def test_camera_info_errors(change, match):
 def test_camera_info_without_distortion():
     info = dict(INFO, distortion_model="", d=[])
     assert travrs.Camera.from_camera_info(info) == travrs.Camera(K0, 640, 480)
+
+
+# ------------------------------------------- malformed calibration files
+
+SIMPLE_YAML = """image_width: {w}
+image_height: 480
+camera_matrix: {K}
+distortion_coefficients: {D}
+"""
+K_LIST = "[520.0, 0.0, 318.2, 0.0, 515.0, 241.7, 0.0, 0.0, 1.0]"
+
+
+def simple_yaml(tmp_path, w="640", K=K_LIST, D="[0, 0, 0, 0, 0]", extra=""):
+    p = tmp_path / "cam.yaml"
+    p.write_text(SIMPLE_YAML.format(w=w, K=K, D=D) + extra)
+    return p
+
+
+@pytest.mark.parametrize(
+    "K, D, match",
+    [
+        ('{rows: 3, cols: 3, data: ["520", 0, 318.2, 0, 515, 241.7, 0, 0, 1]}', "[0, 0, 0, 0, 0]",
+         r"'camera_matrix': expected numbers, got '520' at index 0"),
+        ("[520, 0, {a: 1}, 0, 515, 241.7, 0, 0, 1]", "[0, 0, 0, 0, 0]", r"'camera_matrix': expected numbers, got a map at index 2"),
+        ("[520, 0, [318.2], 0, 515, 241.7, 0, 0, 1]", "[0, 0, 0, 0, 0]", r"'camera_matrix': expected numbers, got a list at index 2"),
+        (K_LIST, "[0, 0, x, 0, 0]", r"'distortion_coefficients': expected numbers, got 'x' at index 2"),
+        (K_LIST, "abc", r"'distortion_coefficients' must be a matrix or a list of numbers, got 'abc'"),
+    ],
+)
+def test_yaml_matrix_entries_must_be_numbers(tmp_path, K, D, match):
+    """OpenCV's FileNode.real() of a string or a map is DBL_MAX: such entries are refused, not read as 1.8e308."""
+    with pytest.raises(ValueError, match=r"cam\.yaml: field " + match):
+        travrs.Camera.from_opencv_yaml(simple_yaml(tmp_path, K=K, D=D))
+
+
+@pytest.mark.parametrize("flag", ['"no"', ".nan", "0.5", "2", "{a: 1}"])
+def test_yaml_fisheye_model_must_be_0_or_1(tmp_path, flag):
+    p = simple_yaml(tmp_path, D="[0, 0, 0, 0]", extra=f"fisheye_model: {flag}\n")
+    with pytest.raises(ValueError, match=r"cam\.yaml: field 'fisheye_model': expected 0 or 1"):
+        travrs.Camera.from_opencv_yaml(p)
+    assert travrs.Camera.from_opencv_yaml(simple_yaml(tmp_path, D="[0, 0, 0, 0]", extra="fisheye_model: 0\n")).model == "pinhole"
+
+
+def test_yaml_oversized_lists_are_refused_before_reading(tmp_path):
+    """FileNode.at(i) walks the list: the size is checked first (50 000 entries took seconds, 3 M hung)."""
+    import time
+
+    big = "[" + ", ".join(["0"] * 50_000) + "]"
+    for K, D, match in [(K_LIST, big, r"'distortion_coefficients': expected at most 14 values, got 50000"),
+                        (big, "[0, 0, 0, 0, 0]", r"'camera_matrix': expected 9 values, got 50000")]:
+        p = simple_yaml(tmp_path, K=K, D=D)
+        t0 = time.perf_counter()
+        with pytest.raises(ValueError, match=r"cam\.yaml: field " + match):
+            travrs.Camera.from_opencv_yaml(p)
+        assert time.perf_counter() - t0 < 1.0
+
+
+@pytest.mark.parametrize(
+    "K, match",
+    [
+        ("{rows: 3, cols: 3}", r"'camera_matrix' has no 'data'"),
+        ("!!opencv-matrix\n  rows: 3\n  cols: 3\n  dt: d", r"'camera_matrix' has no 'data'"),
+        ("{rows: 3, cols: 3, data: 5}", r"'camera_matrix': 'data' must be a list of numbers, got 5.0"),
+        ("{rows: 2, cols: 2, data: " + K_LIST + "}", r"'camera_matrix': 9 values in 'data' for rows: 2, cols: 2"),
+    ],
+)
+def test_yaml_matrix_without_data_or_with_the_wrong_shape(tmp_path, K, match):
+    with pytest.raises(ValueError, match=r"cam\.yaml: field " + match):
+        travrs.Camera.from_opencv_yaml(simple_yaml(tmp_path, K=K))
+
+
+@pytest.mark.parametrize("w, got", [(".nan", "nan"), (".inf", "inf"), ("1.0e30", "1e\\+30"), ("640.0", "640.0"),
+                                    ("true", "a boolean"), ('"640"', "'640'"), ("[640]", "a list")])
+def test_yaml_image_size_must_be_an_integer(tmp_path, w, got):
+    with pytest.raises(ValueError, match=rf"cam\.yaml: field 'image_width': expected an integer, got {got}"):
+        travrs.Camera.from_opencv_yaml(simple_yaml(tmp_path, w=w))
+
+
+def test_yaml_image_size_range(tmp_path):
+    with pytest.raises(ValueError, match=r"cam\.yaml: field 'image_width': expected an integer in \[1, 65536\], got 5000000000"):
+        travrs.Camera.from_opencv_yaml(simple_yaml(tmp_path, w="5000000000"))
+    # A genuine 1-pixel side is an integer, not a boolean.
+    assert travrs.Camera.from_opencv_yaml(simple_yaml(tmp_path, w="1")).width == 1
+
+
+# ------------------------------------------------- malformed CameraInfo
+
+@pytest.mark.parametrize(
+    "change, error, match",
+    [
+        ({"width": 640.7}, TypeError, r"field 'width': expected an integer, got 640.7"),
+        ({"width": True}, TypeError, r"field 'width': expected an integer, got True"),
+        ({"height": np.float64(480.0)}, TypeError, r"field 'height': expected an integer"),
+        ({"width": float("inf")}, TypeError, r"field 'width': expected an integer, got inf"),
+        ({"width": 2**70}, ValueError, r"field 'width': expected an integer in \[0, 4294967295\]"),
+        ({"binning_x": 2.5}, TypeError, r"field 'binning_x': expected an integer, got 2.5"),
+        ({"binning_y": float("nan")}, TypeError, r"field 'binning_y': expected an integer, got nan"),
+        ({"binning_x": -2}, ValueError, r"field 'binning_x': expected an integer in \[0, 4294967295\], got -2"),
+        ({"binning_x": 1000}, ValueError, r"binning 1000×1 is larger than the 640×480 image"),
+        ({"roi": {"x_offset": 0, "y_offset": 0, "width": float("nan"), "height": 240}}, TypeError,
+         r"field 'roi.width': expected an integer, got nan"),
+        ({"roi": {"x_offset": 10.5, "y_offset": 0, "width": 320, "height": 240}}, TypeError,
+         r"field 'roi.x_offset': expected an integer, got 10.5"),
+        ({"roi": {"x_offset": 600, "y_offset": 400, "width": 320, "height": 240}}, ValueError,
+         r"roi 320×240 at \(600, 400\) does not lie inside the 640×480 image"),
+        ({"roi": {"x_offset": 0, "y_offset": 0, "width": 1280, "height": 960}}, ValueError,
+         r"roi 1280×960 at \(0, 0\) does not lie inside the 640×480 image"),
+        ({"roi": {"x_offset": 1, "y_offset": 0, "width": 640, "height": 480}}, ValueError,
+         r"roi 640×480 at \(1, 0\) does not lie inside"),
+    ],
+)
+def test_camera_info_integers_and_roi_are_checked(change, error, match):
+    with pytest.raises(error, match=r"camera_info: " + match):
+        travrs.Camera.from_camera_info(dict(INFO, **change))
+
+
+def test_camera_info_roi_at_the_image_corner_and_numpy_integers():
+    roi = {"x_offset": np.uint32(320), "y_offset": 240, "width": 320, "height": np.int64(240)}
+    cam = travrs.Camera.from_camera_info(dict(INFO, width=np.uint32(640), roi=roi))
+    assert (cam.width, cam.height) == (320, 240)
+    np.testing.assert_allclose(cam.K[:2, 2], K0[:2, 2] - [320, 240])

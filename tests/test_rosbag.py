@@ -247,3 +247,136 @@ def test_missing_rosbags_gives_the_install_hint(monkeypatch, tmp_path):
         monkeypatch.setitem(sys.modules, name, None)  # makes `import rosbags...` raise ImportError
     with pytest.raises(ImportError, match=r"pip install travrs\[rosbag\]"):
         rosbag.list_topics(tmp_path)
+
+
+def _changing_camera_info_bag(path):
+    """A ROS 1 bag of three 1-s frames of one sensor (64×48, fx 100, c (31.5, 23.5)): the full
+    image, a 32×24 ROI at (16, 12), and 2×2 binning (32×24 too, same principal point as the ROI)."""
+    from rosbags.rosbag1 import Writer
+
+    ts = bh.typestore("ros1")
+    T = ts.types
+
+    def hdr(t, frame):
+        return T["std_msgs/msg/Header"](seq=0, stamp=T["builtin_interfaces/msg/Time"](sec=t, nanosec=0), frame_id=frame)
+
+    vec = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+    cov = np.zeros(36)
+    pose = T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
+                                       orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0))
+    K = np.array([100.0, 0, 31.5, 0, 100.0, 23.5, 0, 0, 1])
+    with Writer(path) as w:
+        ci = w.add_connection("/info", "sensor_msgs/msg/CameraInfo", typestore=ts)
+        im = w.add_connection("/img", "sensor_msgs/msg/Image", typestore=ts)
+        od = w.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=ts)
+        for t, roi, binning in [(10, (0, 0, 0, 0), 0), (11, (16, 12, 32, 24), 0), (12, (0, 0, 0, 0), 2)]:
+            odom = T["nav_msgs/msg/Odometry"](
+                header=hdr(t, "odom"), child_frame_id="base",
+                pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=cov),
+                twist=T["geometry_msgs/msg/TwistWithCovariance"](twist=T["geometry_msgs/msg/Twist"](linear=vec, angular=vec),
+                                                                 covariance=cov))
+            w.write(od, t * 10**9, ts.serialize_ros1(odom, "nav_msgs/msg/Odometry"))
+            info = T["sensor_msgs/msg/CameraInfo"](
+                header=hdr(t, "cam"), height=48, width=64, distortion_model="plumb_bob", D=np.zeros(5), K=K,
+                R=np.eye(3).ravel(), P=np.zeros(12), binning_x=binning, binning_y=binning,
+                roi=T["sensor_msgs/msg/RegionOfInterest"](x_offset=roi[0], y_offset=roi[1], width=roi[2], height=roi[3],
+                                                         do_rectify=False))
+            w.write(ci, t * 10**9, ts.serialize_ros1(info, "sensor_msgs/msg/CameraInfo"))
+            ww, hh = (64, 48) if t == 10 else (32, 24)
+            img = T["sensor_msgs/msg/Image"](header=hdr(t, "cam"), height=hh, width=ww, encoding="rgb8", is_bigendian=0,
+                                             step=ww * 3, data=np.zeros(hh * ww * 3, np.uint8))
+            w.write(im, t * 10**9, ts.serialize_ros1(img, "sensor_msgs/msg/Image"))
+    return path
+
+
+def test_camera_info_changing_roi_or_binning_gives_new_cameras(tmp_path):
+    """The camera cache keys on the ROI and the binning too, not only size, model, K and D."""
+    path = _changing_camera_info_bag(tmp_path / "roi.bag")
+    out = rosbag.BagSequence(path, "/img", "/odom", "/info", T_base_camera=np.eye(4)).frames()
+    assert [f.image.shape[:2] for f in out] == [(48, 64), (24, 32), (24, 32)]
+    full, roi, binned = (f.camera for f in out)
+    assert (full.width, full.height, roi.width, roi.height, binned.width, binned.height) == (64, 48, 32, 24, 32, 24)
+    np.testing.assert_allclose(roi.K, [[100, 0, 15.5], [0, 100, 11.5], [0, 0, 1]])
+    np.testing.assert_allclose(binned.K, [[50, 0, 15.5], [0, 50, 11.5], [0, 0, 1]])
+
+
+def test_decode_image_odd_width_yuv422_is_a_value_error():
+    for enc in ("uyvy", "yuv422", "yuyv", "yuv422_yuy2"):
+        with pytest.raises(ValueError, match=rf"Image \({enc}, 3×1\): YUV 4:2:2 needs an even width"):
+            rosbag.decode_image(SimpleNamespace(encoding=enc, height=1, width=3, step=6, is_bigendian=0, data=bytes(6)))
+    assert rosbag.decode_image(SimpleNamespace(encoding="uyvy", height=1, width=2, step=4, is_bigendian=0,
+                                               data=bytes(4))).shape == (1, 2, 3)
+
+
+def test_decode_image_compressed_bomb_is_a_value_error():
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    bomb = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", 100000, 100000, 8, 0, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(b"\x00" * 10)) + chunk(b"IEND", b""))
+    with pytest.raises(ValueError, match="CompressedImage format 'png': OpenCV cannot decode"):
+        rosbag.decode_image(SimpleNamespace(format="png", data=bomb))
+
+
+def test_unreadable_bags_are_value_errors_naming_the_path(tmp_path, seq, frames):
+    import shutil
+
+    bad = []
+    for name, data in [("empty.bag", b""), ("text.txt", b"hello"), ("magic.bag", b"#ROSBAG V2.0\n" + bytes(100)),
+                       ("random.bag", bytes(range(256)) * 10)]:
+        (tmp_path / name).write_bytes(data)
+        bad.append(tmp_path / name)
+    ros1 = write(tmp_path, frames[:3], seq, "ros1")
+    raw = ros1.read_bytes()
+    (tmp_path / "truncated.bag").write_bytes(raw[: len(raw) // 2])
+    bad.append(tmp_path / "truncated.bag")
+    sqlite = write(tmp_path, frames[:3], seq, "sqlite3")
+    mcap = write(tmp_path, frames[:3], seq, "mcap")
+    for src, name, damage in [
+        (sqlite, "corrupt_db3", lambda d: [f.write_bytes(b"garbage" * 100) for f in d.glob("*.db3")]),
+        (sqlite, "bad_metadata", lambda d: (d / "metadata.yaml").write_text("::: not yaml [")),
+        (mcap, "truncated_mcap", lambda d: [f.write_bytes(f.read_bytes()[: f.stat().st_size // 2]) for f in d.glob("*.mcap")]),
+    ]:
+        shutil.copytree(src, tmp_path / name)
+        damage(tmp_path / name)
+        bad.append(tmp_path / name)
+    for p in bad:
+        for call in (lambda: rosbag.list_topics(p), lambda: rosbag.BagSequence(p, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, bh.INFO_TOPIC)):
+            with pytest.raises(ValueError, match="not a ROS bag that rosbags can read") as info:
+                call()
+            msg = str(info.value)
+            assert msg.startswith(f"{p}: ") and "\n" not in msg, msg
+    with pytest.raises(FileNotFoundError):
+        rosbag.list_topics(tmp_path / "nope.bag")
+
+
+def test_damaged_message_while_reading_is_a_value_error(tmp_path, seq, frames):
+    """A bag whose index opens but one of whose images does not deserialize."""
+    path = write(tmp_path, frames[:3], seq, "ros1")
+    bag = rosbag.BagSequence(path, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, bh.INFO_TOPIC)
+    assert len(bag.frames()) == 3
+    data = bytearray(path.read_bytes())
+    i = data.find(b"rgb8")  # the first image's encoding, after its uint32 length
+    data[i - 4:i] = (2**31 - 1).to_bytes(4, "little")
+    path.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match=r"bag_ros1\.bag: not a ROS bag that rosbags can read \(.*string length"):
+        bag.frames()  # reads the bag again
+
+
+def test_bag_sequence_checks_the_camera_and_the_extrinsic(tmp_path, seq, frames):
+    path = write(tmp_path, frames[:2], seq, "ros1")
+    with pytest.raises(TypeError, match="camera: expected a travrs.Camera, got 5"):
+        rosbag.BagSequence(path, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, camera=5, T_base_camera=np.eye(4))
+    for T, match in [(np.eye(4) * 2, "last row"), (np.diag([1.0, 2.0, 1.0, 1.0]), "T_base_camera"),
+                     (np.eye(3), "T_base_camera"), (np.diag([1.0, 1.0, -1.0, 1.0]), "T_base_camera")]:
+        with pytest.raises(ValueError, match=match):
+            rosbag.BagSequence(path, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, bh.INFO_TOPIC, T_base_camera=T)
+    with pytest.raises(TypeError, match="tolerance: expected a number"):
+        rosbag.BagSequence(path, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, bh.INFO_TOPIC, tolerance="x")
+    T = np.eye(4)
+    T[:3, 3] = [0.1, 0.0, 0.5]
+    bag = rosbag.BagSequence(path, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, bh.INFO_TOPIC, T_base_camera=T)
+    np.testing.assert_array_equal(bag.T_base_camera, T)

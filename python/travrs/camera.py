@@ -18,12 +18,14 @@ Conventions: optical frame x right, y down, z forward; pixel ``(u, v)`` =
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from . import _core
+from ._args import integer
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -34,6 +36,13 @@ ROS_DISTORTION_MODELS: Dict[str, str] = {
     "equidistant": "fisheye",
     "fisheye": "fisheye",
 }
+
+#: The largest side ``travrs._core.Camera`` accepts.
+_MAX_SIDE = 65536
+#: ROS ``CameraInfo`` sizes, offsets and binning are ``uint32``.
+_UINT32 = 2**32 - 1
+#: The most distortion coefficients OpenCV's models have (k1..k6, p1, p2, s1..s4, τx, τy).
+_MAX_DISTORTION = 14
 
 
 class Camera(_core.Camera):
@@ -58,12 +67,15 @@ class Camera(_core.Camera):
         ``distortion_coefficients`` are required; the lens model comes from
         ``distortion_model`` (ROS names: ``plumb_bob``, ``rational_polynomial``,
         ``equidistant``; also ``pinhole``/``fisheye``) or OpenCV's
-        ``fisheye_model: 1``, and defaults to the pinhole model.
+        ``fisheye_model: 1``, and defaults to the pinhole model. Sizes must
+        be integers, matrix entries numbers.
 
         Raises:
             FileNotFoundError: no such file.
             ValueError: not a file OpenCV can parse, a missing or malformed
-                field (named), an unsupported distortion model.
+                field (named: a size that is not an integer, a matrix entry
+                that is not a number, too many values), an unsupported
+                distortion model.
         """
         import cv2
 
@@ -79,10 +91,10 @@ class Camera(_core.Camera):
             raise ValueError(f"{p}: not a YAML/XML file OpenCV can read")
         try:
             where = str(p)
-            width = _fs_int(fs, where, "image_width")
-            height = _fs_int(fs, where, "image_height")
-            K = _fs_matrix(fs, where, "camera_matrix", 9)
-            D = _fs_matrix(fs, where, "distortion_coefficients", None)
+            width = _fs_int(fs, p, "image_width")
+            height = _fs_int(fs, p, "image_height")
+            K = _fs_matrix(fs, where, "camera_matrix", 9, 9)
+            D = _fs_matrix(fs, where, "distortion_coefficients", 0, _MAX_DISTORTION)
             model = _fs_model(fs, where)
         finally:
             fs.release()
@@ -105,14 +117,17 @@ class Camera(_core.Camera):
         (``binning_x``/``binning_y`` > 1), the camera describes the image as
         published: the ROI shifts the principal point, binning ``b`` maps pixel
         centres, ``c' = (c + 0.5)/b − 0.5``, ``f' = f/b``, side ``⌊side/b⌋``.
+        The ROI is in the calibrated (unbinned) image and must lie inside it.
 
         Raises:
+            TypeError: a size, offset or binning that is not an integer.
             ValueError: a missing field (named, with both ROS spellings), a
-                zero image size (uncalibrated camera), an unsupported
+                zero image size (uncalibrated camera), a value outside
+                ``uint32``, a ROI outside the image, an unsupported
                 ``distortion_model``, or invalid intrinsics.
         """
-        width = _info_int(msg, ("width",))
-        height = _info_int(msg, ("height",))
+        width = _info_int(msg, "width")
+        height = _info_int(msg, "height")
         if width <= 0 or height <= 0:
             raise ValueError(
                 f"camera_info: width and height must be positive, got {width}×{height} (an uncalibrated camera?)"
@@ -127,15 +142,19 @@ class Camera(_core.Camera):
 
         roi = _info_field(msg, ("roi",), required=False)
         if roi is not None:
-            rw, rh = int(_info_field(roi, ("width",), required=False) or 0), int(_info_field(roi, ("height",), required=False) or 0)
-            if rw > 0 and rh > 0 and (rw, rh) != (width, height):
-                K[0, 2] -= float(_info_field(roi, ("x_offset",), required=False) or 0)
-                K[1, 2] -= float(_info_field(roi, ("y_offset",), required=False) or 0)
+            x, y, rw, rh = (_info_int(roi, n, 0, "roi.") for n in ("x_offset", "y_offset", "width", "height"))
+            if rw > 0 and rh > 0:
+                if x + rw > width or y + rh > height:
+                    raise ValueError(
+                        f"camera_info: roi {rw}×{rh} at ({x}, {y}) does not lie inside the {width}×{height} image"
+                    )
+                K[0, 2] -= x
+                K[1, 2] -= y
                 width, height = rw, rh
-        bx = int(_info_field(msg, ("binning_x",), required=False) or 1) or 1
-        by = int(_info_field(msg, ("binning_y",), required=False) or 1) or 1
-        if bx < 0 or by < 0:
-            raise ValueError(f"camera_info: binning must be ≥ 0, got binning_x={bx}, binning_y={by}")
+        bx = _info_int(msg, "binning_x", 0) or 1
+        by = _info_int(msg, "binning_y", 0) or 1
+        if width < bx or height < by:
+            raise ValueError(f"camera_info: binning {bx}×{by} is larger than the {width}×{height} image")
         if bx > 1 or by > 1:
             K[0, 0] /= bx
             K[0, 1] /= bx
@@ -184,35 +203,59 @@ def _fs_node(fs: Any, where: str, key: str) -> Any:
     return node
 
 
-def _fs_int(fs: Any, where: str, key: str) -> int:
-    node = _fs_node(fs, where, key)
-    if not (node.isInt() or node.isReal()):
-        raise ValueError(f"{where}: field {key!r} must be a number")
-    v = node.real()
-    if v != int(v):
-        raise ValueError(f"{where}: field {key!r} must be an integer, got {v}")
-    return int(v)
+def _fs_describe(node: Any) -> str:
+    """What a FileNode holds, for error messages (``real()`` of a string or
+    a map is DBL_MAX, not an error)."""
+    if node.isInt() or node.isReal():
+        return repr(node.real())
+    if node.isString():
+        return repr(node.string())
+    return "a map" if node.isMap() else "a list" if node.isSeq() else "an empty value"
 
 
-def _fs_matrix(fs: Any, where: str, key: str, size: Optional[int]) -> List[float]:
+def _fs_int(fs: Any, path: Path, key: str) -> int:
+    node = _fs_node(fs, str(path), key)
+    # OpenCV reads YAML `true`/`false` as the integers 1/0.
+    if not node.isInt() or (node.real() in (0, 1) and _yaml_bool(path, key)):
+        what = "a boolean" if node.isInt() else _fs_describe(node)
+        raise ValueError(f"{path}: field {key!r}: expected an integer, got {what}")
+    return integer(f"{path}: field {key!r}", int(node.real()), 1, _MAX_SIDE)
+
+
+def _yaml_bool(path: Path, key: str) -> bool:
+    text = path.read_text(encoding="utf-8", errors="replace")
+    return re.search(rf"^\s*{re.escape(key)}\s*:\s*(true|false)\s*(#.*)?$", text, re.MULTILINE) is not None
+
+
+def _fs_matrix(fs: Any, where: str, key: str, min_size: int, max_size: int) -> List[float]:
+    """The numbers of a matrix field: an ``!!opencv-matrix`` or ``{rows,
+    cols, data}`` map, or a plain list, of ``min_size`` to ``max_size``
+    values (the size is checked before reading: ``at(i)`` walks the list)."""
     node = _fs_node(fs, where, key)
+    shape = None
     if node.isMap():
-        data = node.getNode("data")
-        if data.empty() or data.isNone():
-            m = node.mat()  # an !!opencv-matrix without a readable data list
-            if m is None:
-                raise ValueError(f"{where}: field {key!r} has no 'data'")
-            values = [float(v) for v in np.asarray(m).ravel()]
-        elif data.isSeq():
-            values = [data.at(i).real() for i in range(data.size())]
-        else:
-            raise ValueError(f"{where}: field {key!r}: 'data' must be a list of numbers")
-    elif node.isSeq():
-        values = [node.at(i).real() for i in range(node.size())]
-    else:
-        raise ValueError(f"{where}: field {key!r} must be a matrix or a list of numbers")
-    if size is not None and len(values) != size:
-        raise ValueError(f"{where}: field {key!r}: expected {size} values, got {len(values)}")
+        rows, cols = node.getNode("rows"), node.getNode("cols")
+        if rows.isInt() and cols.isInt():
+            shape = (int(rows.real()), int(cols.real()))
+        node = node.getNode("data")
+        if node is None or node.empty() or node.isNone():
+            raise ValueError(f"{where}: field {key!r} has no 'data'")
+        if not node.isSeq():
+            raise ValueError(f"{where}: field {key!r}: 'data' must be a list of numbers, got {_fs_describe(node)}")
+    elif not node.isSeq():
+        raise ValueError(f"{where}: field {key!r} must be a matrix or a list of numbers, got {_fs_describe(node)}")
+    n = node.size()
+    if not min_size <= n <= max_size:
+        want = f"{max_size}" if min_size == max_size else f"at most {max_size}"
+        raise ValueError(f"{where}: field {key!r}: expected {want} values, got {n}")
+    if shape is not None and shape[0] * shape[1] != n:
+        raise ValueError(f"{where}: field {key!r}: {n} values in 'data' for rows: {shape[0]}, cols: {shape[1]}")
+    values = []
+    for i in range(n):
+        v = node.at(i)
+        if not (v.isInt() or v.isReal()):
+            raise ValueError(f"{where}: field {key!r}: expected numbers, got {_fs_describe(v)} at index {i}")
+        values.append(v.real())
     return values
 
 
@@ -223,8 +266,11 @@ def _fs_model(fs: Any, where: str) -> str:
             raise ValueError(f"{where}: field 'distortion_model' must be a string")
         return node.string()
     flag = fs.getNode("fisheye_model")
-    if flag is not None and not flag.empty() and not flag.isNone() and flag.real() != 0:
-        return "fisheye"
+    if flag is not None and not flag.empty() and not flag.isNone():
+        if not flag.isInt() or flag.real() not in (0, 1):
+            raise ValueError(f"{where}: field 'fisheye_model': expected 0 or 1, got {_fs_describe(flag)}")
+        if flag.real() == 1:
+            return "fisheye"
     return "pinhole"
 
 
@@ -241,12 +287,13 @@ def _info_field(msg: Any, names: Sequence[str], required: bool = True) -> Any:
     return None
 
 
-def _info_int(msg: Any, names: Sequence[str]) -> int:
-    v = _info_field(msg, names)
-    try:
-        return int(v)
-    except (TypeError, ValueError):
-        raise ValueError(f"camera_info: field {names[0]!r} must be an integer, got {v!r}") from None
+def _info_int(msg: Any, name: str, default: Optional[int] = None, prefix: str = "") -> int:
+    """An integer field (``uint32`` in ROS); ``default`` where it is
+    missing or None, if given."""
+    v = _info_field(msg, (name,), required=default is None)
+    if v is None and default is not None:
+        return default
+    return integer(f"camera_info: field {prefix + name!r}", v, 0, _UINT32)
 
 
 def _info_seq(msg: Any, names: Sequence[str]) -> List[float]:

@@ -38,11 +38,14 @@ the bag's receive time):
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple, Union
+from typing import Any, Collection, Dict, Iterator, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
+
+from ._args import real
 
 __all__ = [
     "BagFrame",
@@ -145,8 +148,9 @@ def decode_image(msg: Any) -> np.ndarray:
 
     Raises:
         ValueError: an unsupported encoding (the message lists the supported
-            ones), a data buffer shorter than ``step · height``, a
-            ``compressedDepth`` image or compressed data OpenCV cannot decode.
+            ones), a data buffer shorter than ``step · height``, an odd width
+            for YUV 4:2:2, a ``compressedDepth`` image or compressed data
+            OpenCV cannot decode.
     """
     import cv2
 
@@ -155,7 +159,10 @@ def decode_image(msg: Any) -> np.ndarray:
         if "compresseddepth" in fmt.lower():
             raise ValueError(f"CompressedImage format {fmt!r}: depth images are not camera images")
         buf = np.frombuffer(bytes(msg.data), np.uint8)
-        img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED) if buf.size else None
+        try:
+            img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED) if buf.size else None
+        except cv2.error:  # e.g. a header declaring more pixels than OpenCV accepts
+            img = None
         if img is None:
             raise ValueError(f"CompressedImage format {fmt!r}: OpenCV cannot decode its {buf.size} bytes")
         if img.dtype == np.uint16:
@@ -181,6 +188,8 @@ def decode_image(msg: Any) -> np.ndarray:
             f"Image ({enc}, {w}×{h}): expected step >= {row} and at least {step * (h - 1) + row} bytes, "
             f"got step {step} and {data.size} bytes"
         )
+    if enc in ("yuv422", "uyvy", "yuv422_yuy2", "yuyv") and w % 2:
+        raise ValueError(f"Image ({enc}, {w}×{h}): YUV 4:2:2 needs an even width (pixel pairs share U and V)")
     rows = np.lib.stride_tricks.as_strided(data, shape=(h, row), strides=(step, 1))
     if nb == 2:
         dt = np.dtype(">u2" if msg.is_bigendian else "<u2")
@@ -324,12 +333,57 @@ class SkippedFrame:
 
 
 def list_topics(path: PathLike) -> Dict[str, Tuple[str, int]]:
-    """The topics of a bag: ``{topic: (message type, message count)}``."""
+    """The topics of a bag: ``{topic: (message type, message count)}``.
+
+    Raises:
+        FileNotFoundError: no such file or directory (or a ROS 2 directory
+            without ``metadata.yaml``).
+        ValueError: a file rosbags cannot read (empty, truncated, corrupt,
+            not a bag), naming it and keeping rosbags' reason.
+    """
     _rosbags()
+    with _open_bag(path) as reader:
+        return {t: (str(info.msgtype), int(info.msgcount)) for t, info in reader.topics.items()}
+
+
+@contextmanager
+def _open_bag(path: PathLike) -> Iterator[Any]:
+    """An open ``AnyReader`` of the bag; a bag rosbags cannot open is a
+    ``ValueError`` naming it."""
     from rosbags.highlevel import AnyReader
 
-    with AnyReader(_bag_paths(path), default_typestore=_default_typestore()) as reader:
-        return {t: (str(info.msgtype), int(info.msgcount)) for t, info in reader.topics.items()}
+    paths = _bag_paths(path)
+    try:
+        reader = AnyReader(paths, default_typestore=_default_typestore())
+        reader.open()
+    except FileNotFoundError:
+        raise
+    except Exception as e:  # AnyReaderError, UnicodeDecodeError, database errors … of a damaged file
+        raise _unreadable(paths[0], e) from None
+    try:
+        yield reader
+    finally:
+        reader.close()
+
+
+def _messages(reader: Any, path: Path, topics: Collection[str]) -> Iterator[Tuple[Any, int, Any]]:
+    """``(connection, log time, message)`` of ``topics``, deserialized; a
+    damaged message is a ``ValueError`` naming the bag."""
+    it = reader.messages(connections=[c for c in reader.connections if c.topic in topics])
+    while True:
+        try:
+            conn, t_log, raw = next(it)
+            msg = reader.deserialize(raw, conn.msgtype)
+        except StopIteration:
+            return
+        except Exception as e:  # only rosbags' code runs here
+            raise _unreadable(path, e) from None
+        yield conn, t_log, msg
+
+
+def _unreadable(path: Path, e: Exception) -> ValueError:
+    reason = " ".join(str(e).split())
+    return ValueError(f"{path}: not a ROS bag that rosbags can read ({type(e).__name__}: {reason})")
 
 
 def _bag_paths(path: PathLike) -> List[Path]:
@@ -360,8 +414,8 @@ class BagSequence:
         camera_info_topic: ``sensor_msgs/CameraInfo``; not needed when
             ``camera`` is given.
         camera: a :class:`travrs.Camera` to use instead of the bag's CameraInfo.
-        T_base_camera: the 4×4 extrinsic (camera optical frame → base); if
-            None it is composed from ``tf_static_topic``.
+        T_base_camera: the 4×4 rigid extrinsic (camera optical frame → base);
+            if None it is composed from ``tf_static_topic``.
         base_frame: the frame the chain starts from; default the odometry's
             ``child_frame_id``. It must be the frame whose origin is on the
             ground under the robot (REP 105 ``base_footprint``): if the
@@ -373,10 +427,14 @@ class BagSequence:
         max_gap, tolerance: the odometry matching rule, seconds.
 
     Raises (at construction):
-        ValueError: a named topic is missing from the bag (the message lists
-            the topics it has) or carries the wrong message type; there is
-            no odometry; neither a CameraInfo topic nor a camera is given;
-            no static transform chain and no ``T_base_camera``.
+        FileNotFoundError: no such bag.
+        TypeError: ``camera`` is not a :class:`travrs.Camera`.
+        ValueError: a file rosbags cannot read; a named topic is missing
+            from the bag (the message lists the topics it has) or carries
+            the wrong message type; there is no odometry; neither a
+            CameraInfo topic nor a camera is given; no static transform
+            chain and no ``T_base_camera``; a ``T_base_camera`` that is not
+            a rigid 4×4 transform.
     """
 
     def __init__(
@@ -394,15 +452,19 @@ class BagSequence:
         max_gap: float = 0.25,
         tolerance: float = 0.05,
     ):
+        from . import _core
+
         _rosbags()
         self.path = Path(path)
         self.image_topic = image_topic
         self.odometry_topic = odometry_topic
         self.camera_info_topic = camera_info_topic
-        self.max_gap = float(max_gap)
-        self.tolerance = float(tolerance)
-        if not (self.max_gap >= 0 and self.tolerance >= 0):
-            raise ValueError(f"max_gap, tolerance: expected non-negative seconds, got {max_gap}, {tolerance}")
+        self.max_gap = real("max_gap", max_gap, lo=0.0)
+        self.tolerance = real("tolerance", tolerance, lo=0.0)
+        if camera is not None and not isinstance(camera, _core.Camera):
+            raise TypeError(f"camera: expected a travrs.Camera, got {camera!r}")
+        if T_base_camera is not None:
+            T_base_camera = _core.check_rigid_transform(T_base_camera, "T_base_camera")
         self.skipped: List[SkippedFrame] = []
         self._camera = camera
         self.topics = list_topics(self.path)
@@ -417,10 +479,7 @@ class BagSequence:
             self._check_topic("camera_info_topic", camera_info_topic, (CAMERA_INFO_TYPE,))
         self._load_small_messages(tf_static_topic)
         if T_base_camera is not None:
-            T = np.asarray(T_base_camera, np.float64)
-            if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-                raise ValueError(f"T_base_camera: expected a finite 4×4 matrix, got shape {T.shape}")
-            self.T_base_camera = T
+            self.T_base_camera = T_base_camera
         else:
             self.T_base_camera = self._extrinsic(tf_static_topic, base_frame, camera_frame)
 
@@ -435,11 +494,6 @@ class BagSequence:
         if msgtype not in types:
             raise ValueError(f"{arg}: topic {topic!r} carries {msgtype}, expected {' or '.join(types)}")
 
-    def _reader(self) -> Any:
-        from rosbags.highlevel import AnyReader
-
-        return AnyReader(_bag_paths(self.path), default_typestore=_default_typestore())
-
     def _load_small_messages(self, tf_static_topic: str) -> None:
         """Reads odometry, camera info and static transforms (one pass that
         does not touch the images)."""
@@ -452,10 +506,8 @@ class BagSequence:
         wanted = {self.odometry_topic, tf_static_topic}
         if self._camera is None and self.camera_info_topic:
             wanted.add(self.camera_info_topic)
-        with self._reader() as reader:
-            conns = [c for c in reader.connections if c.topic in wanted]
-            for conn, t_log, raw in reader.messages(connections=conns):
-                msg = reader.deserialize(raw, conn.msgtype)
+        with _open_bag(self.path) as reader:
+            for conn, t_log, msg in _messages(reader, self.path, wanted):
                 if conn.topic == self.odometry_topic:
                     p = _planar_pose(msg.pose.pose) if _finite_pose(msg.pose.pose) else None
                     if p is None or not np.all(np.isfinite(p)):
@@ -503,10 +555,9 @@ class BagSequence:
         return _compose_chain(self._tf_edges, base, cam)
 
     def _first_image_frame(self) -> str:
-        with self._reader() as reader:
-            conns = [c for c in reader.connections if c.topic == self.image_topic]
-            for conn, _, raw in reader.messages(connections=conns):
-                return _strip(reader.deserialize(raw, conn.msgtype).header.frame_id)
+        with _open_bag(self.path) as reader:
+            for _, _, msg in _messages(reader, self.path, [self.image_topic]):
+                return _strip(msg.header.frame_id)
         return ""
 
     # -- frames -------------------------------------------------------------
@@ -532,10 +583,8 @@ class BagSequence:
         from .trajectory import world_from_base
 
         self.skipped = []
-        with self._reader() as reader:
-            conns = [c for c in reader.connections if c.topic == self.image_topic]
-            for index, (conn, t_log, raw) in enumerate(reader.messages(connections=conns)):
-                msg = reader.deserialize(raw, conn.msgtype)
+        with _open_bag(self.path) as reader:
+            for index, (_, t_log, msg) in enumerate(_messages(reader, self.path, [self.image_topic])):
                 t_ns = _stamp_ns(msg) or t_log
                 pose, how = interpolate_pose(self.odometry_stamps, self.odometry_poses, t_ns, self.max_gap,
                                              self.tolerance)
@@ -571,7 +620,10 @@ def _info_key(msg: Any) -> Tuple[Any, ...]:
                 return tuple(float(v) for v in np.asarray(getattr(msg, n)).ravel())
         return ()
 
-    return (int(msg.width), int(msg.height), str(msg.distortion_model), field("k", "K"), field("d", "D"))
+    roi = getattr(msg, "roi", None)
+    window = tuple(int(getattr(roi, n, 0)) for n in ("x_offset", "y_offset", "width", "height")) if roi else ()
+    return (int(msg.width), int(msg.height), str(msg.distortion_model), field("k", "K"), field("d", "D"), window,
+            int(getattr(msg, "binning_x", 0)), int(getattr(msg, "binning_y", 0)))
 
 
 def read_frames(path: PathLike, image_topic: str, odometry_topic: str, camera_info_topic: Optional[str] = None,
