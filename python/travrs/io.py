@@ -15,6 +15,8 @@ from typing import Union
 
 import numpy as np
 
+from ._messages import one_line
+
 PathLike = Union[str, "os.PathLike[str]"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".ppm", ".pgm", ".webp")
@@ -44,7 +46,7 @@ def read_image(path: PathLike) -> np.ndarray:
     try:
         img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED) if buf.size else None
     except cv2.error as e:  # e.g. a header announcing more pixels than OpenCV allows
-        raise ValueError(f"{p}: OpenCV cannot decode this image ({' '.join(str(e).split())})") from None
+        raise ValueError(f"{p}: OpenCV cannot decode this image ({one_line(e)})") from None
     if img is None:
         raise ValueError(f"{p}: not an image file that OpenCV can decode")
     if img.dtype == np.uint16:
@@ -84,8 +86,7 @@ def read_label_image(path: PathLike) -> np.ndarray:
                 mode = im.mode
                 arr = np.asarray(im)
         except Exception as e:  # PIL's UnidentifiedImageError, truncation (OSError), DecompressionBombError
-            msg = " ".join(str(e).split()) or type(e).__name__
-            raise ValueError(f"{p}: not a readable label image ({type(e).__name__}: {msg})") from None
+            raise ValueError(f"{p}: not a readable label image ({type(e).__name__}: {one_line(e)})") from None
         if mode in ("P", "L", "I", "I;16", "I;16B", "I;16L", "1"):
             return arr.astype(np.int32)
         if mode in ("LA", "PA"):

@@ -46,6 +46,7 @@ from typing import Any, Collection, Dict, Iterator, List, Optional, Sequence, Tu
 import numpy as np
 
 from ._args import real
+from ._messages import one_line
 
 __all__ = [
     "BagFrame",
@@ -382,8 +383,7 @@ def _messages(reader: Any, path: Path, topics: Collection[str]) -> Iterator[Tupl
 
 
 def _unreadable(path: Path, e: Exception) -> ValueError:
-    reason = " ".join(str(e).split())
-    return ValueError(f"{path}: not a ROS bag that rosbags can read ({type(e).__name__}: {reason})")
+    return ValueError(f"{path}: not a ROS bag that rosbags can read ({type(e).__name__}: {one_line(e)})")
 
 
 def _bag_paths(path: PathLike) -> List[Path]:

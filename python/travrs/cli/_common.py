@@ -18,6 +18,7 @@ from typing import Any, Callable, Generic, Iterable, Iterator, Optional, Tuple, 
 
 import numpy as np
 
+from .._messages import one_line
 from ..io import temp_file_for
 from ..report import jsonable
 
@@ -94,7 +95,7 @@ def run_guarded(command: str, func: Callable[[argparse.Namespace, Console], int]
     except (UsageError, InputError) as e:
         # One line, whatever a library put in the message (a YAML parser's
         # report spans several).
-        print(f"travrs {command}: {' '.join(str(e).split())}", file=sys.stderr)
+        print(f"travrs {command}: {one_line(e)}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"travrs {command}: interrupted", file=sys.stderr)

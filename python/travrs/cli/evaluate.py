@@ -9,6 +9,7 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
+from .._messages import one_line
 from ._common import Console, UsageError, add_common_options, output_dir
 
 
@@ -74,28 +75,16 @@ def _pairs(pred: Path, gt: Path, label_suffixes: Tuple[str, ...]) -> Tuple[List[
     return out, len(labels) - len(out)
 
 
-def _one_line(text: Any) -> str:
-    """``str(text)`` with every run of whitespace (newlines too) one space."""
-    return " ".join(str(text).split())
-
-
 def _read_labels(path: Path) -> np.ndarray:
     """A mask or label image (``travrs.io.read_label_image``), decoded in
     full; a file that cannot be read or decoded (missing, truncated, not an
     image) is a usage error whose one-line message names the file."""
-    import struct
-    import zlib
-
     from ..io import read_label_image
 
     try:
         return read_label_image(path)
-    except (OSError, ValueError, SyntaxError, EOFError, struct.error, zlib.error) as e:
-        msg = _one_line(e) or type(e).__name__
-    except Exception as e:  # PIL's DecompressionBombError derives from Exception alone
-        if type(e).__name__ != "DecompressionBombError":
-            raise
-        msg = _one_line(e)
+    except (OSError, ValueError) as e:  # read_label_image wraps PIL's own errors in ValueError
+        msg = one_line(e)
     raise UsageError(msg if str(path) in msg else f"{path}: {msg}")
 
 
@@ -106,7 +95,7 @@ def _read_scores(path: Path, shape: Tuple[int, ...], valid: np.ndarray) -> np.nd
     try:
         sc = np.load(path, allow_pickle=False)
     except (OSError, ValueError, EOFError) as e:
-        raise UsageError(f"--roc: {path}: not a NumPy score map ({_one_line(e) or type(e).__name__})") from None
+        raise UsageError(f"--roc: {path}: not a NumPy score map ({one_line(e)})") from None
     if not isinstance(sc, np.ndarray):  # an .npz archive under a .npy name
         raise UsageError(f"--roc: {path}: not a NumPy score map (an .npz archive, not one array)")
     if sc.shape != shape or not np.issubdtype(sc.dtype, np.floating):
