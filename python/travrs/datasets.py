@@ -139,9 +139,10 @@ def load_labelled(folder: "str | Path", protocol: "str | Protocol", size: Option
     """
     p = get_protocol(protocol)
     if size is not None:
-        size = int_tuple("size", size, 2)
-        if min(size) < 1:
-            raise ValueError(f"size: expected a (width, height) of positive integers, got {size!r}")
+        w, h = int_tuple("size", size, 2)
+        if min(w, h) < 1:
+            raise ValueError(f"size: expected a (width, height) of positive integers, got {(w, h)!r}")
+        size = (w, h)
     pairs = find_pairs(folder, p.label_suffixes)
     if not pairs:
         raise FileNotFoundError(f"{folder}: no image with a _gt.png or _labels.png label file")
