@@ -148,6 +148,9 @@ def test_interpolate_pose_rules():
     assert p is None and "max_gap" in how
     p, how = rosbag.interpolate_pose(st, P, 1_100_000_000, tolerance=0.05)
     assert p is None and "nearest 0.100 s" in how
+    # The yaw lies in (-π, π]: a heading of exactly -π comes back as π.
+    p, how = rosbag.interpolate_pose(np.array([0, 10]), np.array([[0.0, 0, -math.pi], [0.0, 0, -math.pi]]), 5)
+    assert how == "interpolated" and p[2] == math.pi
     p, how = rosbag.interpolate_pose(st, P, 1_030_000_000, tolerance=0.05)
     assert how == "nearest" and p[0] == 1.0
 

@@ -248,6 +248,8 @@ def interpolate_pose(
             p0, p1 = poses[i - 1], poses[i]
             dyaw = math.remainder(float(p1[2] - p0[2]), 2 * math.pi)
             yaw = math.remainder(float(p0[2]) + s * dyaw, 2 * math.pi)
+            if yaw == -math.pi:  # remainder's ties land on -π; the documented range is (-π, π]
+                yaw = math.pi
             xy = p0[:2] + s * (p1[:2] - p0[:2])
             return np.array([xy[0], xy[1], yaw]), "interpolated"
     cand = [j for j in (i - 1, i) if 0 <= j < n]
