@@ -487,6 +487,9 @@ def test_yaml_image_size_range(tmp_path):
          r"roi 1280×960 at \(0, 0\) does not lie inside the 640×480 image"),
         ({"roi": {"x_offset": 1, "y_offset": 0, "width": 640, "height": 480}}, ValueError,
          r"roi 640×480 at \(1, 0\) does not lie inside"),
+        # A ROI of another kind was read as no ROI.
+        ({"roi": "320x240"}, TypeError, r"field 'roi': expected a RegionOfInterest"),
+        ({"roi": [0, 0, 320, 240]}, TypeError, r"field 'roi': expected a RegionOfInterest"),
     ],
 )
 def test_camera_info_integers_and_roi_are_checked(change, error, match):

@@ -141,6 +141,10 @@ class Camera(_core.Camera):
         model, D = _lens_from_name(str(name), D, "camera_info")
 
         roi = _info_field(msg, ("roi",), required=False)
+        if roi is not None and (isinstance(roi, (str, bytes, int, float, list, tuple)) or
+                                not (isinstance(roi, dict) or hasattr(roi, "width"))):
+            # A RegionOfInterest is a message or a dict; anything else would be read as "no ROI".
+            raise TypeError(f"camera_info: field 'roi': expected a RegionOfInterest (or a dict), got {roi!r}")
         if roi is not None:
             x, y, rw, rh = (_info_int(roi, n, 0, "roi.") for n in ("x_offset", "y_offset", "width", "height"))
             if rw > 0 and rh > 0:
