@@ -264,19 +264,22 @@ def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_
         topic = image_topic
 
         def plain() -> Iterator[SourceFrame]:
-            from rosbags.highlevel import AnyReader
-
-            with AnyReader([p], default_typestore=rosbag._default_typestore()) as reader:
-                conns = [c for c in reader.connections if c.topic == topic]
-                for i, (conn, t_log, raw) in enumerate(reader.messages(connections=conns)):
-                    if max_frames is not None and i >= max_frames:
-                        break
-                    msg = reader.deserialize(raw, conn.msgtype)
-                    try:
-                        img = rosbag.decode_image(msg)
-                    except ValueError as e:
-                        raise InputError(f"{p} {topic} message {i}: {e}") from None
-                    yield SourceFrame(i, f"frame_{i:06d}", img, (rosbag._stamp_ns(msg) or t_log) * 1e-9)
+            # The bag's own readers: the paths of a ROS 2 directory, and a
+            # damaged message named as such.
+            try:
+                with rosbag._open_bag(p) as reader:
+                    for i, (_, t_log, msg) in enumerate(rosbag._messages(reader, p, [topic])):
+                        if max_frames is not None and i >= max_frames:
+                            break
+                        try:
+                            img = rosbag.decode_image(msg)
+                        except ValueError as e:
+                            raise InputError(f"{p} {topic} message {i}: {e}") from None
+                        yield SourceFrame(i, f"frame_{i:06d}", img, (rosbag._stamp_ns(msg) or t_log) * 1e-9)
+            except InputError:
+                raise
+            except ValueError as e:  # rosbag's "not a ROS bag that rosbags can read (...)"
+                raise InputError(str(e)) from None
 
         n = count if max_frames is None else min(count, max_frames)
         return Source("rosbag", f"bag {p.name}, {topic} (no odometry)", n, plain)

@@ -157,15 +157,13 @@ def output_dir(path: Optional[str], default: str) -> Path:
     error, before any work, when it exists and is not a folder or cannot be
     created or written."""
     p = Path(path if path else default)
-    if os.path.lexists(p) and not os.path.isdir(p):
-        if os.path.islink(p) and not os.path.exists(p):
-            raise UsageError(f"--out: {p} is a symbolic link that leads nowhere (dangling or a loop)")
-        raise UsageError(f"--out: {p} exists and is not a folder")
     if os.path.isdir(p):
         if not os.access(p, os.W_OK | os.X_OK):
             raise UsageError(f"--out: cannot write in {p} (permission denied or a read-only file system)")
+    elif os.path.exists(p):
+        raise UsageError(f"--out: {p} exists and is not a folder")
     else:
-        _check_can_create("--out", p)
+        _check_can_create("--out", p)  # names a link that leads nowhere, too
     return p
 
 
