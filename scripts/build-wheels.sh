@@ -2,7 +2,8 @@
 # Builds the release wheels: one abi3 wheel (any CPython >= 3.9) per
 # architecture, x86-64 and aarch64 (Jetson, Raspberry Pi 4/5, Graviton),
 # linked by zig against glibc 2.17 (manylinux2014), so that they install on
-# Ubuntu 18.04 and later, JetPack 5 and later, Debian 10 and later. A wheel
+# any glibc from 2.17 on with Python >= 3.9 (Ubuntu 22.04 and JetPack 6 as
+# they come; Ubuntu 20.04 and JetPack 5 with apt's python3.9). A wheel
 # built by plain `maturin build` requires the build machine's glibc (2.34 or
 # later on current distributions), which rules out Ubuntu 20.04 and JetPack 5.
 #

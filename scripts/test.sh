@@ -2,8 +2,8 @@
 # Runs every test of the project from a clean state:
 #   1. the Rust core's unit tests (cargo test);
 #   2. builds the abi3 wheel with maturin, linked by zig against glibc 2.17
-#      (manylinux2014: the wheel a user gets, installable on Ubuntu 18.04+,
-#      JetPack 5+, Debian 10+), see scripts/build-wheels.sh;
+#      (manylinux2014: the wheel a user gets, installable on any glibc from
+#      2.17 on with Python >= 3.9), see scripts/build-wheels.sh;
 #   3. installs that wheel, with the test extras, into a fresh virtual
 #      environment whose PATH has no Rust toolchain, and runs pytest there.
 # Usage: scripts/test.sh [extra pytest arguments]

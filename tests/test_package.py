@@ -42,7 +42,7 @@ def test_glibc_version_scan_hand_worked(tmp_path):
 @pytest.mark.skipif(not os.environ.get("TRAVRS_WHEEL"), reason="tests the built wheel (scripts/test.sh sets TRAVRS_WHEEL)")
 def test_installed_wheel_is_manylinux2014():
     """The wheel scripts/test.sh built and installed runs on glibc 2.17
-    (Ubuntu 18.04+, JetPack 5+): its tag says so, and the extension module
+    (manylinux2014): its tag says so, and the extension module
     installed from it asks for no newer glibc symbol."""
     wheel = Path(os.environ["TRAVRS_WHEEL"]).name
     assert "abi3" in wheel and "manylinux_2_17" in wheel, wheel
