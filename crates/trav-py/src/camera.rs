@@ -15,6 +15,7 @@ use trav_core::footprint::{Camera, LensModel};
 use crate::arrays::f64_values;
 use crate::errors::IntoPyResult;
 use crate::pool;
+use crate::args;
 
 /// A calibrated camera: pinhole with OpenCV distortion, or the equidistant
 /// fisheye of ``cv2.fisheye``.
@@ -127,12 +128,15 @@ impl PyCamera {
 #[pymethods]
 impl PyCamera {
     #[new]
-    #[pyo3(signature = (K, width, height, distortion=None, model="pinhole"))]
+    #[pyo3(
+        signature = (K, width, height, distortion=None, model="pinhole".to_owned()),
+        text_signature = "(K, width, height, distortion=None, model='pinhole')"
+    )]
     #[allow(non_snake_case)]
-    fn new(K: &Bound<'_, PyAny>, width: i64, height: i64, distortion: Option<&Bound<'_, PyAny>>, model: &str) -> PyResult<Self> {
+    fn new(K: &Bound<'_, PyAny>, #[pyo3(from_py_with = args::image_width)] width: i64, #[pyo3(from_py_with = args::image_height)] height: i64, distortion: Option<&Bound<'_, PyAny>>, #[pyo3(from_py_with = args::model)] model: String) -> PyResult<Self> {
         let k = read_k(K)?;
         let d = read_distortion(distortion)?;
-        let model = LensModel::parse(model).py()?;
+        let model = LensModel::parse(&model).py()?;
         let cam = Camera::new(k, side("width", width)?, side("height", height)?, &d, model).py()?;
         Ok(PyCamera { inner: cam })
     }
@@ -228,7 +232,7 @@ impl PyCamera {
     /// Focal lengths and skew scale with the side; the principal point maps
     /// pixel centres, ``c' = (c + 0.5)·s − 0.5``; distortion is unchanged.
     /// Returns an instance of the same class.
-    fn rescaled<'py>(slf: &Bound<'py, Self>, width: i64, height: i64) -> PyResult<Bound<'py, PyAny>> {
+    fn rescaled<'py>(slf: &Bound<'py, Self>, #[pyo3(from_py_with = args::image_width)] width: i64, #[pyo3(from_py_with = args::image_height)] height: i64) -> PyResult<Bound<'py, PyAny>> {
         let py = slf.py();
         let me = slf.get();
         let cam = me.inner.rescaled(side("width", width)?, side("height", height)?).py()?;

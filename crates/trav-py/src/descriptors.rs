@@ -13,6 +13,7 @@ use trav_core::safe_window::Rect;
 use crate::arrays::{self, labels_i32};
 use crate::errors::IntoPyResult;
 use crate::pool;
+use crate::args;
 
 /// Reads ``safe_window``: ``None`` for the paper's window of a
 /// ``height × width`` image, else ``(x, y, width, height)`` in pixels.
@@ -131,7 +132,7 @@ fn superpixel_histograms<'py>(
     py: Python<'py>,
     image: &Bound<'py, PyAny>,
     labels: &Bound<'py, PyAny>,
-    safe_window: Option<(i64, i64, i64, i64)>,
+    #[pyo3(from_py_with = args::safe_window)] safe_window: Option<(i64, i64, i64, i64)>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let (hs, rect) = histograms(py, image, labels, safe_window)?;
     let n = hs.n_regions();

@@ -9,6 +9,7 @@ use trav_core::dissimilarity;
 use crate::arrays::{self, f64_values};
 use crate::descriptors::histograms;
 use crate::errors::IntoPyResult;
+use crate::args;
 
 /// The G-statistic ``G(s‖m) = 2 Σᵢ sᵢ ln(sᵢ / max(mᵢ, floor))`` over the
 /// last axis (Sapienza & Camilleri §2.3), the dissimilarity of a
@@ -32,7 +33,7 @@ use crate::errors::IntoPyResult;
 ///         bad floor.
 #[pyfunction]
 #[pyo3(signature = (s, m, floor=1e-6))]
-fn g_statistic<'py>(py: Python<'py>, s: &Bound<'py, PyAny>, m: &Bound<'py, PyAny>, floor: f64) -> PyResult<Bound<'py, PyAny>> {
+fn g_statistic<'py>(py: Python<'py>, s: &Bound<'py, PyAny>, m: &Bound<'py, PyAny>, #[pyo3(from_py_with = args::floor)] floor: f64) -> PyResult<Bound<'py, PyAny>> {
     let expected = "an array of histograms (..., B)";
     let (sshape, sv) = f64_values(s, "s", expected)?;
     let (mshape, mv) = f64_values(m, "m", "a histogram (B,) or an array shaped like s")?;
@@ -77,8 +78,8 @@ fn traversability_cues<'py>(
     py: Python<'py>,
     image: &Bound<'py, PyAny>,
     labels: &Bound<'py, PyAny>,
-    safe_window: Option<(i64, i64, i64, i64)>,
-    floor: f64,
+    #[pyo3(from_py_with = args::safe_window)] safe_window: Option<(i64, i64, i64, i64)>,
+    #[pyo3(from_py_with = args::floor)] floor: f64,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     dissimilarity::check_floor(floor).py()?;
     let (hs, _) = histograms(py, image, labels, safe_window)?;

@@ -11,6 +11,7 @@ use trav_core::{ImageU8, Result as CoreResult};
 use crate::arrays;
 use crate::errors::IntoPyResult;
 use crate::pool;
+use crate::args;
 
 /// Felzenszwalb–Huttenlocher graph-based segmentation (IJCV 2004), the
 /// superpixels of the generative traversability model (§2.2: sigma=0.5,
@@ -59,10 +60,10 @@ use crate::pool;
 fn felzenszwalb<'py>(
     py: Python<'py>,
     image: &Bound<'py, PyAny>,
-    sigma: f64,
-    k: f64,
+    #[pyo3(from_py_with = args::sigma)] sigma: f64,
+    #[pyo3(from_py_with = args::k)] k: f64,
     min_size: MinSize,
-    grey: bool,
+    #[pyo3(from_py_with = args::grey)] grey: bool,
 ) -> PyResult<Bound<'py, PyArray2<i32>>> {
     let min_size = min_size.0;
     let params = FelzenszwalbParams { sigma, k, min_size, grey };
@@ -117,7 +118,8 @@ fn segment_cached(view: ImageU8<'_>, params: &FelzenszwalbParams, labels: &mut [
 
 /// `min_size` as a count: a Python int in `[0, 2**63)`. Anything else
 /// integral but out of range is a `ValueError` naming the argument (not an
-/// `OverflowError` from the conversion); a non-integer is a `TypeError`.
+/// `OverflowError` from the conversion); a non-integer is a `TypeError`
+/// naming it.
 struct MinSize(usize);
 
 impl<'a, 'py> FromPyObject<'a, 'py> for MinSize {
@@ -128,7 +130,7 @@ impl<'a, 'py> FromPyObject<'a, 'py> for MinSize {
             let got = obj.repr().map(|r| r.to_string()).unwrap_or_else(|_| "?".into());
             PyValueError::new_err(format!("min_size: expected an integer in [0, 2**63), got {got}"))
         };
-        match obj.extract::<i64>() {
+        match args::named::<i64>(&obj, "min_size") {
             Ok(v) => usize::try_from(v).map(MinSize).map_err(|_| bad()),
             Err(e) if e.is_instance_of::<PyOverflowError>(obj.py()) => Err(bad()),
             Err(e) => Err(e),

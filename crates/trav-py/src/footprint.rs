@@ -11,6 +11,7 @@ use crate::arrays::{self, bool_mask, describe, f64_values, MaskArg};
 use crate::camera::PyCamera;
 use crate::errors::{renamed_message, IntoPyResult};
 use crate::pool;
+use crate::args;
 
 /// Reads a 4×4 rigid transform; errors are prefixed with `name`.
 fn rigid(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<RigidTransform> {
@@ -94,9 +95,9 @@ fn project_footprint<'py>(
     camera: &Bound<'py, PyCamera>,
     T_world_camera: &Bound<'py, PyAny>,
     path: &Bound<'py, PyAny>,
-    width: f64,
-    length: f64,
-    sample_spacing: Option<f64>,
+    #[pyo3(from_py_with = args::width)] width: f64,
+    #[pyo3(from_py_with = args::length)] length: f64,
+    #[pyo3(from_py_with = args::sample_spacing)] sample_spacing: Option<f64>,
 ) -> PyResult<(Bound<'py, PyArray2<bool>>, f64)> {
     let t = rigid(T_world_camera, "T_world_camera")?;
     let (polys, pts) = footprint(path, width, length, sample_spacing)?;
@@ -119,9 +120,9 @@ fn visible_fraction(
     camera: &Bound<'_, PyCamera>,
     T_world_camera: &Bound<'_, PyAny>,
     path: &Bound<'_, PyAny>,
-    width: f64,
-    length: f64,
-    sample_spacing: Option<f64>,
+    #[pyo3(from_py_with = args::width)] width: f64,
+    #[pyo3(from_py_with = args::length)] length: f64,
+    #[pyo3(from_py_with = args::sample_spacing)] sample_spacing: Option<f64>,
 ) -> PyResult<f64> {
     let t = rigid(T_world_camera, "T_world_camera")?;
     let (_, pts) = footprint(path, width, length, sample_spacing)?;
@@ -138,7 +139,7 @@ fn visible_fraction(
 ///     rectangles. Inside is by the nonzero winding rule.
 #[pyfunction]
 #[pyo3(signature = (path, width, length=0.0))]
-fn footprint_polygons<'py>(py: Python<'py>, path: &Bound<'py, PyAny>, width: f64, length: f64) -> PyResult<Bound<'py, PyArray3<f64>>> {
+fn footprint_polygons<'py>(py: Python<'py>, path: &Bound<'py, PyAny>, #[pyo3(from_py_with = args::width)] width: f64, #[pyo3(from_py_with = args::length)] length: f64) -> PyResult<Bound<'py, PyArray3<f64>>> {
     let path = read_path(path)?;
     let polys = shape::footprint_polygons(&path, width, length).py()?;
     let a = Array3::from_shape_fn((polys.len(), 4, 2), |(p, v, c)| polys[p][v][c]);
@@ -156,9 +157,9 @@ fn footprint_polygons<'py>(py: Python<'py>, path: &Bound<'py, PyAny>, width: f64
 fn footprint_sample_points<'py>(
     py: Python<'py>,
     path: &Bound<'py, PyAny>,
-    width: f64,
-    length: f64,
-    sample_spacing: Option<f64>,
+    #[pyo3(from_py_with = args::width)] width: f64,
+    #[pyo3(from_py_with = args::length)] length: f64,
+    #[pyo3(from_py_with = args::sample_spacing)] sample_spacing: Option<f64>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let (_, pts) = footprint(path, width, length, sample_spacing)?;
     let n = pts.len();
@@ -197,14 +198,14 @@ fn select_viewpoint<'py>(
     py: Python<'py>,
     cameras: Vec<Bound<'py, PyCamera>>,
     T_world_cameras: &Bound<'py, PyAny>,
-    indices: Vec<i64>,
+    #[pyo3(from_py_with = args::indices)] indices: Vec<i64>,
     path: &Bound<'py, PyAny>,
-    width: f64,
-    length: f64,
-    older_than: i64,
-    rho: f64,
-    min_distance: f64,
-    sample_spacing: Option<f64>,
+    #[pyo3(from_py_with = args::width)] width: f64,
+    #[pyo3(from_py_with = args::length)] length: f64,
+    #[pyo3(from_py_with = args::older_than)] older_than: i64,
+    #[pyo3(from_py_with = args::rho)] rho: f64,
+    #[pyo3(from_py_with = args::min_distance)] min_distance: f64,
+    #[pyo3(from_py_with = args::sample_spacing)] sample_spacing: Option<f64>,
 ) -> PyResult<Option<(usize, f64, f64)>> {
     let l = cameras.len();
     let expected = "an L×4×4 array of rigid transforms, one per camera";
@@ -270,7 +271,7 @@ fn read_grid(grid_shape: (i64, i64), mask: &MaskArg<'_>) -> PyResult<(usize, usi
 /// Returns:
 ///     h×w float64 in [0, 1].
 #[pyfunction]
-fn patch_coverage<'py>(py: Python<'py>, mask: &Bound<'py, PyAny>, grid_shape: (i64, i64)) -> PyResult<Bound<'py, PyArray2<f64>>> {
+fn patch_coverage<'py>(py: Python<'py>, mask: &Bound<'py, PyAny>, #[pyo3(from_py_with = args::grid_shape)] grid_shape: (i64, i64)) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let m = bool_mask(mask, "mask")?;
     let grid = read_grid(grid_shape, &m)?;
     let (h, w, v) = (m.height, m.width, m.values());
@@ -286,7 +287,7 @@ fn patch_coverage<'py>(py: Python<'py>, mask: &Bound<'py, PyAny>, grid_shape: (i
 ///     h×w bool.
 #[pyfunction]
 #[pyo3(signature = (mask, grid_shape, threshold=0.5))]
-fn patch_mask<'py>(py: Python<'py>, mask: &Bound<'py, PyAny>, grid_shape: (i64, i64), threshold: f64) -> PyResult<Bound<'py, PyArray2<bool>>> {
+fn patch_mask<'py>(py: Python<'py>, mask: &Bound<'py, PyAny>, #[pyo3(from_py_with = args::grid_shape)] grid_shape: (i64, i64), #[pyo3(from_py_with = args::threshold)] threshold: f64) -> PyResult<Bound<'py, PyArray2<bool>>> {
     let m = bool_mask(mask, "mask")?;
     let grid = read_grid(grid_shape, &m)?;
     let (h, w, v) = (m.height, m.width, m.values());
@@ -364,10 +365,10 @@ fn masked_mean<'py>(py: Python<'py>, features: &Bound<'py, PyAny>, mask: &Bound<
 /// Raises:
 ///     ValueError: naming ``name`` and what is wrong.
 #[pyfunction]
-#[pyo3(signature = (T, name="T"))]
+#[pyo3(signature = (T, name="T".to_owned()), text_signature = "(T, name='T')")]
 #[allow(non_snake_case)]
-fn check_rigid_transform<'py>(py: Python<'py>, T: &Bound<'py, PyAny>, name: &str) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let t = rigid(T, name)?;
+fn check_rigid_transform<'py>(py: Python<'py>, T: &Bound<'py, PyAny>, #[pyo3(from_py_with = args::name)] name: String) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let t = rigid(T, &name)?;
     let m = t.to_row_major();
     Ok(Array2::from_shape_fn((4, 4), |(i, j)| m[i * 4 + j]).into_pyarray(py))
 }

@@ -18,6 +18,7 @@ use trav_core::safe_window::Rect;
 use crate::arrays::{self, f64_values, labels_i32};
 use crate::errors::{renamed_message, IntoPyResult};
 use crate::pool;
+use crate::args;
 
 pub fn truncation_arg(s: &str) -> PyResult<Truncation> {
     match s {
@@ -116,7 +117,7 @@ fn model_args(rates: &Bound<'_, PyAny>, g_max: &Bound<'_, PyAny>, lam: f64, j: u
 ///     float64 array, the shape of ``rows``.
 #[pyfunction]
 #[pyo3(signature = (rows, lam, height))]
-fn row_prior<'py>(py: Python<'py>, rows: &Bound<'py, PyAny>, lam: f64, height: usize) -> PyResult<Bound<'py, PyAny>> {
+fn row_prior<'py>(py: Python<'py>, rows: &Bound<'py, PyAny>, #[pyo3(from_py_with = args::lam)] lam: f64, #[pyo3(from_py_with = args::rows_of_image)] height: usize) -> PyResult<Bound<'py, PyAny>> {
     trav_core::error::require_positive("lam", lam).py()?;
     if height == 0 {
         return Err(PyValueError::new_err("height: expected at least 1 row, got 0"));
@@ -198,35 +199,36 @@ fn report_dict<'py>(py: Python<'py>, model: &Model, report: &FitReport, names: &
 /// Raises:
 ///     ValueError: shapes, negative or non-finite values, bad options.
 #[pyfunction]
-#[pyo3(signature = (cues, sizes, rows=None, height=None, *, prior=None, use_cues=None, init="fixed", seed=0,
-                    window_overlap=None, rates=None, g_max=None, lam=None, max_iter=10, tol=1e-3, truncation="mle",
-                    obstacle_rate="free"))]
+#[pyo3(signature = (cues, sizes, rows=None, height=None, *, prior=None, use_cues=None, init="fixed".to_owned(), seed=0,
+                    window_overlap=None, rates=None, g_max=None, lam=None, max_iter=10, tol=1e-3, truncation="mle".to_owned(),
+                    obstacle_rate="free".to_owned()),
+        text_signature = "(cues, sizes, rows=None, height=None, *, prior=None, use_cues=None, init='fixed', seed=0, window_overlap=None, rates=None, g_max=None, lam=None, max_iter=10, tol=0.001, truncation='mle', obstacle_rate='free')")]
 #[allow(clippy::too_many_arguments)]
 fn fit_generative_model<'py>(
     py: Python<'py>,
     cues: &Bound<'py, PyAny>,
     sizes: &Bound<'py, PyAny>,
     rows: Option<&Bound<'py, PyAny>>,
-    height: Option<usize>,
+    #[pyo3(from_py_with = args::rows_of_image_opt)] height: Option<usize>,
     prior: Option<&Bound<'py, PyAny>>,
-    use_cues: Option<Vec<bool>>,
-    init: &str,
-    seed: u64,
+    #[pyo3(from_py_with = args::use_cues)] use_cues: Option<Vec<bool>>,
+    #[pyo3(from_py_with = args::init)] init: String,
+    #[pyo3(from_py_with = args::seed)] seed: u64,
     window_overlap: Option<&Bound<'py, PyAny>>,
     rates: Option<&Bound<'py, PyAny>>,
     g_max: Option<&Bound<'py, PyAny>>,
-    lam: Option<f64>,
-    max_iter: usize,
-    tol: f64,
-    truncation: &str,
-    obstacle_rate: &str,
+    #[pyo3(from_py_with = args::lam_opt)] lam: Option<f64>,
+    #[pyo3(from_py_with = args::em_iterations)] max_iter: usize,
+    #[pyo3(from_py_with = args::tol)] tol: f64,
+    #[pyo3(from_py_with = args::truncation)] truncation: String,
+    #[pyo3(from_py_with = args::obstacle_rate)] obstacle_rate: String,
 ) -> PyResult<Bound<'py, PyDict>> {
     let (n, j, x) = cue_matrix_arg(cues)?;
     let w = vector(sizes, "sizes", Some(n))?;
     let (pv, h) = prior_args(n, rows, height, prior)?;
     let use_cue = use_cues_arg(use_cues, j)?;
-    let opts = EmOptions { max_iter, tol, truncation: truncation_arg(truncation)?, obstacle_rate: obstacle_rate_arg(obstacle_rate)? };
-    let init_mode = init_arg(init, seed)?;
+    let opts = EmOptions { max_iter, tol, truncation: truncation_arg(&truncation)?, obstacle_rate: obstacle_rate_arg(&obstacle_rate)? };
+    let init_mode = init_arg(&init, seed)?;
     let data = CueData { x: &x, n_cues: j, weights: &w };
     data.validate().py()?;
     let pr = match h {
@@ -293,10 +295,10 @@ fn generative_log_ratio<'py>(
     rates: &Bound<'py, PyAny>,
     g_max: &Bound<'py, PyAny>,
     rows: Option<&Bound<'py, PyAny>>,
-    height: Option<usize>,
-    lam: Option<f64>,
+    #[pyo3(from_py_with = args::rows_of_image_opt)] height: Option<usize>,
+    #[pyo3(from_py_with = args::lam_opt)] lam: Option<f64>,
     prior: Option<&Bound<'py, PyAny>>,
-    use_cues: Option<Vec<bool>>,
+    #[pyo3(from_py_with = args::use_cues)] use_cues: Option<Vec<bool>>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let (n, j, x) = cue_matrix_arg(cues)?;
     let (pv, h) = prior_args(n, rows, height, prior)?;
@@ -344,7 +346,7 @@ fn generative_log_ratio<'py>(
 ///     ``H×W`` float64 array.
 #[pyfunction]
 #[pyo3(signature = (labels, values, fill=0.0))]
-fn paint_superpixels<'py>(py: Python<'py>, labels: &Bound<'py, PyAny>, values: &Bound<'py, PyAny>, fill: f64) -> PyResult<Bound<'py, PyArray2<f64>>> {
+fn paint_superpixels<'py>(py: Python<'py>, labels: &Bound<'py, PyAny>, values: &Bound<'py, PyAny>, #[pyo3(from_py_with = args::fill)] fill: f64) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let shape = labels
         .cast::<numpy::PyUntypedArray>()
         .map(|a| numpy::PyUntypedArrayMethods::shape(a).to_vec())

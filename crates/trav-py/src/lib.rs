@@ -6,6 +6,7 @@
 
 use pyo3::prelude::*;
 
+mod args;
 #[allow(dead_code)] // helpers used by the kernel modules as they land
 mod arrays;
 #[allow(dead_code)]

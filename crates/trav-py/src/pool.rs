@@ -8,6 +8,7 @@ use std::sync::{Arc, RwLock};
 
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
+use crate::args;
 
 static POOL: RwLock<Option<Arc<rayon::ThreadPool>>> = RwLock::new(None);
 
@@ -48,7 +49,7 @@ pub fn install_for<R: Send>(pixels: usize, f: impl FnOnce() -> R + Send) -> R {
 /// or the ``RAYON_NUM_THREADS`` environment variable). Results do not depend
 /// on the number of threads.
 #[pyfunction]
-fn set_num_threads(n: usize) -> PyResult<()> {
+fn set_num_threads(#[pyo3(from_py_with = args::n)] n: usize) -> PyResult<()> {
     let new = if n == 0 {
         None
     } else {

@@ -8,6 +8,7 @@ use trav_core::TravError;
 use crate::arrays;
 use crate::errors::{count_arg, IntoPyResult};
 use crate::pool;
+use crate::args;
 
 /// SLIC superpixels (Achanta et al., "SLIC Superpixels Compared to
 /// State-of-the-Art Superpixel Methods", TPAMI 2012) in CIELAB.
@@ -71,32 +72,36 @@ use crate::pool;
 /// number of threads. The output array is allocated once and handed to
 /// NumPy without a copy.
 #[pyfunction]
-#[pyo3(signature = (
-    image,
-    n_segments=400,
-    compactness=30.0,
-    max_iter=10,
-    enforce_connectivity=true,
-    *,
-    mask=None,
-    min_size_factor=0.5,
-    distance="euclidean",
-    subsample=4,
-    merge="earlier",
-))]
+#[pyo3(
+    signature = (
+        image,
+        n_segments=400,
+        compactness=30.0,
+        max_iter=10,
+        enforce_connectivity=true,
+        *,
+        mask=None,
+        min_size_factor=0.5,
+        distance="euclidean".to_owned(),
+        subsample=4,
+        merge="earlier".to_owned(),
+    ),
+    text_signature = "(image, n_segments=400, compactness=30.0, max_iter=10, enforce_connectivity=True, *, \
+                      mask=None, min_size_factor=0.5, distance='euclidean', subsample=4, merge='earlier')"
+)]
 #[allow(clippy::too_many_arguments)]
 fn slic<'py>(
     py: Python<'py>,
     image: &Bound<'py, PyAny>,
-    n_segments: i64,
-    compactness: f64,
-    max_iter: i64,
-    enforce_connectivity: bool,
+    #[pyo3(from_py_with = args::n_segments)] n_segments: i64,
+    #[pyo3(from_py_with = args::compactness)] compactness: f64,
+    #[pyo3(from_py_with = args::max_iter)] max_iter: i64,
+    #[pyo3(from_py_with = args::enforce_connectivity)] enforce_connectivity: bool,
     mask: Option<&Bound<'py, PyAny>>,
-    min_size_factor: f64,
-    distance: &str,
-    subsample: i64,
-    merge: &str,
+    #[pyo3(from_py_with = args::min_size_factor)] min_size_factor: f64,
+    #[pyo3(from_py_with = args::distance)] distance: String,
+    #[pyo3(from_py_with = args::subsample)] subsample: i64,
+    #[pyo3(from_py_with = args::merge)] merge: String,
 ) -> PyResult<Bound<'py, PyArray2<i32>>> {
     let img = arrays::image_u8(image, "image", true)?;
     let view = img.view()?;
@@ -119,12 +124,12 @@ fn slic<'py>(
     };
     let mask_slice = mask.as_ref().map(|m| m.values());
     let subsample = count_arg("subsample", subsample, "an integer >= 1")?;
-    let distance = match distance {
+    let distance = match distance.as_str() {
         "euclidean" => Distance::Euclidean,
         "manhattan" => Distance::Manhattan,
         other => return Err(TravError::param("distance", "'euclidean' or 'manhattan'", format!("{other:?}"))).py(),
     };
-    let merge = match merge {
+    let merge = match merge.as_str() {
         "largest" => FragmentMerge::Largest,
         "earlier" => FragmentMerge::Earlier,
         other => return Err(TravError::param("merge", "'largest' or 'earlier'", format!("{other:?}"))).py(),

@@ -1,0 +1,100 @@
+//! Scalar arguments whose conversion errors name the argument on every
+//! Python version.
+//!
+//! When pyo3 cannot convert an argument (`n_segments=40.0`, `k=None`,
+//! `n_segments=2**63`), the error is Python's own (`TypeError: 'float' object
+//! cannot be interpreted as an integer`). pyo3 names the argument only by
+//! adding a note to the exception, which needs Python 3.11; on 3.9 and 3.10
+//! (Ubuntu 22.04, ROS 2 Humble, JetPack 6) the message alone would not say
+//! which argument was wrong. Each function here converts one argument,
+//! `#[pyo3(from_py_with = args::n_segments)]`, and on failure raises the same
+//! exception type with the message `"n_segments: <Python's message>"`.
+//!
+//! The public functions of `travrs` use these. The `_core` functions that
+//! only the Python package calls (the TARTS kernels, the generative
+//! pipeline's class) get arguments that `travrs._args` has already checked.
+
+use pyo3::prelude::*;
+
+/// `obj` converted to `T`; a failed conversion keeps its exception type and
+/// gets `"{name}: "` before its message.
+pub fn named<'a, 'py, T>(obj: &'a Bound<'py, PyAny>, name: &str) -> PyResult<T>
+where
+    T: FromPyObject<'a, 'py>,
+{
+    obj.extract::<T>().map_err(|e| {
+        let e: PyErr = e.into();
+        let py = obj.py();
+        let message = e.value(py).str().map(|s| s.to_string()).unwrap_or_default();
+        PyErr::from_type(e.get_type(py), format!("{name}: {message}"))
+    })
+}
+
+/// One converter per argument name and type: `fn_name(Type)` converts
+/// the argument `fn_name`; `fn_name(Type) = "name"` one that Python calls
+/// `name` (for a name that appears with two types). `fn_name(str)` gives a
+/// `String` (a signature's default is then `"value".to_owned()`, and the
+/// function needs a `text_signature` to show the plain literal).
+macro_rules! converters {
+    ($($f:ident($($t:tt)+) $(= $name:literal)?;)*) => {
+        $( converters!(@one $f ($($t)+) converters!(@name $f $($name)?)); )*
+    };
+    (@one $f:ident (str) $name:expr) => {
+        pub fn $f(obj: &Bound<'_, PyAny>) -> PyResult<String> {
+            named(obj, $name)
+        }
+    };
+    (@one $f:ident ($t:ty) $name:expr) => {
+        pub fn $f(obj: &Bound<'_, PyAny>) -> PyResult<$t> {
+            named(obj, $name)
+        }
+    };
+    (@name $f:ident $name:literal) => { $name };
+    (@name $f:ident) => { stringify!($f) };
+}
+
+converters! {
+    // superpixels
+    n_segments(i64);
+    compactness(f64);
+    max_iter(i64);
+    enforce_connectivity(bool);
+    min_size_factor(f64);
+    distance(str);
+    subsample(i64);
+    merge(str);
+    sigma(f64);
+    k(f64);
+    grey(bool);
+    // descriptors, cues and the generative model
+    safe_window(Option<(i64, i64, i64, i64)>);
+    floor(f64);
+    lam(f64);
+    lam_opt(Option<f64>) = "lam";
+    rows_of_image(usize) = "height";
+    rows_of_image_opt(Option<usize>) = "height";
+    use_cues(Option<Vec<bool>>);
+    init(str);
+    seed(u64);
+    em_iterations(usize) = "max_iter";
+    tol(f64);
+    truncation(str);
+    obstacle_rate(str);
+    fill(f64);
+    // cameras and footprints
+    image_width(i64) = "width";
+    image_height(i64) = "height";
+    model(str);
+    width(f64);
+    length(f64);
+    sample_spacing(Option<f64>);
+    indices(Vec<i64>);
+    older_than(i64);
+    rho(f64);
+    min_distance(f64);
+    grid_shape((i64, i64));
+    threshold(f64);
+    name(str);
+    // threads
+    n(usize);
+}
