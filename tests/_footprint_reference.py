@@ -67,16 +67,30 @@ def inside_any(polys: Sequence[np.ndarray], xy: np.ndarray) -> np.ndarray:
     return out
 
 
+def cv_undistort_points(src: np.ndarray, K: np.ndarray, d: np.ndarray, model: str) -> np.ndarray:
+    """``cv2.(fisheye.)undistortPoints`` with ``CRITERIA``, on every OpenCV
+    the package supports: ``undistortPoints(criteria=)`` is OpenCV 5's (4.x
+    has ``undistortPointsIter``), ``fisheye.undistortPoints(criteria=)``
+    came in 4.6 (before, its own fixed iteration)."""
+    if model == "fisheye":
+        try:
+            return cv2.fisheye.undistortPoints(src, K, d, criteria=CRITERIA)
+        except (TypeError, cv2.error):  # OpenCV < 4.6 (4.5.5 raises cv2.error)
+            return cv2.fisheye.undistortPoints(src, K, d)
+    try:
+        return cv2.undistortPoints(src, K, d, criteria=CRITERIA)
+    except (TypeError, cv2.error):  # OpenCV 4.x: no criteria overload
+        return cv2.undistortPointsIter(src, K, d, None, None, CRITERIA)
+
+
 def undistort(pixels: np.ndarray, K: np.ndarray, D: Optional[np.ndarray], model: str) -> np.ndarray:
     """Normalised coordinates (x, y) of pixels, by OpenCV, iterated to convergence."""
     src = np.ascontiguousarray(pixels, dtype=np.float64).reshape(-1, 1, 2)
     if model == "fisheye":
         d = np.zeros(4) if D is None else np.asarray(D, float)
-        out = cv2.fisheye.undistortPoints(src, K, d, criteria=CRITERIA)
     else:
         d = np.zeros(5) if D is None else np.asarray(D, float)
-        out = cv2.undistortPoints(src, K, d, criteria=CRITERIA)
-    return out.reshape(-1, 2)
+    return cv_undistort_points(src, K, d, model).reshape(-1, 2)
 
 
 def project(points: np.ndarray, K: np.ndarray, D: Optional[np.ndarray], model: str) -> np.ndarray:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import travrs
-from _footprint_reference import CRITERIA
+from _footprint_reference import cv_undistort_points
 
 K0 = np.array([[520.0, 0.0, 318.2], [0.0, 515.0, 241.7], [0.0, 0.0, 1.0]])
 
@@ -61,10 +61,7 @@ def test_unproject_matches_cv2_and_round_trips(rng, model, D):
     rays = cam.unproject(pix)
     assert rays.shape == (3000, 3) and np.isfinite(rays).all() and (rays[:, 2] == 1).all()
     src = pix.reshape(-1, 1, 2)
-    if model == "fisheye":
-        ref = cv2.fisheye.undistortPoints(src, K, np.array(D), criteria=CRITERIA)
-    else:
-        ref = cv2.undistortPoints(src, K, np.array(D), criteria=CRITERIA)
+    ref = cv_undistort_points(src, K, np.array(D, float), model)
     np.testing.assert_allclose(rays[:, :2], ref.reshape(-1, 2), atol=1e-7)
     # Round trip: pixel -> ray -> pixel.
     np.testing.assert_allclose(cam.project(rays), pix, atol=1e-8)
@@ -459,6 +456,9 @@ def test_yaml_image_size_must_be_an_integer(tmp_path, w, got):
 def test_yaml_image_size_range(tmp_path):
     with pytest.raises(ValueError, match=r"cam\.yaml: field 'image_width': expected an integer in \[1, 65536\], got 5000000000"):
         travrs.Camera.from_opencv_yaml(simple_yaml(tmp_path, w="5000000000"))
+    # 2**32 + 640: OpenCV 4 reads it as 640 (32-bit integers).
+    with pytest.raises(ValueError, match=r"cam\.yaml: field 'image_width': expected an integer in \[1, 65536\], got 4294967936"):
+        travrs.Camera.from_opencv_yaml(simple_yaml(tmp_path, w="4294967936"))
     # A genuine 1-pixel side is an integer, not a boolean.
     assert travrs.Camera.from_opencv_yaml(simple_yaml(tmp_path, w="1")).width == 1
 

@@ -84,6 +84,26 @@ def test_connected_segments_split_same_class():
     assert len(np.unique(seg)) == 3
 
 
+@pytest.mark.parametrize("connectivity", [4, 8])
+def test_connected_segments_match_scipy_labelling(connectivity):
+    """The segments are the connected regions of each class, as
+    scipy.ndimage.label finds them (the same partition), numbered from 0."""
+    ndi = pytest.importorskip("scipy.ndimage")
+    rng = np.random.default_rng(7)
+    structure = ndi.generate_binary_structure(2, 1 if connectivity == 4 else 2)
+    for shape in [(1, 1), (7, 1), (31, 45), (120, 160)]:
+        classes = rng.integers(0, 3, shape)
+        seg = metrics.connected_segments(classes, connectivity)
+        ref = np.zeros(shape, np.int64)
+        for v in np.unique(classes):
+            lab, _ = ndi.label(classes == v, structure=structure)
+            ref[classes == v] = lab[classes == v] + ref.max()
+        assert seg.dtype == np.int32 and seg.min() == 0 and seg.max() + 1 == len(np.unique(ref))
+        # the same partition: each segment is one reference region and back
+        pairs = np.unique(np.stack([seg.ravel(), ref.ravel()]), axis=1)
+        assert pairs.shape[1] == len(np.unique(seg)) == len(np.unique(ref))
+
+
 def test_protocols():
     lab = np.array([[0, 1, 2, 3, 5]])
     pos, valid = ground_truth(lab, "ycor-trail")

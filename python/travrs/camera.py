@@ -68,7 +68,10 @@ class Camera(_core.Camera):
         ``distortion_model`` (ROS names: ``plumb_bob``, ``rational_polynomial``,
         ``equidistant``; also ``pinhole``/``fisheye``) or OpenCV's
         ``fisheye_model: 1``, and defaults to the pinhole model. Sizes must
-        be integers, matrix entries numbers.
+        be integers, matrix entries numbers. The same files read the same
+        with OpenCV 4 and 5 (OpenCV 4 needs a ``%YAML`` first line, which ROS
+        files lack, reads ``true`` as a string and integers in 32 bits; each
+        is made up for).
 
         Raises:
             FileNotFoundError: no such file.
@@ -83,7 +86,7 @@ class Camera(_core.Camera):
         if not p.is_file():
             raise FileNotFoundError(f"camera calibration file not found: {p}")
         try:
-            fs = cv2.FileStorage(str(p), cv2.FILE_STORAGE_READ)
+            fs = _open_filestorage(cv2, p)
         except (cv2.error, SystemError) as e:  # OpenCV's parser raises either
             reason = str(e.__cause__ or e).strip().splitlines()[-1]
             raise ValueError(f"{p}: not a YAML/XML file OpenCV can read ({reason})") from None
@@ -200,6 +203,21 @@ def _lens_from_name(name: str, D: Sequence[float], where: str) -> Tuple[str, Opt
     return model, d
 
 
+def _open_filestorage(cv2: Any, p: Path) -> Any:
+    """``cv2.FileStorage`` of ``p`` for reading. OpenCV 4.x reads YAML only
+    after a ``%YAML`` directive, which ROS ``camera_calibration`` files do not
+    have (OpenCV 5 does not need it): when the file fails to open and starts
+    with none of the signatures OpenCV knows, its text is read again with
+    ``%YAML:1.0`` in front."""
+    try:
+        return cv2.FileStorage(str(p), cv2.FILE_STORAGE_READ)
+    except (cv2.error, SystemError):
+        text = p.read_text(encoding="utf-8", errors="replace")
+        if text.lstrip("\ufeff \t\r\n").startswith(("%YAML", "<", "{")):
+            raise
+    return cv2.FileStorage("%YAML:1.0\n" + text, cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_MEMORY)
+
+
 def _fs_node(fs: Any, where: str, key: str) -> Any:
     node = fs.getNode(key)
     if node is None or node.empty() or node.isNone():
@@ -219,15 +237,26 @@ def _fs_describe(node: Any) -> str:
 
 def _fs_int(fs: Any, path: Path, key: str) -> int:
     node = _fs_node(fs, str(path), key)
-    # OpenCV reads YAML `true`/`false` as the integers 1/0.
-    if not node.isInt() or (node.real() in (0, 1) and _yaml_bool(path, key)):
-        what = "a boolean" if node.isInt() else _fs_describe(node)
+    # OpenCV 5 reads YAML `true`/`false` as the integers 1/0, OpenCV 4 as the strings.
+    boolean = ((node.isInt() and node.real() in (0, 1)) or (node.isString() and node.string() in ("true", "false"))) \
+        and _yaml_bool(path, key)
+    if not node.isInt() or boolean:
+        what = "a boolean" if boolean else _fs_describe(node)
         raise ValueError(f"{path}: field {key!r}: expected an integer, got {what}")
-    return integer(f"{path}: field {key!r}", int(node.real()), 1, _MAX_SIDE)
+    value = int(node.real())
+    # OpenCV 4 keeps integers in 32 bits (4294967936 reads as 640): the literal, when it is the one read.
+    m = re.search(rf"^\s*{re.escape(key)}\s*:\s*([+-]?[0-9]+)\s*(#.*)?$", _yaml_text(path), re.MULTILINE)
+    if m is not None and (int(m.group(1)) + 2**31) % 2**32 - 2**31 == value:
+        value = int(m.group(1))
+    return integer(f"{path}: field {key!r}", value, 1, _MAX_SIDE)
+
+
+def _yaml_text(path: Path) -> str:
+    return path.read_text(encoding="utf-8", errors="replace")
 
 
 def _yaml_bool(path: Path, key: str) -> bool:
-    text = path.read_text(encoding="utf-8", errors="replace")
+    text = _yaml_text(path)
     return re.search(rf"^\s*{re.escape(key)}\s*:\s*(true|false)\s*(#.*)?$", text, re.MULTILINE) is not None
 
 

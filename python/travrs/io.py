@@ -84,6 +84,7 @@ def read_label_image(path: PathLike) -> np.ndarray:
         try:
             with Image.open(p) as im:
                 mode = im.mode
+                im.load()  # decode here: NumPy < 1.23 turns an error in np.asarray(im) into a 0-d object array
                 arr = np.asarray(im)
         except Exception as e:  # PIL's UnidentifiedImageError, truncation (OSError), DecompressionBombError
             raise ValueError(f"{p}: not a readable label image ({type(e).__name__}: {one_line(e)})") from None

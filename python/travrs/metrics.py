@@ -288,7 +288,10 @@ def connected_segments(classes: np.ndarray, connectivity: int = 4) -> np.ndarray
     out = np.full(cls.shape, -1, dtype=np.int32)
     nxt = 0
     for v in np.unique(cls):
-        n, comp = cv2.connectedComponents((cls == v).astype(np.uint8), connectivity=connectivity)
+        # Wu's algorithm (SAUF), named: OpenCV 4.5.5's default for 4-connectivity
+        # (Spaghetti) crashes on some masks.
+        n, comp = cv2.connectedComponentsWithAlgorithm(
+            (cls == v).astype(np.uint8), connectivity, cv2.CV_32S, cv2.CCL_WU)
         sel = comp > 0
         out[sel] = comp[sel] - 1 + nxt
         nxt += n - 1
