@@ -5,7 +5,9 @@
 #      (manylinux2014: the wheel a user gets, installable on any glibc from
 #      2.17 on with Python >= 3.9), see scripts/build-wheels.sh;
 #   3. installs that wheel, with the test extras, into a fresh virtual
-#      environment whose PATH has no Rust toolchain, and runs pytest there.
+#      environment whose PATH has no Rust toolchain, and runs pytest there;
+#   4. does the same with the oldest supported dependencies
+#      (scripts/oldest-deps.txt: OpenCV 4.5, NumPy 1.23).
 # Usage: scripts/test.sh [extra pytest arguments]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -35,3 +37,11 @@ env PATH="$root/.venv-test/bin:/usr/local/bin:/usr/bin:/bin" CARGO=/nonexistent 
 echo "== pytest"
 cd "$root"
 TRAVRS_WHEEL="$wheel" .venv-test/bin/python -m pytest -q "$@"
+
+echo "== pytest with the oldest supported dependencies (scripts/oldest-deps.txt)"
+rm -rf .venv-oldest
+"$py" -m venv .venv-oldest
+env PATH="$root/.venv-oldest/bin:/usr/local/bin:/usr/bin:/bin" CARGO=/nonexistent \
+  .venv-oldest/bin/python -m pip install --quiet -c scripts/oldest-deps.txt "${wheel}[test]"
+.venv-oldest/bin/python -c "import cv2, numpy; print('   OpenCV', cv2.__version__, '/ NumPy', numpy.__version__)"
+TRAVRS_WHEEL="$wheel" .venv-oldest/bin/python -m pytest -q -p no:cacheprovider "$@"
