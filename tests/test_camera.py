@@ -502,3 +502,114 @@ def test_camera_info_roi_at_the_image_corner_and_numpy_integers():
     cam = travrs.Camera.from_camera_info(dict(INFO, width=np.uint32(640), roi=roi))
     assert (cam.width, cam.height) == (320, 240)
     np.testing.assert_allclose(cam.K[:2, 2], K0[:2, 2] - [320, 240])
+
+
+# ---------------------------------------------------------------- Kalibr camera chains
+
+# EuRoC MAV's published camera chain, in the block style Kalibr's YAML writer (PyYAML) uses.
+EUROC_CAMCHAIN = """\
+cam0:
+  T_cam_imu:
+  - [0.0148655429818, -0.999880929698, 0.00414029679422, -0.0216401454975]
+  - [0.999557249008, 0.0149672133247, 0.025715529948, -0.064676986768]
+  - [-0.0257744366974, 0.00375618835797, 0.999660727178, 0.00981073058949]
+  - [0.0, 0.0, 0.0, 1.0]
+  cam_overlaps: [1]
+  camera_model: pinhole
+  distortion_coeffs: [-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05]
+  distortion_model: radtan
+  intrinsics: [458.654, 457.296, 367.215, 248.375]
+  resolution: [752, 480]
+  rostopic: /cam0/image_raw
+cam1:
+  T_cn_cnm1:
+  - [0.999997256477881, 0.002312067192424, 0.000376008102415, -0.110073808127187]
+  - [-0.002317135723281, 0.999898048506644, 0.014089835846648, 0.000399121547014]
+  - [-0.000343393120525, -0.014090668452714, 0.999900662637729, -0.000853702503357]
+  - [0.0, 0.0, 0.0, 1.0]
+  cam_overlaps: [0]
+  camera_model: pinhole
+  distortion_coeffs: [-0.28368365, 0.07451284, -0.00010473, -3.55590700e-05]
+  distortion_model: radtan
+  intrinsics: [457.587, 456.134, 379.999, 255.238]
+  resolution: [752, 480]
+  rostopic: /cam1/image_raw
+"""
+
+
+def kalibr_file(tmp_path, text):
+    p = tmp_path / "camchain.yaml"
+    p.write_text(text)
+    return p
+
+
+def one_camera(**fields):
+    cam = {"camera_model": "pinhole", "intrinsics": [400.0, 410.0, 320.5, 240.5], "resolution": [640, 480],
+           "distortion_model": "radtan", "distortion_coeffs": [-0.2, 0.05, 0.001, -0.002]}
+    cam.update(fields)
+    return "cam0:\n" + "".join(f"  {k}: {v}\n" for k, v in cam.items() if v is not None)
+
+
+def test_kalibr_camchain_matches_opencv_projection(tmp_path, rng):
+    p = kalibr_file(tmp_path, EUROC_CAMCHAIN)
+    cam1 = travrs.Camera.from_kalibr_yaml(p, "cam1")
+    K = np.array([[457.587, 0, 379.999], [0, 456.134, 255.238], [0, 0, 1]])
+    D = np.array([-0.28368365, 0.07451284, -0.00010473, -3.55590700e-05])
+    assert (cam1.width, cam1.height, cam1.model) == (752, 480, "pinhole")
+    np.testing.assert_array_equal(cam1.K, K)
+    np.testing.assert_array_equal(cam1.distortion[:4], D)
+    # radtan's [k1, k2, r1, r2] is OpenCV's [k1, k2, p1, p2]: the same projection.
+    pts = np.column_stack([rng.uniform(-0.5, 0.5, (200, 2)), np.ones(200)]) * rng.uniform(1, 5, (200, 1))
+    ref, _ = cv2.projectPoints(pts, np.zeros(3), np.zeros(3), K, D)
+    np.testing.assert_allclose(cam1.project(pts), ref.reshape(-1, 2), atol=1e-9)
+    assert travrs.Camera.from_kalibr_yaml(p, "cam0").K[0, 0] == 458.654
+
+
+def test_kalibr_equidistant_and_none(tmp_path, rng):
+    D = [0.01, -0.002, 0.0005, -0.0001]
+    cam = travrs.Camera.from_kalibr_yaml(kalibr_file(tmp_path, one_camera(distortion_model="equidistant",
+                                                                            distortion_coeffs=D)))
+    assert cam.model == "fisheye"
+    K = np.array([[400.0, 0, 320.5], [0, 410.0, 240.5], [0, 0, 1]])
+    pts = np.column_stack([rng.uniform(-0.5, 0.5, (200, 2)), np.ones(200)])
+    ref, _ = cv2.fisheye.projectPoints(pts.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), K, np.array(D))
+    np.testing.assert_allclose(cam.project(pts), ref.reshape(-1, 2), atol=1e-9)
+    for coeffs in ("[]", "[0, 0, 0, 0]", None):
+        cam = travrs.Camera.from_kalibr_yaml(kalibr_file(tmp_path, one_camera(distortion_model="none",
+                                                                                distortion_coeffs=coeffs)))
+        assert cam.model == "pinhole" and not np.any(cam.distortion)
+        np.testing.assert_allclose(cam.project([[0.1, 0.2, 1.0]]), [[360.5, 322.5]])
+
+
+@pytest.mark.parametrize(
+    "text, camera, match",
+    [
+        (EUROC_CAMCHAIN, None, r"holds cameras cam0, cam1: say which one"),
+        (EUROC_CAMCHAIN, "cam2", r"no camera 'cam2'; the file holds cam0, cam1"),
+        ("image_width: 640\n", None, r"no camera \(cam0, cam1, \.\.\.\) in this file"),
+        ("cam0: [1, 2\n", None, r"not a YAML file"),
+        ("cam0: 5\n", None, r"cam0: expected a map"),
+        (one_camera(camera_model="omni"), None, r"'camera_model': only 'pinhole' is supported, got 'omni'"),
+        (one_camera(distortion_model="fov", distortion_coeffs="[0.9]"), None,
+         r"'distortion_model': expected one of radtan, equidistant, none, got 'fov'"),
+        (one_camera(distortion_coeffs="[0.1, 0.2]"), None, r"'distortion_coeffs': expected a list of 4 numbers"),
+        (one_camera(distortion_model="none", distortion_coeffs="[0.1, 0, 0, 0]"), None,
+         r"'none' takes no coefficients"),
+        (one_camera(intrinsics="[400, 410, '320', 240]"), None, r"'intrinsics': expected a list of 4 numbers"),
+        (one_camera(intrinsics="[400, 410, true, 240]"), None, r"'intrinsics': expected a list of 4 numbers"),
+        (one_camera(resolution="[640.0, 480]"), None, r"'resolution': expected \[width, height\] in integers"),
+        (one_camera(resolution="[640, 0]"), None, r"'resolution': expected an integer in \[1, 65536\], got 0"),
+        (one_camera(intrinsics=None), None, r"cam0: missing field 'intrinsics'"),
+        (one_camera(intrinsics="[-400, 410, 320, 240]"), None, r"cam0: K: expected positive focal lengths"),
+    ],
+)
+def test_kalibr_errors_name_the_field(tmp_path, text, camera, match):
+    with pytest.raises(ValueError, match=match):
+        travrs.Camera.from_kalibr_yaml(kalibr_file(tmp_path, text), camera)
+
+
+def test_kalibr_missing_file_and_bad_camera_name(tmp_path):
+    with pytest.raises(FileNotFoundError):
+        travrs.Camera.from_kalibr_yaml(tmp_path / "none.yaml")
+    with pytest.raises(TypeError, match="camera: expected a camera name"):
+        travrs.Camera.from_kalibr_yaml(kalibr_file(tmp_path, EUROC_CAMCHAIN), 0)

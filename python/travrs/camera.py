@@ -8,6 +8,8 @@ calibration formats a robot meets:
   output of OpenCV's calibration samples, ``camera_matrix`` as
   ``!!opencv-matrix``) or a ROS ``camera_calibration`` YAML (``camera_matrix:
   {rows, cols, data}``);
+* :meth:`Camera.from_kalibr_yaml` — one camera of a Kalibr camera chain
+  (``camchain.yaml``: ``intrinsics``, ``radtan``/``equidistant``);
 * :meth:`Camera.from_camera_info` — a ROS ``sensor_msgs/CameraInfo`` message
   or dict, ROS 1 (``K``, ``D``) or ROS 2 (``k``, ``d``) field names.
 
@@ -26,6 +28,7 @@ import numpy as np
 
 from . import _core
 from ._args import integer
+from ._messages import one_line
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -104,6 +107,95 @@ class Camera(_core.Camera):
         model, D = _lens_from_name(model, D, where)
         try:
             return cls(np.asarray(K, dtype=float).reshape(3, 3), width, height, D, model)
+        except (ValueError, TypeError) as e:
+            raise type(e)(f"{where}: {e}") from None
+
+    @classmethod
+    def from_kalibr_yaml(cls, path: PathLike, camera: Optional[str] = None) -> "Camera":
+        """Reads one camera of a Kalibr camera chain (``camchain.yaml`` or
+        ``camchain-imucam.yaml``, as ``kalibr_calibrate_cameras`` writes it).
+
+        Kalibr names each camera ``cam0``, ``cam1``, ... with
+        ``camera_model`` (only ``pinhole`` is supported), ``intrinsics``
+        ``[fu, fv, pu, pv]``, ``distortion_model`` (``radtan``: OpenCV's plumb
+        bob ``k1 k2 p1 p2``; ``equidistant``: the fisheye ``k1..k4``;
+        ``none``), ``distortion_coeffs`` and ``resolution`` ``[width,
+        height]``. The extrinsics (``T_cam_imu``, ``T_cn_cnm1``) are not read.
+        The file is parsed by PyYAML (OpenCV's parser refuses the block style
+        Kalibr's files are written in).
+
+        Args:
+            path: the YAML file.
+            camera: which camera (``"cam1"``); may be left out when the file
+                holds one.
+
+        Raises:
+            FileNotFoundError: no such file.
+            TypeError: ``camera`` is not a string.
+            ValueError: not YAML, no such camera (the ones there are named),
+                several cameras and no ``camera``, a missing or malformed
+                field (named), an unsupported camera or distortion model.
+        """
+        import yaml
+
+        p = Path(path)
+        if not p.is_file():
+            raise FileNotFoundError(f"camera calibration file not found: {p}")
+        if camera is not None and not isinstance(camera, str):
+            raise TypeError(f"camera: expected a camera name such as 'cam0', got {camera!r}")
+        try:
+            doc = yaml.safe_load(p.read_text(encoding="utf-8"))
+        except (yaml.YAMLError, UnicodeDecodeError) as e:
+            raise ValueError(f"{p}: not a YAML file ({one_line(e)})") from None
+        names = sorted((n for n in doc if isinstance(n, str) and re.fullmatch(r"cam[0-9]+", n)),
+                       key=lambda n: int(n[3:])) if isinstance(doc, dict) else []
+        if not names:
+            raise ValueError(f"{p}: no camera (cam0, cam1, ...) in this file; is it a Kalibr camera chain?")
+        if camera is None:
+            if len(names) > 1:
+                raise ValueError(f"{p}: holds cameras {', '.join(names)}: say which one (camera=...)")
+            camera = names[0]
+        if camera not in names:
+            raise ValueError(f"{p}: no camera {camera!r}; the file holds {', '.join(names)}")
+        cam, where = doc[camera], f"{p}: {camera}"
+        if not isinstance(cam, dict):
+            raise ValueError(f"{where}: expected a map of the camera's fields, got {cam!r}")
+
+        def field(key: str) -> Any:
+            if key not in cam:
+                raise ValueError(f"{where}: missing field {key!r}")
+            return cam[key]
+
+        def numbers(key: str, n: Optional[int] = None) -> List[float]:
+            v = field(key)
+            ok = isinstance(v, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)
+            if not ok or (n is not None and len(v) != n):
+                want = f"a list of {n} numbers" if n is not None else "a list of numbers"
+                raise ValueError(f"{where}: field {key!r}: expected {want}, got {v!r}")
+            return [float(x) for x in v]
+
+        if field("camera_model") != "pinhole":
+            raise ValueError(f"{where}: field 'camera_model': only 'pinhole' is supported, got {cam['camera_model']!r}")
+        fu, fv, pu, pv = numbers("intrinsics", 4)
+        size = field("resolution")
+        if not (isinstance(size, list) and len(size) == 2
+                and all(isinstance(v, int) and not isinstance(v, bool) for v in size)):
+            raise ValueError(f"{where}: field 'resolution': expected [width, height] in integers, got {size!r}")
+        width, height = (integer(f"{where}: field 'resolution'", v, 1, _MAX_SIDE) for v in size)
+        lenses = {"radtan": ("pinhole", 4), "equidistant": ("fisheye", 4), "none": ("pinhole", 0)}
+        name = field("distortion_model")
+        if not isinstance(name, str) or name not in lenses:
+            raise ValueError(f"{where}: field 'distortion_model': expected one of {', '.join(lenses)}, got {name!r}")
+        lens, n = lenses[name]
+        if n:
+            D = numbers("distortion_coeffs", n)
+        elif "distortion_coeffs" in cam and any(numbers("distortion_coeffs")):
+            raise ValueError(f"{where}: field 'distortion_coeffs': 'none' takes no coefficients, got {cam['distortion_coeffs']!r}")
+        else:
+            D = []
+        K = np.array([[fu, 0.0, pu], [0.0, fv, pv], [0.0, 0.0, 1.0]])
+        try:
+            return cls(K, width, height, D if n else None, lens)
         except (ValueError, TypeError) as e:
             raise type(e)(f"{where}: {e}") from None
 
