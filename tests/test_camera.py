@@ -264,6 +264,28 @@ def test_opencv_filestorage_yaml(tmp_path):
     assert travrs.Camera.from_opencv_yaml(p).model == "fisheye"
 
 
+@pytest.mark.parametrize("suffix", [".xml", ".json"])
+def test_opencv_filestorage_xml_and_json(tmp_path, suffix):
+    """OpenCV's other FileStorage formats: XML (read by OpenCV) and JSON (a
+    subset of YAML)."""
+    D = np.array([[-0.28], [0.07], [0.0012], [-0.0008], [0.0]])
+    p = tmp_path / f"opencv{suffix}"
+    fs = cv2.FileStorage(str(p), cv2.FILE_STORAGE_WRITE)
+    for k, v in [("image_width", 640), ("image_height", 480), ("camera_matrix", K0), ("distortion_coefficients", D)]:
+        fs.write(k, v)
+    fs.release()
+    assert travrs.Camera.from_opencv_yaml(p) == travrs.Camera(K0, 640, 480, D.ravel())
+
+
+def test_yaml_floats_in_every_spelling(tmp_path):
+    """YAML 1.1 (PyYAML's default) reads 1e-3 and 2.5e2 as strings; they are
+    numbers, as in YAML 1.2 and OpenCV."""
+    p = simple_yaml(tmp_path, K="[5.2e2, 0, 318.2, 0, 515., 2.417E+2, 0, 0, 1]", D="[-2.8e-1, 7e-2, 1.2e-3, -8E-4, 0]")
+    cam = travrs.Camera.from_opencv_yaml(p)
+    np.testing.assert_array_equal(cam.K, K0)
+    np.testing.assert_array_equal(cam.distortion, [-0.28, 0.07, 0.0012, -0.0008, 0.0])
+
+
 @pytest.mark.parametrize("drop", ["image_width", "image_height", "camera_matrix", "distortion_coefficients"])
 def test_yaml_missing_field(tmp_path, drop):
     with pytest.raises(ValueError, match=f"missing field '{drop}'"):
@@ -418,18 +440,22 @@ def test_yaml_fisheye_model_must_be_0_or_1(tmp_path, flag):
     assert travrs.Camera.from_opencv_yaml(simple_yaml(tmp_path, D="[0, 0, 0, 0]", extra="fisheye_model: 0\n")).model == "pinhole"
 
 
-def test_yaml_oversized_lists_are_refused_before_reading(tmp_path):
-    """FileNode.at(i) walks the list: the size is checked first (50 000 entries took seconds, 3 M hung)."""
-    import time
+def test_yaml_oversized_lists_and_files_are_refused(tmp_path, monkeypatch):
+    """A list longer than its field can be is refused with its length; a file
+    larger than a calibration takes is refused before it is parsed."""
+    from travrs import camera
 
     big = "[" + ", ".join(["0"] * 50_000) + "]"
     for K, D, match in [(K_LIST, big, r"'distortion_coefficients': expected at most 14 values, got 50000"),
                         (big, "[0, 0, 0, 0, 0]", r"'camera_matrix': expected 9 values, got 50000")]:
-        p = simple_yaml(tmp_path, K=K, D=D)
-        t0 = time.perf_counter()
         with pytest.raises(ValueError, match=r"cam\.yaml: field " + match):
-            travrs.Camera.from_opencv_yaml(p)
-        assert time.perf_counter() - t0 < 1.0
+            travrs.Camera.from_opencv_yaml(simple_yaml(tmp_path, K=K, D=D))
+    p = simple_yaml(tmp_path)
+    monkeypatch.setattr(camera, "_MAX_CALIBRATION_BYTES", p.stat().st_size - 1)
+    with pytest.raises(ValueError, match=rf"cam\.yaml: {p.stat().st_size} bytes, more than a calibration file takes"):
+        travrs.Camera.from_opencv_yaml(p)
+    with pytest.raises(ValueError, match="more than a calibration file takes"):
+        travrs.Camera.from_kalibr_yaml(p)
 
 
 @pytest.mark.parametrize(
@@ -437,7 +463,7 @@ def test_yaml_oversized_lists_are_refused_before_reading(tmp_path):
     [
         ("{rows: 3, cols: 3}", r"'camera_matrix' has no 'data'"),
         ("!!opencv-matrix\n  rows: 3\n  cols: 3\n  dt: d", r"'camera_matrix' has no 'data'"),
-        ("{rows: 3, cols: 3, data: 5}", r"'camera_matrix': 'data' must be a list of numbers, got 5.0"),
+        ("{rows: 3, cols: 3, data: 5}", r"'camera_matrix': 'data' must be a list of numbers, got 5"),
         ("{rows: 2, cols: 2, data: " + K_LIST + "}", r"'camera_matrix': 9 values in 'data' for rows: 2, cols: 2"),
     ],
 )
@@ -592,12 +618,13 @@ def test_kalibr_equidistant_and_none(tmp_path, rng):
         (one_camera(camera_model="omni"), None, r"'camera_model': only 'pinhole' is supported, got 'omni'"),
         (one_camera(distortion_model="fov", distortion_coeffs="[0.9]"), None,
          r"'distortion_model': expected one of radtan, equidistant, none, got 'fov'"),
-        (one_camera(distortion_coeffs="[0.1, 0.2]"), None, r"'distortion_coeffs': expected a list of 4 numbers"),
+        (one_camera(distortion_coeffs="[0.1, 0.2]"), None, r"'distortion_coeffs': expected 4 values, got 2"),
         (one_camera(distortion_model="none", distortion_coeffs="[0.1, 0, 0, 0]"), None,
          r"'none' takes no coefficients"),
-        (one_camera(intrinsics="[400, 410, '320', 240]"), None, r"'intrinsics': expected a list of 4 numbers"),
-        (one_camera(intrinsics="[400, 410, true, 240]"), None, r"'intrinsics': expected a list of 4 numbers"),
-        (one_camera(resolution="[640.0, 480]"), None, r"'resolution': expected \[width, height\] in integers"),
+        (one_camera(intrinsics="[400, 410, '320', 240]"), None, r"'intrinsics': expected numbers, got '320' at index 2"),
+        (one_camera(intrinsics="[400, 410, true, 240]"), None, r"'intrinsics': expected numbers, got a boolean at index 2"),
+        (one_camera(resolution="[640.0, 480]"), None, r"'resolution': expected an integer, got 640.0"),
+        (one_camera(resolution="[640]"), None, r"'resolution': expected \[width, height\], got a list"),
         (one_camera(resolution="[640, 0]"), None, r"'resolution': expected an integer in \[1, 65536\], got 0"),
         (one_camera(intrinsics=None), None, r"cam0: missing field 'intrinsics'"),
         (one_camera(intrinsics="[-400, 410, 320, 240]"), None, r"cam0: K: expected positive focal lengths"),

@@ -6,8 +6,8 @@ calibration formats a robot meets:
 
 * :meth:`Camera.from_opencv_yaml` — an OpenCV ``FileStorage`` file (the
   output of OpenCV's calibration samples, ``camera_matrix`` as
-  ``!!opencv-matrix``) or a ROS ``camera_calibration`` YAML (``camera_matrix:
-  {rows, cols, data}``);
+  ``!!opencv-matrix``; YAML, JSON or XML) or a ROS ``camera_calibration`` YAML
+  (``camera_matrix: {rows, cols, data}``);
 * :meth:`Camera.from_kalibr_yaml` — one camera of a Kalibr camera chain
   (``camchain.yaml``: ``intrinsics``, ``radtan``/``equidistant``);
 * :meth:`Camera.from_camera_info` — a ROS ``sensor_msgs/CameraInfo`` message
@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
+import yaml
 
 from . import _core
 from ._args import integer
@@ -71,39 +72,27 @@ class Camera(_core.Camera):
         ``distortion_model`` (ROS names: ``plumb_bob``, ``rational_polynomial``,
         ``equidistant``; also ``pinhole``/``fisheye``) or OpenCV's
         ``fisheye_model: 1``, and defaults to the pinhole model. Sizes must
-        be integers, matrix entries numbers. The same files read the same
-        with OpenCV 4 and 5 (OpenCV 4 needs a ``%YAML`` first line, which ROS
-        files lack, reads ``true`` as a string and integers in 32 bits; each
-        is made up for).
+        be integers, matrix entries numbers. YAML (and JSON) is parsed by
+        PyYAML, with OpenCV's ``%YAML:1.0`` line and ``!!opencv-matrix`` tags
+        understood and YAML 1.2 floats (``1e-3``) read as numbers, so a file
+        reads the same whatever the OpenCV version; XML by
+        ``cv2.FileStorage``.
 
         Raises:
             FileNotFoundError: no such file.
-            ValueError: not a file OpenCV can parse, a missing or malformed
+            ValueError: not a file that parses, a missing or malformed
                 field (named: a size that is not an integer, a matrix entry
                 that is not a number, too many values), an unsupported
                 distortion model.
         """
-        import cv2
-
         p = Path(path)
-        if not p.is_file():
-            raise FileNotFoundError(f"camera calibration file not found: {p}")
-        try:
-            fs = _open_filestorage(cv2, p)
-        except (cv2.error, SystemError) as e:  # OpenCV's parser raises either
-            reason = str(e.__cause__ or e).strip().splitlines()[-1]
-            raise ValueError(f"{p}: not a YAML/XML file OpenCV can read ({reason})") from None
-        if not fs.isOpened():
-            raise ValueError(f"{p}: not a YAML/XML file OpenCV can read")
-        try:
-            where = str(p)
-            width = _fs_int(fs, p, "image_width")
-            height = _fs_int(fs, p, "image_height")
-            K = _fs_matrix(fs, where, "camera_matrix", 9, 9)
-            D = _fs_matrix(fs, where, "distortion_coefficients", 0, _MAX_DISTORTION)
-            model = _fs_model(fs, where)
-        finally:
-            fs.release()
+        doc = _read_calibration_file(p)
+        where = str(p)
+        width = _calib_int(doc, where, "image_width")
+        height = _calib_int(doc, where, "image_height")
+        K = _calib_numbers(doc, where, "camera_matrix", 9, 9)
+        D = _calib_numbers(doc, where, "distortion_coefficients", 0, _MAX_DISTORTION)
+        model = _calib_model(doc, where)
         model, D = _lens_from_name(model, D, where)
         try:
             return cls(np.asarray(K, dtype=float).reshape(3, 3), width, height, D, model)
@@ -122,7 +111,7 @@ class Camera(_core.Camera):
         ``none``), ``distortion_coeffs`` and ``resolution`` ``[width,
         height]``. The extrinsics (``T_cam_imu``, ``T_cn_cnm1``) are not read.
         The file is parsed by PyYAML (OpenCV's parser refuses the block style
-        Kalibr's files are written in).
+        Kalibr's files are written in), as ``from_opencv_yaml`` parses YAML.
 
         Args:
             path: the YAML file.
@@ -136,17 +125,10 @@ class Camera(_core.Camera):
                 several cameras and no ``camera``, a missing or malformed
                 field (named), an unsupported camera or distortion model.
         """
-        import yaml
-
         p = Path(path)
-        if not p.is_file():
-            raise FileNotFoundError(f"camera calibration file not found: {p}")
         if camera is not None and not isinstance(camera, str):
             raise TypeError(f"camera: expected a camera name such as 'cam0', got {camera!r}")
-        try:
-            doc = yaml.safe_load(p.read_text(encoding="utf-8"))
-        except (yaml.YAMLError, UnicodeDecodeError) as e:
-            raise ValueError(f"{p}: not a YAML file ({one_line(e)})") from None
+        doc = _read_calibration_file(p, xml=False)
         names = sorted((n for n in doc if isinstance(n, str) and re.fullmatch(r"cam[0-9]+", n)),
                        key=lambda n: int(n[3:])) if isinstance(doc, dict) else []
         if not names:
@@ -159,43 +141,29 @@ class Camera(_core.Camera):
             raise ValueError(f"{p}: no camera {camera!r}; the file holds {', '.join(names)}")
         cam, where = doc[camera], f"{p}: {camera}"
         if not isinstance(cam, dict):
-            raise ValueError(f"{where}: expected a map of the camera's fields, got {cam!r}")
-
-        def field(key: str) -> Any:
-            if key not in cam:
-                raise ValueError(f"{where}: missing field {key!r}")
-            return cam[key]
-
-        def numbers(key: str, n: Optional[int] = None) -> List[float]:
-            v = field(key)
-            ok = isinstance(v, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)
-            if not ok or (n is not None and len(v) != n):
-                want = f"a list of {n} numbers" if n is not None else "a list of numbers"
-                raise ValueError(f"{where}: field {key!r}: expected {want}, got {v!r}")
-            return [float(x) for x in v]
-
-        if field("camera_model") != "pinhole":
-            raise ValueError(f"{where}: field 'camera_model': only 'pinhole' is supported, got {cam['camera_model']!r}")
-        fu, fv, pu, pv = numbers("intrinsics", 4)
-        size = field("resolution")
-        if not (isinstance(size, list) and len(size) == 2
-                and all(isinstance(v, int) and not isinstance(v, bool) for v in size)):
-            raise ValueError(f"{where}: field 'resolution': expected [width, height] in integers, got {size!r}")
-        width, height = (integer(f"{where}: field 'resolution'", v, 1, _MAX_SIDE) for v in size)
+            raise ValueError(f"{where}: expected a map of the camera's fields, got {_describe(cam)}")
+        model = _calib_field(cam, where, "camera_model")
+        if model != "pinhole":
+            raise ValueError(f"{where}: field 'camera_model': only 'pinhole' is supported, got {_describe(model)}")
+        fu, fv, pu, pv = _calib_numbers(cam, where, "intrinsics", 4, 4)
+        size = _calib_field(cam, where, "resolution")
+        if not (isinstance(size, list) and len(size) == 2):
+            raise ValueError(f"{where}: field 'resolution': expected [width, height], got {_describe(size)}")
+        width, height = (_calib_int({"resolution": v}, where, "resolution") for v in size)
         lenses = {"radtan": ("pinhole", 4), "equidistant": ("fisheye", 4), "none": ("pinhole", 0)}
-        name = field("distortion_model")
+        name = _calib_field(cam, where, "distortion_model")
         if not isinstance(name, str) or name not in lenses:
-            raise ValueError(f"{where}: field 'distortion_model': expected one of {', '.join(lenses)}, got {name!r}")
+            raise ValueError(
+                f"{where}: field 'distortion_model': expected one of {', '.join(lenses)}, got {_describe(name)}"
+            )
         lens, n = lenses[name]
-        if n:
-            D = numbers("distortion_coeffs", n)
-        elif "distortion_coeffs" in cam and any(numbers("distortion_coeffs")):
-            raise ValueError(f"{where}: field 'distortion_coeffs': 'none' takes no coefficients, got {cam['distortion_coeffs']!r}")
-        else:
-            D = []
+        D = _calib_numbers(cam, where, "distortion_coeffs", n, n) if n else []
+        if not n and cam.get("distortion_coeffs") is not None and any(
+                _calib_numbers(cam, where, "distortion_coeffs", 0, _MAX_DISTORTION)):
+            raise ValueError(f"{where}: field 'distortion_coeffs': 'none' takes no coefficients")
         K = np.array([[fu, 0.0, pu], [0.0, fv, pv], [0.0, 0.0, 1.0]])
         try:
-            return cls(K, width, height, D if n else None, lens)
+            return cls(K, width, height, D or None, lens)
         except (ValueError, TypeError) as e:
             raise type(e)(f"{where}: {e}") from None
 
@@ -295,106 +263,167 @@ def _lens_from_name(name: str, D: Sequence[float], where: str) -> Tuple[str, Opt
     return model, d
 
 
-def _open_filestorage(cv2: Any, p: Path) -> Any:
-    """``cv2.FileStorage`` of ``p`` for reading. OpenCV 4.x reads YAML only
-    after a ``%YAML`` directive, which ROS ``camera_calibration`` files do not
-    have (OpenCV 5 does not need it): when the file fails to open and starts
-    with none of the signatures OpenCV knows, its text is read again with
-    ``%YAML:1.0`` in front."""
+class _CalibrationLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # type: ignore[misc]
+    """PyYAML's safe loader with OpenCV's conventions: ``!!opencv-matrix``
+    (and ``!!opencv-nd-matrix``) nodes are maps, and YAML 1.2 floats that
+    YAML 1.1 reads as strings (``1e-3``, ``1.0e30``) are floats."""
+
+
+def _construct_map(loader: Any, node: Any) -> Any:
+    return loader.construct_mapping(node, deep=True)
+
+
+for _tag in ("opencv-matrix", "opencv-nd-matrix"):
+    _CalibrationLoader.add_constructor(f"tag:yaml.org,2002:{_tag}", _construct_map)
+_CalibrationLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9]+\.[0-9]*|\.[0-9]+|[0-9]+(?=[eE]))(?:[eE][-+]?[0-9]+)?$"),
+    list("-+0123456789."),
+)
+
+#: The top-level fields of an OpenCV/ROS calibration file that are read (XML).
+_CALIBRATION_FIELDS = ("image_width", "image_height", "camera_matrix", "distortion_coefficients",
+                       "distortion_model", "fisheye_model")
+#: Largest calibration file read: calibrations take kilobytes, and PyYAML
+#: parses about 2 MB a second.
+_MAX_CALIBRATION_BYTES = 1 << 20
+#: Longest list read from an XML file (``FileNode.at(i)`` walks the list).
+_MAX_XML_LIST = 1024
+
+
+def _read_calibration_file(p: Path, xml: bool = True) -> Any:
+    """The document of a calibration file as Python values: YAML (or JSON)
+    by PyYAML with :class:`_CalibrationLoader`, OpenCV's ``%YAML:1.0``
+    first line read as ``%YAML 1.1``; an XML FileStorage file (when ``xml``)
+    by ``cv2.FileStorage``, its calibration fields only."""
+    if not p.is_file():
+        raise FileNotFoundError(f"camera calibration file not found: {p}")
+    size = p.stat().st_size
+    if size > _MAX_CALIBRATION_BYTES:
+        raise ValueError(f"{p}: {size} bytes, more than a calibration file takes "
+                         f"(at most {_MAX_CALIBRATION_BYTES}); is it a calibration?")
     try:
-        return cv2.FileStorage(str(p), cv2.FILE_STORAGE_READ)
-    except (cv2.error, SystemError):
-        text = p.read_text(encoding="utf-8", errors="replace")
-        if text.lstrip("\ufeff \t\r\n").startswith(("%YAML", "<", "{")):
-            raise
-    return cv2.FileStorage("%YAML:1.0\n" + text, cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_MEMORY)
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{p}: not a text file ({one_line(e)})") from None
+    if xml and text.lstrip("\ufeff \t\r\n").startswith("<"):
+        return _read_filestorage_xml(p)
+    text = re.sub(r"\A(\ufeff?)%YAML[: ]?1\.[0-9]+[ \t]*$", r"\1%YAML 1.1", text, flags=re.MULTILINE)
+    try:
+        return yaml.load(text, Loader=_CalibrationLoader)
+    except yaml.YAMLError as e:
+        raise ValueError(f"{p}: not a YAML file ({one_line(e)})") from None
 
 
-def _fs_node(fs: Any, where: str, key: str) -> Any:
-    node = fs.getNode(key)
-    if node is None or node.empty() or node.isNone():
-        raise ValueError(f"{where}: missing field {key!r}")
-    return node
+def _read_filestorage_xml(p: Path) -> Dict[str, Any]:
+    import cv2
+
+    try:
+        fs = cv2.FileStorage(str(p), cv2.FILE_STORAGE_READ)
+    except (cv2.error, SystemError) as e:  # OpenCV's parser raises either
+        reason = str(e.__cause__ or e).strip().splitlines()[-1]
+        raise ValueError(f"{p}: not an XML file OpenCV can read ({reason})") from None
+    try:
+        if not fs.isOpened():
+            raise ValueError(f"{p}: not an XML file OpenCV can read")
+        doc = {}
+        for key in _CALIBRATION_FIELDS:
+            node = fs.getNode(key)
+            if node is not None and not node.empty() and not node.isNone():
+                doc[key] = _node_value(node, f"{p}: field {key!r}")
+        return doc
+    finally:
+        fs.release()
 
 
-def _fs_describe(node: Any) -> str:
-    """What a FileNode holds, for error messages (``real()`` of a string or
-    a map is DBL_MAX, not an error)."""
-    if node.isInt() or node.isReal():
-        return repr(node.real())
+def _node_value(node: Any, where: str) -> Any:
+    """A FileNode as Python values (lists of at most ``_MAX_XML_LIST``)."""
+    if node.isMap():
+        return {k: _node_value(node.getNode(k), where) for k in node.keys()}
+    if node.isSeq():
+        n = node.size()
+        if n > _MAX_XML_LIST:
+            raise ValueError(f"{where}: a list of {n} values, more than any calibration field holds")
+        return [_node_value(node.at(i), where) for i in range(n)]
+    if node.isInt():
+        return int(node.real())
+    if node.isReal():
+        return float(node.real())
     if node.isString():
-        return repr(node.string())
-    return "a map" if node.isMap() else "a list" if node.isSeq() else "an empty value"
+        return node.string()
+    return None
 
 
-def _fs_int(fs: Any, path: Path, key: str) -> int:
-    node = _fs_node(fs, str(path), key)
-    # OpenCV 5 reads YAML `true`/`false` as the integers 1/0, OpenCV 4 as the strings.
-    boolean = ((node.isInt() and node.real() in (0, 1)) or (node.isString() and node.string() in ("true", "false"))) \
-        and _yaml_bool(path, key)
-    if not node.isInt() or boolean:
-        what = "a boolean" if boolean else _fs_describe(node)
-        raise ValueError(f"{path}: field {key!r}: expected an integer, got {what}")
-    value = int(node.real())
-    # OpenCV 4 keeps integers in 32 bits (4294967936 reads as 640): the literal, when it is the one read.
-    m = re.search(rf"^\s*{re.escape(key)}\s*:\s*([+-]?[0-9]+)\s*(#.*)?$", _yaml_text(path), re.MULTILINE)
-    if m is not None and (int(m.group(1)) + 2**31) % 2**32 - 2**31 == value:
-        value = int(m.group(1))
-    return integer(f"{path}: field {key!r}", value, 1, _MAX_SIDE)
+def _describe(v: Any) -> str:
+    """What a value of a calibration file is, for error messages."""
+    if isinstance(v, bool):
+        return "a boolean"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return repr(v)
+    return "a map" if isinstance(v, dict) else "a list" if isinstance(v, list) else "an empty value"
 
 
-def _yaml_text(path: Path) -> str:
-    return path.read_text(encoding="utf-8", errors="replace")
+def _calib_field(doc: Any, where: str, key: str) -> Any:
+    if not isinstance(doc, dict):
+        raise ValueError(f"{where}: expected a map of calibration fields, got {_describe(doc)}")
+    v = doc.get(key)
+    if v is None:
+        raise ValueError(f"{where}: missing field {key!r}")
+    return v
 
 
-def _yaml_bool(path: Path, key: str) -> bool:
-    text = _yaml_text(path)
-    return re.search(rf"^\s*{re.escape(key)}\s*:\s*(true|false)\s*(#.*)?$", text, re.MULTILINE) is not None
+def _calib_int(doc: Any, where: str, key: str) -> int:
+    """An image side: an integer in ``[1, _MAX_SIDE]``."""
+    v = _calib_field(doc, where, key)
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise ValueError(f"{where}: field {key!r}: expected an integer, got {_describe(v)}")
+    return integer(f"{where}: field {key!r}", v, 1, _MAX_SIDE)
 
 
-def _fs_matrix(fs: Any, where: str, key: str, min_size: int, max_size: int) -> List[float]:
+def _calib_numbers(doc: Any, where: str, key: str, min_size: int, max_size: int) -> List[float]:
     """The numbers of a matrix field: an ``!!opencv-matrix`` or ``{rows,
     cols, data}`` map, or a plain list, of ``min_size`` to ``max_size``
-    values (the size is checked before reading: ``at(i)`` walks the list)."""
-    node = _fs_node(fs, where, key)
+    values."""
+    v = _calib_field(doc, where, key)
     shape = None
-    if node.isMap():
-        rows, cols = node.getNode("rows"), node.getNode("cols")
-        if rows.isInt() and cols.isInt():
-            shape = (int(rows.real()), int(cols.real()))
-        node = node.getNode("data")
-        if node is None or node.empty() or node.isNone():
+    if isinstance(v, dict):
+        rows, cols = v.get("rows"), v.get("cols")
+        if isinstance(rows, int) and isinstance(cols, int):
+            shape = (rows, cols)
+        if v.get("data") is None:
             raise ValueError(f"{where}: field {key!r} has no 'data'")
-        if not node.isSeq():
-            raise ValueError(f"{where}: field {key!r}: 'data' must be a list of numbers, got {_fs_describe(node)}")
-    elif not node.isSeq():
-        raise ValueError(f"{where}: field {key!r} must be a matrix or a list of numbers, got {_fs_describe(node)}")
-    n = node.size()
+        v = v["data"]
+        if not isinstance(v, list):
+            raise ValueError(f"{where}: field {key!r}: 'data' must be a list of numbers, got {_describe(v)}")
+    elif not isinstance(v, list):
+        raise ValueError(f"{where}: field {key!r} must be a matrix or a list of numbers, got {_describe(v)}")
+    n = len(v)
     if not min_size <= n <= max_size:
         want = f"{max_size}" if min_size == max_size else f"at most {max_size}"
         raise ValueError(f"{where}: field {key!r}: expected {want} values, got {n}")
     if shape is not None and shape[0] * shape[1] != n:
         raise ValueError(f"{where}: field {key!r}: {n} values in 'data' for rows: {shape[0]}, cols: {shape[1]}")
-    values = []
-    for i in range(n):
-        v = node.at(i)
-        if not (v.isInt() or v.isReal()):
-            raise ValueError(f"{where}: field {key!r}: expected numbers, got {_fs_describe(v)} at index {i}")
-        values.append(v.real())
-    return values
+    for i, x in enumerate(v):
+        if isinstance(x, bool) or not isinstance(x, (int, float)):
+            raise ValueError(f"{where}: field {key!r}: expected numbers, got {_describe(x)} at index {i}")
+    return [float(x) for x in v]
 
 
-def _fs_model(fs: Any, where: str) -> str:
-    node = fs.getNode("distortion_model")
-    if node is not None and not node.empty() and not node.isNone():
-        if not node.isString():
+def _calib_model(doc: Dict[str, Any], where: str) -> str:
+    """The lens model's name: ``distortion_model``, else OpenCV's
+    ``fisheye_model`` flag (0 or 1), else ``"pinhole"``."""
+    name = doc.get("distortion_model")
+    if name is not None:
+        if not isinstance(name, str):
             raise ValueError(f"{where}: field 'distortion_model' must be a string")
-        return node.string()
-    flag = fs.getNode("fisheye_model")
-    if flag is not None and not flag.empty() and not flag.isNone():
-        if not flag.isInt() or flag.real() not in (0, 1):
-            raise ValueError(f"{where}: field 'fisheye_model': expected 0 or 1, got {_fs_describe(flag)}")
-        if flag.real() == 1:
+        return name
+    flag = doc.get("fisheye_model")
+    if flag is not None:
+        if isinstance(flag, bool) or flag not in (0, 1) or not isinstance(flag, int):
+            raise ValueError(f"{where}: field 'fisheye_model': expected 0 or 1, got {_describe(flag)}")
+        if flag == 1:
             return "fisheye"
     return "pinhole"
 
