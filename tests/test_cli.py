@@ -346,6 +346,73 @@ def test_segment_bag_with_odometry_adapts(tmp_path, capsys, bag, frames):
     assert [f for f in figs if f.endswith("_adaptation.png")] == expected and expected
 
 
+@pytest.mark.parametrize("kind", ["ros", "kalibr"])
+def test_segment_bag_with_a_calibration_file_in_place_of_camera_info(tmp_path, capsys, bag, frames, kind):
+    """--camera FILE gives the camera the bag's CameraInfo would: the same masks."""
+    path, bh = bag
+    seq, fr = frames
+    cam = seq.camera
+    K, D = cam.K, [float(v) for v in cam.distortion]
+    if kind == "ros":
+        calib = tmp_path / "camera.yaml"
+        calib.write_text(
+            f"image_width: {cam.width}\nimage_height: {cam.height}\n"
+            f"distortion_model: {'plumb_bob' if D else repr('')}\n"
+            f"camera_matrix: {{rows: 3, cols: 3, data: {[float(v) for v in K.ravel()]}}}\n"
+            f"distortion_coefficients: {{rows: 1, cols: {len(D)}, data: {D}}}\n")
+        arg = calib
+    else:
+        assert not np.any(D[4:]) and K[0, 1] == 0  # radtan holds k1 k2 p1 p2, no skew
+        lens = f"radtan\n  distortion_coeffs: {D[:4]}" if D else "none"
+        calib = tmp_path / "camchain.yaml"
+        other = "  camera_model: pinhole\n  intrinsics: [1, 1, 1, 1]\n  resolution: [2, 2]\n  distortion_model: none\n"
+        calib.write_text(
+            "cam0:\n" + other + "cam1:\n  camera_model: pinhole\n"
+            f"  intrinsics: {[float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2])]}\n"
+            f"  resolution: [{cam.width}, {cam.height}]\n  distortion_model: {lens}\n")
+        arg = f"{calib}:cam1"
+    assert travrs.Camera.from_file(*str(arg).rsplit(":", 1) if kind == "kalibr" else (arg,)) == cam
+    ref = tmp_path / "ref.png"
+    io.write_image(ref, seq.reference_image())
+    outs = {}
+    for name, opt in (("info", ["--camera-info-topic", bh.INFO_TOPIC]), ("file", ["--camera", arg])):
+        out = tmp_path / name
+        rc, stdout, err = run(["segment", path, "--method", "tarts", "--reference", ref, "--image-topic", bh.IMAGE_TOPIC,
+                               "--odom-topic", bh.ODOM_TOPIC, "--base-frame", "base_footprint",
+                               "--no-overlays", "--json", "--out", out] + opt, capsys)
+        assert rc == 0, err
+        assert json.loads(stdout)["updates"]["applied"] > 0  # the camera was used
+        outs[name] = [io.read_label_image(out / "masks" / f"frame_{i:06d}.png") for i in range(len(fr))]
+    for a, b in zip(outs["info"], outs["file"]):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("case", ["both", "without odometry", "missing", "unnamed kalibr camera", "not a bag",
+                                  "other image size"])
+def test_segment_camera_option_errors(tmp_path, capsys, bag, images, case):
+    path, bh = bag
+    calib = tmp_path / "camchain.yaml"
+    one = "  camera_model: pinhole\n  intrinsics: [300, 300, 40, 30]\n  resolution: [80, 60]\n  distortion_model: none\n"
+    calib.write_text("cam0:\n" + one + "cam1:\n" + one)
+    common = ["--method", "tarts", "--image-topic", bh.IMAGE_TOPIC]
+    argv, needle = {
+        "both": ([path] + common + ["--odom-topic", bh.ODOM_TOPIC, "--camera-info-topic", bh.INFO_TOPIC,
+                                    "--camera", f"{calib}:cam0"], "--camera, --camera-info-topic: give one"),
+        "without odometry": ([path] + common + ["--camera", f"{calib}:cam0"], "--camera: applies with --odom-topic"),
+        "missing": ([path] + common + ["--odom-topic", bh.ODOM_TOPIC, "--camera", tmp_path / "nope.yaml"],
+                    "--camera: " + str(tmp_path / "nope.yaml") + ": no such file"),
+        "unnamed kalibr camera": ([path] + common + ["--odom-topic", bh.ODOM_TOPIC, "--camera", calib],
+                                  f"holds cameras cam0, cam1: name one: --camera {calib}:cam0"),
+        "not a bag": ([images, "--method", "tarts", "--camera", f"{calib}:cam0"], "--camera: applies to a ROS bag"),
+        "other image size": ([path] + common + ["--odom-topic", bh.ODOM_TOPIC, "--camera", f"{calib}:cam1"],
+                             "--camera: calibrated for 80×60 but"),
+    }[case]
+    out = tmp_path / "o"
+    rc, _, err = run(["segment"] + argv + ["--out", out], capsys)
+    assert rc == 2 and needle in err and err.count("\n") == 1, err
+    assert not out.exists()
+
+
 def test_segment_bag_without_odometry_reads_the_images(tmp_path, capsys, bag, frames):
     path, bh = bag
     out = tmp_path / "b"
@@ -377,7 +444,7 @@ def test_segment_bag_errors_speak_of_options_not_python_arguments(tmp_path, caps
         needle = "--base-frame: base frame 'nope' is not in the static transforms"
     elif case == "no camera-info topic":
         argv = [path] + common
-        needle = "--camera-info-topic: needed with --odom-topic"
+        needle = "--camera-info-topic: needed with --odom-topic (the bag's CameraInfo topic), or --camera FILE"
     else:
         bare = bh.write_bag(tmp_path / "bare", fr[:3], "ros1", T_base_camera=seq.T_base_camera, with_tf=False)
         argv = [bare] + common + ["--camera-info-topic", bh.INFO_TOPIC]

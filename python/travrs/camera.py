@@ -10,6 +10,7 @@ calibration formats a robot meets:
   (``camera_matrix: {rows, cols, data}``);
 * :meth:`Camera.from_kalibr_yaml` — one camera of a Kalibr camera chain
   (``camchain.yaml``: ``intrinsics``, ``radtan``/``equidistant``);
+* :meth:`Camera.from_file` — either of the two above, told apart by content;
 * :meth:`Camera.from_camera_info` — a ROS ``sensor_msgs/CameraInfo`` message
   or dict, ROS 1 (``K``, ``D``) or ROS 2 (``k``, ``d``) field names.
 
@@ -86,8 +87,10 @@ class Camera(_core.Camera):
                 distortion model.
         """
         p = Path(path)
-        doc = _read_calibration_file(p)
-        where = str(p)
+        return cls._from_opencv_doc(_read_calibration_file(p), str(p))
+
+    @classmethod
+    def _from_opencv_doc(cls, doc: Any, where: str) -> "Camera":
         width = _calib_int(doc, where, "image_width")
         height = _calib_int(doc, where, "image_height")
         K = _calib_numbers(doc, where, "camera_matrix", 9, 9)
@@ -128,9 +131,32 @@ class Camera(_core.Camera):
         p = Path(path)
         if camera is not None and not isinstance(camera, str):
             raise TypeError(f"camera: expected a camera name such as 'cam0', got {camera!r}")
-        doc = _read_calibration_file(p, xml=False)
-        names = sorted((n for n in doc if isinstance(n, str) and re.fullmatch(r"cam[0-9]+", n)),
-                       key=lambda n: int(n[3:])) if isinstance(doc, dict) else []
+        return cls._from_kalibr_doc(_read_calibration_file(p, xml=False), p, camera)
+
+    @classmethod
+    def from_file(cls, path: PathLike, camera: Optional[str] = None) -> "Camera":
+        """Reads a camera from a calibration file in any format travrs
+        knows: a Kalibr camera chain (top-level ``cam0``, ``cam1``, ...;
+        ``camera`` names one, see :meth:`from_kalibr_yaml`), else an OpenCV
+        or ROS calibration (:meth:`from_opencv_yaml`; ``camera`` must then be
+        None).
+
+        Raises:
+            FileNotFoundError, TypeError, ValueError: as the two readers.
+        """
+        p = Path(path)
+        if camera is not None and not isinstance(camera, str):
+            raise TypeError(f"camera: expected a camera name such as 'cam0', got {camera!r}")
+        doc = _read_calibration_file(p)
+        if _kalibr_cameras(doc):
+            return cls._from_kalibr_doc(doc, p, camera)
+        if camera is not None:
+            raise ValueError(f"{p}: camera {camera!r} given, but this is not a Kalibr camera chain (no cam0, cam1, ...)")
+        return cls._from_opencv_doc(doc, str(p))
+
+    @classmethod
+    def _from_kalibr_doc(cls, doc: Any, p: Path, camera: Optional[str]) -> "Camera":
+        names = _kalibr_cameras(doc)
         if not names:
             raise ValueError(f"{p}: no camera (cam0, cam1, ...) in this file; is it a Kalibr camera chain?")
         if camera is None:
@@ -352,6 +378,14 @@ def _node_value(node: Any, where: str) -> Any:
     if node.isString():
         return node.string()
     return None
+
+
+def _kalibr_cameras(doc: Any) -> List[str]:
+    """The Kalibr camera names (``cam0``, ``cam1``, ...) of a document, in order."""
+    if not isinstance(doc, dict):
+        return []
+    names = [n for n in doc if isinstance(n, str) and re.fullmatch(r"cam[0-9]+", n)]
+    return sorted(names, key=lambda n: int(n[3:]))
 
 
 def _describe(v: Any) -> str:

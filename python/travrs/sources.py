@@ -236,8 +236,12 @@ def _bag_message(p: Path, msg: str) -> str:
                      ("camera_info_topic", "--camera-info-topic"), ("base frame", "--base-frame: base frame")):
         if msg.startswith(arg):
             return opt + msg[len(arg):]
+    if msg.startswith("camera: calibrated for"):
+        # Only --camera's calibration is checked this early; the advice is about Python.
+        return "--camera:" + msg[len("camera:"):].split("; pass camera=", 1)[0]
     if msg.startswith("camera: no camera given"):
-        return "--camera-info-topic: needed with --odom-topic (the bag's CameraInfo topic)" + msg[msg.find(" (topics"):]
+        return ("--camera-info-topic: needed with --odom-topic (the bag's CameraInfo topic), or --camera FILE"
+                + msg[msg.find(" (topics"):])
     if msg.startswith("T_base_camera: not given and the bag has no static transforms"):
         where = msg.split(" on ", 1)[1].split(";")[0] if " on " in msg else "/tf_static"
         return (f"{p}: the bag has no static transforms on {where}, so where the camera sits on the robot is unknown "
@@ -246,8 +250,13 @@ def _bag_message(p: Path, msg: str) -> str:
 
 
 def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_info_topic: Optional[str],
-         base_frame: Optional[str], max_frames: Optional[int]) -> Source:
+         camera: Any, base_frame: Optional[str], max_frames: Optional[int]) -> Source:
     from . import rosbag
+
+    if camera is not None and camera_info_topic is not None:
+        raise InputError("--camera, --camera-info-topic: give one of them (the camera's calibration)")
+    if camera is not None and odom_topic is None:
+        raise InputError("--camera: applies with --odom-topic (the camera serves online adaptation)")
 
     if not p.exists():
         raise _missing(p, "no such file or bag directory")
@@ -293,7 +302,12 @@ def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_
         n = count if max_frames is None else min(count, max_frames)
         return Source("rosbag", f"bag {p.name}, {topic} (no odometry)", n, plain)
     try:
-        bag = rosbag.BagSequence(p, image_topic, odom_topic, camera_info_topic, base_frame=base_frame)
+        bag = rosbag.BagSequence(p, image_topic, odom_topic, camera_info_topic, camera=camera, base_frame=base_frame)
+        if camera is not None:
+            # A calibration file of another image size would fail at the first
+            # frame, after outputs are written: try that frame now.
+            for _ in bag:
+                break
     except ValueError as e:
         raise InputError(_bag_message(p, str(e))) from None
 
@@ -317,6 +331,7 @@ def open_source(
     image_topic: Optional[str] = None,
     odom_topic: Optional[str] = None,
     camera_info_topic: Optional[str] = None,
+    camera: Any = None,
     base_frame: Optional[str] = None,
     max_frames: Optional[int] = None,
     min_size: Optional[Tuple[int, int]] = None,
@@ -330,7 +345,8 @@ def open_source(
     file or a ROS 2 bag directory or ``.mcap`` / ``.db3`` file, read by
     :mod:`travrs.rosbag`). For a bag, ``image_topic`` may be omitted when the
     bag has a single image topic; with ``odom_topic`` the frames carry
-    poses and cameras (``camera_info_topic``; the extrinsic comes from
+    poses and cameras (``camera_info_topic``, or one ``camera``, a
+    ``travrs.Camera``, for every frame; the extrinsic comes from
     ``/tf_static``). ``min_size = (W, H)``: image files and a video's first
     frame smaller than this are refused (bag frames are checked as read).
 
@@ -359,11 +375,12 @@ def open_source(
         bad = next(p for p, k in zip(paths, kinds) if k != "image")
         raise InputError(f"{bad}: a folder, video or bag must be the only INPUT (got {len(paths)} inputs)")
     bag_opts = [o for o, v in (("--image-topic", image_topic), ("--odom-topic", odom_topic),
-                               ("--camera-info-topic", camera_info_topic), ("--base-frame", base_frame)) if v is not None]
+                               ("--camera-info-topic", camera_info_topic), ("--camera", camera),
+                               ("--base-frame", base_frame)) if v is not None]
     if kinds[0] != "rosbag" and bag_opts:
         raise InputError(f"{bag_opts[0]}: applies to a ROS bag INPUT only, got {first}")
     if kinds[0] == "rosbag":
-        return _bag(first, image_topic, odom_topic, camera_info_topic, base_frame, max_frames)
+        return _bag(first, image_topic, odom_topic, camera_info_topic, camera, base_frame, max_frames)
     if kinds[0] == "video":
         return _video(first, max_frames, min_size)
     if kinds[0] == "folder":

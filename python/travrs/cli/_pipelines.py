@@ -116,6 +116,29 @@ class Adaptation:
         return result, event
 
 
+def check_camera(value: Optional[str]) -> Any:
+    """Reads ``--camera FILE[:camN]``: a calibration file of any format
+    ``travrs.Camera.from_file`` knows; ``:camN`` names one camera of a Kalibr
+    chain (a path that itself ends so is taken whole when it exists)."""
+    if value is None:
+        return None
+    import re
+
+    from ..camera import Camera
+
+    path, name = value, None
+    head, sep, tail = value.rpartition(":")
+    if sep and head and re.fullmatch(r"cam[0-9]+", tail) and not Path(value).exists():
+        path, name = head, tail
+    try:
+        return Camera.from_file(path, name)
+    except FileNotFoundError:
+        raise UsageError(f"--camera: {path}: no such file") from None
+    except (ValueError, TypeError) as e:
+        msg = str(e).replace("say which one (camera=...)", f"name one: --camera {path}:cam0")
+        raise UsageError(f"--camera: {msg}") from None
+
+
 def check_reference(path: Optional[str]) -> Optional[np.ndarray]:
     """Reads ``--reference`` (any size of at least one patch: TARTS averages
     its patch features, so it is used as it is, never resized)."""

@@ -14,7 +14,7 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy as np
 
 from ._common import AtomicVideoWriter, BackgroundWriter, Console, UsageError, add_common_options, open_recording, output_dir
-from ._pipelines import Adaptation, check_reference, make_backbone, make_tarts, reference_from_window
+from ._pipelines import Adaptation, check_camera, check_reference, make_backbone, make_tarts, reference_from_window
 
 GEN_STAGES = ("superpixels", "descriptors", "cues", "em", "paint", "post_filter")
 TARTS_STAGES = ("slic", "alignment", "similarity", "threshold", "paint")
@@ -53,7 +53,11 @@ def add_parser(sub: Any) -> None:
     b.add_argument("--image-topic", default=None, help="sensor_msgs/Image or CompressedImage topic "
                    "(default: the bag's only image topic)")
     b.add_argument("--odom-topic", default=None, help="nav_msgs/Odometry topic (poses; enables adaptation for TARTS)")
-    b.add_argument("--camera-info-topic", default=None, help="sensor_msgs/CameraInfo topic (needed with --odom-topic)")
+    b.add_argument("--camera-info-topic", default=None, help="sensor_msgs/CameraInfo topic (the camera; with "
+                   "--odom-topic, this or --camera is needed)")
+    b.add_argument("--camera", default=None, metavar="FILE[:camN]",
+                   help="the camera's calibration file, in place of --camera-info-topic: OpenCV or ROS calibration "
+                   "YAML (or FileStorage XML/JSON), or a Kalibr camera chain (FILE:cam1 picks one of several)")
     b.add_argument("--base-frame", default=None, help="the frame on the ground under the robot "
                    "(default: the odometry's child frame)")
     o = p.add_argument_group("outputs")
@@ -105,8 +109,10 @@ def run(args: argparse.Namespace, console: Console) -> int:
                          f"{args.robot_width}, {args.robot_length}")
     out = output_dir(args.out, "travrs-out")
     # Everything about the input is checked before anything is written.
+    camera = check_camera(args.camera)
     src = open_source(args.inputs, image_topic=args.image_topic, odom_topic=args.odom_topic,
-                      camera_info_topic=args.camera_info_topic, base_frame=args.base_frame, max_frames=args.max_frames,
+                      camera_info_topic=args.camera_info_topic, camera=camera, base_frame=args.base_frame,
+                      max_frames=args.max_frames,
                       # TARTS needs one 16×16 patch; the safe window needs 3 columns and 8 rows
                       min_size=(16, 16) if tarts else (3, 8))
     reference = check_reference(args.reference) if tarts else None
