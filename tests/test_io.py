@@ -76,3 +76,29 @@ def test_write_image_refuses_empty_images_and_unknown_formats(tmp_path):
     with pytest.raises(ValueError, match="a.xyz: OpenCV cannot encode images as .xyz"):
         io.write_image(tmp_path / "a.xyz", np.zeros((4, 4, 3), np.uint8))
     assert not list(tmp_path.iterdir())
+
+
+def test_read_image_refuses_a_truncated_jpeg_on_every_opencv(tmp_path):
+    """OpenCV before 4.11 decodes a truncated JPEG, grey-padded, without an
+    error; read_image refuses it whatever the version. Bytes appended after a
+    complete JPEG (as some cameras write) are not damage."""
+    import cv2
+
+    rng = np.random.default_rng(3)
+    img = rng.integers(0, 256, (48, 64, 3), dtype=np.uint8)
+    ok, enc = cv2.imencode(".jpg", img)
+    assert ok
+    data = enc.tobytes()
+    whole = tmp_path / "whole.jpg"
+    whole.write_bytes(data)
+    want = io.read_image(whole)
+    cut = tmp_path / "cut.jpg"
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    with pytest.raises(ValueError, match=r"cut\.jpg: "):
+        io.read_image(cut)
+    tail = tmp_path / "tail.jpg"
+    tail.write_bytes(data + b"TRAILER-DATA" * 10)
+    np.testing.assert_array_equal(io.read_image(tail), want)
+    padded = tmp_path / "padded.jpg"
+    padded.write_bytes(data + b"\0" * 100)
+    np.testing.assert_array_equal(io.read_image(padded), want)

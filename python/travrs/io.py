@@ -36,7 +36,9 @@ def read_image(path: PathLike) -> np.ndarray:
 
     Raises:
         FileNotFoundError: the file does not exist.
-        ValueError: the file exists but is not an image OpenCV can decode.
+        ValueError: the file exists but is not an image OpenCV can decode, or
+            is a truncated JPEG (which OpenCV before 4.11 would decode,
+            grey-padded, without an error).
     """
     p = Path(path)
     if not p.is_file():
@@ -49,6 +51,7 @@ def read_image(path: PathLike) -> np.ndarray:
         raise ValueError(f"{p}: OpenCV cannot decode this image ({one_line(e)})") from None
     if img is None:
         raise ValueError(f"{p}: not an image file that OpenCV can decode")
+    _refuse_truncated_jpeg(p, buf)
     if img.dtype == np.uint16:
         img = (img >> 8).astype(np.uint8)
     elif img.dtype != np.uint8:
@@ -58,6 +61,25 @@ def read_image(path: PathLike) -> np.ndarray:
     if img.shape[2] == 4:
         img = img[:, :, :3]
     return np.ascontiguousarray(img[:, :, ::-1])
+
+
+def _refuse_truncated_jpeg(p: Path, buf: np.ndarray) -> None:
+    """OpenCV before 4.11 decodes a truncated JPEG into a grey-padded image
+    without an error. A complete JPEG ends with its EOI marker ``FF D9``; one
+    that does not (truncated, or with bytes appended after the image) is
+    decoded by PIL, which tells the two apart."""
+    data = buf.tobytes()
+    if data[:2] != b"\xff\xd8" or data.rstrip(b"\x00").endswith(b"\xff\xd9"):
+        return
+    import io as _io
+
+    from PIL import Image
+
+    try:
+        with Image.open(_io.BytesIO(data)) as im:
+            im.load()
+    except Exception as e:  # PIL: "image file is truncated", "broken data stream"
+        raise ValueError(f"{p}: a damaged or truncated JPEG ({type(e).__name__}: {one_line(e)})") from None
 
 
 def read_label_image(path: PathLike) -> np.ndarray:

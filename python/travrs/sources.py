@@ -125,16 +125,15 @@ def _verify_image(p: Path, min_size: Optional[Tuple[int, int]] = None) -> None:
     """Checks that the file is an image the frames will decode, of at least
     ``min_size = (W, H)``: PIL's verify first (its messages say what the file
     is), then a full decode by OpenCV, the decoder that reads the frames (PIL
-    passes a truncated JPEG or a float TIFF that OpenCV then rejects). A JPEG
-    is also decoded by PIL: OpenCV < 4.11 decodes a truncated one into a
-    grey-padded image without an error."""
+    passes a truncated JPEG or a float TIFF that OpenCV then rejects;
+    ``read_image`` refuses a truncated JPEG on OpenCV versions that decode
+    it)."""
     if not p.is_file():
         raise _missing(p)
     try:
         from PIL import Image
 
         with Image.open(p) as im:
-            fmt = im.format
             im.verify()
     except ImportError:  # pragma: no cover - PIL comes with matplotlib
         pass
@@ -143,12 +142,6 @@ def _verify_image(p: Path, min_size: Optional[Tuple[int, int]] = None) -> None:
         pil_error: Optional[Exception] = e
     else:
         pil_error = None
-        if fmt in ("JPEG", "MPO"):
-            try:
-                with Image.open(p) as im:  # verify() leaves the image unusable: open it again
-                    im.load()
-            except Exception as e:
-                raise InputError(f"{p}: not a readable image ({type(e).__name__}: {e})") from None
     try:
         img = read_image(p)
     except (OSError, ValueError) as e:
