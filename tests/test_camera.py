@@ -479,6 +479,22 @@ def test_yaml_image_size_must_be_an_integer(tmp_path, w, got):
         travrs.Camera.from_opencv_yaml(simple_yaml(tmp_path, w=w))
 
 
+@pytest.mark.parametrize(
+    "extra, K, match",
+    [
+        ("image_width: 320\n", K_LIST, r"not valid YAML \(field 'image_width' appears twice"),
+        ("", "[1" + "0" * 400 + ", 0, 318.2, 0, 515, 241.7, 0, 0, 1]", r"field 'camera_matrix': expected numbers, got 10+ at index 0"),
+        ("", "[520, 0, 318.2, 0, 515, 241.7, 0, 0, 2001-12-14]", r"field 'camera_matrix': expected numbers, got a date \(2001-12-14\)"),
+        ("", "[.inf, 0, 318.2, 0, 515, 241.7, 0, 0, 1]", r"K: entry \(0, 0\) is inf"),
+    ],
+)
+def test_yaml_duplicates_and_values_no_float_holds(tmp_path, extra, K, match):
+    """A field given twice is refused (PyYAML alone keeps the last); a number
+    beyond float64, a date or an infinity is not a matrix entry."""
+    with pytest.raises(ValueError, match=r"cam\.yaml: " + match):
+        travrs.Camera.from_opencv_yaml(simple_yaml(tmp_path, K=K, extra=extra))
+
+
 def test_yaml_image_size_range(tmp_path):
     with pytest.raises(ValueError, match=r"cam\.yaml: field 'image_width': expected an integer in \[1, 65536\], got 5000000000"):
         travrs.Camera.from_opencv_yaml(simple_yaml(tmp_path, w="5000000000"))
@@ -613,7 +629,8 @@ def test_kalibr_equidistant_and_none(tmp_path, rng):
         (EUROC_CAMCHAIN, None, r"holds cameras cam0, cam1: say which one"),
         (EUROC_CAMCHAIN, "cam2", r"no camera 'cam2'; the file holds cam0, cam1"),
         ("image_width: 640\n", None, r"no camera \(cam0, cam1, \.\.\.\) in this file"),
-        ("cam0: [1, 2\n", None, r"not a YAML file"),
+        ("cam0: [1, 2\n", None, r"not valid YAML"),
+        ("cam0: {camera_model: pinhole}\ncam0: {}\n", None, r"not valid YAML \(field .cam0. appears twice"),
         ("cam0: 5\n", None, r"cam0: expected a map"),
         (one_camera(camera_model="omni"), None, r"'camera_model': only 'pinhole' is supported, got 'omni'"),
         (one_camera(distortion_model="fov", distortion_coeffs="[0.9]"), None,

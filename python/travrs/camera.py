@@ -299,8 +299,23 @@ def _construct_map(loader: Any, node: Any) -> Any:
     return loader.construct_mapping(node, deep=True)
 
 
+def _construct_unique_map(loader: Any, node: Any) -> Any:
+    """A map whose keys are all different: PyYAML would keep the last of two
+    ``image_width`` entries without a word."""
+    loader.flatten_mapping(node)
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=True)
+        if isinstance(key, (str, int, float)) and key in seen:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"field {key!r} appears twice", key_node.start_mark)
+        seen.add(key)
+    return loader.construct_mapping(node, deep=True)
+
+
 for _tag in ("opencv-matrix", "opencv-nd-matrix"):
     _CalibrationLoader.add_constructor(f"tag:yaml.org,2002:{_tag}", _construct_map)
+_CalibrationLoader.add_constructor("tag:yaml.org,2002:map", _construct_unique_map)
 _CalibrationLoader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
     re.compile(r"^[-+]?(?:[0-9]+\.[0-9]*|\.[0-9]+|[0-9]+(?=[eE]))(?:[eE][-+]?[0-9]+)?$"),
@@ -338,7 +353,7 @@ def _read_calibration_file(p: Path, xml: bool = True) -> Any:
     try:
         return yaml.load(text, Loader=_CalibrationLoader)
     except yaml.YAMLError as e:
-        raise ValueError(f"{p}: not a YAML file ({one_line(e)})") from None
+        raise ValueError(f"{p}: not valid YAML ({one_line(e)})") from None
 
 
 def _read_filestorage_xml(p: Path) -> Dict[str, Any]:
@@ -396,7 +411,11 @@ def _describe(v: Any) -> str:
         return repr(v)
     if isinstance(v, str):
         return repr(v)
-    return "a map" if isinstance(v, dict) else "a list" if isinstance(v, list) else "an empty value"
+    if isinstance(v, dict):
+        return "a map"
+    if isinstance(v, list):
+        return "a list"
+    return "an empty value" if v is None else f"a {type(v).__name__} ({v})"
 
 
 def _calib_field(doc: Any, where: str, key: str) -> Any:
@@ -440,7 +459,7 @@ def _calib_numbers(doc: Any, where: str, key: str, min_size: int, max_size: int)
     if shape is not None and shape[0] * shape[1] != n:
         raise ValueError(f"{where}: field {key!r}: {n} values in 'data' for rows: {shape[0]}, cols: {shape[1]}")
     for i, x in enumerate(v):
-        if isinstance(x, bool) or not isinstance(x, (int, float)):
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or (isinstance(x, int) and abs(x) > 1e308):
             raise ValueError(f"{where}: field {key!r}: expected numbers, got {_describe(x)} at index {i}")
     return [float(x) for x in v]
 
