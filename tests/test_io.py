@@ -102,3 +102,20 @@ def test_read_image_refuses_a_truncated_jpeg_on_every_opencv(tmp_path):
     padded = tmp_path / "padded.jpg"
     padded.write_bytes(data + b"\0" * 100)
     np.testing.assert_array_equal(io.read_image(padded), want)
+
+
+def test_read_image_refuses_a_truncated_png_before_libpng_prints(tmp_path, capfd):
+    import cv2
+
+    img = np.random.default_rng(4).integers(0, 256, (40, 50, 3), dtype=np.uint8)
+    ok, enc = cv2.imencode(".png", img)
+    data = enc.tobytes()
+    cut = tmp_path / "cut.png"
+    cut.write_bytes(data[: len(data) // 2])
+    capfd.readouterr()
+    with pytest.raises(ValueError, match=r"cut\.png: a damaged or truncated PNG"):
+        io.read_image(cut)
+    assert capfd.readouterr().err == ""  # libpng said nothing: OpenCV never saw the file
+    tail = tmp_path / "tail.png"
+    tail.write_bytes(data + b"extra")
+    np.testing.assert_array_equal(io.read_image(tail), img[:, :, ::-1])  # imencode took it as BGR

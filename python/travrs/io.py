@@ -37,21 +37,21 @@ def read_image(path: PathLike) -> np.ndarray:
     Raises:
         FileNotFoundError: the file does not exist.
         ValueError: the file exists but is not an image OpenCV can decode, or
-            is a truncated JPEG (which OpenCV before 4.11 would decode,
-            grey-padded, without an error).
+            is a truncated JPEG or PNG (OpenCV before 4.11 would decode the
+            JPEG, grey-padded, without an error).
     """
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"image file not found: {p}")
     cv2 = _cv2()
     buf = np.fromfile(str(p), dtype=np.uint8)
+    _refuse_truncated(p, buf)
     try:
         img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED) if buf.size else None
     except cv2.error as e:  # e.g. a header announcing more pixels than OpenCV allows
         raise ValueError(f"{p}: OpenCV cannot decode this image ({one_line(e)})") from None
     if img is None:
         raise ValueError(f"{p}: not an image file that OpenCV can decode")
-    _refuse_truncated_jpeg(p, buf)
     if img.dtype == np.uint16:
         img = (img >> 8).astype(np.uint8)
     elif img.dtype != np.uint8:
@@ -63,23 +63,30 @@ def read_image(path: PathLike) -> np.ndarray:
     return np.ascontiguousarray(img[:, :, ::-1])
 
 
-def _refuse_truncated_jpeg(p: Path, buf: np.ndarray) -> None:
-    """OpenCV before 4.11 decodes a truncated JPEG into a grey-padded image
-    without an error. A complete JPEG ends with its EOI marker ``FF D9``; one
-    that does not (truncated, or with bytes appended after the image) is
-    decoded by PIL, which tells the two apart."""
-    data = buf.tobytes()
-    if data[:2] != b"\xff\xd8" or data.rstrip(b"\x00").endswith(b"\xff\xd9"):
+#: (signature, the bytes a complete file ends with) of the formats checked
+#: for truncation: JPEG's EOI marker, PNG's IEND chunk.
+_COMPLETE_ENDINGS = ((b"\xff\xd8", b"\xff\xd9"), (b"\x89PNG\r\n\x1a\n", b"IEND\xaeB`\x82"))
+
+
+def _refuse_truncated(p: Path, buf: np.ndarray) -> None:
+    """Refuses a truncated JPEG or PNG before OpenCV sees it: OpenCV before
+    4.11 decodes a truncated JPEG, grey-padded, without an error, and libpng
+    and libjpeg print their own lines to stderr. A complete file ends with
+    its format's last marker; one that does not (truncated, or with bytes
+    appended after the image) is decoded by PIL, which tells the two apart."""
+    head, tail = buf[:8].tobytes(), buf[-64:].tobytes().rstrip(b"\x00")
+    if not any(head.startswith(sig) and not tail.endswith(end) for sig, end in _COMPLETE_ENDINGS):
         return
     import io as _io
 
     from PIL import Image
 
     try:
-        with Image.open(_io.BytesIO(data)) as im:
+        with Image.open(_io.BytesIO(buf.tobytes())) as im:
             im.load()
-    except Exception as e:  # PIL: "image file is truncated", "broken data stream"
-        raise ValueError(f"{p}: a damaged or truncated JPEG ({type(e).__name__}: {one_line(e)})") from None
+    except Exception as e:  # PIL: "image file is truncated", "broken data stream", ...
+        what = "JPEG" if head.startswith(b"\xff\xd8") else "PNG"
+        raise ValueError(f"{p}: a damaged or truncated {what} ({type(e).__name__}: {one_line(e)})") from None
 
 
 def read_label_image(path: PathLike) -> np.ndarray:
