@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import inspect
 import re
+import sys
 
 import numpy as np
 import pytest
@@ -85,7 +86,8 @@ def test_text_signatures_show_the_defaults():
     assert (p["init"].default, p["truncation"].default, p["obstacle_rate"].default, p["tol"].default) == (
         "fixed", "mle", "free", 1e-3)
     assert inspect.signature(travrs.check_rigid_transform).parameters["name"].default == "T"
-    assert inspect.signature(travrs._core.Camera).parameters["model"].default == "pinhole"
+    if sys.version_info >= (3, 10):  # a class's text signature needs 3.10 under the stable ABI
+        assert inspect.signature(travrs._core.Camera).parameters["model"].default == "pinhole"
 
 
 def test_the_defaults_are_the_text_signatures():
