@@ -7,6 +7,8 @@
 //! writes that many bytes of other memory before each call (untimed), so the
 //! kernel starts with the cold caches it meets inside a per-frame pipeline.
 
+mod common;
+
 use std::time::Instant;
 
 use trav_core::superpixels::felzenszwalb::{Felzenszwalb, FelzenszwalbParams};
@@ -23,9 +25,7 @@ fn cpu_ns() -> u64 {
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let usage = "usage: fh_run WxH REPEAT [--grey] FILE.rgb...";
-    let (w, h) = args.first().and_then(|s| s.split_once('x')).expect(usage);
-    let (w, h): (usize, usize) = (w.parse().expect(usage), h.parse().expect(usage));
-    let repeat: usize = args.get(1).and_then(|s| s.parse().ok()).expect(usage);
+    let (w, h, repeat) = common::size_and_count(&args, usage);
     let grey = args.iter().any(|a| a == "--grey");
     let sweep: usize = args.iter().find_map(|a| a.strip_prefix("--sweep=")).map_or(0, |v| v.parse().expect(usage));
     let mut junk = vec![0u8; sweep];
@@ -48,7 +48,7 @@ fn main() {
         }
         times.sort_by(f64::total_cmp);
         cpu.sort_by(f64::total_cmp);
-        let hash = labels.iter().fold(0xcbf2_9ce4_8422_2325_u64, |h, &l| (h ^ l as u32 as u64).wrapping_mul(0x100_0000_01b3));
+        let hash = common::label_hash(&labels);
         println!("{path}: {regions} regions, hash {hash:016x}, median {:.3} ms, min {:.3} ms; CPU median {:.3} ms, min {:.3} ms",
             times[times.len() / 2] * 1e3,
             times[0] * 1e3,

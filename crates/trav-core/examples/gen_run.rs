@@ -8,6 +8,8 @@
 //! `--batch=N` runs `N` frames per `run_batch` call (frames in parallel on
 //! rayon's pool, `RAYON_NUM_THREADS`), else one `run` per frame.
 
+mod common;
+
 use std::time::Instant;
 
 use trav_core::generative::pipeline::{GenerativePipeline, PipelineParams};
@@ -22,9 +24,7 @@ fn median(v: &mut [f64]) -> f64 {
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let usage = "usage: gen_run WxH ROUNDS [--static] FILE.rgb";
-    let (w, h) = args.first().and_then(|s| s.split_once('x')).expect(usage);
-    let (w, h): (usize, usize) = (w.parse().expect(usage), h.parse().expect(usage));
-    let rounds: usize = args.get(1).and_then(|s| s.parse().ok()).expect(usage);
+    let (w, h, rounds) = common::size_and_count(&args, usage);
     let temporal = !args.iter().any(|a| a == "--static");
     let batch: usize = args.iter().find_map(|a| a.strip_prefix("--batch=")).map_or(0, |v| v.parse().expect(usage));
     let path = args[2..].iter().find(|a| !a.starts_with("--")).expect(usage);

@@ -6,6 +6,8 @@
 //! (each file `W·H·3` bytes, row-major interleaved RGB; K = 400,
 //! compactness 30 and the other defaults).
 
+mod common;
+
 use std::time::Instant;
 
 use trav_core::superpixels::slic::{slic, Distance, SlicParams};
@@ -14,9 +16,7 @@ use trav_core::ImageU8;
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let usage = "usage: slic_run WxH REPEAT [--manhattan] [--msf=F] FILE.rgb...";
-    let (w, h) = args.first().and_then(|s| s.split_once('x')).expect(usage);
-    let (w, h): (usize, usize) = (w.parse().expect(usage), h.parse().expect(usage));
-    let repeat: usize = args.get(1).and_then(|s| s.parse().ok()).expect(usage);
+    let (w, h, repeat) = common::size_and_count(&args, usage);
     let mut params = SlicParams::default();
     if args.iter().any(|a| a == "--manhattan") {
         params.distance = Distance::Manhattan;
@@ -36,7 +36,7 @@ fn main() {
         }
         times.sort_by(f64::total_cmp);
         let regions = labels.iter().max().map_or(0, |&m| m + 1);
-        let hash = labels.iter().fold(0xcbf2_9ce4_8422_2325_u64, |h, &l| (h ^ l as u32 as u64).wrapping_mul(0x100_0000_01b3));
+        let hash = common::label_hash(&labels);
         println!(
             "{path}: {regions} regions, hash {hash:016x}, median {:.3} ms, min {:.3} ms",
             times[times.len() / 2] * 1e3,
