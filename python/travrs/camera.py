@@ -129,8 +129,7 @@ class Camera(_core.Camera):
                 field (named), an unsupported camera or distortion model.
         """
         p = Path(path)
-        if camera is not None and not isinstance(camera, str):
-            raise TypeError(f"camera: expected a camera name such as 'cam0', got {camera!r}")
+        _check_camera_name(camera)
         return cls._from_kalibr_doc(_read_calibration_file(p, xml=False), p, camera)
 
     @classmethod
@@ -145,8 +144,7 @@ class Camera(_core.Camera):
             FileNotFoundError, TypeError, ValueError: as the two readers.
         """
         p = Path(path)
-        if camera is not None and not isinstance(camera, str):
-            raise TypeError(f"camera: expected a camera name such as 'cam0', got {camera!r}")
+        _check_camera_name(camera)
         doc = _read_calibration_file(p)
         if _kalibr_cameras(doc):
             return cls._from_kalibr_doc(doc, p, camera)
@@ -175,7 +173,7 @@ class Camera(_core.Camera):
         size = _calib_field(cam, where, "resolution")
         if not (isinstance(size, list) and len(size) == 2):
             raise ValueError(f"{where}: field 'resolution': expected [width, height], got {_describe(size)}")
-        width, height = (_calib_int({"resolution": v}, where, "resolution") for v in size)
+        width, height = (_side(v, where, "resolution") for v in size)
         lenses = {"radtan": ("pinhole", 4), "equidistant": ("fisheye", 4), "none": ("pinhole", 0)}
         name = _calib_field(cam, where, "distortion_model")
         if not isinstance(name, str) or name not in lenses:
@@ -395,6 +393,11 @@ def _node_value(node: Any, where: str) -> Any:
     return None
 
 
+def _check_camera_name(camera: Any) -> None:
+    if camera is not None and not isinstance(camera, str):
+        raise TypeError(f"camera: expected a camera name such as 'cam0', got {camera!r}")
+
+
 def _kalibr_cameras(doc: Any) -> List[str]:
     """The Kalibr camera names (``cam0``, ``cam1``, ...) of a document, in order."""
     if not isinstance(doc, dict):
@@ -429,7 +432,11 @@ def _calib_field(doc: Any, where: str, key: str) -> Any:
 
 def _calib_int(doc: Any, where: str, key: str) -> int:
     """An image side: an integer in ``[1, _MAX_SIDE]``."""
-    v = _calib_field(doc, where, key)
+    return _side(_calib_field(doc, where, key), where, key)
+
+
+def _side(v: Any, where: str, key: str) -> int:
+    """The value ``v`` of field ``key`` as an image side (see ``_calib_int``)."""
     if isinstance(v, bool) or not isinstance(v, int):
         raise ValueError(f"{where}: field {key!r}: expected an integer, got {_describe(v)}")
     return integer(f"{where}: field {key!r}", v, 1, _MAX_SIDE)
