@@ -921,6 +921,23 @@ def test_segment_options_and_inputs_checked_before_anything_is_written(tmp_path,
     assert not list(tmp_path.glob(".*.part*"))
 
 
+@pytest.mark.parametrize("ext", [".bmp", ".tif", ".webp", ".ppm"])
+def test_segment_names_a_truncated_image_in_one_line_of_stderr(tmp_path, capfd, frames, ext):
+    """OpenCV's decoders (and PIL's EXIF warning) used to print their own
+    lines before travrs's for a truncated BMP, TIFF, WebP or PPM; the file
+    descriptor, not only Python's stream, must carry one line."""
+    (tmp_path / "in").mkdir()
+    io.write_image(tmp_path / "in" / "a.png", frames[1][0].image)
+    bad = tmp_path / "in" / f"b{ext}"
+    io.write_image(bad, frames[1][1].image)
+    bad.write_bytes(bad.read_bytes()[:-100])
+    capfd.readouterr()
+    rc, _, err = run(["segment", tmp_path / "in", "--method", "generative", "--out", tmp_path / "out"], capfd)
+    assert rc == 2, err
+    assert err.startswith(f"travrs segment: {bad}: a truncated ") and err.count("\n") == 1, err
+    assert not (tmp_path / "out").exists()
+
+
 def test_segment_tarts_on_a_16x16_frame_lowers_n_segments(tmp_path, capsys, frames):
     # The documented minimum (one 16×16 patch) was refused: 400 seeds > 256 pixels.
     small = tmp_path / "t.png"

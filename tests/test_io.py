@@ -113,9 +113,64 @@ def test_read_image_refuses_a_truncated_png_before_libpng_prints(tmp_path, capfd
     cut = tmp_path / "cut.png"
     cut.write_bytes(data[: len(data) // 2])
     capfd.readouterr()
-    with pytest.raises(ValueError, match=r"cut\.png: a damaged or truncated PNG"):
+    with pytest.raises(ValueError, match=r"cut\.png: a truncated PNG \(it has no IEND chunk\)"):
         io.read_image(cut)
     assert capfd.readouterr().err == ""  # libpng said nothing: OpenCV never saw the file
     tail = tmp_path / "tail.png"
     tail.write_bytes(data + b"extra")
     np.testing.assert_array_equal(io.read_image(tail), img[:, :, ::-1])  # imencode took it as BGR
+
+
+def _encodings(img: np.ndarray):
+    """(name, file bytes) of ``img`` in every format read_image checks for
+    truncation, written by OpenCV and by PIL (whose TIFFs put the image
+    directory first, where OpenCV's put it last)."""
+    import io as _io
+
+    import cv2
+    from PIL import Image
+
+    grey = img.ndim == 2
+    bgr = img if grey else np.ascontiguousarray(img[:, :, ::-1])
+    for ext in ["bmp", "tif", "webp", "png", "jpg", "pgm" if grey else "ppm"]:
+        yield f"opencv .{ext}", cv2.imencode("." + ext, bgr)[1].tobytes()
+    yield "opencv 16-bit .tif", cv2.imencode(".tif", bgr.astype(np.uint16) * 257)[1].tobytes()
+    yield "opencv 16-bit .pgm/.ppm", cv2.imencode(".pgm" if grey else ".ppm", bgr.astype(np.uint16) * 257)[1].tobytes()
+    pil = Image.fromarray(img)
+    for fmt, kw in [("BMP", {}), ("TIFF", {}), ("TIFF", {"compression": "tiff_lzw"}), ("WEBP", {"lossless": True}),
+                    ("PPM", {}), ("PNG", {})]:
+        buf = _io.BytesIO()
+        pil.save(buf, format=fmt, **kw)
+        yield f"PIL {fmt} {kw}", buf.getvalue()
+    for mode in ["1", "P"]:  # a 1-bit PBM; a palette BMP
+        buf = _io.BytesIO()
+        pil.convert(mode).save(buf, format="PPM" if mode == "1" else "BMP")
+        yield f"PIL {mode}", buf.getvalue()
+
+
+@pytest.mark.parametrize("shape", [(37, 51, 3), (37, 51)])
+def test_read_image_refuses_every_truncated_file_before_opencv_prints(tmp_path, capfd, shape):
+    """A file cut anywhere after its first byte (in its header, in its
+    pixels, one byte short) is refused as truncated, by its own format's
+    rule, before OpenCV's decoders print to stderr; the whole file, or the
+    whole file with bytes appended, reads as before."""
+    import cv2
+
+    img = np.random.default_rng(5).integers(0, 256, shape, dtype=np.uint8)
+    f = tmp_path / "f"
+    for name, data in _encodings(img):
+        f.write_bytes(data)
+        whole = io.read_image(f)
+        if name.startswith("opencv .") and not name.endswith(".jpg") and not name.endswith(".webp"):  # lossless
+            want = img if img.ndim == 3 else np.repeat(img[:, :, None], 3, axis=2)
+            np.testing.assert_array_equal(whole, want, err_msg=name)
+        f.write_bytes(data + b"appended" * 8)
+        np.testing.assert_array_equal(io.read_image(f), whole, err_msg=name)
+        cuts = sorted({*range(2, 48), len(data) // 3, len(data) // 2, *range(len(data) - 40, len(data))})
+        capfd.readouterr()
+        for cut in cuts:
+            f.write_bytes(data[:cut])
+            with pytest.raises(ValueError, match=r"^\S+/f: a (damaged or )?truncated ") as e:
+                io.read_image(f)
+            assert e.type.__name__ == "TruncatedImageError", (name, cut, e.value)
+        assert capfd.readouterr().err == "", name  # no decoder spoke: OpenCV never saw a cut file

@@ -16,6 +16,7 @@ from typing import Union
 import numpy as np
 
 from ._messages import one_line
+from ._truncation import refuse_truncated
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -37,15 +38,17 @@ def read_image(path: PathLike) -> np.ndarray:
     Raises:
         FileNotFoundError: the file does not exist.
         ValueError: the file exists but is not an image OpenCV can decode, or
-            is a truncated JPEG or PNG (OpenCV before 4.11 would decode the
-            JPEG, grey-padded, without an error).
+            is cut short: a truncated BMP, PNM, WebP, TIFF, JPEG or PNG is
+            refused before OpenCV sees it (OpenCV before 4.11 would decode
+            a truncated JPEG, grey-padded, without an error, and its
+            decoders print their own lines to stderr).
     """
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"image file not found: {p}")
     cv2 = _cv2()
     buf = np.fromfile(str(p), dtype=np.uint8)
-    _refuse_truncated(p, buf)
+    refuse_truncated(p, buf)
     try:
         img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED) if buf.size else None
     except cv2.error as e:  # e.g. a header announcing more pixels than OpenCV allows
@@ -61,32 +64,6 @@ def read_image(path: PathLike) -> np.ndarray:
     if img.shape[2] == 4:
         img = img[:, :, :3]
     return np.ascontiguousarray(img[:, :, ::-1])
-
-
-#: (signature, the bytes a complete file ends with) of the formats checked
-#: for truncation: JPEG's EOI marker, PNG's IEND chunk.
-_COMPLETE_ENDINGS = ((b"\xff\xd8", b"\xff\xd9"), (b"\x89PNG\r\n\x1a\n", b"IEND\xaeB`\x82"))
-
-
-def _refuse_truncated(p: Path, buf: np.ndarray) -> None:
-    """Refuses a truncated JPEG or PNG before OpenCV sees it: OpenCV before
-    4.11 decodes a truncated JPEG, grey-padded, without an error, and libpng
-    and libjpeg print their own lines to stderr. A complete file ends with
-    its format's last marker; one that does not (truncated, or with bytes
-    appended after the image) is decoded by PIL, which tells the two apart."""
-    head, tail = buf[:8].tobytes(), buf[-64:].tobytes().rstrip(b"\x00")
-    if not any(head.startswith(sig) and not tail.endswith(end) for sig, end in _COMPLETE_ENDINGS):
-        return
-    import io as _io
-
-    from PIL import Image
-
-    try:
-        with Image.open(_io.BytesIO(buf.tobytes())) as im:
-            im.load()
-    except Exception as e:  # PIL: "image file is truncated", "broken data stream", ...
-        what = "JPEG" if head.startswith(b"\xff\xd8") else "PNG"
-        raise ValueError(f"{p}: a damaged or truncated {what} ({type(e).__name__}: {one_line(e)})") from None
 
 
 def read_label_image(path: PathLike) -> np.ndarray:

@@ -16,12 +16,14 @@ raised as ``InputError`` too.
 from __future__ import annotations
 
 import os
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from ._truncation import TruncatedImageError
 from .io import IMAGE_SUFFIXES, read_image
 
 __all__ = ["InputError", "SourceFrame", "Source", "open_source", "VIDEO_SUFFIXES", "BAG_SUFFIXES"]
@@ -123,32 +125,40 @@ def _input_error(p: Path, e: Exception) -> InputError:
 
 def _verify_image(p: Path, min_size: Optional[Tuple[int, int]] = None) -> None:
     """Checks that the file is an image the frames will decode, of at least
-    ``min_size = (W, H)``: PIL's verify first (its messages say what the file
-    is), then a full decode by OpenCV, the decoder that reads the frames (PIL
-    passes a truncated JPEG or a float TIFF that OpenCV then rejects;
-    ``read_image`` refuses a truncated JPEG on OpenCV versions that decode
-    it)."""
+    ``min_size = (W, H)``, by decoding it with OpenCV, the decoder that reads
+    the frames. When OpenCV cannot, PIL's verdict names what the file is,
+    unless ``read_image`` found it cut short, which says more. (PIL alone
+    would pass a truncated JPEG or a float TIFF that OpenCV then rejects.)"""
     if not p.is_file():
         raise _missing(p)
     try:
-        from PIL import Image
-
-        with Image.open(p) as im:
-            im.verify()
-    except ImportError:  # pragma: no cover - PIL comes with matplotlib
-        pass
-    except Exception as e:
-        # PIL does not read every format OpenCV does: OpenCV decides below.
-        pil_error: Optional[Exception] = e
-    else:
-        pil_error = None
-    try:
         img = read_image(p)
+    except TruncatedImageError as e:
+        raise _input_error(p, e) from None
     except (OSError, ValueError) as e:
+        pil_error = _pil_verdict(p)
         if pil_error is not None:
             raise InputError(f"{p}: not a readable image ({type(pil_error).__name__}: {pil_error})") from None
         raise _input_error(p, e) from None
     _check_size(p, img.shape[1], img.shape[0], min_size)
+
+
+def _pil_verdict(p: Path) -> Optional[Exception]:
+    """PIL's error on verifying the file, or None when it finds nothing
+    wrong (or is not installed). Its warnings (``Corrupt EXIF data``) are
+    kept off stderr."""
+    try:
+        from PIL import Image
+    except ImportError:  # pragma: no cover - PIL comes with matplotlib
+        return None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            with Image.open(p) as im:
+                im.verify()
+    except Exception as e:
+        return e
+    return None
 
 
 def _images(paths: List[Path], min_size: Optional[Tuple[int, int]] = None) -> Source:
