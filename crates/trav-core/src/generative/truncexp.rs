@@ -49,9 +49,9 @@ const SMALL: f64 = 1e-3;
 #[inline]
 fn log_norm(u: f64) -> f64 {
     if u.abs() < SMALL {
-        // u/2 + u²/24 − u⁴/2880
+        // u/2 − u²/24 + u⁴/2880 (the odd terms beyond u vanish)
         let u2 = u * u;
-        u / 2.0 + u2 / 24.0 - u2 * u2 / 2880.0
+        u / 2.0 - u2 / 24.0 + u2 * u2 / 2880.0
     } else {
         let a = u.abs();
         a.ln() - (-(-a).exp_m1()).ln() + u.min(0.0)
@@ -219,6 +219,19 @@ mod tests {
         }
         assert!((mean_fraction(SMALL * 0.999) - mean_fraction(SMALL * 1.001)).abs() < 1e-6);
         assert_eq!(mean_fraction(0.0), 0.5);
+    }
+
+    #[test]
+    fn log_normaliser_series_meets_the_closed_form() {
+        // The series had the signs of its u² and u⁴ terms swapped: the
+        // density was off by a factor 1 + u²/12 below |u| = 1e-3, and jumped
+        // there. The closed form, with exp_m1, is accurate to ~1e-15 here.
+        let direct = |u: f64| u.abs().ln() - (-(-u.abs()).exp_m1()).ln() + u.min(0.0);
+        for &u in &[9.99e-4, -9.99e-4, 5e-4, -5e-4, 2e-4, -2e-4] {
+            assert!((log_norm(u) - direct(u)).abs() < 1e-13, "{u}: {} against {}", log_norm(u), direct(u));
+        }
+        assert!((log_norm(SMALL * 0.999_999) - log_norm(SMALL * 1.000_001)).abs() < 1e-9);
+        assert_eq!(log_norm(0.0), 0.0);
     }
 
     #[test]
