@@ -170,9 +170,14 @@ pub fn patch_features(image: ImageU8, rows: usize, cols: usize, standardise: boo
                         / 8.0;
                     let m = ((gx * gx + gy * gy) as f64).sqrt();
                     if m > 0.0 {
+                        // unsigned: atan2 is in [-π, π]; both ends, and every
+                        // pair θ, θ ± π, fold to one angle in [0, π)
                         let mut theta = (gy as f64).atan2(gx as f64);
                         if theta < 0.0 {
                             theta += std::f64::consts::PI;
+                        }
+                        if theta >= std::f64::consts::PI {
+                            theta -= std::f64::consts::PI;
                         }
                         let b = ((theta / std::f64::consts::PI * ORIENT_BINS as f64) as usize).min(ORIENT_BINS - 1);
                         s.orient[b] += m;
@@ -304,17 +309,21 @@ mod tests {
 
     #[test]
     fn vertical_edge_orients_horizontally() {
-        // left half black, right half white: gradient along x, theta = 0 -> bin 0
+        // Left half black, right half white: gradient along x, theta = 0 -> bin 0.
+        // Mirrored (white to black: theta = atan2(+0, -g) = π), the unsigned
+        // orientation is the same: it used to land in bin 7.
         let (h, w) = (16usize, 16usize);
-        let mut buf = vec![0u8; h * w * 3];
-        for y in 0..h {
-            for x in w / 2..w {
-                buf[(y * w + x) * 3..(y * w + x) * 3 + 3].copy_from_slice(&[255, 255, 255]);
+        for (dark, light) in [(0u8, 255u8), (255, 0)] {
+            let mut buf = vec![dark; h * w * 3];
+            for y in 0..h {
+                for x in w / 2..w {
+                    buf[(y * w + x) * 3..(y * w + x) * 3 + 3].copy_from_slice(&[light; 3]);
+                }
             }
+            let img = ImageU8::new(&buf, h, w, 3).unwrap();
+            let f = patch_features(img, 1, 1, false).unwrap();
+            assert!((f[6] - (1.0 - 0.125)).abs() < 1e-6, "{dark}->{light}: {:?}", &f[6..14]);
+            assert!(patch_features(img, 17, 1, false).is_err());
         }
-        let img = ImageU8::new(&buf, h, w, 3).unwrap();
-        let f = patch_features(img, 1, 1, false).unwrap();
-        assert!((f[6] - (1.0 - 0.125)).abs() < 1e-6, "{:?}", &f[6..14]);
-        assert!(patch_features(img, 17, 1, false).is_err());
     }
 }
