@@ -246,6 +246,40 @@ def test_all_cues_identical():
         assert r.mask.all() and np.all(r.probability == 1) and np.all(np.isfinite(r.log_ratio))
 
 
+def _unequal_labels(h, w, rng):
+    """Superpixels of unequal sizes: rectangles cut at random columns and rows."""
+    cols = np.sort(rng.choice(np.arange(1, w), 9, replace=False))
+    rows = np.sort(rng.choice(np.arange(1, h), 5, replace=False))
+    return (np.searchsorted(cols, np.arange(w), side="right")[None, :]
+            + 10 * np.searchsorted(rows, np.arange(h), side="right")[:, None]).astype(np.int32)
+
+
+def test_uniform_image_with_unequal_superpixels_is_all_traversable(rng):
+    """Histograms proportional to the window's have G = 0; the closed form
+    left about 1e-15 when the counts differed, and that noise was fitted as
+    a cue (rates at the bound, half the image refused)."""
+    img = np.full((120, 160, 3), 90, np.uint8)
+    r = travrs.GenerativeSegmenter().segment(img, labels=_unequal_labels(120, 160, rng))
+    assert np.all(r.cues == 0.0)
+    assert r.params["outcome"] == "all_traversable" and r.mask.all()
+
+
+def test_grey_image_leaves_the_colour_cues_out(rng):
+    """Grey input (R = G = B) has constant colour cues: the result is the one
+    the three texture cues alone give, whatever the superpixel sizes."""
+    colour, _ = scene(rng)
+    grey = np.repeat(cv2.cvtColor(colour, cv2.COLOR_RGB2GRAY)[:, :, None], 3, axis=2)
+    texture = ["gradient_magnitude", "gradient_orientation", "lbp"]
+    assert set(texture) < set(travrs.CUES)
+    labels = _unequal_labels(120, 160, rng)
+    for lab in [labels, None]:
+        r = travrs.GenerativeSegmenter().segment(grey, labels=lab)
+        assert set(r.params["active"]) <= set(texture), r.params["active"]
+        want = travrs.GenerativeSegmenter(cues=texture).segment(grey, labels=lab)
+        np.testing.assert_array_equal(r.mask, want.mask)
+        np.testing.assert_allclose(r.log_ratio, want.log_ratio, rtol=1e-6, atol=1e-6)
+
+
 def test_rates_that_run_to_infinity(rng):
     """Floor superpixels identical to the safe window (every cue 0): the
     traversable rates' MLE is infinite; they stop at their bound, the reason

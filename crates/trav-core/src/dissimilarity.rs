@@ -75,6 +75,13 @@ fn c_ln_c(c: u64) -> f64 {
 /// pool costs a few hundred on a busy machine.
 const PARALLEL_REGIONS: usize = 512;
 
+/// G-statistics at most this are reported as 0. The closed form
+/// `(Σ c ln c − Σ c ln m̃)/t − ln t` below cancels to about 1e-14 where a
+/// region's histogram is exactly the window's in proportion (a grey image's
+/// saturation, all in bin 0), so values this small cannot be told from
+/// rounding; the cues that matter are above 1e-3.
+pub const ROUNDING: f64 = 1e-12;
+
 /// The traversability cues of every region: `X[k·6 + j] = G(h_j^{S_k} ‖ h_j^M)`
 /// (row-major, regions × the six cues of [`Cue::ALL`]), each histogram
 /// L1-normalised from its weights ([`Histograms::weights_into`]), an empty
@@ -117,7 +124,8 @@ pub fn cue_matrix(hists: &Histograms, floor: f64, out: &mut Vec<f64>) -> Result<
                 }
                 (a - bsum) / t - t.ln()
             };
-            x[j] = (2.0 * g).max(0.0);
+            let g = 2.0 * g;
+            x[j] = if g > ROUNDING { g } else { 0.0 };
         }
     };
     if n >= PARALLEL_REGIONS {

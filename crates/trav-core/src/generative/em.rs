@@ -308,7 +308,18 @@ impl EmWorkspace {
     }
 }
 
-/// Which cues vary over the superpixels of positive weight.
+/// Spread below which a cue counts as constant, relative to its largest
+/// value (absolute below 1). The cues are G-statistics in nats, at most
+/// `2 ln(1/ε) ≈ 27.6`; the closed form that computes them
+/// ([`crate::dissimilarity::cue_matrix`]) leaves rounding errors of about
+/// 1e-14 where a histogram is exactly the window's in proportion. Counted as
+/// a cue, such noise got a rate at the bound (the model is fitted on
+/// `x / g`) and outweighed every real cue: a grey image's colour cues
+/// decided its mask.
+pub const CONSTANT_SPREAD: f64 = 1e-9;
+
+/// Which cues vary over the superpixels of positive weight: by more than
+/// [`CONSTANT_SPREAD`] times the larger of 1 and their largest value.
 pub fn informative_cues(data: &CueData<'_>) -> Vec<bool> {
     let mut lo = vec![f64::INFINITY; data.n_cues];
     let mut hi = vec![f64::NEG_INFINITY; data.n_cues];
@@ -321,7 +332,7 @@ pub fn informative_cues(data: &CueData<'_>) -> Vec<bool> {
             }
         }
     }
-    lo.iter().zip(&hi).map(|(l, h)| h > l).collect()
+    lo.iter().zip(&hi).map(|(l, h)| h - l > CONSTANT_SPREAD * h.abs().max(1.0)).collect()
 }
 
 /// Fits the model to `data` by EM from `init`, using the cues with
@@ -551,6 +562,17 @@ mod tests {
         let data = CueData { x: &x, n_cues: 2, weights: &zero };
         let (_, rep) = fit(&data, &prior, &init, &[true, true], &EmOptions::default(), &mut ws).unwrap();
         assert_eq!(rep.notes, vec![Note::NoSamples]);
+    }
+
+    #[test]
+    fn rounding_noise_is_not_a_cue() {
+        // Cue 0 varies by rounding error only (what the closed-form G leaves
+        // for histograms proportional to the window's); cue 1 by a little
+        // more than the tolerance; cue 2 at a large scale, by less than it.
+        let x = vec![0.0, 1.0, 20.0, 1.8e-15, 1.0 + 2e-9, 20.0 + 1e-8, 3.6e-15, 1.0, 20.0];
+        let w = vec![1.0, 5.0, 2.0];
+        let data = CueData { x: &x, n_cues: 3, weights: &w };
+        assert_eq!(informative_cues(&data), vec![false, true, false]);
     }
 
     #[test]
