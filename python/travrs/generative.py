@@ -136,7 +136,9 @@ class GenerativeSegmenter:
             draws anew; g_max is always the data's maximum).
         seed: seed of the random initialisation.
         truncation: ``"mle"`` or ``"paper"``.
-        obstacle_rate: ``"free"`` or ``"increasing"``.
+        obstacle_rate: ``"free"`` or ``"increasing"``; applies to
+            ``truncation="mle"`` only: the printed eq. 8 step always gives
+            α₂ > 0, whichever is named.
         max_iter: most EM iterations per frame (10).
         tol: convergence threshold on the relative change of the rates.
         floor: floor of the G-statistic (the authors' 1e-6).

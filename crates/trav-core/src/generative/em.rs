@@ -91,7 +91,9 @@ pub struct EmOptions {
     pub tol: f64,
     /// Rate estimate.
     pub truncation: Truncation,
-    /// Shape constraint of the non-traversable likelihood.
+    /// Shape constraint of the non-traversable likelihood, for
+    /// [`Truncation::Mle`]; [`Truncation::Paper`]'s eq. 8 step always gives
+    /// a positive rate.
     pub obstacle_rate: ObstacleRate,
 }
 
