@@ -1,8 +1,10 @@
 //! Reading NumPy arguments without copying them.
 //!
-//! A C-contiguous array is read in place. Any other layout (a slice with a
-//! step, a transposed or Fortran-ordered array) is copied once into a
-//! C-contiguous buffer before the GIL is released; results are the same.
+//! A C-contiguous, aligned array is read in place. Any other layout (a slice
+//! with a step, a transposed or Fortran-ordered array, or one whose elements
+//! sit at unaligned addresses, as `numpy.frombuffer(buf, offset=1)` gives) is
+//! copied once, by NumPy, into a C-contiguous aligned array before the GIL is
+//! released ([`c_aligned`]); results are the same.
 
 use numpy::{PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -11,10 +13,9 @@ use trav_core::ImageU8;
 
 use crate::errors::IntoPyResult;
 
-/// A borrowed (or, for non-contiguous input, copied) 8-bit image.
+/// A borrowed (or, for another layout, copied) 8-bit image.
 pub struct ImageArg<'py> {
     array: PyReadonlyArrayDyn<'py, u8>,
-    owned: Option<Vec<u8>>,
     height: usize,
     width: usize,
     channels: usize,
@@ -23,13 +24,10 @@ pub struct ImageArg<'py> {
 impl ImageArg<'_> {
     /// The image as a core view; valid while `self` lives.
     pub fn view(&self) -> PyResult<ImageU8<'_>> {
-        let data = match &self.owned {
-            Some(v) => v.as_slice(),
-            None => self
-                .array
-                .as_slice()
-                .map_err(|_| PyValueError::new_err("image: internal error, lost contiguity"))?,
-        };
+        let data = self
+            .array
+            .as_slice()
+            .map_err(|_| PyValueError::new_err("image: internal error, lost contiguity"))?;
         ImageU8::new(data, self.height, self.width, self.channels).py()
     }
 
@@ -40,6 +38,20 @@ impl ImageArg<'_> {
     pub fn width(&self) -> usize {
         self.width
     }
+}
+
+/// `a` itself when it is C-contiguous and aligned, which Rust reads in
+/// place; otherwise one C-contiguous, aligned copy (`numpy.require(a,
+/// requirements="CA")`). `as_slice` would also accept a Fortran-ordered
+/// array (its memory is contiguous too, in column-major order), and refuses
+/// an unaligned one.
+pub fn c_aligned<'py>(a: &Bound<'py, PyUntypedArray>) -> PyResult<Bound<'py, PyUntypedArray>> {
+    if a.is_c_contiguous() && a.is_aligned() {
+        return Ok(a.clone());
+    }
+    let np = a.py().import("numpy")?;
+    let copy = np.call_method1("require", (a, a.py().None(), "CA"))?;
+    Ok(copy.cast_into::<PyUntypedArray>()?)
 }
 
 /// Describes a Python object for an error message: `float64 array of shape
@@ -75,10 +87,10 @@ pub fn image_u8<'py>(obj: &Bound<'py, PyAny>, name: &'static str, allow_grey: bo
     let untyped = obj
         .cast::<PyUntypedArray>()
         .map_err(|_| PyTypeError::new_err(format!("{name}: expected {expected}, got {}", describe(obj))))?;
-    let typed = untyped
+    untyped
         .cast::<PyArrayDyn<u8>>()
         .map_err(|_| PyTypeError::new_err(format!("{name}: expected {expected}, got {}", describe(obj))))?;
-    let shape = typed.shape().to_vec();
+    let shape = untyped.shape().to_vec();
     let (height, width, channels) = match shape.as_slice() {
         [h, w] if allow_grey => (*h, *w, 1),
         [h, w, 3] => (*h, *w, 3),
@@ -94,15 +106,8 @@ pub fn image_u8<'py>(obj: &Bound<'py, PyAny>, name: &'static str, allow_grey: bo
             "{name}: expected a non-empty image, got shape {shape:?}"
         )));
     }
-    let array = typed.readonly();
-    // `as_slice` also succeeds on Fortran-ordered arrays (their memory is
-    // contiguous too), which would be read in the wrong order: ask for C order.
-    let owned = if typed.is_c_contiguous() {
-        None
-    } else {
-        Some(array.as_array().iter().copied().collect())
-    };
-    Ok(ImageArg { array, owned, height, width, channels })
+    let array = c_aligned(untyped)?.cast_into::<PyArrayDyn<u8>>()?.readonly();
+    Ok(ImageArg { array, height, width, channels })
 }
 
 /// Moves an owned row-major buffer into a new 2-D NumPy array (no copy).
@@ -119,8 +124,8 @@ pub fn array2_from_vec<'py, T: numpy::Element>(
 }
 
 /// A label-map argument: an integer array of shape `(height, width)`, read
-/// in place when it is C-contiguous int32, otherwise copied once (values
-/// must fit int32).
+/// in place when it is C-contiguous, aligned int32, otherwise copied once
+/// (values must fit int32).
 pub struct LabelsArg<'py> {
     array: Option<numpy::PyReadonlyArray2<'py, i32>>,
     owned: Option<Vec<i32>>,
@@ -131,7 +136,7 @@ impl LabelsArg<'_> {
     pub fn values(&self) -> &[i32] {
         match (&self.owned, &self.array) {
             (Some(v), _) => v,
-            (None, Some(a)) => a.as_slice().unwrap_or(&[]),
+            (None, Some(a)) => a.as_slice().expect("labels are C-contiguous and aligned (c_aligned)"),
             (None, None) => &[],
         }
     }
@@ -150,20 +155,15 @@ pub fn labels_i32<'py>(obj: &Bound<'py, PyAny>, name: &str, shape: (usize, usize
     if untyped.shape() != [shape.0, shape.1] {
         return Err(PyValueError::new_err(format!("{name}: expected {expected}, got shape {:?}", untyped.shape())));
     }
-    if let Ok(a) = untyped.cast::<numpy::PyArray2<i32>>() {
-        let ro = a.readonly();
-        // C order only: `as_slice` also accepts a Fortran-ordered array,
-        // whose memory order is column-major.
-        if a.is_c_contiguous() {
-            return Ok(LabelsArg { array: Some(ro), owned: None });
-        }
-        return Ok(LabelsArg { array: None, owned: Some(ro.as_array().iter().copied().collect()) });
+    if untyped.cast::<numpy::PyArray2<i32>>().is_ok() {
+        let ro = c_aligned(untyped)?.cast_into::<numpy::PyArray2<i32>>()?.readonly();
+        return Ok(LabelsArg { array: Some(ro), owned: None });
     }
     if !matches!(untyped.dtype().kind(), b'i' | b'u') {
         return Err(PyTypeError::new_err(format!("{name}: expected {expected}, got {}", describe(obj))));
     }
     let np = obj.py().import("numpy")?;
-    let wide = np.call_method1("asarray", (obj, "int64"))?;
+    let wide = np.call_method1("require", (obj, "int64", "CA"))?;
     let wide = wide.cast::<numpy::PyArray2<i64>>().map_err(|_| PyTypeError::new_err(format!("{name}: expected {expected}")))?;
     let ro = wide.readonly();
     let mut owned = Vec::with_capacity(shape.0 * shape.1);
@@ -191,7 +191,7 @@ pub fn f64_values(obj: &Bound<'_, PyAny>, name: &str, expected: &str) -> PyResul
     }
     let np = py.import("numpy")?;
     let arr = np
-        .call_method1("asarray", (obj, "float64"))
+        .call_method1("require", (obj, "float64", "CA"))
         .map_err(|_| type_error())?;
     let arr = arr.cast::<PyArrayDyn<f64>>().map_err(|_| type_error())?;
     let ro = arr.readonly();
@@ -200,7 +200,7 @@ pub fn f64_values(obj: &Bound<'_, PyAny>, name: &str, expected: &str) -> PyResul
 }
 
 /// A 2-D mask argument: a bool array read in place when C-contiguous,
-/// otherwise (or for uint8 input, read as `!= 0`) copied once.
+/// otherwise copied once; uint8 input is read as `!= 0`.
 pub struct MaskArg<'py> {
     array: Option<numpy::PyReadonlyArray2<'py, bool>>,
     owned: Option<Vec<bool>>,
@@ -213,7 +213,7 @@ impl MaskArg<'_> {
     pub fn values(&self) -> &[bool] {
         match (&self.owned, &self.array) {
             (Some(v), _) => v,
-            (None, Some(a)) => a.as_slice().unwrap_or(&[]),
+            (None, Some(a)) => a.as_slice().expect("masks are C-contiguous (c_aligned)"),
             (None, None) => &[],
         }
     }
@@ -232,15 +232,9 @@ pub fn bool_mask<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<MaskArg<'
         return Err(PyValueError::new_err(format!("{name}: expected {expected}, got shape {shape:?}")));
     }
     let (height, width) = (shape[0], shape[1]);
-    if let Ok(b) = untyped.cast::<numpy::PyArray2<bool>>() {
-        let ro = b.readonly();
-        // C order only: `as_slice` also accepts Fortran-ordered masks, whose
-        // memory order is not row-major.
-        if b.is_c_contiguous() {
-            return Ok(MaskArg { array: Some(ro), owned: None, height, width });
-        }
-        let owned = ro.as_array().iter().copied().collect();
-        Ok(MaskArg { array: None, owned: Some(owned), height, width })
+    if untyped.cast::<numpy::PyArray2<bool>>().is_ok() {
+        let ro = c_aligned(untyped)?.cast_into::<numpy::PyArray2<bool>>()?.readonly();
+        Ok(MaskArg { array: Some(ro), owned: None, height, width })
     } else if let Ok(u) = untyped.cast::<numpy::PyArray2<u8>>() {
         let owned = u.readonly().as_array().iter().map(|&v| v != 0).collect();
         Ok(MaskArg { array: None, owned: Some(owned), height, width })
@@ -249,10 +243,9 @@ pub fn bool_mask<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<MaskArg<'
     }
 }
 
-/// A borrowed (or, for non-contiguous input, copied) numeric array argument.
+/// A borrowed (or, for another layout, copied) numeric array argument.
 pub struct ArrayArg<'py, T: numpy::Element> {
     array: PyReadonlyArrayDyn<'py, T>,
-    owned: Option<Vec<T>>,
     /// The array's shape.
     pub shape: Vec<usize>,
 }
@@ -260,10 +253,7 @@ pub struct ArrayArg<'py, T: numpy::Element> {
 impl<T: numpy::Element + Copy> ArrayArg<'_, T> {
     /// The values in C order.
     pub fn slice(&self) -> &[T] {
-        match &self.owned {
-            Some(v) => v.as_slice(),
-            None => self.array.as_slice().unwrap_or(&[]),
-        }
+        self.array.as_slice().expect("arrays are C-contiguous and aligned (c_aligned)")
     }
 }
 
@@ -281,12 +271,12 @@ pub fn array_arg<'py, T: numpy::Element + Copy>(
     what: &str,
 ) -> PyResult<ArrayArg<'py, T>> {
     let err = || PyTypeError::new_err(format!("{name}: expected {what}, got {}", describe(obj)));
-    let typed = obj.cast::<PyUntypedArray>().map_err(|_| err())?.cast::<PyArrayDyn<T>>().map_err(|_| err())?;
-    let shape = typed.shape().to_vec();
+    let untyped = obj.cast::<PyUntypedArray>().map_err(|_| err())?;
+    untyped.cast::<PyArrayDyn<T>>().map_err(|_| err())?;
+    let shape = untyped.shape().to_vec();
     if !ndims.contains(&shape.len()) {
         return Err(PyValueError::new_err(format!("{name}: expected {what}, got shape {shape:?}")));
     }
-    let array = typed.readonly();
-    let owned = if typed.is_c_contiguous() { None } else { Some(array.as_array().iter().copied().collect()) };
-    Ok(ArrayArg { array, owned, shape })
+    let array = c_aligned(untyped)?.cast_into::<PyArrayDyn<T>>()?.readonly();
+    Ok(ArrayArg { array, shape })
 }

@@ -300,18 +300,8 @@ fn mean_of<T: Copy + Into<f64> + numpy::Element + Sync>(
     a: PyReadonlyArray3<'_, T>,
     mask: &[bool],
 ) -> PyResult<Option<Vec<f64>>> {
-    let view = a.as_array();
-    let (h, w, d) = view.dim();
-    let owned: Vec<T>;
-    // ndarray's `as_slice` is `Some` only in C order (numpy's would also
-    // take a Fortran-ordered array, in column-major order).
-    let data: &[T] = match view.as_slice() {
-        Some(s) => s,
-        None => {
-            owned = view.iter().copied().collect();
-            &owned
-        }
-    };
+    let (h, w, d) = a.as_array().dim();
+    let data = a.as_slice().map_err(|_| PyValueError::new_err("features: internal error, lost contiguity"))?;
     py.detach(|| patch_grid::masked_mean(data, h, w, d, mask)).py()
 }
 
@@ -326,7 +316,8 @@ fn mean_of<T: Copy + Into<f64> + numpy::Element + Sync>(
 ///     (D,) float32, or ``None`` when the mask has no positive cell.
 ///
 /// Raises:
-///     ValueError: mask shape not h×w; a non-finite feature under the mask.
+///     ValueError: mask shape not h×w; a non-finite feature under the mask,
+///         or a mean beyond float32's range.
 ///     TypeError: features not a 3-D float array.
 #[pyfunction]
 fn masked_mean<'py>(py: Python<'py>, features: &Bound<'py, PyAny>, mask: &Bound<'py, PyAny>) -> PyResult<Option<Bound<'py, PyArray1<f32>>>> {
@@ -346,16 +337,21 @@ fn masked_mean<'py>(py: Python<'py>, features: &Bound<'py, PyAny>, mask: &Bound<
             "mask: expected the feature grid's shape ({h}, {w}), got ({mh}, {mw}); downsample a pixel mask with patch_mask first"
         )));
     }
-    let out = if let Ok(a) = features.extract::<PyReadonlyArray3<f32>>() {
+    let aligned = arrays::c_aligned(arr)?;
+    let out = if let Ok(a) = aligned.extract::<PyReadonlyArray3<f32>>() {
         mean_of(py, a, m)?
-    } else if let Ok(a) = features.extract::<PyReadonlyArray3<half::f16>>() {
+    } else if let Ok(a) = aligned.extract::<PyReadonlyArray3<half::f16>>() {
         mean_of(py, a, m)?
-    } else if let Ok(a) = features.extract::<PyReadonlyArray3<f64>>() {
+    } else if let Ok(a) = aligned.extract::<PyReadonlyArray3<f64>>() {
         mean_of(py, a, m)?
     } else {
         return Err(PyTypeError::new_err(format!("features: expected {expected}, got {}", describe(features))));
     };
-    Ok(out.map(|v| Array1::from_iter(v.into_iter().map(|x| x as f32)).into_pyarray(py)))
+    let Some(mean) = out else { return Ok(None) };
+    if mean.iter().any(|&x| !(x as f32).is_finite()) {
+        return Err(PyValueError::new_err("features: the mean under the mask exceeds float32's range"));
+    }
+    Ok(Some(Array1::from_iter(mean.into_iter().map(|x| x as f32)).into_pyarray(py)))
 }
 
 /// Checks that ``T`` is a 4×4 rigid transform and returns it as a float64
