@@ -230,6 +230,12 @@ def test_safe_window_start(rng):
         m1 = np.sum(share * w * x[:, c]) / np.sum(share * w)
         assert r["rates"][c][0] == pytest.approx(ref_mle_rate(m1, x[:, c].max()), rel=1e-7)
     assert r["lambda"] == pytest.approx(np.sum(share * w) / np.sum(share * w * rows))
+    # Counts outside [0, size] were clamped (NaN as 0) without a word.
+    for k, bad in [(0, np.nan), (1, -1.0), (2, w[2] + 1), (3, np.inf)]:
+        o = overlap.copy()
+        o[k] = bad
+        with pytest.raises(ValueError, match=rf"window_overlap: expected pixel counts in \[0, sizes\], got .* superpixel {k} "):
+            travrs.fit_generative_model(x, w, rows, 120, window_overlap=o)
     flat = travrs.fit_generative_model(x, w, rows, 120, max_iter=0)
     assert np.all(flat["rates"] == 0.0)
     assert flat["lambda"] == pytest.approx(w.sum() / (w * rows).sum())

@@ -139,6 +139,27 @@ def test_ema_update(rng, backbone):
     with pytest.raises(ValueError, match="zero vector"):
         seg.update(-9.0 * seg.prototype.astype(np.float64), momentum=0.9)
     np.testing.assert_array_equal(seg.prototype, before)
+    # Finite in float64, infinite once stored as float32: used to be stored
+    # as inf (and 1e200 was called a zero vector, its norm overflowing).
+    for big, m in [(1e39, 0.0), (1e200, 0.5)]:
+        with pytest.raises(ValueError, match="beyond float32's range"):
+            seg.update(np.full(25, big), momentum=m)
+        np.testing.assert_array_equal(seg.prototype, before)
+    for bad in ["0.9", None, True]:
+        with pytest.raises(TypeError, match="momentum: expected a number"):
+            seg.update(f, momentum=bad)
+
+
+def test_superpixel_labels_beyond_int32_are_refused(rng, backbone):
+    # astype(int32) wrapped 2**32 to 0, silently merging two regions.
+    img = rng.integers(0, 256, (48, 64, 3), dtype=np.uint8)
+    labels = (np.arange(48)[:, None] // 16 * 4 + np.arange(64)[None, :] // 16).astype(np.int64)
+    for big, dtype in [(2**32, np.int64), (2**32 - 1, np.uint32), (-(2**31) - 1, np.int64)]:
+        lab = labels.astype(dtype)
+        lab[labels == 5] = big
+        seg = travrs.PrototypeSegmenter(backbone, img, superpixels=lambda im, lab=lab: lab)
+        with pytest.raises(ValueError, match=r"superpixels: expected labels that fit int32, got values in \["):
+            seg.segment(img)
 
 
 def test_ema_update_with_several_prototypes_moves_the_nearest():

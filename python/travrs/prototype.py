@@ -185,16 +185,15 @@ class PrototypeSegmenter:
         Raises:
             ValueError: wrong shape, NaN or infinite values, ``momentum``
                 outside ``[0, 1]``, or an update that would leave a zero
-                prototype (the prototype is then unchanged).
+                prototype or one beyond float32's range (the prototype is
+                then unchanged).
         """
         f = np.asarray(feature, dtype=np.float64)
         if f.shape != (self.dim,):
             raise ValueError(f"feature: expected shape ({self.dim},), got {f.shape}")
         if not np.all(np.isfinite(f)):
             raise ValueError("feature: holds NaN or infinite values")
-        m = float(momentum)
-        if not (np.isfinite(m) and 0.0 <= m <= 1.0):
-            raise ValueError(f"momentum: expected a number in [0, 1], got {momentum}")
+        m = _args.real("momentum", momentum, 0.0, hi=1.0)
         P = self._prototypes.astype(np.float64)
         j = 0
         if P.shape[0] > 1:
@@ -202,12 +201,16 @@ class PrototypeSegmenter:
             cos = P @ f / (np.linalg.norm(P, axis=1) * (fn if fn > 0 else 1.0))
             j = int(np.argmax(cos))
         new = m * P[j] + (1.0 - m) * f
+        with np.errstate(over="ignore"):
+            stored = new.astype(np.float32)
+        if not np.all(np.isfinite(stored)):  # and then the norms below would overflow too
+            raise ValueError("feature: this update would take the prototype beyond float32's range")
         # a (numerically) zero prototype has no direction: cosine is undefined
         if np.linalg.norm(new) <= 1e-6 * max(np.linalg.norm(P[j]), np.linalg.norm(f)):
             raise ValueError("feature: this update would make the prototype (numerically) the zero vector")
         change = float(np.linalg.norm(new - P[j]))
         self._prototypes = self._prototypes.copy()
-        self._prototypes[j] = new.astype(np.float32)
+        self._prototypes[j] = stored
         return change
 
     # -- segmentation ------------------------------------------------------
@@ -220,6 +223,9 @@ class PrototypeSegmenter:
                 f"superpixels: expected an integer label map of shape {image.shape[:2]}, got "
                 f"{lab.dtype} array of shape {lab.shape}"
             )
+        if lab.size and (lab.min() < np.iinfo(np.int32).min or lab.max() > np.iinfo(np.int32).max):
+            # astype(int32) would wrap them: 2**32 became 0, merging two regions.
+            raise ValueError(f"superpixels: expected labels that fit int32, got values in [{lab.min()}, {lab.max()}]")
         return np.ascontiguousarray(lab, dtype=np.int32)
 
     def segment(self, image: np.ndarray) -> PrototypeResult:

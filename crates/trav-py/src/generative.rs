@@ -176,7 +176,8 @@ fn report_dict<'py>(py: Python<'py>, model: &Model, report: &FitReport, names: &
 ///         paper's §3.1.2); g_max is the data's maximum (its MLE for any
 ///         rates).
 ///     window_overlap: ``n`` pixels of each superpixel inside the safe window
-///         (``superpixel_histograms(...)["window_overlap"]``).
+///         (``superpixel_histograms(...)["window_overlap"]``), each in
+///         ``[0, sizes[k]]``.
 ///     rates, g_max, lam: an explicit starting model instead (all three;
 ///         ``lam`` ignored with a fixed prior). ``g_max`` below the data is
 ///         raised to the data's maximum.
@@ -249,6 +250,12 @@ fn fit_generative_model<'py>(
             let share = match window_overlap {
                 Some(o) => {
                     let o = vector(o, "window_overlap", Some(n))?;
+                    if let Some(k) = o.iter().zip(&w).position(|(&a, &b)| !(a >= 0.0 && a <= b)) {
+                        return Err(PyValueError::new_err(format!(
+                            "window_overlap: expected pixel counts in [0, sizes], got {} for superpixel {k} of size {}",
+                            o[k], w[k]
+                        )));
+                    }
                     Some(o.iter().zip(&w).map(|(&a, &b)| if b > 0.0 { a / b } else { 0.0 }).collect::<Vec<f64>>())
                 }
                 None => None,
