@@ -159,6 +159,18 @@ def test_visible_fraction_and_sample_points(model):
         assert n2 == len(lattice_points(polys, s / 2))
 
 
+def test_a_footprint_between_the_lattice_points_still_has_a_visible_fraction():
+    # 3 cm of path in full view: the mask had 11 pixels, the fraction 0.0
+    # (no lattice point inside, 0/0), and 1.0 once shifted by 1 cm.
+    K = np.array([[50.0, 0, 32], [0, 50.0, 24], [0, 0, 1]])
+    cam, T = travrs.Camera(K, 64, 48), travrs.forward_camera_mount(1.0, 0.3)
+    for x0 in (2.00, 2.01):
+        mask, frac = travrs.project_footprint(cam, T, np.array([[x0, 0, 0], [x0 + 0.03, 0, 0]]), 0.5)
+        assert mask.sum() > 0 and frac == 1.0, (x0, mask.sum(), frac)
+    pts = travrs.footprint_sample_points(np.array([[2.0, 0, 0], [2.03, 0, 0]]), 0.5)
+    np.testing.assert_allclose(pts, [[2.015, 0.0]], atol=1e-12)
+
+
 def test_polygons_follow_the_conventions():
     path = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, np.pi / 2], [1.0, 1.0, np.pi / 2]])
     got = travrs.footprint_polygons(path, 0.5, 0.4)

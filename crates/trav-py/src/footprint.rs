@@ -78,10 +78,11 @@ fn footprint(path: &Bound<'_, PyAny>, width: f64, length: f64, sample_spacing: O
 /// Returns:
 ///     ``(mask, visible_fraction)``: H×W bool mask, and the share of the
 ///     footprint's sample points — the centres ``((i+½)s, (j+½)s)`` of a
-///     world-anchored square lattice inside the footprint — that project
-///     onto the image in front of the camera. A footprint out of view gives
-///     an empty mask and 0; so does a footprint without area (one pose and
-///     ``length = 0``).
+///     world-anchored square lattice inside the footprint (or, for a
+///     footprint narrower than the spacing that holds none, each polygon's
+///     vertex mean) — that project onto the image in front of the camera. A
+///     footprint out of view gives an empty mask and 0; so does a footprint
+///     without area (one pose and ``length = 0``).
 ///
 /// Raises:
 ///     ValueError: T not rigid (tolerance 1e-6: orthonormal, det +1, last

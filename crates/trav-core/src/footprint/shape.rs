@@ -20,7 +20,9 @@
 //! **Sample points** (for the visible fraction): the centres
 //! `((i + ½)s, (j + ½)s)` of a square lattice of spacing `s` anchored at
 //! the world origin that fall inside the footprint; each counts once,
-//! however many polygons cover it. `s` defaults to `width / 8`.
+//! however many polygons cover it. `s` defaults to `width / 8`. A footprint
+//! with area that no lattice point falls in (narrower than `s`) is sampled
+//! at the vertex mean of each of its polygons instead.
 
 use crate::error::{require_non_negative, require_positive, Result, TravError};
 
@@ -161,15 +163,48 @@ pub fn sample_points(polys: &[GroundQuad], spacing: f64) -> Result<Vec<[f64; 2]>
     }
     cells.sort_unstable();
     cells.dedup();
+    if cells.is_empty() {
+        // A footprint that has area but falls between the lattice points
+        // (narrower than the spacing): one sample per polygon, its vertex
+        // mean, so that its visible share is not 0/0.
+        return Ok(polys.iter().filter(|p| area(p) != 0.0).map(vertex_mean).collect());
+    }
     Ok(cells
         .into_iter()
         .map(|(j, i)| [(i as f64 + 0.5) * spacing, (j as f64 + 0.5) * spacing])
         .collect())
 }
 
+/// The shoelace (signed) area of a polygon.
+fn area(poly: &GroundQuad) -> f64 {
+    (0..4).map(|k| poly[k][0] * poly[(k + 1) % 4][1] - poly[(k + 1) % 4][0] * poly[k][1]).sum::<f64>() / 2.0
+}
+
+/// The mean of a polygon's vertices (inside a convex one).
+fn vertex_mean(poly: &GroundQuad) -> [f64; 2] {
+    let (x, y) = poly.iter().fold((0.0, 0.0), |(x, y), v| (x + v[0], y + v[1]));
+    [x / 4.0, y / 4.0]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_footprint_between_the_lattice_points_is_sampled_at_its_centres() {
+        // 3 cm of path, 0.5 m wide, spacing 6.25 cm: the strip x in [2.00,
+        // 2.03] holds no lattice column ((i + ½)·0.0625 = 1.96875, 2.03125).
+        let path = [[2.0, 0.0, 0.0], [2.03, 0.0, 0.0]];
+        let polys = footprint_polygons(&path, 0.5, 0.0).unwrap();
+        let pts = sample_points(&polys, 0.0625).unwrap();
+        assert_eq!(pts.len(), 1);
+        assert!((pts[0][0] - 2.015).abs() < 1e-12 && pts[0][1].abs() < 1e-12, "{pts:?}");
+        // Shifted by 1 cm it holds one column, 8 lattice points.
+        let path = [[2.01, 0.0, 0.0], [2.04, 0.0, 0.0]];
+        assert_eq!(sample_points(&footprint_polygons(&path, 0.5, 0.0).unwrap(), 0.0625).unwrap().len(), 8);
+        // No area, no samples.
+        assert!(sample_points(&footprint_polygons(&[[2.0, 0.0, 0.0]], 0.5, 0.0).unwrap(), 0.0625).unwrap().is_empty());
+    }
 
     #[test]
     fn straight_path_is_one_rectangle() {
