@@ -221,6 +221,15 @@ def test_bad_poses_and_inputs():
     ad.step(img, (5.1, 0.0, 0.0))
     ad.step(img, (9.0, 0.0, 0.0))
     assert "pose jumped 3.90 m" in ad.updates[-1].reason
+    # Beyond the footprint's ±1e9 m: stored, such poses made every later
+    # update raise ("path: pose 1 is [1000000000.1, ...]").
+    stored = len(ad.memory)
+    for i in range(6):
+        ad.step(img, (1e9 + 0.1 * i, 0.0, 0.0))
+    assert len(ad.memory) == stored + 1  # 1e9 itself is within bounds
+    assert ad.updates[-1].reason.startswith("pose [1000000000.5, 0.0, 0.0] is beyond ±1e+09 m")
+    ad.step(img, (9.1, 0.0, 0.0))
+    ad.step(img, (9.2, 0.0, 0.0))
     with pytest.raises(ValueError, match="pose: expected"):
         ad.step(img, (1.0, 2.0))
     with pytest.raises(ValueError, match="camera: no camera"):

@@ -53,6 +53,8 @@ def handcrafted_features(
 ) -> npt.NDArray[np.float32]: ...
 # --- footprint supervision (crates/trav-py/src/camera.rs, footprint.rs) ---
 
+MAX_POSE_COORDINATE: float
+
 @disjoint_base
 class Camera:
     def __new__(

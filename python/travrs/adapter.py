@@ -211,9 +211,10 @@ class OnlineAdapter:
             The segmenter's result for this frame (segmented with the
             prototype as it was before this step's update).
 
-        A pose with NaN or infinite values is not an error: the frame is
-        segmented, but not stored, the footprint path restarts, and the log
-        gets an entry saying so.
+        A pose with NaN or infinite values, or with |x| or |y| beyond
+        ``MAX_POSE_COORDINATE`` (1e9 m, which the footprint refuses), is not
+        an error: the frame is segmented, but not stored, the footprint path
+        restarts, and the log gets an entry saying so.
 
         Raises:
             ValueError: a pose that is not three numbers; no camera.
@@ -236,6 +237,12 @@ class OnlineAdapter:
         if not np.all(np.isfinite(p)):
             self.reset_path()
             self.updates.append(AdapterUpdate(k, stamp, False, f"pose is not finite: {p.tolist()}; frame not stored"))
+            return result
+        if max(abs(p[0]), abs(p[1])) > _core.MAX_POSE_COORDINATE:
+            # The footprint refuses such poses; stored, they failed every later update.
+            self.reset_path()
+            self.updates.append(AdapterUpdate(
+                k, stamp, False, f"pose {p.tolist()} is beyond ±{_core.MAX_POSE_COORDINATE:g} m (not metres?); frame not stored"))
             return result
         T_wc = world_from_base(p) @ self.T_base_camera
         if self._path:

@@ -380,5 +380,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(patch_mask, m)?)?;
     m.add_function(wrap_pyfunction!(masked_mean, m)?)?;
     m.add_function(wrap_pyfunction!(check_rigid_transform, m)?)?;
+    // The largest |x|, |y| of a pose the footprint accepts, metres.
+    m.add("MAX_POSE_COORDINATE", shape::MAX_COORDINATE)?;
     Ok(())
 }
