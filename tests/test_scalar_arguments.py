@@ -67,6 +67,12 @@ CASES = [
     (lambda: travrs.patch_coverage(np.zeros((4, 4), bool), (2,)), "grid_shape", ValueError),
     (lambda: travrs.patch_mask(np.zeros((4, 4), bool), (2, 2), threshold="half"), "threshold", TypeError),
     (lambda: travrs.check_rigid_transform(T, name=3), "name", TypeError),
+    # A bool is an int to Python but not a count: travrs._args refuses it, and
+    # the Rust functions took True as 1.
+    (lambda: travrs.slic(IMG, True), "n_segments", TypeError),
+    (lambda: travrs.felzenszwalb(IMG, min_size=False), "min_size", TypeError),
+    (lambda: travrs.Camera(np.eye(3), True, 24), "width", TypeError),
+    (lambda: travrs.set_num_threads(True), "n", TypeError),
 ]
 
 

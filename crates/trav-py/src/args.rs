@@ -30,11 +30,24 @@ where
     })
 }
 
+/// `obj` as an integer; like [`named`], and a bool (an `int` subclass that
+/// pyo3 would take as 0 or 1) is a `TypeError`, as in `travrs._args`.
+pub fn named_int<'a, 'py, T>(obj: &'a Bound<'py, PyAny>, name: &str) -> PyResult<T>
+where
+    T: FromPyObject<'a, 'py>,
+{
+    if obj.is_instance_of::<pyo3::types::PyBool>() {
+        return Err(pyo3::exceptions::PyTypeError::new_err(format!("{name}: expected an integer, got {}", obj.repr()?)));
+    }
+    named(obj, name)
+}
+
 /// One converter per argument name and type: `fn_name(Type)` converts
 /// the argument `fn_name`; `fn_name(Type) = "name"` one that Python calls
 /// `name` (for a name that appears with two types). `fn_name(str)` gives a
 /// `String` (a signature's default is then `"value".to_owned()`, and the
-/// function needs a `text_signature` to show the plain literal).
+/// function needs a `text_signature` to show the plain literal); an
+/// integer type (`i64`, `u64`, `usize`) refuses a bool ([`named_int`]).
 macro_rules! converters {
     ($($f:ident($($t:tt)+) $(= $name:literal)?;)*) => {
         $( converters!(@one $f ($($t)+) converters!(@name $f $($name)?)); )*
@@ -42,6 +55,14 @@ macro_rules! converters {
     (@one $f:ident (str) $name:expr) => {
         pub fn $f(obj: &Bound<'_, PyAny>) -> PyResult<String> {
             named(obj, $name)
+        }
+    };
+    (@one $f:ident (i64) $name:expr) => { converters!(@int $f i64 $name); };
+    (@one $f:ident (u64) $name:expr) => { converters!(@int $f u64 $name); };
+    (@one $f:ident (usize) $name:expr) => { converters!(@int $f usize $name); };
+    (@int $f:ident $t:ident $name:expr) => {
+        pub fn $f(obj: &Bound<'_, PyAny>) -> PyResult<$t> {
+            named_int(obj, $name)
         }
     };
     (@one $f:ident ($t:ty) $name:expr) => {

@@ -130,7 +130,7 @@ impl<'a, 'py> FromPyObject<'a, 'py> for MinSize {
             let got = obj.repr().map(|r| r.to_string()).unwrap_or_else(|_| "?".into());
             PyValueError::new_err(format!("min_size: expected an integer in [0, 2**63), got {got}"))
         };
-        match args::named::<i64>(&obj, "min_size") {
+        match args::named_int::<i64>(&obj, "min_size") {
             Ok(v) => usize::try_from(v).map(MinSize).map_err(|_| bad()),
             Err(e) if e.is_instance_of::<PyOverflowError>(obj.py()) => Err(bad()),
             Err(e) => Err(e),
