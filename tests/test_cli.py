@@ -984,3 +984,98 @@ def test_demo_failing_after_the_frames_leaves_no_video(tmp_path, capsys, monkeyp
     assert rc == 1 and "simulated failure" in err
     assert not (out / "overlays.mp4").exists()
     assert no_partial_files(out)
+
+
+# ------------------------------------------- stop signals, stdout, outputs
+
+
+# A CLI process whose generative segmenter stops at its 4th call until a
+# signal arrives: the run has started writing (the part files of the video
+# and the recording exist) when the test sends the signal.
+_STALLED_CLI = """
+import sys, time
+import travrs
+from travrs import cli
+
+real = travrs.GenerativeSegmenter.segment
+calls = [0]
+
+def stalled(self, image, labels=None):
+    calls[0] += 1
+    while calls[0] > 3:
+        time.sleep(0.01)
+    return real(self, image, labels)
+
+travrs.GenerativeSegmenter.segment = stalled
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+
+def _stop_when(proc, path: Path, sig) -> tuple:
+    """Sends ``sig`` to ``proc`` once ``path`` exists; its exit code and stderr."""
+    import signal as _signal
+    import time
+
+    deadline = time.monotonic() + 120  # a safety net only: the file appears within a second here
+    while not path.exists():
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            out, err = proc.communicate()
+            pytest.fail(f"{path} never appeared (exit {proc.returncode}): {err}")
+        time.sleep(0.02)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=120)
+    return proc.returncode, err
+
+
+def test_sigterm_stops_segment_like_ctrl_c_and_leaves_no_part_file(tmp_path, video):
+    import signal as _signal
+
+    out = tmp_path / "o"
+    argv = ["segment", str(video), "--method", "generative", "--out", str(out)]
+    try:
+        import rerun  # noqa: F401
+
+        argv += ["--rerun", str(tmp_path / "run.rrd")]
+    except ImportError:
+        pass
+    proc = subprocess.Popen([sys.executable, "-c", _STALLED_CLI] + argv, stderr=subprocess.PIPE, text=True)
+    rc, err = _stop_when(proc, out / "masks" / "frame_000002.png", _signal.SIGTERM)
+    assert rc == 128 + _signal.SIGTERM == 143, err
+    assert err == "travrs segment: interrupted (SIGTERM)\n", err
+    assert no_partial_files(tmp_path)
+    assert not (out / "overlay.mp4").exists() and not (tmp_path / "run.rrd").exists()
+    assert sorted(p.name for p in (out / "masks").iterdir()) == [f"frame_{i:06d}.png" for i in range(3)]
+
+
+def test_sighup_stops_demo_like_ctrl_c_and_leaves_no_part_file(tmp_path):
+    import signal as _signal
+
+    out = tmp_path / "d"
+    argv = ["demo", "--out", str(out), "--frames", "10", "--size", "64x48", "--no-plots"]
+    proc = subprocess.Popen([sys.executable, "-c", _STALLED_CLI] + argv, stderr=subprocess.PIPE, text=True)
+    rc, err = _stop_when(proc, out / "overlays" / "frame_0000.png", _signal.SIGHUP)
+    assert rc == 128 + _signal.SIGHUP == 129, err
+    assert err == "travrs demo: interrupted (SIGHUP)\n", err
+    assert no_partial_files(tmp_path)
+    assert not (out / "overlays.mp4").exists() and not (out / "metrics.json").exists()
+
+
+def test_the_stop_signal_handlers_are_the_callers_again_after_main(tmp_path, capsys, images, monkeypatch):
+    import signal as _signal
+
+    before = {s: _signal.getsignal(s) for s in (_signal.SIGTERM, _signal.SIGHUP)}
+    during = {}
+    real = travrs.GenerativeSegmenter.segment
+
+    def spy(self, image, labels=None):
+        during.update({s: _signal.getsignal(s) for s in before})
+        return real(self, image, labels)
+
+    monkeypatch.setattr(travrs.GenerativeSegmenter, "segment", spy)
+    rc, _, err = run(["segment", images / "f0.png", "--method", "generative", "--out", tmp_path / "o", "-q"], capsys)
+    assert rc == 0, err
+    assert all(during[s] is not before[s] for s in before)  # the run's own handler
+    assert {s: _signal.getsignal(s) for s in before} == before
+    rc, _, _ = run(["bench", "--repeat", "0", "--out", tmp_path / "b"], capsys)  # a refused run too
+    assert rc == 2 and {s: _signal.getsignal(s) for s in before} == before

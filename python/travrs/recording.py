@@ -56,9 +56,13 @@ class RerunRecording:
         fd, tmp = temp_file_for(self.path, ".part.rrd")
         os.close(fd)
         self._tmp = Path(tmp)
-        self.rec = rr.RecordingStream(application)
-        self.rec.save(str(self._tmp))
-        self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        try:  # interrupted here (Ctrl-C, a stop signal), the part file goes too
+            self.rec = rr.RecordingStream(application)
+            self.rec.save(str(self._tmp))
+            self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        except BaseException:
+            self._tmp.unlink(missing_ok=True)
+            raise
         self._path: List[List[float]] = []
         self._poses: List[List[float]] = []
         self._extrinsic_logged = False

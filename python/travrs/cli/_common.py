@@ -1,14 +1,16 @@
-"""What every command shares: the exit-code convention, console output
-(plain, ``--quiet``, ``--json``), progress bars, atomic video files and
-the background writer of per-frame outputs."""
+"""What every command shares: the exit-code convention (stop signals
+included), console output (plain, ``--quiet``, ``--json``), progress bars,
+atomic video files and the background writer of per-frame outputs."""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime
 import json
 import os
 import queue
+import signal
 import sys
 import tempfile
 import threading
@@ -31,6 +33,50 @@ EXIT_OK, EXIT_INTERNAL, EXIT_USAGE = 0, 1, 2
 class UsageError(Exception):
     """Bad usage or input: the command exits with code 2 and prints the
     message (which names the file or option) on one line."""
+
+
+class Interrupted(BaseException):
+    """A stop signal (SIGTERM, SIGHUP) as an exception in the main thread,
+    so that the run unwinds as on Ctrl-C (a ``BaseException`` like
+    ``KeyboardInterrupt``: no ``except Exception`` swallows it) and its
+    clean-up removes the files it had not finished."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+#: The signals that stop a run as Ctrl-C does: process managers (systemd,
+#: roslaunch) stop programs with SIGTERM; a closed terminal sends SIGHUP.
+STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+
+@contextlib.contextmanager
+def stop_signals_raise() -> Iterator[None]:
+    """While the block runs, the first of ``STOP_SIGNALS`` to arrive raises
+    :class:`Interrupted` in the main thread; later ones are ignored, so that
+    they cannot cut the clean-up short. The previous handlers are restored
+    on leaving (``main`` is also called in-process). Off the main thread,
+    where Python cannot set handlers, nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    raised = []
+
+    def handler(signum: int, frame: Any) -> None:
+        if not raised:
+            raised.append(signum)
+            raise Interrupted(signum)
+
+    previous = {}
+    try:
+        for sig in STOP_SIGNALS:
+            previous[sig] = signal.signal(sig, handler)
+        yield
+    finally:
+        for sig, h in previous.items():
+            # None: a handler set outside Python, which cannot be put back
+            signal.signal(sig, h if h is not None else signal.SIG_DFL)
 
 
 # The bindings' limit on worker threads (travrs.set_num_threads).
@@ -79,19 +125,21 @@ def run_guarded(command: str, func: Callable[[argparse.Namespace, Console], int]
     """Runs a command with the exit-code convention: 0 done; 2 bad usage or
     input (``UsageError``, ``travrs.sources.InputError``), a one-line
     message; 1 anything else, a short message and where the traceback went
-    (``--debug`` prints it instead); 130 on Ctrl-C."""
+    (``--debug`` prints it instead); 130 on Ctrl-C, and 128 + the signal on
+    SIGTERM (143) or SIGHUP (129), after the same clean-up."""
     from ..sources import InputError
 
     console = Console(getattr(args, "quiet", False), getattr(args, "json", False))
     threads = getattr(args, "threads", 0) or 0
     try:
-        if not 0 <= threads <= MAX_THREADS:
-            raise UsageError(f"--threads: expected an integer in [0, {MAX_THREADS}], got {threads}")
-        if threads:
-            from .. import set_num_threads
+        with stop_signals_raise():
+            if not 0 <= threads <= MAX_THREADS:
+                raise UsageError(f"--threads: expected an integer in [0, {MAX_THREADS}], got {threads}")
+            if threads:
+                from .. import set_num_threads
 
-            set_num_threads(threads)
-        return int(func(args, console))
+                set_num_threads(threads)
+            return int(func(args, console))
     except (UsageError, InputError) as e:
         # One line, whatever a library put in the message (a YAML parser's
         # report spans several).
@@ -100,6 +148,9 @@ def run_guarded(command: str, func: Callable[[argparse.Namespace, Console], int]
     except KeyboardInterrupt:
         print(f"travrs {command}: interrupted", file=sys.stderr)
         return 130
+    except Interrupted as e:
+        print(f"travrs {command}: interrupted ({signal.Signals(e.signum).name})", file=sys.stderr)
+        return 128 + e.signum
     except Exception as e:  # noqa: BLE001 - the top of the command: report, never a raw traceback
         if getattr(args, "debug", False):
             traceback.print_exc()
@@ -179,13 +230,16 @@ class AtomicVideoWriter:
         fd, tmp = temp_file_for(self.path, ".part" + self.path.suffix)
         os.close(fd)
         self.tmp = Path(tmp)
-        codec = "mp4v" if self.path.suffix.lower() == ".mp4" else "MJPG"
-        fourcc = cv2.VideoWriter_fourcc(*codec)  # type: ignore[attr-defined]
-        self.size = (int(size[0]), int(size[1]))
-        self._w = cv2.VideoWriter(str(self.tmp), fourcc, float(fps), self.size)
-        if not self._w.isOpened():
+        try:  # a stop signal while OpenCV opens the file leaves no part behind either
+            codec = "mp4v" if self.path.suffix.lower() == ".mp4" else "MJPG"
+            fourcc = cv2.VideoWriter_fourcc(*codec)  # type: ignore[attr-defined]
+            self.size = (int(size[0]), int(size[1]))
+            self._w = cv2.VideoWriter(str(self.tmp), fourcc, float(fps), self.size)
+            if not self._w.isOpened():
+                raise RuntimeError(f"{self.path}: OpenCV cannot write this video format")
+        except BaseException:
             self.tmp.unlink(missing_ok=True)
-            raise RuntimeError(f"{self.path}: OpenCV cannot write this video format")
+            raise
         self.frames = 0
 
     def write(self, rgb: np.ndarray) -> None:
