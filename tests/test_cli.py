@@ -1079,3 +1079,53 @@ def test_the_stop_signal_handlers_are_the_callers_again_after_main(tmp_path, cap
     assert {s: _signal.getsignal(s) for s in before} == before
     rc, _, _ = run(["bench", "--repeat", "0", "--out", tmp_path / "b"], capsys)  # a refused run too
     assert rc == 2 and {s: _signal.getsignal(s) for s in before} == before
+
+
+def _cli(argv, tmp_path: Path, stdout) -> subprocess.CompletedProcess:
+    """The CLI in a subprocess with ``stdout``, its logs kept in ``tmp_path / "tmp"``."""
+    (tmp_path / "tmp").mkdir(exist_ok=True)
+    env = dict(os.environ, TMPDIR=str(tmp_path / "tmp"))
+    return subprocess.run([sys.executable, "-c", "import sys; from travrs import cli; sys.exit(cli.main(sys.argv[1:]))"]
+                          + [str(a) for a in argv], stdout=stdout, stderr=subprocess.PIPE, text=True, env=env,
+                          timeout=300)
+
+
+def _closed_pipe():
+    """The write end of a pipe whose reader has gone (as ``| head -c 5`` once head has its bytes)."""
+    r, w = os.pipe()
+    os.close(r)
+    return w
+
+
+@pytest.mark.parametrize("command", ["segment --json", "segment", "eval", "version"])
+def test_a_closed_stdout_stops_quietly_with_141(tmp_path, images, eval_dirs, command):
+    pred, gt = eval_dirs
+    argv = {"segment --json": ["segment", images, "--method", "generative", "--out", tmp_path / "o", "--json"],
+            "segment": ["segment", images, "--method", "generative", "--out", tmp_path / "o"],
+            "eval": ["eval", "--pred", pred, "--gt", gt, "--out", tmp_path / "e"],
+            "version": ["--version"]}[command]
+    w = _closed_pipe()
+    try:
+        r = _cli(argv, tmp_path, w)
+    finally:
+        os.close(w)
+    assert r.returncode == 141, r.stderr
+    assert r.stderr == ""  # no traceback, no "internal error", no "Exception ignored ... BrokenPipeError"
+    assert not list((tmp_path / "tmp").iterdir())  # no log
+    assert no_partial_files(tmp_path)
+
+
+@pytest.mark.parametrize("command", ["segment --json", "eval"])
+def test_a_full_stdout_is_one_line_and_exit_1(tmp_path, images, eval_dirs, command):
+    if not os.path.exists("/dev/full"):
+        pytest.skip("no /dev/full on this system")
+    pred, gt = eval_dirs
+    argv = {"segment --json": ["segment", images, "--method", "generative", "--out", tmp_path / "o", "--json"],
+            "eval": ["eval", "--pred", pred, "--gt", gt, "--out", tmp_path / "e"]}[command]
+    with open("/dev/full", "w") as full:
+        r = _cli(argv, tmp_path, full)
+    name = argv[0]
+    assert r.returncode == 1, r.stderr
+    assert r.stderr == f"travrs {name}: cannot write to stdout (No space left on device)\n", r.stderr
+    assert not list((tmp_path / "tmp").iterdir())  # no log: the cause is known
+    assert no_partial_files(tmp_path)

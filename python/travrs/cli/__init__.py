@@ -10,8 +10,10 @@ Commands (``travrs COMMAND --help`` for each):
 
 Exit codes: 0 done; 2 bad usage or input (a one-line message naming the file
 or option); 1 an internal error (a short message and where the traceback
-was written; ``--debug`` prints it). Every file is written under a temporary
-name and renamed, so an interrupted run leaves no half-written file.
+was written; ``--debug`` prints it); 130 on Ctrl-C, 143 on SIGTERM, 129 on
+SIGHUP; 141 (quietly) when stdout is a closed pipe. Every file is written
+under a temporary name and renamed, so an interrupted run leaves no
+half-written file.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import argparse
 import sys
 from typing import Sequence
 
-from ._common import EXIT_INTERNAL, EXIT_OK, EXIT_USAGE, UsageError, run_guarded
+from ._common import EXIT_INTERNAL, EXIT_OK, EXIT_USAGE, UsageError, run_guarded, stdout_failed
 
 __all__ = ["main", "build_parser", "UsageError", "EXIT_OK", "EXIT_INTERNAL", "EXIT_USAGE"]
 
@@ -75,18 +77,22 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``travrs`` command; returns the exit code."""
     parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.version:
-        from .. import __version__
+    try:  # argparse's --help and usage, the version and the help: stdout may be a closed pipe
+        args = parser.parse_args(argv)
+        if args.version:
+            from .. import __version__
 
-        print(__version__)
-        return EXIT_OK
+            print(__version__, flush=True)
+            return EXIT_OK
+        if getattr(args, "func", None) is None and getattr(args, "plain", None) is None:
+            parser.print_help()
+            sys.stdout.flush()
+            return EXIT_OK
+    except OSError as e:
+        return stdout_failed("travrs", e)
     if getattr(args, "plain", None) is not None:
         return int(args.plain(args))
-    if getattr(args, "func", None) is not None:
-        return run_guarded(args.command, args.func, args)
-    parser.print_help()
-    return EXIT_OK
+    return run_guarded(args.command, args.func, args)
 
 
 if __name__ == "__main__":  # pragma: no cover

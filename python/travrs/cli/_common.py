@@ -1,6 +1,7 @@
-"""What every command shares: the exit-code convention (stop signals
-included), console output (plain, ``--quiet``, ``--json``), progress bars,
-atomic video files and the background writer of per-frame outputs."""
+"""What every command shares: the exit-code convention (stop signals and a
+closed stdout included), console output (plain, ``--quiet``, ``--json``),
+progress bars, atomic video files and the background writer of per-frame
+outputs."""
 
 from __future__ import annotations
 
@@ -46,9 +47,21 @@ class Interrupted(BaseException):
         self.signum = signum
 
 
+class StdoutError(Exception):
+    """Writing to stdout failed: the reader closed it (``BrokenPipeError``,
+    as ``travrs ... --json | head -c 5``) or its device is full."""
+
+    def __init__(self, error: OSError) -> None:
+        super().__init__(error)
+        self.error = error
+
+
 #: The signals that stop a run as Ctrl-C does: process managers (systemd,
 #: roslaunch) stop programs with SIGTERM; a closed terminal sends SIGHUP.
 STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+#: The exit code of a program that a closed pipe stopped (128 + SIGPIPE).
+EXIT_BROKEN_PIPE = 128 + int(getattr(signal, "SIGPIPE", 13))
 
 
 @contextlib.contextmanager
@@ -79,6 +92,27 @@ def stop_signals_raise() -> Iterator[None]:
             signal.signal(sig, h if h is not None else signal.SIG_DFL)
 
 
+def stdout_failed(who: str, error: OSError) -> int:
+    """The exit code, and the one line on stderr, when writing to stdout
+    failed: a closed pipe stops the command quietly, as it stops Unix tools
+    (exit 141 = 128 + SIGPIPE, nothing printed); any other error (a full
+    device) is one line and exit 1, with no traceback (the cause is known).
+    stdout is pointed at the null device first, so that Python's flush at
+    exit does not print ``Exception ignored ... BrokenPipeError``."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # a stream without a descriptor (a test's capture)
+        fd = None
+    if fd is not None:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, fd)
+        os.close(devnull)
+    if isinstance(error, BrokenPipeError):
+        return EXIT_BROKEN_PIPE
+    print(f"{who}: cannot write to stdout ({error.strerror or one_line(error)})", file=sys.stderr)
+    return EXIT_INTERNAL
+
+
 # The bindings' limit on worker threads (travrs.set_num_threads).
 MAX_THREADS = 1024
 
@@ -105,11 +139,18 @@ class Console:
 
     def print(self, *parts: Any) -> None:
         if not (self.quiet or self.json):
-            print(*parts, flush=True)
+            self._write(*parts)
 
     def emit_json(self, obj: Any) -> None:
         if self.json:
-            print(json.dumps(jsonable(obj), indent=2, ensure_ascii=False), flush=True)
+            self._write(json.dumps(jsonable(obj), indent=2, ensure_ascii=False))
+
+    @staticmethod
+    def _write(*parts: Any) -> None:
+        try:
+            print(*parts, flush=True)
+        except OSError as e:  # a closed pipe, a full device: not the command's fault
+            raise StdoutError(e) from None
 
     def progress(self, items: Iterable[T], total: Optional[int] = None, desc: str = "") -> Iterator[T]:
         if self.quiet or self.json or not sys.stderr.isatty():
@@ -126,7 +167,9 @@ def run_guarded(command: str, func: Callable[[argparse.Namespace, Console], int]
     input (``UsageError``, ``travrs.sources.InputError``), a one-line
     message; 1 anything else, a short message and where the traceback went
     (``--debug`` prints it instead); 130 on Ctrl-C, and 128 + the signal on
-    SIGTERM (143) or SIGHUP (129), after the same clean-up."""
+    SIGTERM (143) or SIGHUP (129), after the same clean-up; 141 when the
+    reader of stdout closed it, 1 and one line when stdout cannot be
+    written otherwise (``stdout_failed``)."""
     from ..sources import InputError
 
     console = Console(getattr(args, "quiet", False), getattr(args, "json", False))
@@ -151,6 +194,8 @@ def run_guarded(command: str, func: Callable[[argparse.Namespace, Console], int]
     except Interrupted as e:
         print(f"travrs {command}: interrupted ({signal.Signals(e.signum).name})", file=sys.stderr)
         return 128 + e.signum
+    except StdoutError as e:
+        return stdout_failed(f"travrs {command}", e.error)
     except Exception as e:  # noqa: BLE001 - the top of the command: report, never a raw traceback
         if getattr(args, "debug", False):
             traceback.print_exc()
