@@ -1129,3 +1129,16 @@ def test_a_full_stdout_is_one_line_and_exit_1(tmp_path, images, eval_dirs, comma
     assert r.stderr == f"travrs {name}: cannot write to stdout (No space left on device)\n", r.stderr
     assert not list((tmp_path / "tmp").iterdir())  # no log: the cause is known
     assert no_partial_files(tmp_path)
+
+
+@pytest.mark.parametrize("cut", [0.5, 0.01])
+def test_a_truncated_bag_is_named_once(tmp_path, capsys, bag, cut):
+    path, bh = bag
+    data = path.read_bytes()
+    trunc = tmp_path / "trunc.bag"
+    trunc.write_bytes(data[: int(len(data) * cut)])
+    rc, _, err = run(["segment", trunc, "--method", "generative", "--out", tmp_path / "o"], capsys)
+    assert rc == 2, err
+    assert err.startswith(f"travrs segment: {trunc}: not a ROS bag that rosbags can read (") and err.count("\n") == 1, err
+    assert err.count("not a ROS bag") == 1 and err.count(str(trunc)) == 1, err
+    assert not (tmp_path / "o").exists()

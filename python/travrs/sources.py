@@ -23,6 +23,7 @@ from typing import Any, Iterator, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from ._messages import one_line
 from ._truncation import TruncatedImageError
 from .io import IMAGE_SUFFIXES, read_image
 
@@ -267,8 +268,10 @@ def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_
         topics = rosbag.list_topics(p)
     except ImportError as e:
         raise InputError(str(e)) from None
-    except Exception as e:  # rosbags raises its own error types for unreadable bags
-        raise InputError(f"{p}: not a ROS bag that rosbags can read ({type(e).__name__}: {e})") from None
+    except ValueError as e:  # list_topics's own "not a ROS bag that rosbags can read (...)", the path in it
+        raise _input_error(p, e) from None
+    except Exception as e:  # anything else rosbags raises for an unreadable bag
+        raise InputError(f"{p}: not a ROS bag that rosbags can read ({type(e).__name__}: {one_line(e)})") from None
     if image_topic is None:
         images = [t for t, (m, _) in topics.items() if m in rosbag.IMAGE_TYPES]
         if len(images) != 1:
