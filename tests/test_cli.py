@@ -1142,3 +1142,52 @@ def test_a_truncated_bag_is_named_once(tmp_path, capsys, bag, cut):
     assert err.startswith(f"travrs segment: {trunc}: not a ROS bag that rosbags can read (") and err.count("\n") == 1, err
     assert err.count("not a ROS bag") == 1 and err.count(str(trunc)) == 1, err
     assert not (tmp_path / "o").exists()
+
+
+def _avi_cut_before_last_frames(path: Path, frames, k: int) -> Path:
+    """A 20-frame MJPG AVI cut just before its last ``k`` frame chunks, so
+    that its header still announces 20 frames."""
+    full = path.with_name("full.avi")
+    vw = cv2.VideoWriter(str(full), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (W, H))
+    for f in frames[:20]:
+        vw.write(np.ascontiguousarray(f.image[:, :, ::-1]))
+    vw.release()
+    data = full.read_bytes()
+    movi, end = data.find(b"movi"), data.find(b"idx1")
+    chunks = [i for i in range(movi, end) if data.startswith(b"00dc", i)]
+    path.write_bytes(data[: chunks[-k]])
+    return path
+
+
+@pytest.mark.parametrize("short", [1, 2])
+def test_a_video_one_frame_short_of_its_announced_count_is_not_called_truncated(tmp_path, capsys, frames, short):
+    cut = _avi_cut_before_last_frames(tmp_path / "cut.avi", frames[1], short)
+    cap = cv2.VideoCapture(str(cut))
+    announced = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    readable = 0
+    while cap.read()[0]:
+        readable += 1
+    cap.release()
+    if (announced, readable) != (20, 20 - short):
+        pytest.skip(f"this OpenCV build reads {readable} of {announced} announced frames from the cut file")
+    rc, _, err = run(["segment", cut, "--method", "generative", "--out", tmp_path / "o", "-q", "--no-overlays"], capsys)
+    assert rc == 0, err
+    assert len(list((tmp_path / "o" / "masks").glob("*.png"))) == 20 - short
+    warnings = json.loads((tmp_path / "o" / "run.json").read_text())["warnings"]
+    if short == 1:  # an estimate one too high, as OpenCV gives for real videos
+        assert err == "" and warnings == [], err
+    else:
+        assert err.count("\n") == 1 and "after 18 of the 20 frames" in err, err
+        assert len(warnings) == 1
+
+
+def test_the_corridor_video_reads_without_a_truncation_warning(shared_data):
+    from travrs.sources import open_source
+
+    p = shared_data / "corridor-video" / "corridor_160x120.avi"
+    if not p.is_file():
+        pytest.skip(f"{p} not found")
+    src = open_source([p])
+    n = sum(1 for _ in src)
+    assert n == 2476  # the data README's count; OpenCV announces 2477
+    assert src.warnings == []

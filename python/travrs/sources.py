@@ -219,8 +219,11 @@ def _video(p: Path, max_frames: Optional[int], min_size: Optional[Tuple[int, int
             while max_frames is None or i < max_frames:
                 ok, f = cap.read()
                 if not ok:
-                    # A truncated or damaged file ends early: say so.
-                    if count is not None and i < count:
+                    # A truncated or damaged file ends early: say so. One
+                    # frame short is not truncation: OpenCV's frame count
+                    # is an estimate from the container (duration × fps for
+                    # some) that can be one too high.
+                    if count is not None and i < count - 1:
                         warnings.append(f"{p}: the video ended after {i} of the {count} frames its container "
                                         "announces (a truncated or damaged file?)")
                     break
