@@ -1191,3 +1191,37 @@ def test_the_corridor_video_reads_without_a_truncation_warning(shared_data):
     n = sum(1 for _ in src)
     assert n == 2476  # the data README's count; OpenCV announces 2477
     assert src.warnings == []
+
+
+def _ros_calibration(path: Path, cam) -> Path:
+    """``cam`` as a ROS calibration YAML (what ``--camera FILE`` reads)."""
+    K, D = cam.K, [float(v) for v in cam.distortion]
+    path.write_text(
+        f"image_width: {cam.width}\nimage_height: {cam.height}\n"
+        f"distortion_model: {'plumb_bob' if D else repr('')}\n"
+        f"camera_matrix: {{rows: 3, cols: 3, data: {[float(v) for v in K.ravel()]}}}\n"
+        f"distortion_coefficients: {{rows: 1, cols: {len(D)}, data: {D}}}\n")
+    return path
+
+
+@pytest.mark.parametrize("camera_from", ["--camera", "--camera-info-topic"])
+def test_a_bag_whose_frames_change_size_midway_is_named_in_option_words(tmp_path, capsys, bag, frames, camera_from):
+    import types
+
+    path, bh = bag
+    seq, fr = frames
+    # frames 0-5 at the calibrated 128×96, then 64×48 (the camera info stays 128×96)
+    changed = [types.SimpleNamespace(stamp=f.stamp, pose=f.pose, camera=f.camera,
+                                     image=f.image if f.index < 6 else cv2.resize(f.image, (W // 2, H // 2)))
+               for f in fr[:10]]
+    resized = bh.write_bag(tmp_path / "resized", changed, "ros1", T_base_camera=seq.T_base_camera)
+    opt = (["--camera", _ros_calibration(tmp_path / "camera.yaml", seq.camera)] if camera_from == "--camera"
+           else ["--camera-info-topic", bh.INFO_TOPIC])
+    out = tmp_path / "o"
+    rc, _, err = run(["segment", resized, "--method", "tarts", "--image-topic", bh.IMAGE_TOPIC, "--odom-topic",
+                      bh.ODOM_TOPIC, "--base-frame", "base_footprint", "--out", out] + opt, capsys)
+    assert rc == 2, err
+    assert err.startswith(f"travrs segment: {camera_from}: calibrated for {W}×{H} but '{bh.IMAGE_TOPIC}' has "
+                          f"{W // 2}×{H // 2} images") and err.count("\n") == 1, err
+    assert "camera=" not in err and "rescaled" not in err, err
+    assert no_partial_files(out)

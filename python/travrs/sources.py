@@ -235,17 +235,21 @@ def _video(p: Path, max_frames: Optional[int], min_size: Optional[Tuple[int, int
     return Source("video", f"video {p.name} ({fps:g} fps)", count, frames, fps=fps, warnings=warnings)
 
 
-def _bag_message(p: Path, msg: str) -> str:
+def _bag_message(p: Path, msg: str, camera_given: bool) -> str:
     """A ``travrs.rosbag`` error in the CLI's words: its arguments become the
     options, and advice about Python arguments the CLI has no option for
-    (``camera=``, ``T_base_camera=``) goes."""
+    (``camera=``, ``T_base_camera=``) goes; any other message names the bag
+    once. ``camera_given``: the camera is ``--camera``'s (else the
+    CameraInfo topic's), for a frame size that differs from the camera's,
+    up front (the first frame) or in the middle of the bag."""
     for arg, opt in (("image_topic", "--image-topic"), ("odometry_topic", "--odom-topic"),
                      ("camera_info_topic", "--camera-info-topic"), ("base frame", "--base-frame: base frame")):
         if msg.startswith(arg):
             return opt + msg[len(arg):]
     if msg.startswith("camera: calibrated for"):
-        # Only --camera's calibration is checked this early; the advice is about Python.
-        return "--camera:" + msg[len("camera:"):].split("; pass camera=", 1)[0]
+        # The advice ("pass camera=<camera>.rescaled(W, H)") is about Python.
+        opt = "--camera" if camera_given else "--camera-info-topic"
+        return opt + ":" + msg[len("camera:"):].split("; pass camera=", 1)[0]
     if msg.startswith("camera: no camera given"):
         return ("--camera-info-topic: needed with --odom-topic (the bag's CameraInfo topic), or --camera FILE"
                 + msg[msg.find(" (topics"):])
@@ -253,7 +257,7 @@ def _bag_message(p: Path, msg: str) -> str:
         where = msg.split(" on ", 1)[1].split(";")[0] if " on " in msg else "/tf_static"
         return (f"{p}: the bag has no static transforms on {where}, so where the camera sits on the robot is unknown "
                 "(online adaptation reads it from there)")
-    return msg
+    return str(_input_error(p, ValueError(msg)))
 
 
 def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_info_topic: Optional[str],
@@ -318,7 +322,7 @@ def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_
             for _ in bag:
                 break
     except ValueError as e:
-        raise InputError(_bag_message(p, str(e))) from None
+        raise InputError(_bag_message(p, str(e), camera is not None)) from None
 
     def posed() -> Iterator[SourceFrame]:
         try:
@@ -326,8 +330,8 @@ def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_
                 if max_frames is not None and i >= max_frames:
                     break
                 yield SourceFrame(i, f"frame_{f.index:06d}", f.image, f.stamp, f.pose, f.camera)
-        except ValueError as e:
-            raise InputError(f"{p}: {e}") from None
+        except ValueError as e:  # a frame of another size than the camera's, a damaged message, ...
+            raise InputError(_bag_message(p, str(e), camera is not None)) from None
 
     n = topics[image_topic][1]
     return Source("rosbag", f"bag {p.name}, {image_topic} with {odom_topic}", n if max_frames is None else min(n, max_frames),
