@@ -7,6 +7,7 @@ hand, AUC by pairwise comparison."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
@@ -1225,3 +1226,83 @@ def test_a_bag_whose_frames_change_size_midway_is_named_in_option_words(tmp_path
                           f"{W // 2}×{H // 2} images") and err.count("\n") == 1, err
     assert "camera=" not in err and "rescaled" not in err, err
     assert no_partial_files(out)
+
+
+def _tree(folder: Path) -> dict:
+    """Every path under ``folder`` with its kind and, for files, its bytes."""
+    return {str(q.relative_to(folder)): (q.read_bytes() if q.is_file() else "dir") for q in sorted(folder.rglob("*"))}
+
+
+@contextlib.contextmanager
+def _unwritable(folder: Path):
+    """``folder`` made unwritable for this process (chattr +i for root, on
+    whom permission bits have no hold; chmod otherwise); skips the test
+    where neither takes."""
+    root = os.geteuid() == 0
+    if root:
+        made = subprocess.run(["chattr", "+i", str(folder)], capture_output=True).returncode == 0
+    else:
+        folder.chmod(0o555)
+        made = True
+    try:
+        if not made or os.access(folder, os.W_OK):
+            pytest.skip(f"cannot make {folder} unwritable here")
+        yield
+    finally:
+        if root:
+            subprocess.run(["chattr", "-i", str(folder)], capture_output=True)
+        else:
+            folder.chmod(0o755)
+
+
+@pytest.mark.parametrize("case", ["masks is a file", "run.json is a folder", "timings.csv is a folder",
+                                  "a mask is a folder", "masks unwritable", "overlay video is a folder",
+                                  "eval.json is a folder", "bench.json is a folder", "metrics.json is a folder"])
+def test_an_output_blocked_inside_an_existing_out_is_refused_before_anything_is_written(
+        tmp_path, capsys, images, video, eval_dirs, case):
+    out = tmp_path / "o"
+    out.mkdir()
+    blocked = {"masks is a file": "masks", "run.json is a folder": "run.json", "timings.csv is a folder": "timings.csv",
+               "a mask is a folder": "masks/f2.png", "masks unwritable": "masks",
+               "overlay video is a folder": "overlay.mp4", "eval.json is a folder": "eval.json",
+               "bench.json is a folder": "bench.json", "metrics.json is a folder": "metrics.json"}[case]
+    if case == "masks is a file":
+        (out / "masks").write_text("not a folder")
+    else:
+        (out / blocked).mkdir(parents=True)
+    pred, gt = eval_dirs
+    command, argv = {
+        "eval.json is a folder": ("eval", ["--pred", pred, "--gt", gt]),
+        "bench.json is a folder": ("bench", ["--quick"]),
+        "metrics.json is a folder": ("demo", ["--frames", 10, "--size", "64x48"]),
+        "overlay video is a folder": ("segment", [video, "--method", "generative"]),
+    }.get(case, ("segment", [images, "--method", "generative"]))
+    before = _tree(out)
+    with _unwritable(out / "masks") if case == "masks unwritable" else contextlib.nullcontext():
+        rc, _, err = run([command] + argv + ["--out", out], capsys)
+    assert rc == 2, err
+    assert err.startswith(f"travrs {command}: --out: ") and err.count("\n") == 1, err
+    assert str(out / blocked) in err, err
+    assert _tree(out) == before  # nothing written, nothing made
+    assert not list(tmp_path.rglob("*.part*"))
+
+
+@pytest.mark.parametrize("case", ["folder in masks", "reference in overlays"])
+def test_inputs_the_outputs_would_overwrite_are_refused(tmp_path, capsys, images, case):
+    out = tmp_path / "o"
+    if case == "folder in masks":
+        (out / "masks").mkdir(parents=True)
+        for q in sorted(images.glob("f?.png")):
+            shutil.copy(q, out / "masks" / q.name)
+        argv, victim = [out / "masks", "--method", "generative"], out / "masks" / "f0.png"
+    else:  # the overlay of frame f2 would replace the reference f2.png
+        (out / "overlays").mkdir(parents=True)
+        ref = out / "overlays" / "f2.png"
+        shutil.copy(images / "f2.png", ref)
+        argv, victim = [images, "--method", "tarts", "--reference", ref], ref
+    before = _tree(out)
+    rc, _, err = run(["segment"] + argv + ["--out", out], capsys)
+    assert rc == 2, err
+    assert err == (f"travrs segment: --out: {victim} is an input of this run and would be overwritten by its output; "
+                   "choose another --out\n"), err
+    assert _tree(out) == before

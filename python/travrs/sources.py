@@ -68,11 +68,19 @@ class Source:
     """An opened input. ``kind`` is ``"images"``, ``"video"`` or ``"rosbag"``;
     ``count`` the number of frames when known (None otherwise); ``fps`` the
     video's frame rate (or None); ``T_base_camera`` the bag's extrinsic (or
-    None); ``skipped`` the bag frames that had no pose."""
+    None); ``skipped`` the bag frames that had no pose; ``files`` the input
+    files read; ``names`` the frames' names (``SourceFrame.name``) as far as
+    they are known before reading (a bag's cover every image message, of
+    which frames without a pose are skipped; None when the count is
+    unknown), for checking the outputs named after them before any is
+    written."""
 
     def __init__(self, kind: str, description: str, count: Optional[int], frames: Any, fps: Optional[float] = None,
                  T_base_camera: Optional[np.ndarray] = None, bag: Any = None,
-                 warnings: Optional[List[str]] = None) -> None:
+                 warnings: Optional[List[str]] = None, files: Sequence[Path] = (),
+                 names: Optional[Sequence[str]] = None) -> None:
+        self.files: List[Path] = list(files)
+        self.names: Optional[List[str]] = None if names is None else list(names)
         #: What reading the frames found wrong without stopping (a video
         #: that ended before the frame count its container gives), filled in
         #: as the frames are read.
@@ -186,7 +194,7 @@ def _images(paths: List[Path], min_size: Optional[Tuple[int, int]] = None) -> So
             yield SourceFrame(i, n, img)
 
     desc = f"{len(paths)} image{'s' if len(paths) != 1 else ''}"
-    return Source("images", desc, len(paths), frames)
+    return Source("images", desc, len(paths), frames, files=paths, names=names)
 
 
 def _video(p: Path, max_frames: Optional[int], min_size: Optional[Tuple[int, int]] = None) -> Source:
@@ -227,12 +235,28 @@ def _video(p: Path, max_frames: Optional[int], min_size: Optional[Tuple[int, int
                         warnings.append(f"{p}: the video ended after {i} of the {count} frames its container "
                                         "announces (a truncated or damaged file?)")
                     break
-                yield SourceFrame(i, f"frame_{i:06d}", np.ascontiguousarray(cv2.cvtColor(f, cv2.COLOR_BGR2RGB)), i / fps)
+                yield SourceFrame(i, _frame_name(i), np.ascontiguousarray(cv2.cvtColor(f, cv2.COLOR_BGR2RGB)), i / fps)
                 i += 1
         finally:
             cap.release()
 
-    return Source("video", f"video {p.name} ({fps:g} fps)", count, frames, fps=fps, warnings=warnings)
+    return Source("video", f"video {p.name} ({fps:g} fps)", count, frames, fps=fps, warnings=warnings, files=[p],
+                  names=None if count is None else _frame_names(count))
+
+
+def _frame_name(i: int) -> str:
+    """The name of frame ``i`` of a video or bag (``SourceFrame.name``)."""
+    return f"frame_{i:06d}"
+
+
+def _frame_names(n: int) -> List[str]:
+    """The names of frames 0 … n - 1 of a video or bag."""
+    return [_frame_name(i) for i in range(n)]
+
+
+def _bag_files(p: Path) -> List[Path]:
+    """The files of a bag: the file, or those directly in a ROS 2 bag folder."""
+    return [p] if not p.is_dir() else sorted(q for q in p.iterdir() if q.is_file())
 
 
 def _bag_message(p: Path, msg: str, camera_given: bool) -> str:
@@ -306,14 +330,15 @@ def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_
                             img = rosbag.decode_image(msg)
                         except ValueError as e:
                             raise InputError(f"{p} {topic} message {i}: {e}") from None
-                        yield SourceFrame(i, f"frame_{i:06d}", img, (rosbag._stamp_ns(msg) or t_log) * 1e-9)
+                        yield SourceFrame(i, _frame_name(i), img, (rosbag._stamp_ns(msg) or t_log) * 1e-9)
             except InputError:
                 raise
             except ValueError as e:  # rosbag's "not a ROS bag that rosbags can read (...)"
                 raise InputError(str(e)) from None
 
         n = count if max_frames is None else min(count, max_frames)
-        return Source("rosbag", f"bag {p.name}, {topic} (no odometry)", n, plain)
+        return Source("rosbag", f"bag {p.name}, {topic} (no odometry)", n, plain, files=_bag_files(p),
+                      names=_frame_names(n))
     try:
         bag = rosbag.BagSequence(p, image_topic, odom_topic, camera_info_topic, camera=camera, base_frame=base_frame)
         if camera is not None:
@@ -329,13 +354,15 @@ def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_
             for i, f in enumerate(bag):
                 if max_frames is not None and i >= max_frames:
                     break
-                yield SourceFrame(i, f"frame_{f.index:06d}", f.image, f.stamp, f.pose, f.camera)
+                yield SourceFrame(i, _frame_name(f.index), f.image, f.stamp, f.pose, f.camera)
         except ValueError as e:  # a frame of another size than the camera's, a damaged message, ...
             raise InputError(_bag_message(p, str(e), camera is not None)) from None
 
     n = topics[image_topic][1]
     return Source("rosbag", f"bag {p.name}, {image_topic} with {odom_topic}", n if max_frames is None else min(n, max_frames),
-                  posed, T_base_camera=bag.T_base_camera, bag=bag)
+                  posed, T_base_camera=bag.T_base_camera, bag=bag, files=_bag_files(p),
+                  # named after their image message, of which those without a pose are skipped
+                  names=_frame_names(n))
 
 
 def open_source(

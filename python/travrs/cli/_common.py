@@ -1,7 +1,7 @@
 """What every command shares: the exit-code convention (stop signals and a
 closed stdout included), console output (plain, ``--quiet``, ``--json``),
-progress bars, atomic video files and the background writer of per-frame
-outputs."""
+progress bars, the check of every output path before anything is written,
+atomic video files and the background writer of per-frame outputs."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ import tempfile
 import threading
 import traceback
 from pathlib import Path
-from typing import Any, Callable, Generic, Iterable, Iterator, Optional, Tuple, TypeVar
+from typing import Any, Callable, Dict, Generic, Iterable, Iterator, List, Optional, Tuple, TypeVar
 
 import numpy as np
 
@@ -213,11 +213,12 @@ def run_guarded(command: str, func: Callable[[argparse.Namespace, Console], int]
         return EXIT_INTERNAL
 
 
-def open_recording(path: Optional[str], application: str) -> Any:
+def open_recording(path: Optional[str], application: str, inputs: Iterable[Path] = ()) -> Any:
     """The rerun recording of ``--rerun FILE.rrd`` (None without the option).
 
     Raises:
-        UsageError: rerun-sdk is not installed (the message says how to get it).
+        UsageError: rerun-sdk is not installed (the message says how to get
+            it), or the file cannot be written (``check_outputs``).
     """
     if not path:
         return None
@@ -226,26 +227,30 @@ def open_recording(path: Optional[str], application: str) -> Any:
     p = Path(path)
     if os.path.isdir(p):
         raise UsageError(f"--rerun: {p} is a folder; expected a file name such as run.rrd")
-    _check_can_create("--rerun", p)
+    if os.path.islink(p) and not os.path.exists(p):
+        raise UsageError(f"--rerun: {p} is a symbolic link that leads nowhere (dangling or a loop)")
+    check_outputs("--rerun", [p], inputs=inputs)
     try:
         return RerunRecording(p, application=application)
     except ImportError as e:
         raise UsageError(f"--rerun: {e}") from None
 
 
-def _check_can_create(option: str, p: Path) -> None:
-    """Raises a ``UsageError`` naming ``option`` unless ``p`` (a file or
-    folder) can be created or replaced: its nearest existing ancestor must be
-    a writable folder, and ``p`` itself not a dangling or looping link."""
-    if os.path.islink(p) and not os.path.exists(p):
-        raise UsageError(f"{option}: {p} is a symbolic link that leads nowhere (dangling or a loop)")
-    parent = p.absolute().parent
-    while not os.path.lexists(parent) and parent != parent.parent:
-        parent = parent.parent
-    if not os.path.isdir(parent):
-        raise UsageError(f"{option}: {parent} is not a folder, so {p} cannot be created")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise UsageError(f"{option}: cannot write in {parent} (permission denied or a read-only file system)")
+def _check_folder(option: str, d: Path) -> None:
+    """Raises a ``UsageError`` naming ``option`` unless ``d`` is, or can be
+    made, a folder this process can write in: ``d`` itself, or else its
+    nearest existing ancestor, must be a writable folder (not a file, not a
+    link that leads nowhere)."""
+    q = d
+    while not os.path.lexists(q) and q != q.parent:
+        q = q.parent
+    if os.path.islink(q) and not os.path.exists(q):
+        raise UsageError(f"{option}: {q} is a symbolic link that leads nowhere (dangling or a loop)")
+    if not os.path.isdir(q):
+        raise UsageError(f"{option}: {d} exists and is not a folder" if q == d
+                         else f"{option}: {q} is not a folder, so {d} cannot be created")
+    if not os.access(q, os.W_OK | os.X_OK):
+        raise UsageError(f"{option}: cannot write in {q} (permission denied or a read-only file system)")
 
 
 def output_dir(path: Optional[str], default: str) -> Path:
@@ -253,14 +258,52 @@ def output_dir(path: Optional[str], default: str) -> Path:
     error, before any work, when it exists and is not a folder or cannot be
     created or written."""
     p = Path(path if path else default)
-    if os.path.isdir(p):
-        if not os.access(p, os.W_OK | os.X_OK):
-            raise UsageError(f"--out: cannot write in {p} (permission denied or a read-only file system)")
-    elif os.path.exists(p):
-        raise UsageError(f"--out: {p} exists and is not a folder")
-    else:
-        _check_can_create("--out", p)  # names a link that leads nowhere, too
+    _check_folder("--out", p)  # names a link that leads nowhere, too
     return p
+
+
+def check_outputs(option: str, files: Iterable[Path], folders: Iterable[Path] = (),
+                  inputs: Iterable[Path] = ()) -> None:
+    """Checks, before anything is written, every file a command will write
+    (and ``folders``, those it writes in when it cannot name all their
+    files yet), so that a run refused for its outputs writes nothing:
+
+    * each folder is, or can be made, a folder this process can write in
+      (not a file, not read-only);
+    * no file's name is taken by a folder (a file cannot be renamed onto it);
+    * no file is one of ``inputs`` (the same file, by device and inode: a
+      link or another spelling of the path counts), which the run would
+      overwrite with its output.
+
+    Raises:
+        UsageError: the first path that fails, named with ``option``.
+    """
+    by_folder: Dict[Path, List[Path]] = {d: [] for d in folders}
+    for f in files:
+        by_folder.setdefault(f.parent, []).append(f)
+    ids = {}
+    for q in inputs:
+        try:
+            st = os.stat(q)
+        except OSError:
+            continue
+        ids[(st.st_dev, st.st_ino)] = q
+    for d, fs in by_folder.items():
+        _check_folder(option, d)
+        if not fs or not os.path.isdir(d):
+            continue  # a folder still to be made holds nothing
+        with os.scandir(d) as it:
+            there = {e.name: e for e in it}
+        for f in fs:
+            e = there.get(f.name)
+            if e is None:
+                continue
+            if e.is_dir(follow_symlinks=False):  # a link is replaced by the rename, not followed
+                raise UsageError(f"{option}: {f} is a folder, where this run writes a file")
+            st = e.stat(follow_symlinks=False)
+            if (st.st_dev, st.st_ino) in ids:
+                raise UsageError(f"{option}: {f} is an input of this run and would be overwritten by its output; "
+                                 f"choose another {option}")
 
 
 class AtomicVideoWriter:

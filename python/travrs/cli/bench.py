@@ -7,7 +7,7 @@ import argparse
 import os
 from typing import Any, Dict, List
 
-from ._common import Console, UsageError, add_common_options, output_dir
+from ._common import Console, UsageError, add_common_options, check_outputs, output_dir
 
 
 def add_parser(sub: Any) -> None:
@@ -52,6 +52,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
     if args.repeat < 1:
         raise UsageError(f"--repeat: expected an integer >= 1, got {args.repeat}")
     out = output_dir(args.out, "travrs-bench")
+    md, js = out / "bench.md", out / "bench.json"
+    check_outputs("--out", [md, js])  # before the minutes of timing
     # fast-slic's OpenMP threads otherwise spin after each call and steal the cores from the next contender.
     os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     from .. import __version__, get_num_threads
@@ -66,11 +68,11 @@ def run(args: argparse.Namespace, console: Console) -> int:
     res = run_all(repeat, quick=args.quick, progress=lambda s: console.print(f"  timing {s}"))
     text = "\n\n".join(tables(res))
     out.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(out / "bench.md", head + "\n\n" + text + "\n")
+    write_text_atomic(md, head + "\n\n" + text + "\n")
     res["header"] = head
-    write_json(out / "bench.json", res)
+    write_json(js, res)
     console.print()
     console.print(text)
-    console.print(f"\nWrote {out / 'bench.md'} and {out / 'bench.json'}")
+    console.print(f"\nWrote {md} and {js}")
     console.emit_json(res)
     return 0

@@ -11,7 +11,8 @@ from typing import Any, Dict, List
 
 import numpy as np
 
-from ._common import AtomicVideoWriter, Console, UsageError, add_common_options, open_recording, output_dir
+from ._common import (AtomicVideoWriter, Console, UsageError, add_common_options, check_outputs, open_recording,
+                      output_dir)
 from ._pipelines import Adaptation, make_backbone, make_tarts
 
 #: The methods of the demo, in the table's order.
@@ -22,6 +23,11 @@ ROC_STRIDE = 4  # the ROC pools every 4th pixel of every 4th row
 
 # The longest drive: 10 km at 0.1 m a frame (the scene is built for the whole drive at once).
 MAX_FRAMES = 100_000
+
+#: The files of plots/, by what they show.
+PLOTS = {"cues": "generative_cues.png", "posterior": "generative_posterior.png",
+         "fixed": "tarts_fixed_similarity.png", "adapted": "tarts_adapted_similarity.png", "roc": "roc.png",
+         "iou": "iou_per_frame.png", "adaptation": "adaptation.png"}
 
 
 def add_parser(sub: Any) -> None:
@@ -80,8 +86,13 @@ def _run(args: argparse.Namespace, console: Console, videos: List["AtomicVideoWr
         raise UsageError(f"--seed: expected an integer in [0, 2**32), got {args.seed}")
     out = output_dir(args.out, "travrs-demo")
     backbone = make_backbone(args.model)
-    recorder = open_recording(args.rerun, "travrs demo")
     n = int(args.frames)
+    shows = sorted({int(round(v)) for v in np.linspace(0, n - 1, 6)})  # the frames written as overlays/*.png
+    files_of = _files(out, shows, args)
+    inputs = [Path(args.model)] if args.model else []
+    # Every path the run will write, checked before it writes any.
+    check_outputs("--out", list(files_of.values()), inputs=inputs)
+    recorder = open_recording(args.rerun, "travrs demo", inputs)
     step = 0.1
     length = (n - 1) * step
     # The change of terrain a fifth of the way in, so that most of the drive is on the new surface.
@@ -102,7 +113,6 @@ def _run(args: argparse.Namespace, console: Console, videos: List["AtomicVideoWr
     console.print(f"  TARTS backbone: {backbone!r}; reference: a top-down 64×64 patch of the asphalt at the start")
     out.mkdir(parents=True, exist_ok=True)
     (out / "overlays").mkdir(exist_ok=True)
-    shows = sorted({int(round(v)) for v in np.linspace(0, n - 1, 6)})
     per_frame: Dict[str, List[Any]] = {m: [] for m in METHODS}
     times: Dict[str, List[float]] = {m: [] for m in METHODS}
     roc_s: Dict[str, List[np.ndarray]] = {m: [] for m in METHODS}
@@ -146,11 +156,11 @@ def _run(args: argparse.Namespace, console: Console, videos: List["AtomicVideoWr
             if i in shows or not args.no_video:
                 panel = _panel(f, rg, rf, ra, ev, per_frame, i)
                 if i in shows:
-                    files.append(_write_image(out / "overlays" / f"frame_{i:04d}.png", panel))
+                    files.append(_write_image(files_of[f"overlay {i}"], panel))
                 if not args.no_video:
                     if video is None:
                         try:
-                            video = AtomicVideoWriter(out / "overlays.mp4", 10.0, (panel.shape[1], panel.shape[0]))
+                            video = AtomicVideoWriter(files_of["video"], 10.0, (panel.shape[1], panel.shape[0]))
                             videos.append(video)
                         except RuntimeError as e:
                             console.print(f"  (no overlay video: {e})")
@@ -186,13 +196,13 @@ def _run(args: argparse.Namespace, console: Console, videos: List["AtomicVideoWr
         f"time on this machine ({_threads()} threads; rendering not included). Online adaptation: "
         f"{len(applied)} prototype updates applied of {len(adaptation.adapter.updates)} due (every 0.5 m)."
     )
-    files.append(_write_text(out / "metrics.md", "# travrs demo\n\n" + table + "\n\n" + notes + "\n"))
-    files.append(write_csv(out / "metrics.csv", ["method"] + [f"{k}_{a}" for k in metrics.MEASURES for a in ("mean", "std")]
+    files.append(_write_text(files_of["metrics.md"], "# travrs demo\n\n" + table + "\n\n" + notes + "\n"))
+    files.append(write_csv(files_of["metrics.csv"], ["method"] + [f"{k}_{a}" for k in metrics.MEASURES for a in ("mean", "std")]
                            + ["iou_second_half_mean", "ms_per_frame"],
                            [[m] + [summary[m]["all_frames"][k][a] for k in metrics.MEASURES for a in ("mean", "std")]
                             + [summary[m]["second_half"]["iou"]["mean"], summary[m]["ms_per_frame"]] for m in METHODS]))
     pf_rows = [[i, _SHORT[m]] + [getattr(per_frame[m][i], k) for k in metrics.MEASURES] for i in range(n) for m in METHODS]
-    files.append(write_csv(out / "per_frame.csv", ["frame", "method"] + list(metrics.MEASURES), pf_rows))
+    files.append(write_csv(files_of["per_frame.csv"], ["frame", "method"] + list(metrics.MEASURES), pf_rows))
 
     # ---- plots
     roc = {}
@@ -215,8 +225,8 @@ def _run(args: argparse.Namespace, console: Console, videos: List["AtomicVideoWr
     }
     if video is not None:
         record["files"].append(str(video.path))
-    files.append(write_json(out / "metrics.json", record))
-    record["files"].append(str(out / "metrics.json"))
+    files.append(write_json(files_of["metrics.json"], record))
+    record["files"].append(str(files_of["metrics.json"]))
     if video is not None:  # last: the run has succeeded
         video.close(True)
         files.append(video.path)
@@ -230,6 +240,18 @@ def _run(args: argparse.Namespace, console: Console, videos: List["AtomicVideoWr
                   + ("" if args.no_plots else ", plots/"))
     console.emit_json(record)
     return 0
+
+
+def _files(out: Path, shows: List[int], args: argparse.Namespace) -> Dict[str, Path]:
+    """Every file the demo writes, by kind (the writes and the up-front
+    check both take them from here); the rerun recording aside."""
+    f = {k: out / k for k in ("metrics.md", "metrics.csv", "per_frame.csv", "metrics.json")}
+    f.update({f"overlay {i}": out / "overlays" / f"frame_{i:04d}.png" for i in shows})
+    if not args.no_video:
+        f["video"] = out / "overlays.mp4"
+    if not args.no_plots:
+        f.update({f"plot {k}": out / "plots" / name for k, name in PLOTS.items()})
+    return f
 
 
 def _threads() -> int:
@@ -276,13 +298,13 @@ def _plots(out: Path, keep: Dict[str, Any], roc: Dict[str, Any],
     files = []
     f = keep["frame"]
     tag = f"frame {f.index}"
-    files.append(plots.save_figure(plots.cue_histograms_figure(keep["generative"]), d / "generative_cues.png"))
+    files.append(plots.save_figure(plots.cue_histograms_figure(keep["generative"]), d / PLOTS["cues"]))
     files.append(plots.save_figure(plots.posterior_figure(f.image, keep["generative"], f"Generative model, {tag}"),
-                                   d / "generative_posterior.png"))
+                                   d / PLOTS["posterior"]))
     files.append(plots.save_figure(plots.similarity_figure(f.image, keep[METHODS[1]], f"TARTS-, fixed prototype, {tag}"),
-                                   d / "tarts_fixed_similarity.png"))
+                                   d / PLOTS["fixed"]))
     files.append(plots.save_figure(plots.similarity_figure(f.image, keep[METHODS[2]], f"TARTS, online adaptation, {tag}"),
-                                   d / "tarts_adapted_similarity.png"))
+                                   d / PLOTS["adapted"]))
     op = {}
     for m in METHODS:
         tot = per_frame[m][0]
@@ -290,12 +312,12 @@ def _plots(out: Path, keep: Dict[str, Any], roc: Dict[str, Any],
             tot = tot + s
         op[m] = (tot.fp / max(1, tot.fp + tot.tn), tot.tp / max(1, tot.tp + tot.fn))
     files.append(plots.save_figure(
-        plots.roc_figure(roc, op, "ROC over the drive (dots: each method's own decision)"), d / "roc.png"))
+        plots.roc_figure(roc, op, "ROC over the drive (dots: each method's own decision)"), d / PLOTS["roc"]))
     xs = [float(seq.poses[i][0]) for i in range(len(per_frame[METHODS[0]]))]
     series = {m: [s.iou for s in per_frame[m]] for m in METHODS}
     files.append(plots.save_figure(
         plots.series_figure(series, "IoU", "IoU per frame along the drive", x=xs, xlabel="robot x (m)",
-                            spans=[(transition[0], transition[1], "asphalt → gravel")]), d / "iou_per_frame.png"))
+                            spans=[(transition[0], transition[1], "asphalt → gravel")]), d / PLOTS["iou"]))
     if events:
         # the first update after the change of terrain is behind the robot, else the last one
         later = [e for e in events if seq.poses[e[0]][0] > transition[1] + 1.0 and e[1].past_image is not None]
@@ -306,5 +328,5 @@ def _plots(out: Path, keep: Dict[str, Any], roc: Dict[str, Any],
             cap = (f"Update at frame {i}: footprint of the last {u.travelled:.1f} m seen from node {u.node} "
                    f"(visible {100 * u.visible_fraction:.0f}%, {u.patches} patches, prototype change {u.change:.3g})")
             files.append(plots.save_figure(plots.adaptation_figure(img, ev.past_image, ev.footprint, cap),
-                                           d / "adaptation.png"))
+                                           d / PLOTS["adaptation"]))
     return files

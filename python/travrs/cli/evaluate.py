@@ -10,7 +10,7 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 import numpy as np
 
 from .._messages import one_line
-from ._common import Console, UsageError, add_common_options, output_dir
+from ._common import Console, UsageError, add_common_options, check_outputs, output_dir
 
 
 def add_parser(sub: Any) -> None:
@@ -249,6 +249,10 @@ def run(args: argparse.Namespace, console: Console) -> int:
     outputs.append((out / "eval.json", lambda q: write_json(q, result)))
     files = [q for q, _ in outputs]
     result["files"] = [str(f) for f in files]
+    # Nothing is written yet: a blocked output, or one that is an input (a
+    # mask named roc.png in a PRED that is also the output folder), is refused.
+    check_outputs("--out", files, inputs=[q for _, m, lab in pairs for q in (m, lab)]
+                  + ([score_dir / f"{n}.npy" for n, _, _ in pairs] if score_dir is not None else []))
     _write_all(out, outputs)
     console.print(f"travrs eval: {name}, {len(per)} images, protocol {protocol.name}"
                   + (f", ignoring {list(protocol.ignore)}" if protocol.ignore else "")

@@ -13,7 +13,8 @@ from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from ._common import AtomicVideoWriter, BackgroundWriter, Console, UsageError, add_common_options, open_recording, output_dir
+from ._common import (AtomicVideoWriter, BackgroundWriter, Console, UsageError, add_common_options, check_outputs,
+                      open_recording, output_dir)
 from ._pipelines import Adaptation, check_camera, check_reference, make_backbone, make_tarts, reference_from_window
 
 GEN_STAGES = ("superpixels", "descriptors", "cues", "em", "paint", "post_filter")
@@ -84,6 +85,33 @@ def _save_npy(path: Path, a: np.ndarray) -> Path:
     return write_bytes_atomic(path, buf.getvalue())
 
 
+def _frame_files(out: Path, name: str, args: argparse.Namespace, tarts: bool, video_out: bool,
+                 figures: bool) -> Dict[str, Path]:
+    """Where the outputs of frame ``name`` go, by kind (the one layout of
+    the folders: the writer and the up-front check both use it); ``figures``:
+    whether this frame writes figures (``adaptation`` only when an update
+    was applied at it)."""
+    f = {"mask": out / "masks" / f"{name}.png"}
+    if not args.no_scores:
+        f["scores"] = out / "scores" / f"{name}.npy"
+    if not args.no_maps:
+        f["map"] = out / "maps" / f"{name}.png"
+    if not args.no_overlays and not video_out:
+        f["overlay"] = out / "overlays" / f"{name}.png"
+    if figures:
+        for k in ("similarity", "adaptation") if tarts else ("cues", "posterior"):
+            f[k] = out / "figures" / f"{name}_{k}.png"
+    return f
+
+
+def _run_files(out: Path, video_out: bool) -> Dict[str, Path]:
+    """The files of the whole run, by kind."""
+    f = {"timings": out / "timings.csv", "run": out / "run.json"}
+    if video_out:
+        f["video"] = out / "overlay.mp4"
+    return f
+
+
 def run(args: argparse.Namespace, console: Console) -> int:
     from .. import GenerativeSegmenter
     from ..io import write_image
@@ -117,7 +145,19 @@ def run(args: argparse.Namespace, console: Console) -> int:
                       min_size=(16, 16) if tarts else (3, 8))
     reference = check_reference(args.reference) if tarts else None
     backbone = make_backbone(args.model) if tarts else None
-    recorder = open_recording(args.rerun, "travrs segment")
+    video_out = src.kind in ("video", "rosbag") and not args.no_overlays
+    # Every path the run will write, checked before it writes any: a folder
+    # that is a file, a file name taken by a folder, a read-only folder, an
+    # input the outputs would overwrite. (Figures: checked for every frame,
+    # as a bag's frames without a pose shift which frames write them.)
+    inputs = src.files + [Path(v) for v in (args.reference, args.model) if v]
+    run_files = _run_files(out, video_out)
+    frame_dirs = sorted({q.parent for q in _frame_files(out, "_", args, tarts, video_out, bool(args.figures)).values()})
+    check_outputs("--out", list(run_files.values())
+                  + [q for n in src.names or () for q in _frame_files(out, n, args, tarts, video_out,
+                                                                        bool(args.figures)).values()],
+                  folders=frame_dirs, inputs=inputs)
+    recorder = open_recording(args.rerun, "travrs segment", inputs)
 
     console.print(f"travrs segment: {src.description}, method {args.method}" +
                   (f", online adaptation ({'odometry' if src.has_poses else ''})" if tarts and src.has_poses and not args.no_adapt else ""))
@@ -126,7 +166,6 @@ def run(args: argparse.Namespace, console: Console) -> int:
     ref_box = None
     if not tarts:
         seg = GenerativeSegmenter(temporal=args.temporal, superpixels=args.superpixels)
-    video_out = src.kind in ("video", "rosbag") and not args.no_overlays
     video: Optional[AtomicVideoWriter] = None
     rows: List[List[Any]] = []
     files = 0
@@ -147,13 +186,15 @@ def run(args: argparse.Namespace, console: Console) -> int:
             score, stages = r.log_ratio, r.timings
             cmap = colourize(r.probability, 0.0, 1.0, "viridis")
             box = r.safe_window
-        write_image(out / "masks" / f"{fr.name}.png", r.mask)
+        figures = bool(args.figures) and fr.index % args.figures == 0
+        to = _frame_files(out, fr.name, args, tarts, video_out, figures)
+        write_image(to["mask"], r.mask)
         files += 1
-        if not args.no_scores:
-            _save_npy(out / "scores" / f"{fr.name}.npy", score)
+        if "scores" in to:
+            _save_npy(to["scores"], score)
             files += 1
-        if not args.no_maps:
-            write_image(out / "maps" / f"{fr.name}.png", cmap)
+        if "map" in to:
+            write_image(to["map"], cmap)
             files += 1
         if not args.no_overlays:
             caption = f"{fr.name} {args.method}"
@@ -162,27 +203,26 @@ def run(args: argparse.Namespace, console: Console) -> int:
                 ov = inset(ov, event.past_image, event.footprint)
             if video_out:
                 if video is None:
-                    video = AtomicVideoWriter(out / "overlay.mp4", src.fps or 10.0, (ov.shape[1], ov.shape[0]))
+                    video = AtomicVideoWriter(run_files["video"], src.fps or 10.0, (ov.shape[1], ov.shape[0]))
                 video.write(ov)
             else:
-                write_image(out / "overlays" / f"{fr.name}.png", ov)
+                write_image(to["overlay"], ov)
                 files += 1
-        if args.figures and fr.index % args.figures == 0:
+        if figures:
             if tarts:
-                plots.save_figure(plots.similarity_figure(fr.image, r, f"TARTS, {fr.name}"),
-                                  out / "figures" / f"{fr.name}_similarity.png")
+                plots.save_figure(plots.similarity_figure(fr.image, r, f"TARTS, {fr.name}"), to["similarity"])
                 files += 1
             else:
-                plots.save_figure(plots.cue_histograms_figure(r), out / "figures" / f"{fr.name}_cues.png")
+                plots.save_figure(plots.cue_histograms_figure(r), to["cues"])
                 plots.save_figure(plots.posterior_figure(fr.image, r, f"Generative model, {fr.name}"),
-                                  out / "figures" / f"{fr.name}_posterior.png")
+                                  to["posterior"])
                 files += 2
             if past_view:
                 u = event.update
                 plots.save_figure(plots.adaptation_figure(
                     fr.image, event.past_image, event.footprint,
                     f"Update at {fr.name}: footprint of the last {u.travelled:.1f} m seen from node {u.node}"),
-                    out / "figures" / f"{fr.name}_adaptation.png")
+                    to["adaptation"])
                 files += 1
         if recorder is not None:
             recorder.log_frame(fr, r, args.method, event, T_base_camera=src.T_base_camera)
@@ -223,9 +263,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
                 upd = "applied" if event is not None else ("skipped" if log and log[-1].step == adaptation.adapter.steps - 1 else "")
             if n_frames == 0:  # once the first frame is segmented: a failure before leaves no folder
                 out.mkdir(parents=True, exist_ok=True)
-                for d in ("masks",) + (() if args.no_scores else ("scores",)) + (() if args.no_maps else ("maps",)) \
-                        + (() if args.no_overlays or video_out else ("overlays",)) + (("figures",) if args.figures else ()):
-                    (out / d).mkdir(exist_ok=True)
+                for d in frame_dirs:
+                    d.mkdir(exist_ok=True)
             writer.put((fr, r, event, t_seg, upd))
             n_frames += 1
         writer.close()
@@ -252,7 +291,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
         print(f"travrs segment: warning: {w}", file=sys.stderr)
     headers = ["frame", "name", "stamp", "width", "height", "segment_s"] + [f"{k}_s" for k in stage_keys] \
         + ["write_s", "traversable_fraction", "update"]
-    write_csv(out / "timings.csv", headers, rows)
+    write_csv(run_files["timings"], headers, rows)
     seg_times = [float(r[5]) for r in rows]
     summary: Dict[str, Any] = {
         "command": "segment",
@@ -272,7 +311,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
                               "reasons": sorted({u.reason for u in ups if not u.applied})}
     if args.rerun:
         summary["rerun"] = args.rerun
-    write_json(out / "run.json", summary)
+    write_json(run_files["run"], summary)
     files += 2
     console.print(f"{n_frames} frames, median {summary['median_segment_ms']:.1f} ms per frame "
                   f"(segmentation{' + adaptation' if adaptation else ''}); {files} files in {out}/")
