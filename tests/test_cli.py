@@ -1306,3 +1306,16 @@ def test_inputs_the_outputs_would_overwrite_are_refused(tmp_path, capsys, images
     assert err == (f"travrs segment: --out: {victim} is an input of this run and would be overwritten by its output; "
                    "choose another --out\n"), err
     assert _tree(out) == before
+
+
+def test_a_refused_input_leaves_no_folder_for_the_rerun_recording(tmp_path, capsys, bag, frames):
+    """--rerun's folders are made with the output folder, once a frame is segmented."""
+    pytest.importorskip("rerun", reason="rerun-sdk is not installed (pip install travrs[rerun])")
+    path, bh = bag
+    seq, fr = frames
+    depth = bh.write_bag(tmp_path / "depth", fr[:3], "ros1", encoding="16UC1", T_base_camera=seq.T_base_camera)
+    rrd = tmp_path / "rec" / "new" / "sub" / "x.rrd"
+    rc, _, err = run(["segment", depth, "--method", "generative", "--image-topic", bh.IMAGE_TOPIC,
+                      "--out", tmp_path / "o", "--rerun", rrd], capsys)
+    assert rc == 2 and "16UC1" in err and err.count("\n") == 1, err
+    assert not (tmp_path / "rec").exists() and not (tmp_path / "o").exists()

@@ -213,27 +213,40 @@ def run_guarded(command: str, func: Callable[[argparse.Namespace, Console], int]
         return EXIT_INTERNAL
 
 
-def open_recording(path: Optional[str], application: str, inputs: Iterable[Path] = ()) -> Any:
-    """The rerun recording of ``--rerun FILE.rrd`` (None without the option).
+def check_recording(path: Optional[str], inputs: Iterable[Path] = ()) -> Optional[Path]:
+    """The file of ``--rerun FILE.rrd`` (None without the option), checked
+    before anything is written: rerun-sdk is installed, the file can be
+    created (``check_outputs``). Nothing is created here: ``open_recording``
+    makes the file, and any folder it needs, once the run starts writing.
 
     Raises:
         UsageError: rerun-sdk is not installed (the message says how to get
-            it), or the file cannot be written (``check_outputs``).
+            it), or the file cannot be written.
     """
     if not path:
         return None
-    from ..recording import RerunRecording
+    from ..recording import _rerun
 
+    try:
+        _rerun()
+    except ImportError as e:
+        raise UsageError(f"--rerun: {e}") from None
     p = Path(path)
     if os.path.isdir(p):
         raise UsageError(f"--rerun: {p} is a folder; expected a file name such as run.rrd")
     if os.path.islink(p) and not os.path.exists(p):
         raise UsageError(f"--rerun: {p} is a symbolic link that leads nowhere (dangling or a loop)")
     check_outputs("--rerun", [p], inputs=inputs)
-    try:
-        return RerunRecording(p, application=application)
-    except ImportError as e:
-        raise UsageError(f"--rerun: {e}") from None
+    return p
+
+
+def open_recording(path: Optional[Path], application: str) -> Any:
+    """The rerun recording of a ``check_recording`` path (None for None)."""
+    if path is None:
+        return None
+    from ..recording import RerunRecording
+
+    return RerunRecording(path, application=application)
 
 
 def _check_folder(option: str, d: Path) -> None:

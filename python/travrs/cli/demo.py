@@ -11,8 +11,8 @@ from typing import Any, Dict, List
 
 import numpy as np
 
-from ._common import (AtomicVideoWriter, Console, UsageError, add_common_options, check_outputs, open_recording,
-                      output_dir)
+from ._common import (AtomicVideoWriter, Console, UsageError, add_common_options, check_outputs, check_recording,
+                      open_recording, output_dir)
 from ._pipelines import Adaptation, make_backbone, make_tarts
 
 #: The methods of the demo, in the table's order.
@@ -92,7 +92,7 @@ def _run(args: argparse.Namespace, console: Console, videos: List["AtomicVideoWr
     inputs = [Path(args.model)] if args.model else []
     # Every path the run will write, checked before it writes any.
     check_outputs("--out", list(files_of.values()), inputs=inputs)
-    recorder = open_recording(args.rerun, "travrs demo", inputs)
+    rerun = check_recording(args.rerun, inputs)  # the file is made with the output folder
     step = 0.1
     length = (n - 1) * step
     # The change of terrain a fifth of the way in, so that most of the drive is on the new surface.
@@ -113,6 +113,7 @@ def _run(args: argparse.Namespace, console: Console, videos: List["AtomicVideoWr
     console.print(f"  TARTS backbone: {backbone!r}; reference: a top-down 64×64 patch of the asphalt at the start")
     out.mkdir(parents=True, exist_ok=True)
     (out / "overlays").mkdir(exist_ok=True)
+    recorder = open_recording(rerun, "travrs demo")
     per_frame: Dict[str, List[Any]] = {m: [] for m in METHODS}
     times: Dict[str, List[float]] = {m: [] for m in METHODS}
     roc_s: Dict[str, List[np.ndarray]] = {m: [] for m in METHODS}

@@ -14,7 +14,7 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy as np
 
 from ._common import (AtomicVideoWriter, BackgroundWriter, Console, UsageError, add_common_options, check_outputs,
-                      open_recording, output_dir)
+                      check_recording, open_recording, output_dir)
 from ._pipelines import Adaptation, check_camera, check_reference, make_backbone, make_tarts, reference_from_window
 
 GEN_STAGES = ("superpixels", "descriptors", "cues", "em", "paint", "post_filter")
@@ -157,7 +157,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
                   + [q for n in src.names or () for q in _frame_files(out, n, args, tarts, video_out,
                                                                         bool(args.figures)).values()],
                   folders=frame_dirs, inputs=inputs)
-    recorder = open_recording(args.rerun, "travrs segment", inputs)
+    rerun = check_recording(args.rerun, inputs)  # the file is made with the output folder
+    recorder: Any = None
 
     console.print(f"travrs segment: {src.description}, method {args.method}" +
                   (f", online adaptation ({'odometry' if src.has_poses else ''})" if tarts and src.has_poses and not args.no_adapt else ""))
@@ -246,7 +247,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
                 seg = make_tarts(backbone, ref, args.n_segments, args.compactness, args.threshold, about=about)
                 if src.T_base_camera is not None and not args.no_adapt:
                     adaptation = Adaptation(seg, src.T_base_camera, args.robot_width, args.robot_length,
-                                            keep_images=not args.no_overlays or recorder is not None)
+                                            keep_images=not args.no_overlays or rerun is not None)
             t0 = time.perf_counter()
             event = None
             try:
@@ -265,6 +266,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
                 out.mkdir(parents=True, exist_ok=True)
                 for d in frame_dirs:
                     d.mkdir(exist_ok=True)
+                recorder = open_recording(rerun, "travrs segment")
             writer.put((fr, r, event, t_seg, upd))
             n_frames += 1
         writer.close()
