@@ -74,14 +74,14 @@ def stop_signals_raise() -> Iterator[None]:
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    raised = []
+    raised: List[int] = []
 
     def handler(signum: int, frame: Any) -> None:
         if not raised:
             raised.append(signum)
             raise Interrupted(signum)
 
-    previous = {}
+    previous: Dict[int, Any] = {}
     try:
         for sig in STOP_SIGNALS:
             previous[sig] = signal.signal(sig, handler)
