@@ -7,6 +7,7 @@ hand, AUC by pairwise comparison."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
@@ -984,3 +985,337 @@ def test_demo_failing_after_the_frames_leaves_no_video(tmp_path, capsys, monkeyp
     assert rc == 1 and "simulated failure" in err
     assert not (out / "overlays.mp4").exists()
     assert no_partial_files(out)
+
+
+# ------------------------------------------- stop signals, stdout, outputs
+
+
+# A CLI process whose generative segmenter stops at its 4th call until a
+# signal arrives: the run has started writing (the part files of the video
+# and the recording exist) when the test sends the signal.
+_STALLED_CLI = """
+import sys, time
+import travrs
+from travrs import cli
+
+real = travrs.GenerativeSegmenter.segment
+calls = [0]
+
+def stalled(self, image, labels=None):
+    calls[0] += 1
+    while calls[0] > 3:
+        time.sleep(0.01)
+    return real(self, image, labels)
+
+travrs.GenerativeSegmenter.segment = stalled
+sys.exit(cli.main(sys.argv[1:]))
+"""
+
+
+def _stop_when(proc, path: Path, sig) -> tuple:
+    """Sends ``sig`` to ``proc`` once ``path`` exists; its exit code and stderr."""
+    import signal as _signal
+    import time
+
+    deadline = time.monotonic() + 120  # a safety net only: the file appears within a second here
+    while not path.exists():
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            out, err = proc.communicate()
+            pytest.fail(f"{path} never appeared (exit {proc.returncode}): {err}")
+        time.sleep(0.02)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=120)
+    return proc.returncode, err
+
+
+def test_sigterm_stops_segment_like_ctrl_c_and_leaves_no_part_file(tmp_path, video):
+    import signal as _signal
+
+    out = tmp_path / "o"
+    argv = ["segment", str(video), "--method", "generative", "--out", str(out)]
+    try:
+        import rerun  # noqa: F401
+
+        argv += ["--rerun", str(tmp_path / "run.rrd")]
+    except ImportError:
+        pass
+    proc = subprocess.Popen([sys.executable, "-c", _STALLED_CLI] + argv, stderr=subprocess.PIPE, text=True)
+    rc, err = _stop_when(proc, out / "masks" / "frame_000002.png", _signal.SIGTERM)
+    assert rc == 128 + _signal.SIGTERM == 143, err
+    assert err == "travrs segment: interrupted (SIGTERM)\n", err
+    assert no_partial_files(tmp_path)
+    assert not (out / "overlay.mp4").exists() and not (tmp_path / "run.rrd").exists()
+    assert sorted(p.name for p in (out / "masks").iterdir()) == [f"frame_{i:06d}.png" for i in range(3)]
+
+
+def test_sighup_stops_demo_like_ctrl_c_and_leaves_no_part_file(tmp_path):
+    import signal as _signal
+
+    out = tmp_path / "d"
+    argv = ["demo", "--out", str(out), "--frames", "10", "--size", "64x48", "--no-plots"]
+    proc = subprocess.Popen([sys.executable, "-c", _STALLED_CLI] + argv, stderr=subprocess.PIPE, text=True)
+    rc, err = _stop_when(proc, out / "overlays" / "frame_0000.png", _signal.SIGHUP)
+    assert rc == 128 + _signal.SIGHUP == 129, err
+    assert err == "travrs demo: interrupted (SIGHUP)\n", err
+    assert no_partial_files(tmp_path)
+    assert not (out / "overlays.mp4").exists() and not (out / "metrics.json").exists()
+
+
+def test_the_stop_signal_handlers_are_the_callers_again_after_main(tmp_path, capsys, images, monkeypatch):
+    import signal as _signal
+
+    before = {s: _signal.getsignal(s) for s in (_signal.SIGTERM, _signal.SIGHUP)}
+    during = {}
+    real = travrs.GenerativeSegmenter.segment
+
+    def spy(self, image, labels=None):
+        during.update({s: _signal.getsignal(s) for s in before})
+        return real(self, image, labels)
+
+    monkeypatch.setattr(travrs.GenerativeSegmenter, "segment", spy)
+    rc, _, err = run(["segment", images / "f0.png", "--method", "generative", "--out", tmp_path / "o", "-q"], capsys)
+    assert rc == 0, err
+    assert all(during[s] is not before[s] for s in before)  # the run's own handler
+    assert {s: _signal.getsignal(s) for s in before} == before
+    rc, _, _ = run(["bench", "--repeat", "0", "--out", tmp_path / "b"], capsys)  # a refused run too
+    assert rc == 2 and {s: _signal.getsignal(s) for s in before} == before
+
+
+def _cli(argv, tmp_path: Path, stdout) -> subprocess.CompletedProcess:
+    """The CLI in a subprocess with ``stdout``, its logs kept in ``tmp_path / "tmp"``."""
+    (tmp_path / "tmp").mkdir(exist_ok=True)
+    env = dict(os.environ, TMPDIR=str(tmp_path / "tmp"))
+    return subprocess.run([sys.executable, "-c", "import sys; from travrs import cli; sys.exit(cli.main(sys.argv[1:]))"]
+                          + [str(a) for a in argv], stdout=stdout, stderr=subprocess.PIPE, text=True, env=env,
+                          timeout=300)
+
+
+def _closed_pipe():
+    """The write end of a pipe whose reader has gone (as ``| head -c 5`` once head has its bytes)."""
+    r, w = os.pipe()
+    os.close(r)
+    return w
+
+
+@pytest.mark.parametrize("command", ["segment --json", "segment", "eval", "version"])
+def test_a_closed_stdout_stops_quietly_with_141(tmp_path, images, eval_dirs, command):
+    pred, gt = eval_dirs
+    argv = {"segment --json": ["segment", images, "--method", "generative", "--out", tmp_path / "o", "--json"],
+            "segment": ["segment", images, "--method", "generative", "--out", tmp_path / "o"],
+            "eval": ["eval", "--pred", pred, "--gt", gt, "--out", tmp_path / "e"],
+            "version": ["--version"]}[command]
+    w = _closed_pipe()
+    try:
+        r = _cli(argv, tmp_path, w)
+    finally:
+        os.close(w)
+    assert r.returncode == 141, r.stderr
+    assert r.stderr == ""  # no traceback, no "internal error", no "Exception ignored ... BrokenPipeError"
+    assert not list((tmp_path / "tmp").iterdir())  # no log
+    assert no_partial_files(tmp_path)
+
+
+@pytest.mark.parametrize("command", ["segment --json", "eval"])
+def test_a_full_stdout_is_one_line_and_exit_1(tmp_path, images, eval_dirs, command):
+    if not os.path.exists("/dev/full"):
+        pytest.skip("no /dev/full on this system")
+    pred, gt = eval_dirs
+    argv = {"segment --json": ["segment", images, "--method", "generative", "--out", tmp_path / "o", "--json"],
+            "eval": ["eval", "--pred", pred, "--gt", gt, "--out", tmp_path / "e"]}[command]
+    with open("/dev/full", "w") as full:
+        r = _cli(argv, tmp_path, full)
+    name = argv[0]
+    assert r.returncode == 1, r.stderr
+    assert r.stderr == f"travrs {name}: cannot write to stdout (No space left on device)\n", r.stderr
+    assert not list((tmp_path / "tmp").iterdir())  # no log: the cause is known
+    assert no_partial_files(tmp_path)
+
+
+@pytest.mark.parametrize("cut", [0.5, 0.01])
+def test_a_truncated_bag_is_named_once(tmp_path, capsys, bag, cut):
+    path, bh = bag
+    data = path.read_bytes()
+    trunc = tmp_path / "trunc.bag"
+    trunc.write_bytes(data[: int(len(data) * cut)])
+    rc, _, err = run(["segment", trunc, "--method", "generative", "--out", tmp_path / "o"], capsys)
+    assert rc == 2, err
+    assert err.startswith(f"travrs segment: {trunc}: not a ROS bag that rosbags can read (") and err.count("\n") == 1, err
+    assert err.count("not a ROS bag") == 1 and err.count(str(trunc)) == 1, err
+    assert not (tmp_path / "o").exists()
+
+
+def _avi_cut_before_last_frames(path: Path, frames, k: int) -> Path:
+    """A 20-frame MJPG AVI cut just before its last ``k`` frame chunks, so
+    that its header still announces 20 frames."""
+    full = path.with_name("full.avi")
+    vw = cv2.VideoWriter(str(full), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (W, H))
+    for f in frames[:20]:
+        vw.write(np.ascontiguousarray(f.image[:, :, ::-1]))
+    vw.release()
+    data = full.read_bytes()
+    movi, end = data.find(b"movi"), data.find(b"idx1")
+    chunks = [i for i in range(movi, end) if data.startswith(b"00dc", i)]
+    path.write_bytes(data[: chunks[-k]])
+    return path
+
+
+@pytest.mark.parametrize("short", [1, 2])
+def test_a_video_one_frame_short_of_its_announced_count_is_not_called_truncated(tmp_path, capsys, frames, short):
+    cut = _avi_cut_before_last_frames(tmp_path / "cut.avi", frames[1], short)
+    cap = cv2.VideoCapture(str(cut))
+    announced = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    readable = 0
+    while cap.read()[0]:
+        readable += 1
+    cap.release()
+    if (announced, readable) != (20, 20 - short):
+        pytest.skip(f"this OpenCV build reads {readable} of {announced} announced frames from the cut file")
+    rc, _, err = run(["segment", cut, "--method", "generative", "--out", tmp_path / "o", "-q", "--no-overlays"], capsys)
+    assert rc == 0, err
+    assert len(list((tmp_path / "o" / "masks").glob("*.png"))) == 20 - short
+    warnings = json.loads((tmp_path / "o" / "run.json").read_text())["warnings"]
+    if short == 1:  # an estimate one too high, as OpenCV gives for real videos
+        assert err == "" and warnings == [], err
+    else:
+        assert err.count("\n") == 1 and "after 18 of the 20 frames" in err, err
+        assert len(warnings) == 1
+
+
+def test_the_corridor_video_reads_without_a_truncation_warning(shared_data):
+    from travrs.sources import open_source
+
+    p = shared_data / "corridor-video" / "corridor_160x120.avi"
+    if not p.is_file():
+        pytest.skip(f"{p} not found")
+    src = open_source([p])
+    n = sum(1 for _ in src)
+    assert n == 2476  # the data README's count; OpenCV announces 2477
+    assert src.warnings == []
+
+
+def _ros_calibration(path: Path, cam) -> Path:
+    """``cam`` as a ROS calibration YAML (what ``--camera FILE`` reads)."""
+    K, D = cam.K, [float(v) for v in cam.distortion]
+    path.write_text(
+        f"image_width: {cam.width}\nimage_height: {cam.height}\n"
+        f"distortion_model: {'plumb_bob' if D else repr('')}\n"
+        f"camera_matrix: {{rows: 3, cols: 3, data: {[float(v) for v in K.ravel()]}}}\n"
+        f"distortion_coefficients: {{rows: 1, cols: {len(D)}, data: {D}}}\n")
+    return path
+
+
+@pytest.mark.parametrize("camera_from", ["--camera", "--camera-info-topic"])
+def test_a_bag_whose_frames_change_size_midway_is_named_in_option_words(tmp_path, capsys, bag, frames, camera_from):
+    import types
+
+    path, bh = bag
+    seq, fr = frames
+    # frames 0-5 at the calibrated 128×96, then 64×48 (the camera info stays 128×96)
+    changed = [types.SimpleNamespace(stamp=f.stamp, pose=f.pose, camera=f.camera,
+                                     image=f.image if f.index < 6 else cv2.resize(f.image, (W // 2, H // 2)))
+               for f in fr[:10]]
+    resized = bh.write_bag(tmp_path / "resized", changed, "ros1", T_base_camera=seq.T_base_camera)
+    opt = (["--camera", _ros_calibration(tmp_path / "camera.yaml", seq.camera)] if camera_from == "--camera"
+           else ["--camera-info-topic", bh.INFO_TOPIC])
+    out = tmp_path / "o"
+    rc, _, err = run(["segment", resized, "--method", "tarts", "--image-topic", bh.IMAGE_TOPIC, "--odom-topic",
+                      bh.ODOM_TOPIC, "--base-frame", "base_footprint", "--out", out] + opt, capsys)
+    assert rc == 2, err
+    assert err.startswith(f"travrs segment: {camera_from}: calibrated for {W}×{H} but '{bh.IMAGE_TOPIC}' has "
+                          f"{W // 2}×{H // 2} images") and err.count("\n") == 1, err
+    assert "camera=" not in err and "rescaled" not in err, err
+    assert no_partial_files(out)
+
+
+def _tree(folder: Path) -> dict:
+    """Every path under ``folder`` with its kind and, for files, its bytes."""
+    return {str(q.relative_to(folder)): (q.read_bytes() if q.is_file() else "dir") for q in sorted(folder.rglob("*"))}
+
+
+@contextlib.contextmanager
+def _unwritable(folder: Path):
+    """``folder`` made unwritable for this process (chattr +i for root, on
+    whom permission bits have no hold; chmod otherwise); skips the test
+    where neither takes."""
+    root = os.geteuid() == 0
+    if root:
+        made = subprocess.run(["chattr", "+i", str(folder)], capture_output=True).returncode == 0
+    else:
+        folder.chmod(0o555)
+        made = True
+    try:
+        if not made or os.access(folder, os.W_OK):
+            pytest.skip(f"cannot make {folder} unwritable here")
+        yield
+    finally:
+        if root:
+            subprocess.run(["chattr", "-i", str(folder)], capture_output=True)
+        else:
+            folder.chmod(0o755)
+
+
+@pytest.mark.parametrize("case", ["masks is a file", "run.json is a folder", "timings.csv is a folder",
+                                  "a mask is a folder", "masks unwritable", "overlay video is a folder",
+                                  "eval.json is a folder", "bench.json is a folder", "metrics.json is a folder"])
+def test_an_output_blocked_inside_an_existing_out_is_refused_before_anything_is_written(
+        tmp_path, capsys, images, video, eval_dirs, case):
+    out = tmp_path / "o"
+    out.mkdir()
+    blocked = {"masks is a file": "masks", "run.json is a folder": "run.json", "timings.csv is a folder": "timings.csv",
+               "a mask is a folder": "masks/f2.png", "masks unwritable": "masks",
+               "overlay video is a folder": "overlay.mp4", "eval.json is a folder": "eval.json",
+               "bench.json is a folder": "bench.json", "metrics.json is a folder": "metrics.json"}[case]
+    if case == "masks is a file":
+        (out / "masks").write_text("not a folder")
+    else:
+        (out / blocked).mkdir(parents=True)
+    pred, gt = eval_dirs
+    command, argv = {
+        "eval.json is a folder": ("eval", ["--pred", pred, "--gt", gt]),
+        "bench.json is a folder": ("bench", ["--quick"]),
+        "metrics.json is a folder": ("demo", ["--frames", 10, "--size", "64x48"]),
+        "overlay video is a folder": ("segment", [video, "--method", "generative"]),
+    }.get(case, ("segment", [images, "--method", "generative"]))
+    before = _tree(out)
+    with _unwritable(out / "masks") if case == "masks unwritable" else contextlib.nullcontext():
+        rc, _, err = run([command] + argv + ["--out", out], capsys)
+    assert rc == 2, err
+    assert err.startswith(f"travrs {command}: --out: ") and err.count("\n") == 1, err
+    assert str(out / blocked) in err, err
+    assert _tree(out) == before  # nothing written, nothing made
+    assert not list(tmp_path.rglob("*.part*"))
+
+
+@pytest.mark.parametrize("case", ["folder in masks", "reference in overlays"])
+def test_inputs_the_outputs_would_overwrite_are_refused(tmp_path, capsys, images, case):
+    out = tmp_path / "o"
+    if case == "folder in masks":
+        (out / "masks").mkdir(parents=True)
+        for q in sorted(images.glob("f?.png")):
+            shutil.copy(q, out / "masks" / q.name)
+        argv, victim = [out / "masks", "--method", "generative"], out / "masks" / "f0.png"
+    else:  # the overlay of frame f2 would replace the reference f2.png
+        (out / "overlays").mkdir(parents=True)
+        ref = out / "overlays" / "f2.png"
+        shutil.copy(images / "f2.png", ref)
+        argv, victim = [images, "--method", "tarts", "--reference", ref], ref
+    before = _tree(out)
+    rc, _, err = run(["segment"] + argv + ["--out", out], capsys)
+    assert rc == 2, err
+    assert err == (f"travrs segment: --out: {victim} is an input of this run and would be overwritten by its output; "
+                   "choose another --out\n"), err
+    assert _tree(out) == before
+
+
+def test_a_refused_input_leaves_no_folder_for_the_rerun_recording(tmp_path, capsys, bag, frames):
+    """--rerun's folders are made with the output folder, once a frame is segmented."""
+    pytest.importorskip("rerun", reason="rerun-sdk is not installed (pip install travrs[rerun])")
+    path, bh = bag
+    seq, fr = frames
+    depth = bh.write_bag(tmp_path / "depth", fr[:3], "ros1", encoding="16UC1", T_base_camera=seq.T_base_camera)
+    rrd = tmp_path / "rec" / "new" / "sub" / "x.rrd"
+    rc, _, err = run(["segment", depth, "--method", "generative", "--image-topic", bh.IMAGE_TOPIC,
+                      "--out", tmp_path / "o", "--rerun", rrd], capsys)
+    assert rc == 2 and "16UC1" in err and err.count("\n") == 1, err
+    assert not (tmp_path / "rec").exists() and not (tmp_path / "o").exists()

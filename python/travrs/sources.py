@@ -23,6 +23,7 @@ from typing import Any, Iterator, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from ._messages import one_line
 from ._truncation import TruncatedImageError
 from .io import IMAGE_SUFFIXES, read_image
 
@@ -67,11 +68,19 @@ class Source:
     """An opened input. ``kind`` is ``"images"``, ``"video"`` or ``"rosbag"``;
     ``count`` the number of frames when known (None otherwise); ``fps`` the
     video's frame rate (or None); ``T_base_camera`` the bag's extrinsic (or
-    None); ``skipped`` the bag frames that had no pose."""
+    None); ``skipped`` the bag frames that had no pose; ``files`` the input
+    files read; ``names`` the frames' names (``SourceFrame.name``) as far as
+    they are known before reading (a bag's cover every image message, of
+    which frames without a pose are skipped; None when the count is
+    unknown), for checking the outputs named after them before any is
+    written."""
 
     def __init__(self, kind: str, description: str, count: Optional[int], frames: Any, fps: Optional[float] = None,
                  T_base_camera: Optional[np.ndarray] = None, bag: Any = None,
-                 warnings: Optional[List[str]] = None) -> None:
+                 warnings: Optional[List[str]] = None, files: Sequence[Path] = (),
+                 names: Optional[Sequence[str]] = None) -> None:
+        self.files: List[Path] = list(files)
+        self.names: Optional[List[str]] = None if names is None else list(names)
         #: What reading the frames found wrong without stopping (a video
         #: that ended before the frame count its container gives), filled in
         #: as the frames are read.
@@ -185,7 +194,7 @@ def _images(paths: List[Path], min_size: Optional[Tuple[int, int]] = None) -> So
             yield SourceFrame(i, n, img)
 
     desc = f"{len(paths)} image{'s' if len(paths) != 1 else ''}"
-    return Source("images", desc, len(paths), frames)
+    return Source("images", desc, len(paths), frames, files=paths, names=names)
 
 
 def _video(p: Path, max_frames: Optional[int], min_size: Optional[Tuple[int, int]] = None) -> Source:
@@ -218,30 +227,53 @@ def _video(p: Path, max_frames: Optional[int], min_size: Optional[Tuple[int, int
             while max_frames is None or i < max_frames:
                 ok, f = cap.read()
                 if not ok:
-                    # A truncated or damaged file ends early: say so.
-                    if count is not None and i < count:
+                    # A truncated or damaged file ends early: say so. One
+                    # frame short is not truncation: OpenCV's frame count
+                    # is an estimate from the container (duration × fps for
+                    # some) that can be one too high.
+                    if count is not None and i < count - 1:
                         warnings.append(f"{p}: the video ended after {i} of the {count} frames its container "
                                         "announces (a truncated or damaged file?)")
                     break
-                yield SourceFrame(i, f"frame_{i:06d}", np.ascontiguousarray(cv2.cvtColor(f, cv2.COLOR_BGR2RGB)), i / fps)
+                yield SourceFrame(i, _frame_name(i), np.ascontiguousarray(cv2.cvtColor(f, cv2.COLOR_BGR2RGB)), i / fps)
                 i += 1
         finally:
             cap.release()
 
-    return Source("video", f"video {p.name} ({fps:g} fps)", count, frames, fps=fps, warnings=warnings)
+    return Source("video", f"video {p.name} ({fps:g} fps)", count, frames, fps=fps, warnings=warnings, files=[p],
+                  names=None if count is None else _frame_names(count))
 
 
-def _bag_message(p: Path, msg: str) -> str:
+def _frame_name(i: int) -> str:
+    """The name of frame ``i`` of a video or bag (``SourceFrame.name``)."""
+    return f"frame_{i:06d}"
+
+
+def _frame_names(n: int) -> List[str]:
+    """The names of frames 0 … n - 1 of a video or bag."""
+    return [_frame_name(i) for i in range(n)]
+
+
+def _bag_files(p: Path) -> List[Path]:
+    """The files of a bag: the file, or those directly in a ROS 2 bag folder."""
+    return [p] if not p.is_dir() else sorted(q for q in p.iterdir() if q.is_file())
+
+
+def _bag_message(p: Path, msg: str, camera_given: bool) -> str:
     """A ``travrs.rosbag`` error in the CLI's words: its arguments become the
     options, and advice about Python arguments the CLI has no option for
-    (``camera=``, ``T_base_camera=``) goes."""
+    (``camera=``, ``T_base_camera=``) goes; any other message names the bag
+    once. ``camera_given``: the camera is ``--camera``'s (else the
+    CameraInfo topic's), for a frame size that differs from the camera's,
+    up front (the first frame) or in the middle of the bag."""
     for arg, opt in (("image_topic", "--image-topic"), ("odometry_topic", "--odom-topic"),
                      ("camera_info_topic", "--camera-info-topic"), ("base frame", "--base-frame: base frame")):
         if msg.startswith(arg):
             return opt + msg[len(arg):]
     if msg.startswith("camera: calibrated for"):
-        # Only --camera's calibration is checked this early; the advice is about Python.
-        return "--camera:" + msg[len("camera:"):].split("; pass camera=", 1)[0]
+        # The advice ("pass camera=<camera>.rescaled(W, H)") is about Python.
+        opt = "--camera" if camera_given else "--camera-info-topic"
+        return opt + ":" + msg[len("camera:"):].split("; pass camera=", 1)[0]
     if msg.startswith("camera: no camera given"):
         return ("--camera-info-topic: needed with --odom-topic (the bag's CameraInfo topic), or --camera FILE"
                 + msg[msg.find(" (topics"):])
@@ -249,7 +281,7 @@ def _bag_message(p: Path, msg: str) -> str:
         where = msg.split(" on ", 1)[1].split(";")[0] if " on " in msg else "/tf_static"
         return (f"{p}: the bag has no static transforms on {where}, so where the camera sits on the robot is unknown "
                 "(online adaptation reads it from there)")
-    return msg
+    return str(_input_error(p, ValueError(msg)))
 
 
 def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_info_topic: Optional[str],
@@ -267,8 +299,10 @@ def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_
         topics = rosbag.list_topics(p)
     except ImportError as e:
         raise InputError(str(e)) from None
-    except Exception as e:  # rosbags raises its own error types for unreadable bags
-        raise InputError(f"{p}: not a ROS bag that rosbags can read ({type(e).__name__}: {e})") from None
+    except ValueError as e:  # list_topics's own "not a ROS bag that rosbags can read (...)", the path in it
+        raise _input_error(p, e) from None
+    except Exception as e:  # anything else rosbags raises for an unreadable bag
+        raise InputError(f"{p}: not a ROS bag that rosbags can read ({type(e).__name__}: {one_line(e)})") from None
     if image_topic is None:
         images = [t for t, (m, _) in topics.items() if m in rosbag.IMAGE_TYPES]
         if len(images) != 1:
@@ -296,14 +330,15 @@ def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_
                             img = rosbag.decode_image(msg)
                         except ValueError as e:
                             raise InputError(f"{p} {topic} message {i}: {e}") from None
-                        yield SourceFrame(i, f"frame_{i:06d}", img, (rosbag._stamp_ns(msg) or t_log) * 1e-9)
+                        yield SourceFrame(i, _frame_name(i), img, (rosbag._stamp_ns(msg) or t_log) * 1e-9)
             except InputError:
                 raise
             except ValueError as e:  # rosbag's "not a ROS bag that rosbags can read (...)"
                 raise InputError(str(e)) from None
 
         n = count if max_frames is None else min(count, max_frames)
-        return Source("rosbag", f"bag {p.name}, {topic} (no odometry)", n, plain)
+        return Source("rosbag", f"bag {p.name}, {topic} (no odometry)", n, plain, files=_bag_files(p),
+                      names=_frame_names(n))
     try:
         bag = rosbag.BagSequence(p, image_topic, odom_topic, camera_info_topic, camera=camera, base_frame=base_frame)
         if camera is not None:
@@ -312,20 +347,22 @@ def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_
             for _ in bag:
                 break
     except ValueError as e:
-        raise InputError(_bag_message(p, str(e))) from None
+        raise InputError(_bag_message(p, str(e), camera is not None)) from None
 
     def posed() -> Iterator[SourceFrame]:
         try:
             for i, f in enumerate(bag):
                 if max_frames is not None and i >= max_frames:
                     break
-                yield SourceFrame(i, f"frame_{f.index:06d}", f.image, f.stamp, f.pose, f.camera)
-        except ValueError as e:
-            raise InputError(f"{p}: {e}") from None
+                yield SourceFrame(i, _frame_name(f.index), f.image, f.stamp, f.pose, f.camera)
+        except ValueError as e:  # a frame of another size than the camera's, a damaged message, ...
+            raise InputError(_bag_message(p, str(e), camera is not None)) from None
 
     n = topics[image_topic][1]
     return Source("rosbag", f"bag {p.name}, {image_topic} with {odom_topic}", n if max_frames is None else min(n, max_frames),
-                  posed, T_base_camera=bag.T_base_camera, bag=bag)
+                  posed, T_base_camera=bag.T_base_camera, bag=bag, files=_bag_files(p),
+                  # named after their image message, of which those without a pose are skipped
+                  names=_frame_names(n))
 
 
 def open_source(

@@ -1,20 +1,23 @@
-"""What every command shares: the exit-code convention, console output
-(plain, ``--quiet``, ``--json``), progress bars, atomic video files and
-the background writer of per-frame outputs."""
+"""What every command shares: the exit-code convention (stop signals and a
+closed stdout included), console output (plain, ``--quiet``, ``--json``),
+progress bars, the check of every output path before anything is written,
+atomic video files and the background writer of per-frame outputs."""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime
 import json
 import os
 import queue
+import signal
 import sys
 import tempfile
 import threading
 import traceback
 from pathlib import Path
-from typing import Any, Callable, Generic, Iterable, Iterator, Optional, Tuple, TypeVar
+from typing import Any, Callable, Dict, Generic, Iterable, Iterator, List, Optional, Tuple, TypeVar
 
 import numpy as np
 
@@ -31,6 +34,83 @@ EXIT_OK, EXIT_INTERNAL, EXIT_USAGE = 0, 1, 2
 class UsageError(Exception):
     """Bad usage or input: the command exits with code 2 and prints the
     message (which names the file or option) on one line."""
+
+
+class Interrupted(BaseException):
+    """A stop signal (SIGTERM, SIGHUP) as an exception in the main thread,
+    so that the run unwinds as on Ctrl-C (a ``BaseException`` like
+    ``KeyboardInterrupt``: no ``except Exception`` swallows it) and its
+    clean-up removes the files it had not finished."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+class StdoutError(Exception):
+    """Writing to stdout failed: the reader closed it (``BrokenPipeError``,
+    as ``travrs ... --json | head -c 5``) or its device is full."""
+
+    def __init__(self, error: OSError) -> None:
+        super().__init__(error)
+        self.error = error
+
+
+#: The signals that stop a run as Ctrl-C does: process managers (systemd,
+#: roslaunch) stop programs with SIGTERM; a closed terminal sends SIGHUP.
+STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+#: The exit code of a program that a closed pipe stopped (128 + SIGPIPE).
+EXIT_BROKEN_PIPE = 128 + int(getattr(signal, "SIGPIPE", 13))
+
+
+@contextlib.contextmanager
+def stop_signals_raise() -> Iterator[None]:
+    """While the block runs, the first of ``STOP_SIGNALS`` to arrive raises
+    :class:`Interrupted` in the main thread; later ones are ignored, so that
+    they cannot cut the clean-up short. The previous handlers are restored
+    on leaving (``main`` is also called in-process). Off the main thread,
+    where Python cannot set handlers, nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    raised: List[int] = []
+
+    def handler(signum: int, frame: Any) -> None:
+        if not raised:
+            raised.append(signum)
+            raise Interrupted(signum)
+
+    previous: Dict[int, Any] = {}
+    try:
+        for sig in STOP_SIGNALS:
+            previous[sig] = signal.signal(sig, handler)
+        yield
+    finally:
+        for sig, h in previous.items():
+            # None: a handler set outside Python, which cannot be put back
+            signal.signal(sig, h if h is not None else signal.SIG_DFL)
+
+
+def stdout_failed(who: str, error: OSError) -> int:
+    """The exit code, and the one line on stderr, when writing to stdout
+    failed: a closed pipe stops the command quietly, as it stops Unix tools
+    (exit 141 = 128 + SIGPIPE, nothing printed); any other error (a full
+    device) is one line and exit 1, with no traceback (the cause is known).
+    stdout is pointed at the null device first, so that Python's flush at
+    exit does not print ``Exception ignored ... BrokenPipeError``."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # a stream without a descriptor (a test's capture)
+        fd = None
+    if fd is not None:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, fd)
+        os.close(devnull)
+    if isinstance(error, BrokenPipeError):
+        return EXIT_BROKEN_PIPE
+    print(f"{who}: cannot write to stdout ({error.strerror or one_line(error)})", file=sys.stderr)
+    return EXIT_INTERNAL
 
 
 # The bindings' limit on worker threads (travrs.set_num_threads).
@@ -59,11 +139,18 @@ class Console:
 
     def print(self, *parts: Any) -> None:
         if not (self.quiet or self.json):
-            print(*parts, flush=True)
+            self._write(*parts)
 
     def emit_json(self, obj: Any) -> None:
         if self.json:
-            print(json.dumps(jsonable(obj), indent=2, ensure_ascii=False), flush=True)
+            self._write(json.dumps(jsonable(obj), indent=2, ensure_ascii=False))
+
+    @staticmethod
+    def _write(*parts: Any) -> None:
+        try:
+            print(*parts, flush=True)
+        except OSError as e:  # a closed pipe, a full device: not the command's fault
+            raise StdoutError(e) from None
 
     def progress(self, items: Iterable[T], total: Optional[int] = None, desc: str = "") -> Iterator[T]:
         if self.quiet or self.json or not sys.stderr.isatty():
@@ -79,19 +166,23 @@ def run_guarded(command: str, func: Callable[[argparse.Namespace, Console], int]
     """Runs a command with the exit-code convention: 0 done; 2 bad usage or
     input (``UsageError``, ``travrs.sources.InputError``), a one-line
     message; 1 anything else, a short message and where the traceback went
-    (``--debug`` prints it instead); 130 on Ctrl-C."""
+    (``--debug`` prints it instead); 130 on Ctrl-C, and 128 + the signal on
+    SIGTERM (143) or SIGHUP (129), after the same clean-up; 141 when the
+    reader of stdout closed it, 1 and one line when stdout cannot be
+    written otherwise (``stdout_failed``)."""
     from ..sources import InputError
 
     console = Console(getattr(args, "quiet", False), getattr(args, "json", False))
     threads = getattr(args, "threads", 0) or 0
     try:
-        if not 0 <= threads <= MAX_THREADS:
-            raise UsageError(f"--threads: expected an integer in [0, {MAX_THREADS}], got {threads}")
-        if threads:
-            from .. import set_num_threads
+        with stop_signals_raise():
+            if not 0 <= threads <= MAX_THREADS:
+                raise UsageError(f"--threads: expected an integer in [0, {MAX_THREADS}], got {threads}")
+            if threads:
+                from .. import set_num_threads
 
-            set_num_threads(threads)
-        return int(func(args, console))
+                set_num_threads(threads)
+            return int(func(args, console))
     except (UsageError, InputError) as e:
         # One line, whatever a library put in the message (a YAML parser's
         # report spans several).
@@ -100,6 +191,11 @@ def run_guarded(command: str, func: Callable[[argparse.Namespace, Console], int]
     except KeyboardInterrupt:
         print(f"travrs {command}: interrupted", file=sys.stderr)
         return 130
+    except Interrupted as e:
+        print(f"travrs {command}: interrupted ({signal.Signals(e.signum).name})", file=sys.stderr)
+        return 128 + e.signum
+    except StdoutError as e:
+        return stdout_failed(f"travrs {command}", e.error)
     except Exception as e:  # noqa: BLE001 - the top of the command: report, never a raw traceback
         if getattr(args, "debug", False):
             traceback.print_exc()
@@ -117,39 +213,57 @@ def run_guarded(command: str, func: Callable[[argparse.Namespace, Console], int]
         return EXIT_INTERNAL
 
 
-def open_recording(path: Optional[str], application: str) -> Any:
-    """The rerun recording of ``--rerun FILE.rrd`` (None without the option).
+def check_recording(path: Optional[str], inputs: Iterable[Path] = ()) -> Optional[Path]:
+    """The file of ``--rerun FILE.rrd`` (None without the option), checked
+    before anything is written: rerun-sdk is installed, the file can be
+    created (``check_outputs``). Nothing is created here: ``open_recording``
+    makes the file, and any folder it needs, once the run starts writing.
 
     Raises:
-        UsageError: rerun-sdk is not installed (the message says how to get it).
+        UsageError: rerun-sdk is not installed (the message says how to get
+            it), or the file cannot be written.
     """
     if not path:
         return None
-    from ..recording import RerunRecording
+    from ..recording import _rerun
 
+    try:
+        _rerun()
+    except ImportError as e:
+        raise UsageError(f"--rerun: {e}") from None
     p = Path(path)
     if os.path.isdir(p):
         raise UsageError(f"--rerun: {p} is a folder; expected a file name such as run.rrd")
-    _check_can_create("--rerun", p)
-    try:
-        return RerunRecording(p, application=application)
-    except ImportError as e:
-        raise UsageError(f"--rerun: {e}") from None
-
-
-def _check_can_create(option: str, p: Path) -> None:
-    """Raises a ``UsageError`` naming ``option`` unless ``p`` (a file or
-    folder) can be created or replaced: its nearest existing ancestor must be
-    a writable folder, and ``p`` itself not a dangling or looping link."""
     if os.path.islink(p) and not os.path.exists(p):
-        raise UsageError(f"{option}: {p} is a symbolic link that leads nowhere (dangling or a loop)")
-    parent = p.absolute().parent
-    while not os.path.lexists(parent) and parent != parent.parent:
-        parent = parent.parent
-    if not os.path.isdir(parent):
-        raise UsageError(f"{option}: {parent} is not a folder, so {p} cannot be created")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise UsageError(f"{option}: cannot write in {parent} (permission denied or a read-only file system)")
+        raise UsageError(f"--rerun: {p} is a symbolic link that leads nowhere (dangling or a loop)")
+    check_outputs("--rerun", [p], inputs=inputs)
+    return p
+
+
+def open_recording(path: Optional[Path], application: str) -> Any:
+    """The rerun recording of a ``check_recording`` path (None for None)."""
+    if path is None:
+        return None
+    from ..recording import RerunRecording
+
+    return RerunRecording(path, application=application)
+
+
+def _check_folder(option: str, d: Path) -> None:
+    """Raises a ``UsageError`` naming ``option`` unless ``d`` is, or can be
+    made, a folder this process can write in: ``d`` itself, or else its
+    nearest existing ancestor, must be a writable folder (not a file, not a
+    link that leads nowhere)."""
+    q = d
+    while not os.path.lexists(q) and q != q.parent:
+        q = q.parent
+    if os.path.islink(q) and not os.path.exists(q):
+        raise UsageError(f"{option}: {q} is a symbolic link that leads nowhere (dangling or a loop)")
+    if not os.path.isdir(q):
+        raise UsageError(f"{option}: {d} exists and is not a folder" if q == d
+                         else f"{option}: {q} is not a folder, so {d} cannot be created")
+    if not os.access(q, os.W_OK | os.X_OK):
+        raise UsageError(f"{option}: cannot write in {q} (permission denied or a read-only file system)")
 
 
 def output_dir(path: Optional[str], default: str) -> Path:
@@ -157,14 +271,52 @@ def output_dir(path: Optional[str], default: str) -> Path:
     error, before any work, when it exists and is not a folder or cannot be
     created or written."""
     p = Path(path if path else default)
-    if os.path.isdir(p):
-        if not os.access(p, os.W_OK | os.X_OK):
-            raise UsageError(f"--out: cannot write in {p} (permission denied or a read-only file system)")
-    elif os.path.exists(p):
-        raise UsageError(f"--out: {p} exists and is not a folder")
-    else:
-        _check_can_create("--out", p)  # names a link that leads nowhere, too
+    _check_folder("--out", p)  # names a link that leads nowhere, too
     return p
+
+
+def check_outputs(option: str, files: Iterable[Path], folders: Iterable[Path] = (),
+                  inputs: Iterable[Path] = ()) -> None:
+    """Checks, before anything is written, every file a command will write
+    (and ``folders``, those it writes in when it cannot name all their
+    files yet), so that a run refused for its outputs writes nothing:
+
+    * each folder is, or can be made, a folder this process can write in
+      (not a file, not read-only);
+    * no file's name is taken by a folder (a file cannot be renamed onto it);
+    * no file is one of ``inputs`` (the same file, by device and inode: a
+      link or another spelling of the path counts), which the run would
+      overwrite with its output.
+
+    Raises:
+        UsageError: the first path that fails, named with ``option``.
+    """
+    by_folder: Dict[Path, List[Path]] = {d: [] for d in folders}
+    for f in files:
+        by_folder.setdefault(f.parent, []).append(f)
+    ids = {}
+    for q in inputs:
+        try:
+            st = os.stat(q)
+        except OSError:
+            continue
+        ids[(st.st_dev, st.st_ino)] = q
+    for d, fs in by_folder.items():
+        _check_folder(option, d)
+        if not fs or not os.path.isdir(d):
+            continue  # a folder still to be made holds nothing
+        with os.scandir(d) as it:
+            there = {e.name: e for e in it}
+        for f in fs:
+            e = there.get(f.name)
+            if e is None:
+                continue
+            if e.is_dir(follow_symlinks=False):  # a link is replaced by the rename, not followed
+                raise UsageError(f"{option}: {f} is a folder, where this run writes a file")
+            st = e.stat(follow_symlinks=False)
+            if (st.st_dev, st.st_ino) in ids:
+                raise UsageError(f"{option}: {f} is an input of this run and would be overwritten by its output; "
+                                 f"choose another {option}")
 
 
 class AtomicVideoWriter:
@@ -179,13 +331,16 @@ class AtomicVideoWriter:
         fd, tmp = temp_file_for(self.path, ".part" + self.path.suffix)
         os.close(fd)
         self.tmp = Path(tmp)
-        codec = "mp4v" if self.path.suffix.lower() == ".mp4" else "MJPG"
-        fourcc = cv2.VideoWriter_fourcc(*codec)  # type: ignore[attr-defined]
-        self.size = (int(size[0]), int(size[1]))
-        self._w = cv2.VideoWriter(str(self.tmp), fourcc, float(fps), self.size)
-        if not self._w.isOpened():
+        try:  # a stop signal while OpenCV opens the file leaves no part behind either
+            codec = "mp4v" if self.path.suffix.lower() == ".mp4" else "MJPG"
+            fourcc = cv2.VideoWriter_fourcc(*codec)  # type: ignore[attr-defined]
+            self.size = (int(size[0]), int(size[1]))
+            self._w = cv2.VideoWriter(str(self.tmp), fourcc, float(fps), self.size)
+            if not self._w.isOpened():
+                raise RuntimeError(f"{self.path}: OpenCV cannot write this video format")
+        except BaseException:
             self.tmp.unlink(missing_ok=True)
-            raise RuntimeError(f"{self.path}: OpenCV cannot write this video format")
+            raise
         self.frames = 0
 
     def write(self, rgb: np.ndarray) -> None:
