@@ -35,6 +35,50 @@ def test_without_torch_says_how_to_install(tmp_path, capsys):
     assert not (tmp_path / "o.onnx").exists()
 
 
+def test_export_follows_the_command_conventions(tmp_path, capsys):
+    """export-dino had its own error handling: no --json/--quiet, raw
+    tracebacks for an output under a file or a folder as output, its output
+    checked only after the model was loaded."""
+    (tmp_path / "hf").mkdir()
+    (tmp_path / "afile").write_text("x")
+    (tmp_path / "folder.onnx").mkdir()
+    cases = [
+        ([tmp_path / "none", tmp_path / "o.onnx", "--json"], "checkpoint not found"),
+        ([tmp_path / "none", tmp_path / "o.onnx", "-q"], "checkpoint not found"),
+        ([tmp_path / "hf", tmp_path / "afile" / "o.onnx"], "output: "),
+        ([tmp_path / "hf", tmp_path / "folder.onnx"], "is a folder"),
+    ]
+    for argv, needle in cases:
+        assert cli.main(["export-dino"] + [str(a) for a in argv]) == 2, argv
+        out, err = capsys.readouterr()
+        assert out == "" and err.startswith("travrs export-dino: ") and err.count("\n") == 1 and needle in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile", "folder.onnx", "hf"]
+
+
+def test_a_failed_export_leaves_no_part_file(tmp_path, capsys, monkeypatch):
+    """The exporter failing midway (torch stubbed: it writes half a file and
+    raises) leaves neither the output nor its temporary file."""
+    import contextlib
+    import types
+
+    from travrs import export
+
+    def half_export(module, args, path, **kw):
+        open(path, "wb").write(b"half an ONNX file")
+        raise RuntimeError("tracing failed")
+
+    torch = types.SimpleNamespace(nn=types.SimpleNamespace(Module=object), zeros=lambda *a: None,
+                                  no_grad=contextlib.nullcontext, onnx=types.SimpleNamespace(export=half_export))
+    model = types.SimpleNamespace(eval=lambda: None)
+    monkeypatch.setattr(export, "_import_torch", lambda: torch)
+    monkeypatch.setattr(export, "_load_hf", lambda src: ((model, None), 16, 1))
+    pytest.importorskip("onnx")
+    (tmp_path / "hf").mkdir()
+    rc = cli.main(["export-dino", str(tmp_path / "hf"), str(tmp_path / "out" / "v.onnx")])
+    assert rc == 1 and "internal error" in capsys.readouterr().err
+    assert list((tmp_path / "out").iterdir()) == []
+
+
 def test_timm_round_trip(tmp_path):
     torch = pytest.importorskip("torch")
     timm = pytest.importorskip("timm")

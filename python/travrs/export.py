@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any, Optional, Tuple, Union
 
 from .backbones import grid_shape
+from .io import temp_file_for
 
 __all__ = ["export_dino"]
 
@@ -122,12 +123,14 @@ def export_dino(
         ImportError: torch / onnx / transformers / timm missing.
         FileNotFoundError: ``checkpoint`` does not exist.
         ValueError: a state dict without ``model_name``, or one that does not
-            fit the model.
+            fit the model; ``output`` is a folder.
     """
     _offline()
-    src = Path(checkpoint)
+    src, out = Path(checkpoint), Path(output)
     if not src.exists():
         raise FileNotFoundError(f"checkpoint not found: {src}")
+    if out.is_dir():
+        raise ValueError(f"output: {out} is a folder; expected the .onnx file to write")
     torch = _import_torch()
     import onnx
 
@@ -151,9 +154,6 @@ def export_dino(
 
     h, w = grid_shape(int(size[0]), int(size[1]), patch)
     example = torch.zeros(1, 3, h * patch, w * patch)
-    out = Path(output)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.part")
     kwargs: dict = dict(
         input_names=["image"],
         output_names=["tokens"],
@@ -162,12 +162,19 @@ def export_dino(
     )
     if "dynamo" in inspect.signature(torch.onnx.export).parameters:
         kwargs["dynamo"] = False
-    with torch.no_grad():
-        torch.onnx.export(Tokens(model), (example,), str(tmp), **kwargs)
-    m = onnx.load(str(tmp))
-    for k, v in (("travrs.patch_size", patch), ("travrs.num_prefix_tokens", prefix), ("travrs.source", src.name)):
-        entry = m.metadata_props.add()
-        entry.key, entry.value = k, str(v)
-    onnx.save(m, str(tmp))
-    os.replace(tmp, out)
+    fd, tmp = temp_file_for(out, ".part.onnx")
+    os.close(fd)
+    try:
+        with torch.no_grad():
+            torch.onnx.export(Tokens(model), (example,), tmp, **kwargs)
+        m = onnx.load(tmp)
+        for k, v in (("travrs.patch_size", patch), ("travrs.num_prefix_tokens", prefix), ("travrs.source", src.name)):
+            entry = m.metadata_props.add()
+            entry.key, entry.value = k, str(v)
+        onnx.save(m, tmp)
+        os.replace(tmp, out)
+    except BaseException:  # a failed or interrupted export leaves no part file
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
     return out

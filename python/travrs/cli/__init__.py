@@ -22,21 +22,26 @@ import argparse
 import sys
 from typing import Sequence
 
-from ._common import EXIT_INTERNAL, EXIT_OK, EXIT_USAGE, UsageError, run_guarded, stdout_failed
+from ._common import (EXIT_INTERNAL, EXIT_OK, EXIT_USAGE, Console, UsageError, add_common_options, check_outputs,
+                      run_guarded, stdout_failed)
 
 __all__ = ["main", "build_parser", "UsageError", "EXIT_OK", "EXIT_INTERNAL", "EXIT_USAGE"]
 
 
-def _export_dino(args: argparse.Namespace) -> int:
+def _export_dino(args: argparse.Namespace, console: Console) -> int:
+    from pathlib import Path
+
     from ..export import export_dino
 
+    out = Path(args.output)
+    check_outputs("output", [out], inputs=[Path(args.checkpoint)])  # before torch loads anything
     try:
-        out = export_dino(args.checkpoint, args.output, model_name=args.timm_model, size=(args.height, args.width), opset=args.opset)
+        out = export_dino(args.checkpoint, out, model_name=args.timm_model, size=(args.height, args.width), opset=args.opset)
     except (ImportError, FileNotFoundError, ValueError) as e:
-        print(f"travrs export-dino: {e}", file=sys.stderr)
-        return 2
-    print(out)
-    return 0
+        raise UsageError(str(e)) from None
+    console.print(out)
+    console.emit_json({"output": str(out)})
+    return EXIT_OK
 
 
 def _add_export(sub: argparse._SubParsersAction) -> None:
@@ -52,7 +57,8 @@ def _add_export(sub: argparse._SubParsersAction) -> None:
     ex.add_argument("--height", type=int, default=480, help="height of the traced example image (default 480)")
     ex.add_argument("--width", type=int, default=640, help="width of the traced example image (default 640)")
     ex.add_argument("--opset", type=int, default=17, help="ONNX opset (default 17)")
-    ex.set_defaults(func=None, plain=_export_dino, command="export-dino")
+    add_common_options(ex)
+    ex.set_defaults(func=_export_dino, command="export-dino")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -84,14 +90,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             print(__version__, flush=True)
             return EXIT_OK
-        if getattr(args, "func", None) is None and getattr(args, "plain", None) is None:
+        if getattr(args, "func", None) is None:
             parser.print_help()
             sys.stdout.flush()
             return EXIT_OK
     except OSError as e:
         return stdout_failed("travrs", e)
-    if getattr(args, "plain", None) is not None:
-        return int(args.plain(args))
     return run_guarded(args.command, args.func, args)
 
 
