@@ -939,6 +939,27 @@ def test_segment_names_a_truncated_image_in_one_line_of_stderr(tmp_path, capfd, 
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize("where", ["input", "reference"])
+def test_a_damaged_png_is_one_line_without_libpngs(tmp_path, capfd, frames, where):
+    """A PNG corrupted inside (its IEND intact, so not truncated) made libpng
+    print 'IDAT: invalid code ...' before travrs's own line."""
+    (tmp_path / "in").mkdir()
+    good = tmp_path / "in" / "a.png"
+    io.write_image(good, frames[1][0].image)
+    bad = tmp_path / "in" / "b.png"
+    data = bytearray(good.read_bytes())
+    for i in range(100, len(data) - 20, 7):
+        data[i] ^= 0x55
+    bad.write_bytes(bytes(data))
+    args = ([tmp_path / "in", "--method", "generative"] if where == "input"
+            else [good, "--method", "tarts", "--reference", bad])
+    capfd.readouterr()
+    rc, _, err = run(["segment"] + args + ["--out", tmp_path / "out"], capfd)
+    assert rc == 2, err
+    assert err.startswith("travrs segment: ") and err.count("\n") == 1 and "b.png" in err, err
+    assert not (tmp_path / "out").exists()
+
+
 def test_segment_tarts_on_a_16x16_frame_lowers_n_segments(tmp_path, capsys, frames):
     # The documented minimum (one 16×16 patch) was refused: 400 seeds > 256 pixels.
     small = tmp_path / "t.png"

@@ -23,7 +23,7 @@ from typing import Any, Iterator, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from ._messages import one_line
+from ._messages import native_stderr_silenced, one_line
 from ._truncation import TruncatedImageError
 from .io import IMAGE_SUFFIXES, read_image
 
@@ -141,7 +141,8 @@ def _verify_image(p: Path, min_size: Optional[Tuple[int, int]] = None) -> None:
     if not p.is_file():
         raise _missing(p)
     try:
-        img = read_image(p)
+        with native_stderr_silenced():  # a damaged file's decoder speaks for itself (libpng: "IDAT: ...")
+            img = read_image(p)
     except TruncatedImageError as e:
         raise _input_error(p, e) from None
     except (OSError, ValueError) as e:

@@ -144,11 +144,13 @@ def check_reference(path: Optional[str]) -> Optional[np.ndarray]:
     its patch features, so it is used as it is, never resized)."""
     if path is None:
         return None
+    from .._messages import native_stderr_silenced
     from ..io import read_image
 
     p = Path(path)
     try:
-        img = read_image(p)
+        with native_stderr_silenced():  # a damaged file's decoder would print beside the one line
+            img = read_image(p)
     except FileNotFoundError:
         raise UsageError(f"--reference: {p}: no such file") from None
     except ValueError as e:
