@@ -960,6 +960,30 @@ def test_a_damaged_png_is_one_line_without_libpngs(tmp_path, capfd, frames, wher
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize("method, option", [
+    ("generative", ["--threshold", "otsu"]), ("generative", ["--robot-width", "0.7"]), ("generative", ["--no-adapt"]),
+    ("generative", ["--n-segments", "200"]), ("tarts", ["--temporal"]), ("tarts", ["--superpixels", "slic"]),
+])
+def test_an_option_of_the_other_method_is_refused(tmp_path, capsys, images, method, option):
+    # They used to be ignored without a word.
+    rc, _, err = run(["segment", images / "f0.png", "--method", method, *option, "--out", tmp_path / "o"], capsys)
+    assert rc == 2 and err.startswith(f"travrs segment: {option[0]}: applies to --method ") and err.count("\n") == 1, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_generative_with_slic_takes_n_segments_and_compactness(tmp_path, capsys, images):
+    # --n-segments and --compactness were accepted but never reached the generative model's SLIC.
+    img = io.read_image(images / "f0.png")
+    for n, c in [(60, 10.0), (300, 40.0)]:
+        out = tmp_path / f"o{n}"
+        argv = ["segment", images / "f0.png", "--method", "generative", "--superpixels", "slic",
+                "--n-segments", n, "--compactness", c, "--out", out, "-q"]
+        rc, _, err = run(argv, capsys)
+        assert rc == 0, err
+        want = travrs.GenerativeSegmenter(superpixels="slic", n_segments=n, compactness=c).segment(img).mask
+        np.testing.assert_array_equal(io.read_label_image(out / "masks" / "f0.png") > 0, want)
+
+
 def test_segment_tarts_on_a_16x16_frame_lowers_n_segments(tmp_path, capsys, frames):
     # The documented minimum (one 16×16 patch) was refused: 400 seeds > 256 pixels.
     small = tmp_path / "t.png"

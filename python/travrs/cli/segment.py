@@ -36,20 +36,21 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default ./travrs-out)")
     g = p.add_argument_group("generative model")
     g.add_argument("--temporal", action="store_true", help="video mode (§3.2): carry the fit from frame to frame")
-    g.add_argument("--superpixels", choices=("felzenszwalb", "slic"), default="felzenszwalb",
-                   help="superpixels (default felzenszwalb, the paper's)")
+    g.add_argument("--superpixels", choices=("felzenszwalb", "slic"), default=None,
+                   help="superpixels (default felzenszwalb, the paper's; slic takes --n-segments and --compactness)")
     t = p.add_argument_group("TARTS")
     t.add_argument("--reference", default=None, metavar="IMG",
                    help="reference image of the traversable terrain, any size of at least 16×16 (used as it is: "
                    "its patch features are averaged). Default: the crop under the safe window of the first frame")
     t.add_argument("--model", default=None, metavar="ONNX", help="DINO ViT in ONNX (default: HandcraftedBackbone)")
-    t.add_argument("--n-segments", type=int, default=400, help="SLIC superpixels (default 400)")
-    t.add_argument("--compactness", type=float, default=30.0, help="SLIC compactness (default 30)")
-    t.add_argument("--threshold", default="valley", choices=("valley", "otsu", "mean", "median", "valley-code"),
+    t.add_argument("--n-segments", type=int, default=None,
+                   help="SLIC superpixels (default 400; also for the generative model with --superpixels slic)")
+    t.add_argument("--compactness", type=float, default=None, help="SLIC compactness (default 30; as --n-segments)")
+    t.add_argument("--threshold", default=None, choices=("valley", "otsu", "mean", "median", "valley-code"),
                    help="threshold of the similarity (default valley: valley-emphasis Otsu)")
     t.add_argument("--no-adapt", action="store_true", help="no online adaptation, even with odometry")
-    t.add_argument("--robot-width", type=float, default=0.5, help="footprint width, metres (default 0.5)")
-    t.add_argument("--robot-length", type=float, default=0.0, help="robot body length, metres (default 0)")
+    t.add_argument("--robot-width", type=float, default=None, help="footprint width, metres (default 0.5)")
+    t.add_argument("--robot-length", type=float, default=None, help="robot body length, metres (default 0)")
     b = p.add_argument_group("ROS bags")
     b.add_argument("--image-topic", default=None, help="sensor_msgs/Image or CompressedImage topic "
                    "(default: the bag's only image topic)")
@@ -112,6 +113,36 @@ def _run_files(out: Path, video_out: bool) -> Dict[str, Path]:
     return f
 
 
+#: The defaults of the options that apply to one method only (given as None
+#: to the parser, so that an option given for the other method is seen).
+METHOD_DEFAULTS = {"superpixels": "felzenszwalb", "n_segments": 400, "compactness": 30.0, "threshold": "valley",
+                   "robot_width": 0.5, "robot_length": 0.0}
+
+
+def method_options(args: argparse.Namespace) -> None:
+    """Refuses an option of the other method (it would be ignored without a
+    word), then fills in the defaults of ``METHOD_DEFAULTS``."""
+    def given(name: str) -> bool:
+        v = getattr(args, name)
+        return v is not None and v is not False
+
+    if args.method == "tarts":
+        for name in ("temporal", "superpixels"):
+            if given(name):
+                raise UsageError(f"--{name}: applies to --method generative only")
+    else:
+        for name in ("reference", "model", "threshold", "no_adapt", "robot_width", "robot_length"):
+            if given(name):
+                raise UsageError(f"--{name.replace('_', '-')}: applies to --method tarts only")
+        for name in ("n_segments", "compactness"):
+            if given(name) and args.superpixels != "slic":
+                raise UsageError(f"--{name.replace('_', '-')}: applies to --method tarts, or to the generative model "
+                                 "with --superpixels slic")
+    for name, default in METHOD_DEFAULTS.items():
+        if getattr(args, name) is None:
+            setattr(args, name, default)
+
+
 def run(args: argparse.Namespace, console: Console) -> int:
     from .. import GenerativeSegmenter
     from ..io import write_image
@@ -121,10 +152,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     from ..sources import open_source
 
     tarts = args.method == "tarts"
-    if not tarts:
-        for opt, v in (("--reference", args.reference), ("--model", args.model)):
-            if v is not None:
-                raise UsageError(f"{opt}: applies to --method tarts only")
+    method_options(args)
     if args.figures < 0:
         raise UsageError(f"--figures: expected an integer >= 0, got {args.figures}")
     if not 1 <= args.n_segments < 2**31:
@@ -166,7 +194,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
     adaptation: Optional[Adaptation] = None
     ref_box = None
     if not tarts:
-        seg = GenerativeSegmenter(temporal=args.temporal, superpixels=args.superpixels)
+        slic = {"n_segments": args.n_segments, "compactness": args.compactness} if args.superpixels == "slic" else {}
+        seg = GenerativeSegmenter(temporal=args.temporal, superpixels=args.superpixels, **slic)
     video: Optional[AtomicVideoWriter] = None
     rows: List[List[Any]] = []
     files = 0
