@@ -362,6 +362,9 @@ def test_reference_prototype_is_the_patch_mean(rng):
     np.testing.assert_allclose(_core.reference_prototypes([a])[0], a.reshape(-1, 6).mean(0), atol=1e-6)
     pooled = np.concatenate([a.reshape(-1, 6), b.reshape(-1, 6)]).mean(0)
     np.testing.assert_allclose(_core.reference_prototypes([a, b])[0], pooled, atol=1e-6)
+    for bad in (0, 10_001):  # 0 ran one iteration; beyond 10 000 is a mistyped count
+        with pytest.raises(ValueError, match=r"^max_iter: expected an integer in \[1, 10000\]"):
+            _core.reference_prototypes([a, b], 2, bad)
     with pytest.raises(ValueError, match="one dimension"):
         _core.reference_prototypes([a, rng.standard_normal((2, 2, 5)).astype(np.float32)])
     bad = a.copy()

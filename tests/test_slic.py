@@ -314,6 +314,7 @@ def test_wrong_shape_is_value_error(shape):
         (dict(compactness=float("inf")), "compactness"),
         (dict(max_iter=0), "max_iter"),
         (dict(max_iter=-1), "max_iter"),
+        (dict(max_iter=10_001), "max_iter"),  # 10**9 used to run for hours
         (dict(subsample=0), "subsample"),
         (dict(min_size_factor=-0.1), "min_size_factor"),
         (dict(min_size_factor=1.5), "min_size_factor"),

@@ -75,6 +75,20 @@ impl fmt::Display for TravError {
 
 impl std::error::Error for TravError {}
 
+/// Most iterations an iterative kernel accepts (SLIC, EM, the reference's
+/// k-means): each converges in tens, and a mistyped `10**9` would otherwise
+/// run for hours.
+pub const MAX_ITERATIONS: usize = 10_000;
+
+/// Checks an iteration count: at least `min`, at most [`MAX_ITERATIONS`].
+pub fn require_iterations(name: &'static str, value: usize, min: usize) -> Result<()> {
+    if (min..=MAX_ITERATIONS).contains(&value) {
+        Ok(())
+    } else {
+        Err(TravError::param(name, format!("an integer in [{min}, {MAX_ITERATIONS}]"), value))
+    }
+}
+
 /// Checks that a floating-point parameter is finite and strictly positive.
 pub fn require_positive(name: &'static str, value: f64) -> Result<()> {
     if value.is_finite() && value > 0.0 {

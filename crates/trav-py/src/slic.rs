@@ -30,7 +30,7 @@ use crate::args;
 ///         superpixels returned is close to it.
 ///     compactness: ``m`` > 0, the weight of spatial against colour
 ///         distance, on scikit-image's scale (Lab units per ``S`` pixels).
-///     max_iter: k-means iterations (>= 1), the paper's 10 by default.
+///     max_iter: k-means iterations (1 to 10 000), the paper's 10 by default.
 ///     enforce_connectivity: make every superpixel one 4-connected region:
 ///         the largest piece of each label is its superpixel, other pieces
 ///         of at least ``min_size_factor · N / K`` pixels become superpixels
@@ -108,7 +108,7 @@ fn slic<'py>(
     let (h, w) = (img.height(), img.width());
     let pixels = h * w;
     let n_segments = count_arg("n_segments", n_segments, format!("an integer in [1, {pixels}] (the number of pixels)"))?;
-    let max_iter = count_arg("max_iter", max_iter, "an integer >= 1")?;
+    let max_iter = count_arg("max_iter", max_iter, "an integer in [1, 10000]")?;
     let mask = match mask {
         Some(m) if !m.is_none() => {
             let m = arrays::bool_mask(m, "mask")?;

@@ -57,7 +57,7 @@ use super::posterior::{log_ratios, probability, CueData, Prior};
 use super::prior::{lambda_estimate, MAX_LAMBDA, MIN_LAMBDA};
 use super::truncexp::{mle_decay, paper_decay, Decay};
 use super::Model;
-use crate::error::{require_non_negative, Result, TravError};
+use crate::error::{require_iterations, require_non_negative, Result, TravError};
 
 /// How a class's rate is obtained from its weighted mean.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -104,16 +104,13 @@ impl Default for EmOptions {
 }
 
 impl EmOptions {
-    /// Checks `tol` (finite, ≥ 0) and `max_iter` (≤ 10 000).
+    /// Checks `tol` (finite, ≥ 0) and `max_iter` (≤ [`MAX_ITERATIONS`](crate::error::MAX_ITERATIONS)).
     ///
     /// # Errors
     /// [`TravError::InvalidParameter`] naming the option.
     pub fn validate(&self) -> Result<()> {
         require_non_negative("tol", self.tol)?;
-        if self.max_iter > 10_000 {
-            return Err(TravError::param("max_iter", "at most 10000", self.max_iter));
-        }
-        Ok(())
+        require_iterations("max_iter", self.max_iter, 0)
     }
 }
 

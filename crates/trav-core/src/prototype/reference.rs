@@ -3,7 +3,7 @@
 
 use rayon::prelude::*;
 
-use crate::error::{Result, TravError};
+use crate::error::{require_iterations, Result, TravError};
 use crate::prototype::grid::FeatureGrid;
 
 fn check_grids(grids: &[FeatureGrid]) -> Result<usize> {
@@ -78,11 +78,13 @@ fn norm(a: &[f32]) -> f64 {
 /// prototypes are returned. Zero feature vectors are ignored.
 ///
 /// # Errors
-/// As [`mean_prototype`]; [`TravError::InvalidParameter`] for `k = 0`.
+/// As [`mean_prototype`]; [`TravError::InvalidParameter`] for `k = 0` or
+/// `max_iter` outside `[1, MAX_ITERATIONS]` ([`crate::error::MAX_ITERATIONS`]).
 pub fn kmeans_prototypes(grids: &[FeatureGrid], k: usize, max_iter: usize) -> Result<Vec<f32>> {
     if k == 0 {
         return Err(TravError::param("n_prototypes", "an integer >= 1", k));
     }
+    require_iterations("max_iter", max_iter, 1)?;
     let mean = mean_prototype(grids)?;
     if k == 1 {
         return Ok(mean);
@@ -109,7 +111,7 @@ pub fn kmeans_prototypes(grids: &[FeatureGrid], k: usize, max_iter: usize) -> Re
         centres.push(c);
     }
     let mut assign: Vec<usize> = vec![usize::MAX; points.len()];
-    for _ in 0..max_iter.max(1) {
+    for _ in 0..max_iter {
         let norms: Vec<f64> = centres.iter().map(|c| norm(c)).collect();
         let next: Vec<usize> = points
             .par_iter()

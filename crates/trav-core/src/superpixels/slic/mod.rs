@@ -70,7 +70,7 @@ use rayon::prelude::*;
 use super::connectivity::enforce_connectivity;
 pub use super::connectivity::FragmentMerge;
 use crate::color::{lab_planes, LabPlanes};
-use crate::error::{require_positive, Result, TravError};
+use crate::error::{require_iterations, require_positive, Result, TravError};
 use crate::image::ImageU8;
 use crate::labels::compact_labels;
 use kernel::{Kernel, Probe, Row};
@@ -193,9 +193,7 @@ fn validate(height: usize, width: usize, mask: Option<&[bool]>, p: &SlicParams) 
         ));
     }
     require_positive("compactness", p.compactness)?;
-    if p.max_iter < 1 {
-        return Err(TravError::param("max_iter", "an integer >= 1", p.max_iter));
-    }
+    require_iterations("max_iter", p.max_iter, 1)?;
     if p.subsample < 1 {
         return Err(TravError::param("subsample", "an integer >= 1", p.subsample));
     }
