@@ -984,6 +984,20 @@ def test_generative_with_slic_takes_n_segments_and_compactness(tmp_path, capsys,
         np.testing.assert_array_equal(io.read_label_image(out / "masks" / "f0.png") > 0, want)
 
 
+@pytest.mark.parametrize("option", ["--model", "--reference", "--camera", "--out"])
+def test_a_folder_or_empty_name_where_a_file_is_expected(tmp_path, capsys, images, option):
+    # A folder was called "no such file"; --out '' silently meant ./travrs-out.
+    (tmp_path / "adir").mkdir()
+    value = "" if option == "--out" else str(tmp_path / "adir")
+    args = ["segment", images / "f0.png", "--method", "tarts", option, value]
+    if option != "--out":
+        args += ["--out", tmp_path / "o"]
+    rc, _, err = run(args, capsys)
+    want = "expected a folder name, got ''" if option == "--out" else "adir: is a folder, expected a file"
+    assert rc == 2 and err.startswith(f"travrs segment: {option}: ") and want in err and err.count("\n") == 1, err
+    assert not (tmp_path / "o").exists() and not os.path.exists("travrs-out")
+
+
 def test_segment_tarts_on_a_16x16_frame_lowers_n_segments(tmp_path, capsys, frames):
     # The documented minimum (one 16×16 patch) was refused: 400 seeds > 256 pixels.
     small = tmp_path / "t.png"

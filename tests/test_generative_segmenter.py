@@ -325,6 +325,7 @@ def test_bad_arguments(rng):
         dict(superpixels="watershed"),
         dict(cues=["colour"]),
         dict(cues=[]),
+        dict(cues=["hue", "lbp", "hue"]),
         dict(max_iter=-1),
         dict(tol=-1.0),
         dict(temporal=True, temporal_steps=0),

@@ -115,6 +115,19 @@ def test_protocols():
         ground_truth(lab, "nope")
 
 
+def test_label_metrics_reject_nan_labels():
+    # NaN differs from itself: a boundary everywhere, one region or one per pixel.
+    lab = np.array([[0.0, 1.0], [np.nan, 1.0]])
+    ok = np.array([[0, 1], [0, 1]])
+    for call, name in [(lambda: metrics.boundary_map(lab), "labels"), (lambda: metrics.boundary_recall(lab, ok), "labels"),
+                       (lambda: metrics.boundary_recall(ok, lab), "ground_truth"),
+                       (lambda: metrics.adjusted_rand_index(ok, lab), "b"),
+                       (lambda: metrics.undersegmentation_error(lab, ok), "labels")]:
+        with pytest.raises(ValueError, match=rf"^{name}: holds NaN values"):
+            call()
+    assert metrics.adjusted_rand_index(ok.astype(float), ok) == 1.0  # float labels without NaN still count
+
+
 def test_connected_segments_rejects_nan_and_bad_connectivity():
     with pytest.raises(ValueError, match="classes.*NaN"):
         metrics.connected_segments(np.array([[np.nan, 1.0]]))

@@ -187,6 +187,9 @@ class GenerativeSegmenter:
         if post_filter_size % 2 == 0:
             raise ValueError(f"post_filter_size: expected an odd integer >= 1, got {post_filter_size!r}")
         cue_list = list(CUES) if cues is None else list(_args.names("cues", cues))
+        if len(set(cue_list)) != len(cue_list):  # a slip (the model uses each cue once), likely another cue meant
+            twice = sorted({c for c in cue_list if cue_list.count(c) > 1})
+            raise ValueError(f"cues: each cue at most once, got {', '.join(twice)} more than once")
         self._params: Dict[str, Any] = dict(
             cues=tuple(cue_list),
             superpixels=superpixels,

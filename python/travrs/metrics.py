@@ -161,9 +161,20 @@ def boundary_map(labels: np.ndarray) -> np.ndarray:
 
 def _label_map(labels: np.ndarray, name: str) -> np.ndarray:
     """``labels`` as a 2-D array, or ``ValueError`` naming it."""
-    lab = np.asarray(labels)
+    lab = _labels(labels, name)
     if lab.ndim != 2:
         raise ValueError(f"{name}: expected a 2-D label map, got shape {lab.shape}")
+    return lab
+
+
+def _labels(labels: np.ndarray, name: str) -> np.ndarray:
+    """``labels`` as an array, or ``ValueError`` naming it when it holds NaN:
+    NaN differs from itself, so it would be a boundary everywhere and a
+    region of its own per pixel, or one region, depending on the function
+    and the NumPy version."""
+    lab = np.asarray(labels)
+    if lab.dtype.kind in "fc" and np.isnan(lab).any():
+        raise ValueError(f"{name}: holds NaN values")
     return lab
 
 
@@ -227,8 +238,8 @@ def boundary_recall(labels: np.ndarray, ground_truth: np.ndarray, tolerance: int
 def _contingency(a: np.ndarray, b: np.ndarray, names: Tuple[str, str]) -> np.ndarray:
     """Contingency table of two label maps of one (non-empty) shape;
     ``names`` are the arguments' names, for the errors."""
-    a = np.asarray(a)
-    b = np.asarray(b)
+    a = _labels(a, names[0])
+    b = _labels(b, names[1])
     if a.shape != b.shape:
         raise ValueError(f"{names[0]}: expected shape {b.shape} (the same as {names[1]}'s), got {a.shape}")
     if a.size == 0:

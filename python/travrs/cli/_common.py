@@ -269,8 +269,11 @@ def _check_folder(option: str, d: Path) -> None:
 def output_dir(path: Optional[str], default: str) -> Path:
     """The output folder (not created yet): ``path`` or ``default``. A usage
     error, before any work, when it exists and is not a folder or cannot be
-    created or written."""
-    p = Path(path if path else default)
+    created or written, or given empty (``--out ""``, which used to mean the
+    default)."""
+    if path == "":
+        raise UsageError(f"--out: expected a folder name, got '' (leave --out out for ./{default})")
+    p = Path(path if path is not None else default)
     _check_folder("--out", p)  # names a link that leads nowhere, too
     return p
 

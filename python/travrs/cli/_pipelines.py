@@ -4,6 +4,7 @@ need (the chosen past view and the footprint in it)."""
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
@@ -16,6 +17,13 @@ from ._common import UsageError
 PATCH = 16
 
 
+def missing_file(option: str, path: Any) -> UsageError:
+    """The usage error of ``option`` naming a file that is not there, or a
+    folder where a file is expected (both raise FileNotFoundError below)."""
+    what = "is a folder, expected a file" if os.path.isdir(path) else "no such file"
+    return UsageError(f"{option}: {path}: {what}")
+
+
 def make_backbone(model: Optional[str], patch_size: int = PATCH) -> Any:
     """``OnnxBackbone(model)`` or, with no model, the weights-free
     ``HandcraftedBackbone``; a missing or broken model is a usage error."""
@@ -26,7 +34,7 @@ def make_backbone(model: Optional[str], patch_size: int = PATCH) -> Any:
     try:
         return OnnxBackbone(model, patch_size=patch_size)
     except FileNotFoundError:
-        raise UsageError(f"--model: {model}: no such file") from None
+        raise missing_file("--model", model) from None
     except ImportError as e:
         raise UsageError(f"--model: {e}") from None
     except ValueError as e:
@@ -133,7 +141,7 @@ def check_camera(value: Optional[str]) -> Any:
     try:
         return Camera.from_file(path, name)
     except FileNotFoundError:
-        raise UsageError(f"--camera: {path}: no such file") from None
+        raise missing_file("--camera", path) from None
     except (ValueError, TypeError) as e:
         msg = str(e).replace("say which one (camera=...)", f"name one: --camera {path}:cam0")
         raise UsageError(f"--camera: {msg}") from None
@@ -152,7 +160,7 @@ def check_reference(path: Optional[str]) -> Optional[np.ndarray]:
         with native_stderr_silenced():  # a damaged file's decoder would print beside the one line
             img = read_image(p)
     except FileNotFoundError:
-        raise UsageError(f"--reference: {p}: no such file") from None
+        raise missing_file("--reference", p) from None
     except ValueError as e:
         raise UsageError(f"--reference: {e}") from None
     if img.shape[0] < PATCH or img.shape[1] < PATCH:
