@@ -11,8 +11,9 @@
 //! The pass works on horizontal runs of equal labels rather than on pixels:
 //! runs are found row by row in parallel, joined with a union–find over
 //! vertically overlapping runs of the same label (4-connectivity), and the
-//! output is painted run by run. Every decision is taken in raster order, so
-//! the result does not depend on the number of threads.
+//! output is painted run by run. The merging decisions are taken by one
+//! thread in a fixed order (raster order, or rounds decided from the state
+//! before each), so the result does not depend on the number of threads.
 
 use rayon::prelude::*;
 
@@ -39,11 +40,15 @@ pub enum FragmentMerge {
     /// [`FragmentMerge::Largest`] (see `docs/slic.md`).
     #[default]
     Earlier,
-    /// Into the largest adjacent component, as the SLIC paper's text states
-    /// ("relabeling disjoint segments with the labels of the largest
-    /// neighboring cluster"). Ties go to the component starting earlier in
-    /// raster order; a fragment at least as large as all its neighbours
-    /// stays.
+    /// Into the largest adjacent kept component (a superpixel's body or a
+    /// component of at least `min_size` pixels), as the SLIC paper's text
+    /// states ("relabeling disjoint segments with the labels of the largest
+    /// neighboring cluster"); ties go to the component starting earlier in
+    /// raster order. A fragment touching only other fragments joins, among
+    /// the kept components its neighbouring fragments joined one step
+    /// earlier, the largest (see [`enforce_connectivity`]). Fragments never
+    /// keep a label of their own, except a group of them enclosed by masked
+    /// pixels with no kept component inside, which becomes one label.
     Largest,
 }
 
@@ -64,6 +69,19 @@ pub enum FragmentMerge {
 /// or above one of its runs; with none at all — only possible for the
 /// image's first component or beside masked pixels — it keeps a label of
 /// its own.
+///
+/// With [`FragmentMerge::Largest`], kept components rank by size, then by
+/// earliness in raster order (of their first pixel). A fragment 4-adjacent
+/// to kept components joins the highest-ranked of them (round 1). A
+/// fragment adjacent to none is decided in round `k` > 1 if one of its
+/// neighbouring fragments was decided in round `k − 1`: it joins the
+/// highest-ranked kept component among those its neighbours decided in
+/// round `k − 1` joined. Each round is decided from the state before it, so
+/// the result does not depend on any visiting order. Without a mask every
+/// fragment is reached (each input label's body is kept), so every output
+/// label holds exactly one kept component; with a mask, fragments that no
+/// round reaches (regions of fragments cut off by masked pixels) become one
+/// label per 4-connected group.
 ///
 /// Negative labels mark pixels outside a mask: they are left unchanged and
 /// belong to no component. The output labels are contiguous from 0, in
@@ -312,58 +330,150 @@ fn merge_into_earlier(runs: &[Run], row_start: &[usize], root: &[u32], keep: &[b
     final_label
 }
 
-/// [`FragmentMerge::Largest`]: each small component points to its largest
-/// neighbour (ties: the earlier one) if that one ranks above it; chains of
-/// pointers rise strictly in (size, earliness), so they end. Labels are
-/// numbered in raster order of each merged group's first pixel.
+/// [`FragmentMerge::Largest`]: final label of each component (indexed by
+/// root; other entries unused), by the rounds of [`enforce_connectivity`].
+/// Linear in the number of runs and of their contacts: no sorting, and each
+/// fragment's neighbour list is walked once after it is decided.
 fn merge_into_largest(runs: &[Run], row_start: &[usize], root: &[u32], size: &[usize], keep: &[bool]) -> Vec<i32> {
     let n = runs.len();
-    // Rank: larger first, then earlier (smaller root index).
-    let above = |c: u32, d: u32| (size[c as usize], std::cmp::Reverse(c)) > (size[d as usize], std::cmp::Reverse(d));
-    let mut best = vec![NONE; n];
-    let mut offer = |c: u32, d: u32| {
-        if c != d && !keep[c as usize] && (best[c as usize] == NONE || above(d, best[c as usize])) {
-            best[c as usize] = d;
-        }
+    // Kept components rank by size, then earliness (smaller root).
+    let ranks_above = |c: u32, d: u32| {
+        d == NONE || size[c as usize] > size[d as usize] || (size[c as usize] == size[d as usize] && c < d)
     };
-    for y in 0..row_start.len() - 1 {
-        for j in row_start[y] + 1..row_start[y + 1] {
-            if runs[j - 1].x1 == runs[j].x0 {
-                offer(root[j], root[j - 1]);
-                offer(root[j - 1], root[j]);
+    // Fragments, numbered in raster order; `slot` maps a root to its number.
+    let mut slot = vec![NONE; n];
+    let mut fragments = Vec::new();
+    for c in 0..n {
+        if root[c] as usize == c && !keep[c] {
+            slot[c] = fragments.len() as u32;
+            fragments.push(c as u32);
+        }
+    }
+    // Each fragment's highest-ranked kept neighbour (its round-1 decision),
+    // and its contacts with other fragments (with repeats), found from the
+    // fragment's own runs: the runs beside them and those overlapping them
+    // in the rows above and below. Fragments are a small part of a frame,
+    // and rows without fragment runs cost one test per run.
+    let mut target = vec![NONE; fragments.len()];
+    let mut contacts: Vec<(u32, u32)> = Vec::new();
+    let rows = row_start.len() - 1;
+    for y in 0..rows {
+        // Where the scans of the rows above and below stand: fragment runs
+        // come left to right, so these only move forward.
+        let mut at = [row_start[y.saturating_sub(1)], row_start[(y + 1).min(rows)]];
+        for r in row_start[y]..row_start[y + 1] {
+            let s = slot[root[r] as usize];
+            if s == NONE {
+                continue;
+            }
+            let run = runs[r];
+            let mut touch = |d: u32| {
+                if keep[d as usize] {
+                    if ranks_above(d, target[s as usize]) {
+                        target[s as usize] = d;
+                    }
+                } else if d != root[r] {
+                    contacts.push((s, slot[d as usize]));
+                }
+            };
+            if r > row_start[y] && runs[r - 1].x1 == run.x0 {
+                touch(root[r - 1]);
+            }
+            if r + 1 < row_start[y + 1] && runs[r + 1].x0 == run.x1 {
+                touch(root[r + 1]);
+            }
+            for (side, other) in [y.wrapping_sub(1), y + 1].into_iter().enumerate() {
+                if other >= rows {
+                    continue;
+                }
+                let hi = row_start[other + 1];
+                let mut k = at[side];
+                while k < hi && runs[k].x1 <= run.x0 {
+                    k += 1;
+                }
+                at[side] = k;
+                while k < hi && runs[k].x0 < run.x1 {
+                    touch(root[k]);
+                    k += 1;
+                }
             }
         }
-        if y > 0 {
-            for_each_overlap(runs, row_start[y - 1]..row_start[y], row_start[y]..row_start[y + 1], |i, j| {
-                offer(root[j], root[i]);
-                offer(root[i], root[j]);
-            });
+    }
+    // Neighbour lists, by a counting sort of the contacts.
+    let mut start = vec![0u32; fragments.len() + 1];
+    for &(s, _) in &contacts {
+        start[s as usize + 1] += 1;
+    }
+    for i in 0..fragments.len() {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start.clone();
+    let mut adjacent = vec![0u32; contacts.len()];
+    for &(s, t) in &contacts {
+        adjacent[fill[s as usize] as usize] = t;
+        fill[s as usize] += 1;
+    }
+    drop(contacts);
+    let neighbours = |s: u32| &adjacent[start[s as usize] as usize..start[s as usize + 1] as usize];
+
+    // Rounds: `frontier` holds the fragments decided in the last round; each
+    // round reads only decisions taken before it.
+    let mut frontier: Vec<u32> = (0..fragments.len() as u32).filter(|&s| target[s as usize] != NONE).collect();
+    let mut offered = vec![NONE; fragments.len()];
+    let mut next = Vec::new();
+    while !frontier.is_empty() {
+        for &f in &frontier {
+            let t = target[f as usize];
+            for &g in neighbours(f) {
+                if target[g as usize] != NONE {
+                    continue;
+                }
+                if offered[g as usize] == NONE {
+                    next.push(g);
+                    offered[g as usize] = t;
+                } else if ranks_above(t, offered[g as usize]) {
+                    offered[g as usize] = t;
+                }
+            }
+        }
+        for &g in &next {
+            target[g as usize] = offered[g as usize];
+        }
+        std::mem::swap(&mut frontier, &mut next);
+        next.clear();
+    }
+    // Fragments no round reached (cut off by the mask): one label per
+    // 4-connected group, represented by its first fragment.
+    let mut stack = Vec::new();
+    for s in 0..fragments.len() {
+        if target[s] != NONE {
+            continue;
+        }
+        target[s] = fragments[s];
+        stack.push(s as u32);
+        while let Some(f) = stack.pop() {
+            for &g in neighbours(f) {
+                if target[g as usize] == NONE {
+                    target[g as usize] = fragments[s];
+                    stack.push(g);
+                }
+            }
         }
     }
-    let mut target: Vec<u32> = (0..n as u32).collect();
-    for c in 0..n {
-        let b = best[c];
-        if root[c] as usize == c && b != NONE && above(b, c as u32) {
-            target[c] = b;
-        }
-    }
-    let resolve = |mut c: u32| {
-        while target[c as usize] != c {
-            c = target[c as usize];
-        }
-        c
-    };
+
+    // Labels in raster order of each group's first pixel: the group's first
+    // component is the first of its members met in root order.
     let mut group_label = vec![-1i32; n];
     let mut final_label = vec![-1i32; n];
-    let mut next = 0i32;
+    let mut next_label = 0i32;
     for c in 0..n {
         if root[c] as usize != c {
             continue;
         }
-        let t = resolve(c as u32) as usize;
+        let t = if keep[c] { c } else { target[slot[c] as usize] as usize };
         if group_label[t] < 0 {
-            group_label[t] = next;
-            next += 1;
+            group_label[t] = next_label;
+            next_label += 1;
         }
         final_label[c] = group_label[t];
     }
@@ -521,10 +631,11 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn largest_rule_follows_chains_and_keeps_local_maxima() {
-        // Masked pixels (-1) isolate the top row. There, the fragment of 3
-        // (size 1) only touches the fragment of 2 (size 2), whose largest
-        // neighbour is the body of 1 (size 4): both end in 1.
+    fn largest_rule_follows_fragments_and_joins_enclosed_ones() {
+        // Masked pixels (-1) isolate the top row. There, the fragment of 2
+        // (size 2) touches the body of 1 (size 4) and joins it in round 1;
+        // the fragment of 3 (size 1) only touches the fragment of 2 and
+        // follows it in round 2.
         #[rustfmt::skip]
         let l = [
              1,  1,  1,  1,  2,  2,  3,
@@ -540,8 +651,8 @@ pub(crate) mod tests {
              1,  1,  1,  2,  2,  2,  2,
         ];
         assert_eq!((a, n), (want.to_vec(), 3));
-        // Two fragments that only touch each other: the larger one ranks
-        // above its neighbour, stays, and takes the smaller one.
+        // Two fragments cut off from every kept component by the mask
+        // become one label (under Earlier too: the 7s join the 4).
         #[rustfmt::skip]
         let l = [
              4,  7,  7, -1, -1, -1,
@@ -553,6 +664,85 @@ pub(crate) mod tests {
             assert_eq!(enforce_connectivity(&mut b, 3, 6, 5, rule), 3);
             assert_eq!(b, vec![0, 0, 0, -1, -1, -1, -1, -1, -1, -1, -1, -1, 1, 1, 1, 2, 2, 2]);
         }
+    }
+
+    #[test]
+    fn largest_rule_sends_a_cluster_ringed_by_smaller_fragments_to_a_body() {
+        // Bodies: 0 (16 px, the frame on the left), 1 (24 px, right), 2 and
+        // 3 (10 px each, bottom). Inside the frame, C1 = the three 1s of row
+        // 2 and C2 = the two 0s of row 3 are fragments (3 and 2 px) ringed
+        // by one-pixel fragments of 2 and 3; min_size = 7. Round 1: each
+        // ring pixel joins the largest body it touches: 1 for (1,5), (2,5),
+        // (3,5), (4,5) (24 > 16), 0 for the others; (3,4) touches no body.
+        // Round 2: C1 touches ring pixels that joined 0 and (2,5), which
+        // joined 1: it joins 1. C2 touches only ring pixels that joined 0
+        // (its neighbours C1 and (3,4) are decided in the same round): 0.
+        // (3,4) touches (4,4) -> 0 and (3,5) -> 1: it joins 1. The old
+        // rule kept C1 (larger than all its neighbours) as a label of its
+        // own, with C2 and (3,4): 6 px, below min_size.
+        #[rustfmt::skip]
+        let l = [
+            0, 0, 0, 0, 0, 0, 1, 1, 1, 1,
+            0, 2, 3, 2, 3, 2, 1, 1, 1, 1,
+            0, 3, 1, 1, 1, 3, 1, 1, 1, 1,
+            0, 2, 0, 0, 3, 2, 1, 1, 1, 1,
+            0, 3, 2, 3, 2, 3, 1, 1, 1, 1,
+            0, 0, 0, 0, 0, 0, 1, 1, 1, 1,
+            2, 2, 2, 2, 2, 3, 3, 3, 3, 3,
+            2, 2, 2, 2, 2, 3, 3, 3, 3, 3,
+        ];
+        #[rustfmt::skip]
+        let want = [
+            0, 0, 0, 0, 0, 0, 1, 1, 1, 1,
+            0, 0, 0, 0, 0, 1, 1, 1, 1, 1,
+            0, 0, 1, 1, 1, 1, 1, 1, 1, 1,
+            0, 0, 0, 0, 1, 1, 1, 1, 1, 1,
+            0, 0, 0, 0, 0, 1, 1, 1, 1, 1,
+            0, 0, 0, 0, 0, 0, 1, 1, 1, 1,
+            2, 2, 2, 2, 2, 3, 3, 3, 3, 3,
+            2, 2, 2, 2, 2, 3, 3, 3, 3, 3,
+        ];
+        let mut a = l.to_vec();
+        let n = enforce_connectivity(&mut a, 8, 10, 7, FragmentMerge::Largest);
+        assert_eq!((a.clone(), n), (want.to_vec(), 4));
+        assert_eq!(check_label_map(&a, 8, 10, Connectivity::Four).unwrap(), 4);
+        // The same map flipped left to right: body 1 is now on the left and
+        // 0 on the right; ranks go by size, not position, so C1 and (3,4)
+        // still join 1 (24 px), C2 still 0.
+        let flip = |m: &[i32]| -> Vec<i32> { m.chunks(10).flat_map(|r| r.iter().rev().copied()).collect() };
+        let mut b = flip(&l);
+        let n = enforce_connectivity(&mut b, 8, 10, 7, FragmentMerge::Largest);
+        // Renumbered in raster order: 1 -> 0, 0 -> 1, 3 -> 2, 2 -> 3.
+        let renumber = [1, 0, 3, 2];
+        let want_flipped: Vec<i32> = flip(&want).iter().map(|&v| renumber[v as usize]).collect();
+        assert_eq!((b, n), (want_flipped, 4));
+    }
+
+    #[test]
+    fn largest_rule_ties_go_to_the_earlier_body() {
+        // The middle 2 touches the bodies of 0 (left) and 1 (right), both 3
+        // px: it joins 0, which starts earlier. In the bottom row, a fragment
+        // of 0 and one of 1, cut off by the mask from every kept component,
+        // become one label together.
+        #[rustfmt::skip]
+        let l = [
+             0,  0,  0,  2,  1,  1,  1,
+            -1, -1, -1, -1, -1, -1, -1,
+             2,  2,  2,  2,  2,  2, -1,
+            -1, -1, -1, -1, -1, -1, -1,
+             0,  1, -1, -1, -1, -1, -1,
+        ];
+        let mut a = l.to_vec();
+        let n = enforce_connectivity(&mut a, 5, 7, 4, FragmentMerge::Largest);
+        #[rustfmt::skip]
+        let want = [
+             0,  0,  0,  0,  1,  1,  1,
+            -1, -1, -1, -1, -1, -1, -1,
+             2,  2,  2,  2,  2,  2, -1,
+            -1, -1, -1, -1, -1, -1, -1,
+             3,  3, -1, -1, -1, -1, -1,
+        ];
+        assert_eq!((a, n), (want.to_vec(), 4));
     }
 
     #[test]
@@ -660,6 +850,131 @@ pub(crate) mod tests {
                     assert_eq!(components_of(&one, h, w, 0), 1, "trial {trial}: label {l} split or missing");
                 }
                 assert!(out.iter().all(|&v| v < n as i32));
+            }
+        }
+    }
+
+    /// The Largest rule on pixels, straight from its definition: kept
+    /// components, then rounds in which every undecided fragment adjacent to
+    /// something decided (a kept component counts as decided in round 0)
+    /// takes the largest (then earliest) kept component among those,
+    /// enclosed groups of fragments one label each, labels in raster order.
+    fn largest_reference(l: &[i32], h: usize, w: usize, min_size: usize) -> Vec<i32> {
+        let (ids, size) = component_ids(l, h, w);
+        let n = size.len();
+        let mut body: std::collections::HashMap<i32, usize> = std::collections::HashMap::new();
+        for (i, &c) in ids.iter().enumerate() {
+            if l[i] >= 0 {
+                let b = body.entry(l[i]).or_insert(c);
+                if size[c] > size[*b] {
+                    *b = c; // components are numbered in raster order: ties keep the first
+                }
+            }
+        }
+        let kept: Vec<bool> = (0..n).map(|c| size[c] >= min_size || body.values().any(|&b| b == c)).collect();
+        let mut nb = vec![std::collections::BTreeSet::new(); n];
+        for i in 0..h * w {
+            for j in [i + 1, i + w] {
+                let ok = (j == i + 1 && (i + 1) % w != 0) || (j == i + w && j < h * w);
+                if ok && l[i] >= 0 && l[j] >= 0 && ids[i] != ids[j] {
+                    nb[ids[i]].insert(ids[j]);
+                    nb[ids[j]].insert(ids[i]);
+                }
+            }
+        }
+        let masked = |c: usize| l[ids.iter().position(|&x| x == c).unwrap()] < 0;
+        let mut target: Vec<Option<usize>> = (0..n).map(|c| (kept[c] && !masked(c)).then_some(c)).collect();
+        loop {
+            let before = target.clone();
+            for c in (0..n).filter(|&c| before[c].is_none() && !masked(c)) {
+                target[c] = nb[c].iter().filter_map(|&d| before[d]).min_by_key(|&k| (std::cmp::Reverse(size[k]), k));
+            }
+            if target == before {
+                break;
+            }
+        }
+        for c in 0..n {
+            if target[c].is_none() && !masked(c) {
+                let mut stack = vec![c];
+                target[c] = Some(c);
+                while let Some(f) = stack.pop() {
+                    for &g in &nb[f] {
+                        if target[g].is_none() {
+                            target[g] = Some(c);
+                            stack.push(g);
+                        }
+                    }
+                }
+            }
+        }
+        let mut number = std::collections::HashMap::new();
+        (0..h * w)
+            .map(|i| {
+                if l[i] < 0 {
+                    return l[i];
+                }
+                let next = number.len() as i32;
+                *number.entry(target[ids[i]].unwrap()).or_insert(next)
+            })
+            .collect()
+    }
+
+    /// Random label maps under the Largest rule: the output matches the
+    /// pixel-level reference; it is a 4-connected map of contiguous labels;
+    /// without a mask every label holds exactly one kept component, so no
+    /// fragment keeps a label of its own and a label below `min_size` holds
+    /// the body of a superpixel.
+    #[test]
+    fn largest_rule_on_random_maps() {
+        let mut state = 7u32;
+        let mut rand = |m: u32| {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (state >> 16) % m
+        };
+        for trial in 0..80 {
+            let (h, w) = (5 + rand(30) as usize, 5 + rand(30) as usize);
+            let values = 2 + rand(6);
+            let block = 1 + rand(3) as usize; // blocky maps have large components
+            let masked = trial % 4 == 3;
+            let cells: Vec<i32> = (0..h * w).map(|_| rand(values) as i32 - (masked && rand(9) == 0) as i32).collect();
+            let labels: Vec<i32> = (0..h * w).map(|i| cells[(i / w / block) * w + (i % w) / block]).collect();
+            let min_size = rand(12) as usize;
+            let mut out = labels.clone();
+            let n = enforce_connectivity(&mut out, h, w, min_size, FragmentMerge::Largest);
+            assert_eq!(out, largest_reference(&labels, h, w, min_size), "trial {trial}");
+            for (a, b) in labels.iter().zip(&out) {
+                assert_eq!(*a < 0, *b < 0);
+            }
+            for l in 0..n as i32 {
+                let one: Vec<i32> = out.iter().map(|&v| if v == l { 0 } else { 1 }).collect();
+                assert_eq!(components_of(&one, h, w, 0), 1, "trial {trial}: label {l} split or missing");
+            }
+            if masked {
+                continue;
+            }
+            assert_eq!(check_label_map(&out, h, w, Connectivity::Four).unwrap(), n);
+            let (ids, comp_size) = component_ids(&labels, h, w);
+            let mut body = std::collections::HashMap::new();
+            for (i, &c) in ids.iter().enumerate() {
+                let b = body.entry(labels[i]).or_insert(c);
+                if comp_size[c] > comp_size[*b] {
+                    *b = c;
+                }
+            }
+            let mut kept_per_label = vec![std::collections::BTreeSet::new(); n];
+            for (i, &c) in ids.iter().enumerate() {
+                if comp_size[c] >= min_size || body[&labels[i]] == c {
+                    kept_per_label[out[i] as usize].insert(c);
+                }
+            }
+            let mut sizes = vec![0usize; n];
+            for &v in &out {
+                sizes[v as usize] += 1;
+            }
+            for l in 0..n {
+                assert_eq!(kept_per_label[l].len(), 1, "trial {trial}: label {l}");
+                let c = *kept_per_label[l].iter().next().unwrap();
+                assert!(sizes[l] >= min_size || body.values().any(|&b| b == c), "trial {trial}: label {l}");
             }
         }
     }
