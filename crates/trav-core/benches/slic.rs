@@ -64,12 +64,16 @@ fn bench_stages(c: &mut Criterion) {
     g.sample_size(30);
     g.bench_function("lab_planes", |b| b.iter(|| black_box(lab_planes(&img))));
     let raw = slic(img, None, &SlicParams { enforce_connectivity: false, ..Default::default() }).unwrap();
-    g.bench_function("enforce_connectivity", |b| {
-        b.iter(|| {
-            let mut l = raw.clone();
-            black_box(enforce_connectivity(&mut l, h, w, 384, FragmentMerge::Earlier))
-        })
-    });
+    for (name, rule) in
+        [("enforce_connectivity", FragmentMerge::Earlier), ("enforce_connectivity_largest", FragmentMerge::Largest)]
+    {
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let mut l = raw.clone();
+                black_box(enforce_connectivity(&mut l, h, w, 384, rule))
+            })
+        });
+    }
     g.finish();
 }
 

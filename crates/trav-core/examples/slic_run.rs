@@ -2,7 +2,7 @@
 //! `valgrind --tool=callgrind`) and for checking that a change keeps every
 //! label: prints the median and minimum time and an FNV hash of the labels.
 //!
-//! `cargo run --release -p trav-core --example slic_run -- WxH REPEAT [--manhattan] [--msf=F] FILE.rgb...`
+//! `cargo run --release -p trav-core --example slic_run -- WxH REPEAT [--manhattan] [--msf=F] [--largest] FILE.rgb...`
 //! (each file `W·H·3` bytes, row-major interleaved RGB; K = 400,
 //! compactness 30 and the other defaults).
 
@@ -10,16 +10,19 @@ mod common;
 
 use std::time::Instant;
 
-use trav_core::superpixels::slic::{slic, Distance, SlicParams};
+use trav_core::superpixels::slic::{slic, Distance, FragmentMerge, SlicParams};
 use trav_core::ImageU8;
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let usage = "usage: slic_run WxH REPEAT [--manhattan] [--msf=F] FILE.rgb...";
+    let usage = "usage: slic_run WxH REPEAT [--manhattan] [--msf=F] [--largest] FILE.rgb...";
     let (w, h, repeat) = common::size_and_count(&args, usage);
     let mut params = SlicParams::default();
     if args.iter().any(|a| a == "--manhattan") {
         params.distance = Distance::Manhattan;
+    }
+    if args.iter().any(|a| a == "--largest") {
+        params.merge = FragmentMerge::Largest;
     }
     if let Some(f) = args.iter().find_map(|a| a.strip_prefix("--msf=")) {
         params.min_size_factor = f.parse().expect(usage);
