@@ -2,8 +2,9 @@
 
 Independent references: a short NumPy implementation of the same k-means
 (same grid, seed perturbation, windows and distance; scikit-image's rgb2lab),
-scikit-image's label() for 4-connectivity, and scikit-image's slic for
-boundary quality on the labelled images.
+one of merge="largest" on scipy's connected components, scikit-image's
+label() for 4-connectivity, and scikit-image's slic for boundary quality on
+the labelled images.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
 import travrs
 from travrs import metrics
@@ -121,6 +123,88 @@ def reference_slic(img: np.ndarray, k: int, m: float, max_iter: int) -> np.ndarr
     return remap[labels]
 
 
+def n_seeds(h: int, w: int, k: int) -> int:
+    """Seeds of the grid without a mask (docs/slic.md, step 2)."""
+    nx = min(max(round_half_up(math.sqrt(k * w / h)), 1), w)
+    ny = min(max(round_half_up(k / nx), 1), h)
+    nx = min(max(round_half_up(k / ny), 1), w)
+    return nx * ny
+
+
+def components(raw: np.ndarray):
+    """4-connected components of equal label (scipy), numbered in raster
+    order of their first pixel: the map (-1 where raw < 0), their sizes, and
+    which of them are bodies (the largest of each label, ties: the first)."""
+    comp = np.full(raw.shape, -1, np.int64)
+    n = 0
+    for v in np.unique(raw[raw >= 0]):
+        lab, k = ndimage.label(raw == v)  # the default structure is 4-connectivity
+        comp[lab > 0] = lab[lab > 0] - 1 + n
+        n += k
+    flat = comp.ravel()
+    inside = np.flatnonzero(flat >= 0)
+    ids, first = np.unique(flat[inside], return_index=True)
+    remap = np.empty(n, np.int64)
+    remap[ids[np.argsort(inside[first])]] = np.arange(n)
+    comp[comp >= 0] = remap[comp[comp >= 0]]
+    sizes = np.bincount(comp[comp >= 0], minlength=n)
+    value = np.empty(n, np.int64)
+    value[comp[comp >= 0]] = raw[comp >= 0]
+    body = np.zeros(n, bool)
+    for v in np.unique(value):
+        members = np.flatnonzero(value == v)
+        body[members[np.argmax(sizes[members])]] = True  # argmax: the first of the largest
+    return comp, sizes, body
+
+
+def reference_largest(raw: np.ndarray, min_size: int) -> np.ndarray:
+    """merge="largest" as docs/slic.md states it, on the k-means labels:
+    kept = bodies and components of at least min_size; a fragment touching
+    kept components joins the largest (then earliest); the others, round by
+    round, the largest (then earliest) kept component among those their
+    neighbours decided in the previous round joined; fragments never reached
+    become one label per connected group; labels in raster order."""
+    comp, sizes, body = components(raw)
+    n = len(sizes)
+    kept = body | (sizes >= min_size)
+    neighbours = [set() for _ in range(n)]
+    for a, b in ((comp[:, :-1], comp[:, 1:]), (comp[:-1], comp[1:])):
+        touch = (a >= 0) & (b >= 0) & (a != b)
+        for x, y in set(zip(a[touch].tolist(), b[touch].tolist())):
+            neighbours[x].add(y)
+            neighbours[y].add(x)
+    target = {c: c for c in range(n) if kept[c]}
+    while True:
+        decided = {}
+        for c in range(n):
+            if c not in target:
+                options = [target[d] for d in neighbours[c] if d in target]
+                if options:
+                    decided[c] = min(options, key=lambda t: (-sizes[t], t))
+        if not decided:
+            break
+        target.update(decided)
+    for c in range(n):
+        if c not in target:
+            group, stack = {c}, [c]
+            while stack:
+                for d in neighbours[stack.pop()]:
+                    if d not in target and d not in group:
+                        group.add(d)
+                        stack.append(d)
+            target.update({d: c for d in group})
+    group_of = np.array([target[c] for c in range(n)])[comp[comp >= 0]]
+    _, first, inverse = np.unique(group_of, return_index=True, return_inverse=True)
+    out = np.full(raw.shape, -1, np.int32)
+    out[comp >= 0] = np.argsort(np.argsort(first))[inverse]
+    return out
+
+
+def texture(h: int, w: int, rng: np.random.Generator) -> np.ndarray:
+    """Uniform random RGB: k-means on it leaves many small fragments."""
+    return rng.integers(0, 256, (h, w, 3), dtype=np.uint8)
+
+
 # ----------------------------------------------------------- the algorithm
 
 
@@ -149,10 +233,68 @@ def test_two_colour_halves_split_at_the_colour_edge():
 
 @pytest.mark.parametrize("k", [30, 100, 300, 800])
 @pytest.mark.parametrize("distance", ["euclidean", "manhattan"])
-def test_synthetic_labels_connected_and_count_near_k(rng, k, distance):
+@pytest.mark.parametrize("merge", ["earlier", "largest"])
+def test_synthetic_labels_connected_and_count_near_k(rng, k, distance, merge):
     img = scene(180, 240, rng)
-    labels = travrs.slic(img, k, 30.0, distance=distance)
+    labels = travrs.slic(img, k, 30.0, distance=distance, merge=merge)
     n = assert_valid(labels, (180, 240))
+    assert 0.85 * k <= n <= 1.15 * k
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_largest_merge_matches_a_reference_of_its_rule(seed):
+    """merge="largest" against reference_largest (scipy components, the
+    rule as docs/slic.md states it) on the k-means labels of the same call."""
+    rng = np.random.default_rng(seed)
+    h, w = int(rng.integers(30, 90)), int(rng.integers(30, 120))
+    k = int(rng.integers(10, 150))
+    img = texture(h, w, rng) if seed % 2 == 0 else scene(h, w, rng)
+    for msf in (0.5, 1.0):
+        raw = travrs.slic(img, k, 30.0, enforce_connectivity=False, min_size_factor=msf)
+        min_size = int(msf * h * w / n_seeds(h, w, k))
+        ours = travrs.slic(img, k, 30.0, min_size_factor=msf, merge="largest")
+        np.testing.assert_array_equal(ours, reference_largest(raw, min_size))
+
+
+def test_largest_merge_on_the_audit_example():
+    """The image of the audit that found fragments left on their own
+    (57×83 random texture, K = 100, min_size = 22 px): merge="largest" gave
+    168 labels, 84 of them under min_size and 64 made only of fragments."""
+    img = texture(57, 83, np.random.default_rng(0))
+    raw = travrs.slic(img, 100, 30.0, enforce_connectivity=False, subsample=1)
+    labels = travrs.slic(img, 100, 30.0, merge="largest", subsample=1)
+    n = assert_valid(labels, img.shape[:2])
+    _, sizes, body = components(raw)
+    kept = body | (sizes >= 22)
+    assert n == kept.sum() == 104
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_largest_merge_leaves_no_fragment_on_its_own(seed):
+    """Random images: every label is one 4-connected region holding exactly
+    one kept component (a body or a component of at least min_size), so no
+    label is made of fragments alone, a label under min_size holds a body
+    that is itself under min_size, and the count is that of the kept
+    components, within ±15% of K."""
+    rng = np.random.default_rng(100 + seed)
+    h, w, k = 96, 128, [50, 100, 200][seed % 3]
+    img = texture(h, w, rng) if seed < 3 else scene(h, w, rng)
+    raw = travrs.slic(img, k, 30.0, enforce_connectivity=False)
+    labels = travrs.slic(img, k, 30.0, merge="largest")
+    n = assert_valid(labels, (h, w))
+    min_size = int(0.5 * h * w / n_seeds(h, w, k))
+    comp, sizes, body = components(raw)
+    kept = body | (sizes >= min_size)
+    # Each component lies in one output label (a coarsening of the components).
+    pairs = np.unique(np.stack([comp.ravel(), labels.ravel()]), axis=1)
+    assert pairs.shape[1] == len(sizes)
+    kept_per_label = np.bincount(labels.ravel()[np.unique(comp.ravel(), return_index=True)[1][kept]], minlength=n)
+    np.testing.assert_array_equal(kept_per_label, 1)
+    out_sizes = np.bincount(labels.ravel(), minlength=n)
+    for lab in np.flatnonzero(out_sizes < min_size):
+        inside = np.unique(comp[labels == lab])
+        assert (body[inside] & (sizes[inside] < min_size)).any(), (lab, out_sizes[lab])
+    assert n == kept.sum()
     assert 0.85 * k <= n <= 1.15 * k
 
 
@@ -164,9 +306,10 @@ def test_real_images_connected_and_count_near_k(shared_data):
                 break
             h, w = item.image.shape[:2]
             for k in (50, 150, 400):
-                labels = travrs.slic(item.image, k)
-                n = assert_valid(labels, (h, w))
-                assert 0.85 * k <= n <= 1.15 * k, (folder, item.name, k, n)
+                for merge in ("earlier", "largest"):
+                    labels = travrs.slic(item.image, k, merge=merge)
+                    n = assert_valid(labels, (h, w))
+                    assert 0.85 * k <= n <= 1.15 * k, (folder, item.name, k, merge, n)
 
 
 def test_without_connectivity_labels_are_contiguous(rng):

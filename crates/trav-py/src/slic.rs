@@ -55,8 +55,11 @@ use crate::args;
 ///         quality is the same from 1 to 5 on the labelled images.
 ///     merge: where small fragments go: ``"earlier"`` (the superpixel of the
 ///         pixel left of, else above, the fragment's first pixel: the
-///         authors' code, fast-slic) or ``"largest"`` (the largest
-///         neighbour, as the paper's text says).
+///         authors' code, fast-slic) or ``"largest"`` (the largest adjacent
+///         kept piece, as the paper's text says; a fragment touching only
+///         fragments joins the largest of the pieces they joined, so no
+///         fragment keeps a label of its own outside an enclosed part of
+///         the mask).
 ///
 /// Returns:
 ///     ``H×W`` int32 labels, contiguous from 0 in raster order of first
