@@ -698,7 +698,11 @@ mod tests {
     #[test]
     fn reused_segmenter_gives_the_same_labels_on_one_thread_or_the_pool() {
         // Over 2^17 pixels the segmenter alternates between one thread and
-        // the pool as it times them: the labels must not change.
+        // the pool as it times them: the labels must not change. The timing
+        // record is set before each call, one thread faster on even calls and
+        // the pool on odd ones, so that both modes run whatever the machine's
+        // load (measured times made this test fail on a busy machine, where
+        // the pool won every call that the test looked at).
         let (h, w) = (400, 360);
         let img = texture(h, w, 23);
         let p = FelzenszwalbParams::default();
@@ -707,6 +711,7 @@ mod tests {
         let mut seg = Felzenszwalb::new(p).unwrap();
         let mut modes = [0; 2];
         for i in 0..2 * ThreadChoice::EXPLORE {
+            seg.threading.time = if i % 2 == 0 { [1.0, 2.0] } else { [2.0, 1.0] };
             let parallel_next = seg.threading.clone().pick_parallel();
             modes[parallel_next as usize] += 1;
             let mut got = vec![0; h * w];
