@@ -233,6 +233,37 @@ def test_unknown_encoding_is_a_clear_error(tmp_path, seq, frames):
         rosbag.decode_image(SimpleNamespace(format="jpeg", data=b"not a jpeg"))
 
 
+def test_compressed_images_are_read_in_the_order_their_format_states():
+    """compressed_image_transport converts colour to its TARGET (bgr8) before
+    compressing, but compresses a Bayer mosaic, or (ROS 2's TIFF) colour with
+    no TARGET, in the original encoding's order. The format used to be
+    ignored: mosaics came back grey, such RGB data with red and blue swapped."""
+    import cv2
+
+    rgb = np.zeros((8, 10, 3), np.uint8)
+    rgb[...] = (200, 100, 30)
+    mosaic = np.zeros((8, 10), np.uint8)  # RGGB: R at even rows and columns, B at odd ones
+    mosaic[0::2, 0::2], mosaic[1::2, 1::2] = 200, 30
+    mosaic[0::2, 1::2] = mosaic[1::2, 0::2] = 100
+    raw = rosbag.decode_image(SimpleNamespace(encoding="bayer_rggb8", height=8, width=10, step=10, is_bigendian=0,
+                                              data=mosaic.tobytes()))
+    def enc(ext, a):
+        return cv2.imencode(ext, a)[1].tobytes()
+
+    cases = [
+        ("bayer_rggb8; png compressed ", enc(".png", mosaic), raw),  # ROS 1 and ROS 2
+        ("bayer_rggb8; jpeg compressed bayer_rggb8", enc(".png", mosaic), raw),  # ROS 2 jpeg_compress_bayer
+        ("rgb8; tiff compressed ", enc(".tiff", rgb), rgb),  # ROS 2 TIFF: RGB memory order kept
+        ("rgb8; jpeg compressed bgr8", enc(".png", rgb[:, :, ::-1]), rgb),  # colour: converted to bgr8 first
+        ("png", enc(".png", rgb[:, :, ::-1]), rgb),  # an old ROS 1 format: BGR
+        ("mono8; png compressed mono8", enc(".png", mosaic), np.repeat(mosaic[:, :, None], 3, axis=2)),
+    ]
+    for fmt, data, want in cases:
+        got = rosbag.decode_image(SimpleNamespace(format=fmt, data=data))
+        np.testing.assert_array_equal(got, want, err_msg=fmt)
+    assert raw[3:5, 3:5].reshape(-1, 3).tolist() == [[200, 100, 30]] * 4  # the reference: the raw mosaic's colour
+
+
 def test_quaternion_matrix_matches_scipy(rng):
     from scipy.spatial.transform import Rotation
 

@@ -77,6 +77,14 @@ _RAW = {
 IMAGE_ENCODINGS: Tuple[str, ...] = tuple(_RAW)
 
 
+def _bayer_codes() -> Dict[str, int]:
+    import cv2
+
+    # ROS names the pattern from the top-left pixel; OpenCV from the second row's second pixel.
+    return {"bayer_rggb8": cv2.COLOR_BayerBG2RGB, "bayer_bggr8": cv2.COLOR_BayerRG2RGB,
+            "bayer_gbrg8": cv2.COLOR_BayerGR2RGB, "bayer_grbg8": cv2.COLOR_BayerGB2RGB}
+
+
 def _rosbags() -> Any:
     try:
         import rosbags.highlevel  # noqa: F401
@@ -145,7 +153,11 @@ def decode_image(msg: Any) -> np.ndarray:
     values are scaled to 8 bits (v · 255 / 65535, rounded); grey images are
     repeated on three channels; alpha is dropped; Bayer images are
     demosaiced (OpenCV's bilinear demosaicing) and YUV 4:2:2 converted with
-    OpenCV's BT.601 formulas.
+    OpenCV's BT.601 formulas. Compressed images are read in the pixel order
+    their ``format`` states (``"rgb8; jpeg compressed bgr8"``: BGR; a
+    mosaic ``"bayer_rggb8; png compressed "``: demosaiced; no target,
+    ``"rgb8; tiff compressed "``: RGB), as ``compressed_image_transport``
+    writes and reads it.
 
     Raises:
         ValueError: an unsupported encoding (the message lists the supported
@@ -168,8 +180,14 @@ def decode_image(msg: Any) -> np.ndarray:
             raise ValueError(f"CompressedImage format {fmt!r}: OpenCV cannot decode its {buf.size} bytes")
         if img.dtype == np.uint16:
             img = _to8(img)
-        if img.ndim == 2:
+        order = _compressed_order(fmt)
+        if img.ndim == 2 or img.shape[2] == 1:
+            img = img.reshape(img.shape[0], img.shape[1])
+            if order in _bayer_codes():  # a mosaic compressed as it was (compressed_image_transport does so)
+                return cv2.cvtColor(img, _bayer_codes()[order])
             return np.repeat(img[:, :, None], 3, axis=2)
+        if order.startswith("rgb"):  # compressed in the camera's RGB order, not converted to BGR first
+            return np.ascontiguousarray(img[:, :, :3])
         return np.ascontiguousarray(cv2.cvtColor(img, cv2.COLOR_BGRA2RGB if img.shape[2] == 4 else cv2.COLOR_BGR2RGB))
 
     enc = str(msg.encoding)
@@ -197,12 +215,8 @@ def decode_image(msg: Any) -> np.ndarray:
         img = _to8(np.ascontiguousarray(rows).view(dt).reshape(h, w, ch).astype(np.uint16))
     else:
         img = np.ascontiguousarray(rows).reshape(h, w, ch)
-    if enc.startswith("bayer_"):
-        code = {
-            "bayer_rggb8": cv2.COLOR_BayerBG2RGB, "bayer_bggr8": cv2.COLOR_BayerRG2RGB,
-            "bayer_gbrg8": cv2.COLOR_BayerGR2RGB, "bayer_grbg8": cv2.COLOR_BayerGB2RGB,
-        }[enc]
-        return cv2.cvtColor(img[:, :, 0], code)
+    if enc in _bayer_codes():
+        return cv2.cvtColor(img[:, :, 0], _bayer_codes()[enc])
     if enc in ("yuv422", "uyvy"):
         return cv2.cvtColor(img, cv2.COLOR_YUV2RGB_UYVY)
     if enc in ("yuv422_yuy2", "yuyv"):
@@ -212,6 +226,23 @@ def decode_image(msg: Any) -> np.ndarray:
     if enc.startswith("bgr"):
         img = img[:, :, 2::-1]
     return np.ascontiguousarray(img[:, :, :3])
+
+
+def _compressed_order(fmt: str) -> str:
+    """The order of the pixels a CompressedImage's data decodes to, from its
+    ``format``, as ``compressed_image_transport`` writes it:
+    ``"ENCODING; jpeg compressed TARGET"``. The publisher converts the image
+    to TARGET before compressing (``bgr8`` for colour); with no TARGET
+    (ROS 2's TIFF; a Bayer mosaic) the pixels are compressed in the original
+    ENCODING's order. A format without ``;`` (old ROS 1 bags: ``"jpeg"``)
+    means BGR. Returns the lower-case encoding name (``"bgr8"``,
+    ``"rgb8"``, ``"bayer_rggb8"``, ...), or ``""`` for BGR by default."""
+    original, sep, rest = fmt.lower().partition(";")
+    if not sep:
+        return ""
+    _, compressed, target = rest.partition("compressed")
+    target = target.strip() if compressed else ""
+    return target or original.strip()
 
 
 def _to8(img: np.ndarray) -> np.ndarray:
