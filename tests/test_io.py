@@ -174,3 +174,27 @@ def test_read_image_refuses_every_truncated_file_before_opencv_prints(tmp_path, 
                 io.read_image(f)
             assert e.type.__name__ == "TruncatedImageError", (name, cut, e.value)
         assert capfd.readouterr().err == "", name  # no decoder spoke: OpenCV never saw a cut file
+
+
+def test_read_image_applies_the_exif_orientation(tmp_path):
+    """A JPEG whose EXIF says 'rotate 90° clockwise' (tag 0x0112 = 6, as
+    phones write portrait photos) came back sideways; PIL's exif_transpose
+    is the reference."""
+    import io as _io
+
+    from PIL import Image, ImageOps
+
+    img = np.zeros((20, 40, 3), np.uint8)
+    img[:5, :10] = (250, 0, 0)
+    pil = Image.fromarray(img)
+    exif = pil.getexif()
+    exif[0x0112] = 6
+    buf = _io.BytesIO()
+    pil.save(buf, format="JPEG", exif=exif.tobytes(), quality=95)
+    (tmp_path / "p.jpg").write_bytes(buf.getvalue())
+    got = io.read_image(tmp_path / "p.jpg")
+    with Image.open(tmp_path / "p.jpg") as im:
+        want = np.asarray(ImageOps.exif_transpose(im).convert("RGB"))
+    assert got.shape == want.shape == (40, 20, 3)
+    assert np.abs(got.astype(int) - want.astype(int)).max() <= 8  # two JPEG decoders
+    assert got[:10, -5:, 0].mean() > 200 and got[-10:, :5, 0].mean() < 50  # the red corner went top right

@@ -33,7 +33,8 @@ def read_image(path: PathLike) -> np.ndarray:
     """Reads an image file as an ``H×W×3`` uint8 RGB array.
 
     Grey images are expanded to three equal channels; an alpha channel is
-    dropped; 16-bit images are scaled to 8 bits.
+    dropped; 16-bit images are scaled to 8 bits; an EXIF orientation tag is
+    applied (the image is turned as a viewer shows it).
 
     Raises:
         FileNotFoundError: the file does not exist.
@@ -50,7 +51,10 @@ def read_image(path: PathLike) -> np.ndarray:
     buf = np.fromfile(str(p), dtype=np.uint8)
     refuse_truncated(p, buf)
     try:
-        img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED) if buf.size else None
+        # Any depth and colour kept (16-bit, grey), alpha dropped, and the EXIF
+        # orientation applied as viewers do (IMREAD_UNCHANGED would ignore it:
+        # a phone's portrait photo came out sideways).
+        img = cv2.imdecode(buf, cv2.IMREAD_ANYDEPTH | cv2.IMREAD_ANYCOLOR) if buf.size else None
     except cv2.error as e:  # e.g. a header announcing more pixels than OpenCV allows
         raise ValueError(f"{p}: OpenCV cannot decode this image ({one_line(e)})") from None
     if img is None:
