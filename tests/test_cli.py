@@ -585,6 +585,23 @@ def test_eval_roc_from_segment_output(tmp_path, capsys, images):
     ties = (np.searchsorted(sn, sp, side="right") - np.searchsorted(sn, sp, side="left")).sum()
     auc = (greater + 0.5 * ties) / (len(sp) * len(sn))
     assert rec["roc"]["auc"] == pytest.approx(auc, abs=1e-9)
+    with open(out / "roc.csv") as f:
+        rows = list(csv.reader(f))[1:]
+    assert len(rows) == len(np.unique(s)) + 1  # few thresholds: every point
+
+
+def test_roc_csv_keeps_at_most_about_2000_points():
+    from travrs.cli.evaluate import roc_csv_rows
+    from travrs.metrics import roc_curve
+
+    for n in (1999, 2000, 2001, 3999, 29696):  # 3999 distinct scores used to give 4000 rows
+        s = np.arange(n, dtype=np.int64)
+        curve = roc_curve(s, s % 2 == 0)
+        rows = roc_csv_rows(curve)
+        assert len(rows) <= 2002 and rows[0][0] == "" and rows[-1][1:] == [1.0, 1.0], (n, len(rows))
+        assert len(rows) == n + 1 if n <= 2000 else len(rows) >= 1000
+        for t, fpr, tpr in rows[1:]:
+            assert (fpr, tpr) == curve.at(t)
 
 
 @pytest.mark.parametrize("case", ["no pred", "no gt", "protocol", "ignore", "no pairs", "roc without scores",

@@ -55,6 +55,12 @@ def test_numpy_scalars_format_like_python_ones(tmp_path):
     assert p.read_text() == "a,b,c\n,,0.5\n"
 
 
+def test_three_significant_digits_never_turn_scientific_at_1000():
+    # 999.5 rounded to 3 digits is 1000, which '.3g' wrote as 1e+03.
+    t = report.format_table(["ms"], [[999.4], [999.5], [999.9], [1000.0], [-999.7], [12345.6], [0.000123]])
+    assert [r.strip("| ") for r in t.splitlines()[2:]] == ["999", "1000", "1000", "1000", "-1000", "12346", "0.000123"]
+
+
 def test_rows_need_one_cell_per_header(tmp_path):
     with pytest.raises(ValueError, match=r"rows\[0\]: expected 2 cells"):
         report.format_table(["a", "b"], [[1]])
@@ -64,3 +70,33 @@ def test_rows_need_one_cell_per_header(tmp_path):
         report.write_csv(tmp_path / "o.csv", ["a"], [[1, 2]])
     assert not (tmp_path / "o.csv").exists()
     assert report.format_table(["a"], ([i] for i in range(2))).splitlines()[3] == "| 1 |"
+
+
+def test_resized_labels_stay_on_the_area_resized_image():
+    """Labels resized with cv2.INTER_NEAREST sat about half an output pixel
+    down and right of the INTER_AREA image. The reference is the centroid of
+    each rectangle's indicator resized by area, which is where the image
+    shows it."""
+    import cv2
+
+    rng = np.random.default_rng(11)
+    H, W, h, w = 544, 1024, 120, 160
+    offsets, nearest = [], []
+    for _ in range(300):
+        y0, x0 = rng.integers(0, H - 80), rng.integers(0, W - 120)
+        y1, x1 = y0 + rng.integers(30, 80), x0 + rng.integers(40, 120)
+        lab = np.zeros((H, W), np.int32)
+        lab[y0:y1, x0:x1] = 1
+        got = datasets.resize_labels(lab, (w, h))
+        assert got.shape == (h, w) and got.dtype == np.int32
+        area = cv2.resize(lab.astype(np.float64), (w, h), interpolation=cv2.INTER_AREA)
+        yy, xx = np.mgrid[0:h, 0:w]
+        c_area = np.array([(area * yy).sum(), (area * xx).sum()]) / area.sum()
+        c_got = np.array([yy[got == 1].mean(), xx[got == 1].mean()])
+        offsets.append(c_got - c_area)
+        old = cv2.resize(lab, (w, h), interpolation=cv2.INTER_NEAREST)
+        nearest.append(np.array([yy[old == 1].mean(), xx[old == 1].mean()]) - c_area)
+    mean = np.abs(np.mean(offsets, axis=0))
+    assert np.all(mean < 0.1), mean  # the rounding of 300 rectangles' edges averages out
+    assert np.all(np.mean(nearest, axis=0) > 0.4), np.mean(nearest, axis=0)  # what INTER_NEAREST did
+    np.testing.assert_array_equal(datasets.resize_labels(np.arange(12).reshape(3, 4), (4, 3)), np.arange(12).reshape(3, 4))

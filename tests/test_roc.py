@@ -107,3 +107,17 @@ def test_integer_scores_are_exact_beyond_2_53():
     assert c.at(big + 1) == (0.5, 1.0)
     u = metrics.roc_curve(np.array([3, 1, 2], np.uint8), np.array([True, False, True]))
     assert list(u.thresholds) == [3, 2, 1] and u.auc == 1.0
+
+
+def test_int64_and_uint64_maps_pool_exactly():
+    # NumPy concatenates int64 with uint64 as float64, merging 2**62 + 1 with 2**62.
+    pos = [np.array([2**62 + 1], np.int64), np.array([2**63 + 1], np.uint64)]
+    neg = [np.array([2**62], np.int64), np.array([2**63], np.uint64)]
+    s = [np.r_[pos[0], neg[0]], np.r_[pos[1], neg[1]]]
+    p = [np.array([True, False])] * 2
+    c = metrics.roc_curve(s, p)
+    assert c.thresholds.dtype == np.uint64 and c.auc == 0.75  # Mann–Whitney: 3 of 4 pairs ordered
+    small = metrics.roc_curve([np.array([5, -1], np.int64), np.array([7, 2], np.uint64)], p)
+    assert small.thresholds.dtype == np.int64 and list(small.thresholds) == [7, 5, 2, -1]
+    with pytest.raises(ValueError, match="fit no one integer type"):
+        metrics.roc_curve([np.array([-1, 0], np.int64), np.array([2**63, 0], np.uint64)], p)

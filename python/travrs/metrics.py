@@ -349,6 +349,25 @@ class RocCurve:
         return float(self.fpr[k]), float(self.tpr[k])
 
 
+def _one_integer_type(maps: list) -> list:
+    """Integer score maps in one integer type, so that they concatenate
+    exactly: NumPy would make int64 and uint64 maps float64, whose 53-bit
+    mantissa merges distinct scores into ties. int64 when every value fits
+    it, else uint64 when none is negative; other dtype mixes are returned
+    as they are.
+
+    Raises:
+        ValueError: int64 and uint64 maps whose values fit neither type."""
+    if not maps or any(m.dtype.kind not in "iu" for m in maps) or np.result_type(*maps).kind in "iu":
+        return maps
+    top = max((int(m.max()) for m in maps if m.size), default=0)
+    bottom = min((int(m.min()) for m in maps if m.size), default=0)
+    for t in (np.int64, np.uint64):
+        if np.iinfo(t).min <= bottom and top <= np.iinfo(t).max:
+            return [m.astype(t) for m in maps]
+    raise ValueError(f"scores: integer maps from {bottom} to {top} fit no one integer type; convert them to floats")
+
+
 def roc_curve(
     scores: "np.ndarray | Sequence[np.ndarray]",
     positive: "np.ndarray | Sequence[np.ndarray]",
@@ -397,7 +416,7 @@ def roc_curve(
             raise ValueError(f"scores[{i}]: holds NaN values")
         ss.append(s[v])
         ps.append(p[v])
-    s = np.concatenate(ss)
+    s = np.concatenate(_one_integer_type(ss))
     p = np.concatenate(ps)
     n_pos = int(p.sum())
     n_neg = int(p.size - n_pos)

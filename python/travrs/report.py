@@ -39,7 +39,8 @@ def _cell(v: Any) -> str:
     if isinstance(v, float):
         if not math.isfinite(v):
             return "–"
-        return f"{v:.3g}" if abs(v) < 1000 else f"{v:.0f}"
+        short = f"{v:.3g}"  # 3 significant digits; 999.5 rounds to "1e+03", which is 1000
+        return short if "e" not in short or abs(v) < 1 else f"{v:.0f}"
     return str(v)
 
 

@@ -105,6 +105,16 @@ def _read_scores(path: Path, shape: Tuple[int, ...], valid: np.ndarray) -> np.nd
     return sc
 
 
+def roc_csv_rows(curve: Any, points: int = 2000) -> List[List[Any]]:
+    """The rows ``[threshold, fpr, tpr]`` of ``roc.csv``: the curve's first
+    point (no threshold: nothing predicted), every ``step``-th one and its
+    last, with ``step`` rounded up so that there are at most ``points`` + 2
+    (rounded down, 3999 thresholds gave 4000 rows)."""
+    step = max(1, -(-len(curve.thresholds) // points))
+    idx = np.unique(np.r_[np.arange(0, len(curve.fpr), step), len(curve.fpr) - 1])
+    return [[("" if i == 0 else float(curve.thresholds[i - 1])), float(curve.fpr[i]), float(curve.tpr[i])] for i in idx]
+
+
 def _write_all(out: Path, outputs: List[Tuple[Path, Callable[[Path], Path]]]) -> None:
     """Writes every output (each atomically), in order. If one fails or the
     run is interrupted part-way, the files this run already wrote are
@@ -239,10 +249,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
         fig.savefig(buf, format="png")  # rendered now, written with the others
         png = buf.getvalue()
         outputs.append((out / "roc.png", lambda q: write_bytes_atomic(q, png)))
-        step = max(1, len(curve.thresholds) // 2000)  # at most ~2000 points in the file
-        idx = np.r_[np.arange(0, len(curve.fpr), step), len(curve.fpr) - 1]
-        roc_rows = [[("" if i == 0 else float(curve.thresholds[i - 1])), float(curve.fpr[i]), float(curve.tpr[i])]
-                    for i in np.unique(idx)]
+        roc_rows = roc_csv_rows(curve)
         outputs.append((out / "roc.csv", lambda q: write_csv(q, ["threshold", "fpr", "tpr"], roc_rows)))
         result["roc"] = {"auc": curve.auc, "positives": curve.positives, "negatives": curve.negatives,
                          "operating_point": {"fpr": op[0], "tpr": op[1]}, "scores": str(score_dir)}
