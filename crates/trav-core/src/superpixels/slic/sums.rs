@@ -15,18 +15,38 @@ use super::super::runs::for_each_run;
 use super::Center;
 use crate::color::LabPlanes;
 
-/// Running sums of L, a and b along each row: entry `y·(w+1) + x` holds the
-/// sum of the row's first `x` values, in f32.
+/// Columns over which one f32 running sum runs before it restarts: a
+/// sum of L over a whole row grows with the width, and at a million columns
+/// (7.5·10⁷, an f32 step of 8) run means were off by ±2 L units.
+/// Within 4096 columns the sums stay below 4.1·10⁵ (steps of 0.03).
+pub(super) const SUM_BLOCK: usize = 4096;
+
+/// Running sums of L, a and b along each row, restarted every
+/// [`SUM_BLOCK`] columns: entry `y·(w+1) + x` holds the f32 sum of the row's
+/// values from column `⌊x/B⌋·B` to `x − 1`, and the row's block bases hold
+/// the f64 sum of all values before column `k·B`. A row narrower than a
+/// block has one base, 0: its entries are plain running sums.
 ///
-/// Rows are scanned four values at a time: within a block, the in-register
+/// Rows are scanned four values at a time: within a group, the in-register
 /// scan `[v0, v0+v1, (v1+v2)+v0, (v2+v3)+(v0+v1)]`, plus the running total
-/// carried from the previous block. The SSE2 and portable versions use that
+/// carried from the previous group. The SSE2 and portable versions use that
 /// same order, so they give the same bits.
 pub(super) struct RowPrefix {
     l: Vec<f32>,
     a: Vec<f32>,
     b: Vec<f32>,
     stride: usize,
+    base: Vec<[f64; 3]>,
+    blocks: usize,
+}
+
+/// One row's running sums of L, a and b and its block bases (see [`RowPrefix`]).
+#[derive(Clone, Copy)]
+pub(super) struct RowSums<'a> {
+    pub l: &'a [f32],
+    pub a: &'a [f32],
+    pub b: &'a [f32],
+    pub base: &'a [[f64; 3]],
 }
 
 impl RowPrefix {
@@ -34,28 +54,31 @@ impl RowPrefix {
     pub fn new(lab: &LabPlanes) -> Self {
         let (w, h) = (lab.width, lab.height);
         let stride = w + 1;
-        // Every entry is written by `scan`, so the planes are not zeroed.
+        let blocks = w / SUM_BLOCK + 1; // block indices ⌊x/B⌋ of x = 0..=w
+        // Every entry is written by `scan_blocks`, so the planes are not zeroed.
         let n = stride * h;
         let take = crate::buffers::take;
         let (mut l, mut a, mut b) = (take(n), take(n), take(n));
+        let mut base = vec![[0f64; 3]; blocks * h];
         l.spare_capacity_mut()[..n]
             .par_chunks_mut(stride)
             .zip(a.spare_capacity_mut()[..n].par_chunks_mut(stride))
             .zip(b.spare_capacity_mut()[..n].par_chunks_mut(stride))
+            .zip(base.par_chunks_mut(blocks))
             .enumerate()
-            .for_each(|(y, ((pl, pa), pb))| {
+            .for_each(|(y, (((pl, pa), pb), base))| {
                 let (vl, va, vb) = lab.row(y);
-                scan(vl, pl);
-                scan(va, pa);
-                scan(vb, pb);
+                for (c, (v, out)) in [(vl, pl), (va, pa), (vb, pb)].into_iter().enumerate() {
+                    scan_blocks(v, out, |k, total| base[k][c] = total);
+                }
             });
-        // SAFETY: `scan` wrote all `stride` entries of every row.
+        // SAFETY: `scan_blocks` wrote all `stride` entries of every row.
         unsafe {
             l.set_len(n);
             a.set_len(n);
             b.set_len(n);
         }
-        Self { l, a, b, stride }
+        Self { l, a, b, stride, base, blocks }
     }
 
     /// Hands the sums' memory back to [`crate::buffers`].
@@ -65,10 +88,35 @@ impl RowPrefix {
         crate::buffers::give(self.b);
     }
 
-    /// Row `y`'s running sums of L, a and b (`w + 1` entries each).
-    pub fn row(&self, y: usize) -> (&[f32], &[f32], &[f32]) {
+    /// Row `y`'s running sums of L, a and b (`w + 1` entries each) and its
+    /// block bases.
+    pub fn row(&self, y: usize) -> RowSums<'_> {
         let r = y * self.stride..(y + 1) * self.stride;
-        (&self.l[r.clone()], &self.a[r.clone()], &self.b[r])
+        let base = &self.base[y * self.blocks..(y + 1) * self.blocks];
+        RowSums { l: &self.l[r.clone()], a: &self.a[r.clone()], b: &self.b[r], base }
+    }
+}
+
+/// [`scan`] over each [`SUM_BLOCK`] of `v` in turn, restarting from 0: the
+/// entry at a block's first column is 0. `base(k, s)` receives, for each
+/// block `k` after the first, the f64 sum `s` of all values before it.
+fn scan_blocks(v: &[f32], out: &mut [MaybeUninit<f32>], mut base: impl FnMut(usize, f64)) {
+    let mut total = 0f64;
+    for (k, chunk) in v.chunks(SUM_BLOCK).enumerate() {
+        let start = k * SUM_BLOCK;
+        let end = start + chunk.len();
+        scan(chunk, &mut out[start..=end]);
+        if end % SUM_BLOCK == 0 {
+            // The block is whole: the next one starts at `end`, where its 0
+            // replaces this block's total (kept in the base instead).
+            // SAFETY: `scan` wrote out[start..=end].
+            total += unsafe { out[end].assume_init() } as f64;
+            base(k + 1, total);
+            out[end].write(0.0);
+        }
+    }
+    if v.is_empty() {
+        out[0].write(0.0);
     }
 }
 
@@ -133,19 +181,21 @@ pub(super) struct RunSum {
 
 /// Appends the runs of one assigned row with their colour sums to `out`
 /// (runs of label −1, outside a mask, skipped); `prefix` is the row's
-/// running sums.
-pub(super) fn row_sums(labels: &[i32], (pl, pa, pb): (&[f32], &[f32], &[f32]), out: &mut Vec<RunSum>) {
+/// running sums. A run within one [`SUM_BLOCK`] costs three f32
+/// subtractions; one across blocks adds the bases' difference, in f64.
+pub(super) fn row_sums(labels: &[i32], prefix: RowSums<'_>, out: &mut Vec<RunSum>) {
+    let RowSums { l: pl, a: pa, b: pb, base } = prefix;
     for_each_run(labels, |x0, x1| {
         let k = labels[x0];
         if k >= 0 {
-            out.push(RunSum {
-                label: k,
-                x0: x0 as u32,
-                x1: x1 as u32,
-                l: pl[x1] - pl[x0],
-                a: pa[x1] - pa[x0],
-                b: pb[x1] - pb[x0],
-            });
+            let (k0, k1) = (x0 / SUM_BLOCK, x1 / SUM_BLOCK);
+            let (l, a, b) = if k0 == k1 {
+                (pl[x1] - pl[x0], pa[x1] - pa[x0], pb[x1] - pb[x0])
+            } else {
+                let across = |c: usize, p: &[f32]| ((base[k1][c] - base[k0][c]) + (p[x1] as f64 - p[x0] as f64)) as f32;
+                (across(0, pl), across(1, pa), across(2, pb))
+            };
+            out.push(RunSum { label: k, x0: x0 as u32, x1: x1 as u32, l, a, b });
         }
     });
 }
@@ -231,10 +281,37 @@ mod tests {
     }
 
     /// Long rows of Lab-like values: run sums from the running sums agree
-    /// with direct f64 sums to well below a Lab unit per pixel.
+    /// with direct f64 sums to well below a Lab unit per pixel, on rows of
+    /// one block and of several (runs across their boundaries included).
     #[test]
     fn run_sums_are_accurate() {
-        let (w, h) = (1500, 3);
+        for (w, run) in [(1500, 37), (3 * SUM_BLOCK + 123, 37), (3 * SUM_BLOCK + 123, 5000), (2 * SUM_BLOCK, 4096)] {
+            run_sums_within(w, run, if w < SUM_BLOCK { 0.05 } else { 0.1 });
+        }
+    }
+
+    /// A million columns of one colour: every run's mean is that colour (to
+    /// the f32 rounding of a 4096-column sum, 2e-3). With
+    /// one f32 running sum over the row, 20-pixel runs came out between 72.0
+    /// and 76.0 for L = 74.603.
+    #[test]
+    fn a_very_wide_constant_row_has_exact_run_means() {
+        let w = 1_000_000;
+        let lab = LabPlanes { l: vec![74.603; w], a: vec![-20.5; w], b: vec![33.25; w], width: w, height: 1 };
+        let prefix = RowPrefix::new(&lab);
+        let labels: Vec<i32> = (0..w).map(|x| (x / 20) as i32).collect();
+        let mut out = Vec::new();
+        row_sums(&labels, prefix.row(0), &mut out);
+        assert_eq!(out.len(), w / 20);
+        for r in &out {
+            let n = (r.x1 - r.x0) as f32;
+            assert!((r.l / n - 74.603).abs() < 5e-3 && (r.a / n + 20.5).abs() < 5e-3 && (r.b / n - 33.25).abs() < 5e-3,
+                "{r:?}");
+        }
+    }
+
+    fn run_sums_within(w: usize, run: usize, tolerance: f64) {
+        let h = 3;
         let mut s = 11u32;
         let mut rnd = || {
             s ^= s << 13;
@@ -248,15 +325,16 @@ mod tests {
         let lab =
             LabPlanes { l: plane(0.0, 100.0), a: plane(-90.0, 100.0), b: plane(-110.0, 95.0), width: w, height: h };
         let prefix = RowPrefix::new(&lab);
-        let labels: Vec<i32> = (0..w).map(|x| ((x / 37) % 5) as i32).collect();
+        let labels: Vec<i32> = (0..w).map(|x| ((x / run) % 5) as i32).collect();
         let mut out = Vec::new();
         row_sums(&labels, prefix.row(2), &mut out);
-        assert_eq!(out.len(), w.div_ceil(37));
+        assert_eq!(out.len(), w.div_ceil(run));
         for r in &out {
             let direct =
                 |p: &[f32]| p[2 * w + r.x0 as usize..2 * w + r.x1 as usize].iter().map(|&v| v as f64).sum::<f64>();
             for (got, want) in [(r.l, direct(&lab.l)), (r.a, direct(&lab.a)), (r.b, direct(&lab.b))] {
-                assert!((got as f64 - want).abs() < 0.05, "{got} vs {want}");
+                let scale = (r.x1 - r.x0) as f64 / 37.0; // the error grows with the run's sum
+                assert!((got as f64 - want).abs() < tolerance * scale.max(1.0), "w {w}, run {r:?}: {got} vs {want}");
             }
         }
     }
