@@ -48,7 +48,7 @@ CONFIGS: List[Tuple[str, Dict]] = [
     ("default: exact MLE, free α₂, safe-window start", dict()),
     ("default, grey superpixels (the authors')", dict(grey=True)),
     ("default + morphology post-filter", dict(post_filter="morphology")),
-    ("default with the printed eq. 8 step", dict(truncation="paper")),
+    ("default with the printed eq. 8 step (α₂ > 0)", dict(truncation="paper")),
     ("default with α₂ > 0", dict(obstacle_rate="increasing")),
 ]
 
