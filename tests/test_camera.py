@@ -333,6 +333,17 @@ def test_camera_info_ros2_dict_and_ros1_object():
     assert travrs.Camera.from_camera_info(ros1) == want
 
 
+def test_camera_info_with_a_named_model_and_empty_d_has_no_distortion():
+    # image_geometry reads an empty D as no distortion (simulators publish it); it was refused.
+    for model in ("plumb_bob", "rational_polynomial"):
+        cam = travrs.Camera.from_camera_info({**INFO, "distortion_model": model, "d": []})
+        assert cam == travrs.Camera(K0, 640, 480)
+        np.testing.assert_allclose(cam.project(np.array([[0.1, -0.2, 2.0]])), [[K0[0, 0] * 0.05 + K0[0, 2],
+                                                                                 K0[1, 1] * -0.1 + K0[1, 2]]])
+    with pytest.raises(ValueError, match="takes 4 coefficients"):  # zero coefficients are not pinhole there
+        travrs.Camera.from_camera_info({**INFO, "distortion_model": "equidistant", "d": []})
+
+
 def test_camera_info_from_rosbags_messages():
     typesys = pytest.importorskip("rosbags.typesys")
     for store, upper in [(typesys.Stores.ROS2_HUMBLE, False), (typesys.Stores.ROS1_NOETIC, True)]:

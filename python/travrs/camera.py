@@ -198,7 +198,9 @@ class Camera(_core.Camera):
 
         Reads ``width``, ``height``, ``K``/``k`` (9 values), ``D``/``d`` and
         ``distortion_model`` (``plumb_bob``, ``rational_polynomial``,
-        ``equidistant``; an empty model with empty ``D`` means no distortion).
+        ``equidistant``; an empty model with empty ``D``, or ``plumb_bob`` or
+        ``rational_polynomial`` with an empty ``D`` as image_geometry reads
+        it, means no distortion).
         ``K`` and ``D`` describe the raw (unrectified) image. When the message
         has a region of interest (``roi`` with non-zero size) and/or binning
         (``binning_x``/``binning_y`` > 1), the camera describes the image as
@@ -278,6 +280,8 @@ def _lens_from_name(name: str, D: Sequence[float], where: str) -> Tuple[str, Opt
             f"{', '.join(sorted(ROS_DISTORTION_MODELS))} (pinhole with OpenCV distortion, or equidistant fisheye)"
         )
     model = ROS_DISTORTION_MODELS[key]
+    if key in ("plumb_bob", "rational_polynomial") and not d:
+        return "pinhole", None  # as image_geometry reads an empty D: no distortion (some simulators publish it)
     if key == "rational_polynomial" and len(d) != 8:
         raise ValueError(f"{where}: distortion_model 'rational_polynomial' takes 8 coefficients, got {len(d)}")
     if key == "plumb_bob" and len(d) not in (4, 5):
