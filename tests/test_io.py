@@ -198,3 +198,22 @@ def test_read_image_applies_the_exif_orientation(tmp_path):
     assert got.shape == want.shape == (40, 20, 3)
     assert np.abs(got.astype(int) - want.astype(int)).max() <= 8  # two JPEG decoders
     assert got[:10, -5:, 0].mean() > 200 and got[-10:, :5, 0].mean() < 50  # the red corner went top right
+
+
+def test_16_bit_files_and_bag_messages_scale_alike(tmp_path):
+    """read_image took v >> 8 and bag messages round(v·255/65535): the same
+    16-bit PNG came out one grey level apart by the path that read it."""
+    import types
+
+    import cv2
+
+    from travrs import rosbag
+
+    v = np.arange(0, 65536, 7, dtype=np.uint16)[: 96 * 64].reshape(96, 64)
+    ok, enc = cv2.imencode(".png", v)
+    (tmp_path / "g.png").write_bytes(enc.tobytes())
+    want = np.round(v.astype(np.float64) * 255 / 65535).astype(np.uint8)
+    got = io.read_image(tmp_path / "g.png")
+    np.testing.assert_array_equal(got[..., 0], want)
+    msg = types.SimpleNamespace(format="mono16; png compressed mono16", data=enc.tobytes())
+    np.testing.assert_array_equal(rosbag.decode_image(msg), got)

@@ -33,7 +33,7 @@ def read_image(path: PathLike) -> np.ndarray:
     """Reads an image file as an ``H×W×3`` uint8 RGB array.
 
     Grey images are expanded to three equal channels; an alpha channel is
-    dropped; 16-bit images are scaled to 8 bits; an EXIF orientation tag is
+    dropped; 16-bit images are scaled to 8 bits (:func:`to_8bit`); an EXIF orientation tag is
     applied (the image is turned as a viewer shows it).
 
     Raises:
@@ -60,7 +60,7 @@ def read_image(path: PathLike) -> np.ndarray:
     if img is None:
         raise ValueError(f"{p}: not an image file that OpenCV can decode")
     if img.dtype == np.uint16:
-        img = (img >> 8).astype(np.uint8)
+        img = to_8bit(img)
     elif img.dtype != np.uint8:
         raise ValueError(f"{p}: unsupported pixel type {img.dtype}")
     if img.ndim == 2:
@@ -68,6 +68,13 @@ def read_image(path: PathLike) -> np.ndarray:
     if img.shape[2] == 4:
         img = img[:, :, :3]
     return np.ascontiguousarray(img[:, :, ::-1])
+
+
+def to_8bit(img: np.ndarray) -> np.ndarray:
+    """16-bit values scaled to 8 bits, ``round(v · 255 / 65535)`` (one rule
+    for image files and bag messages; files used to take ``v >> 8``, one
+    grey level lower for some values)."""
+    return ((img.astype(np.uint32) * 255 + 32767) // 65535).astype(np.uint8)
 
 
 def read_label_image(path: PathLike) -> np.ndarray:

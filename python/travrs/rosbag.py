@@ -47,6 +47,7 @@ import numpy as np
 
 from ._args import real
 from ._messages import one_line
+from .io import to_8bit
 
 __all__ = [
     "BagFrame",
@@ -179,7 +180,7 @@ def decode_image(msg: Any) -> np.ndarray:
         if img is None:
             raise ValueError(f"CompressedImage format {fmt!r}: OpenCV cannot decode its {buf.size} bytes")
         if img.dtype == np.uint16:
-            img = _to8(img)
+            img = to_8bit(img)
         order = _compressed_order(fmt)
         if img.ndim == 2 or img.shape[2] == 1:
             img = img.reshape(img.shape[0], img.shape[1])
@@ -212,7 +213,7 @@ def decode_image(msg: Any) -> np.ndarray:
     rows = np.lib.stride_tricks.as_strided(data, shape=(h, row), strides=(step, 1))
     if nb == 2:
         dt = np.dtype(">u2" if msg.is_bigendian else "<u2")
-        img = _to8(np.ascontiguousarray(rows).view(dt).reshape(h, w, ch).astype(np.uint16))
+        img = to_8bit(np.ascontiguousarray(rows).view(dt).reshape(h, w, ch).astype(np.uint16))
     else:
         img = np.ascontiguousarray(rows).reshape(h, w, ch)
     if enc in _bayer_codes():
@@ -243,10 +244,6 @@ def _compressed_order(fmt: str) -> str:
     _, compressed, target = rest.partition("compressed")
     target = target.strip() if compressed else ""
     return target or original.strip()
-
-
-def _to8(img: np.ndarray) -> np.ndarray:
-    return ((img.astype(np.uint32) * 255 + 32767) // 65535).astype(np.uint8)
 
 
 # --------------------------------------------------------------------------
