@@ -1138,6 +1138,22 @@ def test_sighup_stops_demo_like_ctrl_c_and_leaves_no_part_file(tmp_path):
     assert not (out / "overlays.mp4").exists() and not (out / "metrics.json").exists()
 
 
+def test_a_run_started_under_nohup_survives_sighup(tmp_path):
+    """nohup starts a program with SIGHUP ignored so that it outlives its
+    terminal; the stop-signal handler used to replace the ignore, and a
+    closed terminal then stopped the run (exit 129)."""
+    import signal as _signal
+
+    out = tmp_path / "d"
+    argv = ["demo", "--out", str(out), "--frames", "10", "--size", "64x48", "--no-plots"]
+    proc = subprocess.Popen([sys.executable, "-c", "import sys; from travrs import cli; sys.exit(cli.main(sys.argv[1:]))"]
+                            + argv, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: _signal.signal(_signal.SIGHUP, _signal.SIG_IGN))
+    rc, err = _stop_when(proc, out / "overlays" / "frame_0000.png", _signal.SIGHUP)
+    assert rc == 0, err
+    assert (out / "metrics.json").is_file() and no_partial_files(tmp_path)
+
+
 def test_the_stop_signal_handlers_are_the_callers_again_after_main(tmp_path, capsys, images, monkeypatch):
     import signal as _signal
 

@@ -100,3 +100,9 @@ def test_resized_labels_stay_on_the_area_resized_image():
     assert np.all(mean < 0.1), mean  # the rounding of 300 rectangles' edges averages out
     assert np.all(np.mean(nearest, axis=0) > 0.4), np.mean(nearest, axis=0)  # what INTER_NEAREST did
     np.testing.assert_array_equal(datasets.resize_labels(np.arange(12).reshape(3, 4), (4, 3)), np.arange(12).reshape(3, 4))
+    for bad, err in [((2.5, 2), TypeError), ((0, 2), ValueError), ((True, 2), TypeError), ((3,), TypeError)]:
+        with pytest.raises(err, match="size"):
+            datasets.resize_labels(np.zeros((4, 4), np.int32), bad)
+    for bad in [np.zeros(5, np.int32), np.zeros((0, 3), np.int32), np.zeros((2, 2), np.float32)]:
+        with pytest.raises(ValueError, match="labels: expected a non-empty 2-D integer label map"):
+            datasets.resize_labels(bad, (2, 2))

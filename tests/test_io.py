@@ -217,3 +217,20 @@ def test_16_bit_files_and_bag_messages_scale_alike(tmp_path):
     np.testing.assert_array_equal(got[..., 0], want)
     msg = types.SimpleNamespace(format="mono16; png compressed mono16", data=enc.tobytes())
     np.testing.assert_array_equal(rosbag.decode_image(msg), got)
+
+
+def test_a_pnm_header_with_long_comments_is_read(tmp_path):
+    """A valid PGM whose header holds two 60-character '####' banners: the
+    truncation check's PNM patterns backtracked exponentially on it (the read
+    never returned); damaged headers of spaces did the same."""
+    from travrs import _truncation
+
+    img = np.random.default_rng(6).integers(0, 256, (48, 64), dtype=np.uint8)
+    header = b"P5\n" + b"#" * 60 + b"\n" + b"#" * 60 + b"\n# " + b"c" * 150 + b"\n64 48\n255\n"
+    (tmp_path / "banner.pgm").write_bytes(header + img.tobytes())
+    np.testing.assert_array_equal(io.read_image(tmp_path / "banner.pgm"), np.repeat(img[:, :, None], 3, axis=2))
+    short = b"P5\n# a comment\n64 48\n255\n" + img.tobytes()
+    assert _truncation._declared_size(short) == ("PNM", len(short))
+    assert _truncation._declared_size(b"P5\n" + b"#" * 64 + b"\n\x01")[1] == 0  # not a header: the decoder's
+    assert _truncation._declared_size(b"P5" + b" " * 64 + b"x")[1] == 0
+    assert _truncation._declared_size(b"P6\n64 48\n25")[1] > 11  # cut inside maxval: truncated

@@ -117,10 +117,14 @@ def _bmp_size(data: bytes) -> int:
     return pixels_at + (width * bits + 31) // 32 * 4 * abs(height)
 
 
-_PNM_HEADER = re.compile(rb"P([456])((?:\s+|#[^\n]*\n)+)(\d+)((?:\s+|#[^\n]*\n)+)(\d+)")
-_PNM_MAXVAL = re.compile(rb"((?:\s+|#[^\n]*\n)+)(\d+)")
+# Each alternative matches in one way only (one whitespace byte, or a whole
+# comment line): nested quantifiers such as (?:\s+|#[^\n]*)* backtrack
+# exponentially, and a valid PGM with a long '####' banner hung the check.
+_PNM_GAP = rb"(?:\s|#[^\n]*\n)+"
+_PNM_HEADER = re.compile(rb"P([456])(" + _PNM_GAP + rb")(\d+)(" + _PNM_GAP + rb")(\d+)")
+_PNM_MAXVAL = re.compile(rb"(" + _PNM_GAP + rb")(\d+)")
 #: What a PNM header cut short looks like: its fields so far, to the end of the file.
-_PNM_PARTIAL = re.compile(rb"P[456](?:\s|\d|#[^\n]*)*\Z")
+_PNM_PARTIAL = re.compile(rb"P[456](?:\s|\d|#[^\n]*(?:\n|\Z))*\Z")
 
 
 def _pnm_size(data: bytes) -> int:

@@ -130,16 +130,30 @@ def find_pairs(folder: "str | Path", suffixes: Sequence[str] = ("_gt", "_labels"
     return pairs
 
 
+def _size(size: Tuple[int, int]) -> Tuple[int, int]:
+    """``size`` as ``(width, height)``, two positive integers."""
+    w, h = int_tuple("size", size, 2)
+    if min(w, h) < 1:
+        raise ValueError(f"size: expected a (width, height) of positive integers, got {(w, h)!r}")
+    return w, h
+
+
 def resize_labels(labels: np.ndarray, size: Tuple[int, int]) -> np.ndarray:
     """``labels`` resized to ``size = (width, height)`` by the nearest source
     pixel to each output pixel's centre: output ``(x, y)`` takes source
     ``(⌊(x + ½)·W/w⌋, ⌊(y + ½)·H/h⌋)``. This keeps the labels on the image
     that area interpolation gives; ``cv2.INTER_NEAREST`` takes
     ``⌊x·W/w⌋``, the top-left of each cell, which shifted the labels by
-    about half an output pixel (2% of YCOR's pixels at 160×120)."""
+    about half an output pixel (2% of YCOR's pixels at 160×120).
+
+    Raises:
+        TypeError, ValueError: ``size`` not two positive integers, or
+            ``labels`` not a non-empty 2-D integer map."""
+    w, h = _size(size)
     lab = np.asarray(labels)
-    w, h = size
-    H, W = lab.shape[:2]
+    if lab.ndim != 2 or lab.size == 0 or lab.dtype.kind not in "iub":
+        raise ValueError(f"labels: expected a non-empty 2-D integer label map, got {lab.dtype} of shape {lab.shape}")
+    H, W = lab.shape
     rows = np.minimum(((np.arange(h) + 0.5) * H / h).astype(np.int64), H - 1)
     cols = np.minimum(((np.arange(w) + 0.5) * W / w).astype(np.int64), W - 1)
     return np.ascontiguousarray(lab[rows][:, cols]).astype(np.int32)
@@ -154,10 +168,7 @@ def load_labelled(folder: "str | Path", protocol: "str | Protocol", size: Option
     """
     p = get_protocol(protocol)
     if size is not None:
-        w, h = int_tuple("size", size, 2)
-        if min(w, h) < 1:
-            raise ValueError(f"size: expected a (width, height) of positive integers, got {(w, h)!r}")
-        size = (w, h)
+        size = _size(size)
     pairs = find_pairs(folder, p.label_suffixes)
     if not pairs:
         raise FileNotFoundError(f"{folder}: no image with a _gt.png or _labels.png label file")

@@ -23,6 +23,11 @@ PathLike = Union[str, "os.PathLike[str]"]
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".ppm", ".pgm", ".webp")
 
 
+class UndecodableImageError(ValueError):
+    """A file OpenCV cannot decode at all (not an image, or a format it does
+    not read): the case where another decoder's verdict can say more."""
+
+
 def _cv2():
     import cv2
 
@@ -58,7 +63,7 @@ def read_image(path: PathLike) -> np.ndarray:
     except cv2.error as e:  # e.g. a header announcing more pixels than OpenCV allows
         raise ValueError(f"{p}: OpenCV cannot decode this image ({one_line(e)})") from None
     if img is None:
-        raise ValueError(f"{p}: not an image file that OpenCV can decode")
+        raise UndecodableImageError(f"{p}: not an image file that OpenCV can decode")
     if img.dtype == np.uint16:
         img = to_8bit(img)
     elif img.dtype != np.uint8:
@@ -119,7 +124,7 @@ def read_label_image(path: PathLike) -> np.ndarray:
     cv2 = _cv2()
     img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
     if img is None:
-        raise ValueError(f"{p}: not an image file that OpenCV can decode")
+        raise UndecodableImageError(f"{p}: not an image file that OpenCV can decode")
     return img.astype(np.int32)
 
 

@@ -183,6 +183,7 @@ class PrototypeSegmenter:
             The L2 norm of the prototype's change.
 
         Raises:
+            TypeError: ``momentum`` not a real number.
             ValueError: wrong shape, NaN or infinite values, ``momentum``
                 outside ``[0, 1]``, or an update that would leave a zero
                 prototype or one beyond float32's range (the prototype is

@@ -24,8 +24,7 @@ from typing import Any, Iterator, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from ._messages import native_stderr_silenced, one_line
-from ._truncation import TruncatedImageError
-from .io import IMAGE_SUFFIXES, read_image
+from .io import IMAGE_SUFFIXES, UndecodableImageError, read_image
 
 __all__ = ["InputError", "SourceFrame", "Source", "open_source", "VIDEO_SUFFIXES", "BAG_SUFFIXES"]
 
@@ -135,20 +134,21 @@ def _input_error(p: Path, e: Exception) -> InputError:
 def _verify_image(p: Path, min_size: Optional[Tuple[int, int]] = None) -> None:
     """Checks that the file is an image the frames will decode, of at least
     ``min_size = (W, H)``, by decoding it with OpenCV, the decoder that reads
-    the frames. When OpenCV cannot, PIL's verdict names what the file is,
-    unless ``read_image`` found it cut short, which says more. (PIL alone
+    the frames. When OpenCV cannot decode it at all, PIL's verdict names
+    what the file is; a file cut short or of a pixel type travrs does not
+    take is reported in ``read_image``'s words, which say more. (PIL alone
     would pass a truncated JPEG or a float TIFF that OpenCV then rejects.)"""
     if not p.is_file():
         raise _missing(p)
     try:
         with native_stderr_silenced():  # a damaged file's decoder speaks for itself (libpng: "IDAT: ...")
             img = read_image(p)
-    except TruncatedImageError as e:
-        raise _input_error(p, e) from None
-    except (OSError, ValueError) as e:
+    except UndecodableImageError as e:
         pil_error = _pil_verdict(p)
         if pil_error is not None:
             raise InputError(f"{p}: not a readable image ({type(pil_error).__name__}: {pil_error})") from None
+        raise _input_error(p, e) from None
+    except (OSError, ValueError) as e:  # cut short, a pixel type travrs does not take: read_image's words
         raise _input_error(p, e) from None
     _check_size(p, img.shape[1], img.shape[0], min_size)
 

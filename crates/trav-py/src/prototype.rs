@@ -245,7 +245,8 @@ fn superpixel_features<'py>(
 ///
 /// Raises:
 ///     ValueError: no grid, grids of different ``D``, NaN or infinite
-///     features, a zero mean, ``n_prototypes < 1``.
+///     features, a zero mean, ``n_prototypes < 1``, ``max_iter`` outside
+///     ``[1, 10000]``.
 #[pyfunction]
 #[pyo3(signature = (grids, n_prototypes=1, max_iter=100))]
 fn reference_prototypes<'py>(

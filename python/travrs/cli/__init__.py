@@ -83,7 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``travrs`` command; returns the exit code."""
     parser = build_parser()
-    try:  # argparse's --help and usage, the version and the help: stdout may be a closed pipe
+    try:  # --version: stdout may be a closed pipe (argparse's own --help swallows that error and exits 0)
         args = parser.parse_args(argv)
         if args.version:
             from .. import __version__

@@ -68,7 +68,8 @@ EXIT_BROKEN_PIPE = 128 + int(getattr(signal, "SIGPIPE", 13))
 def stop_signals_raise() -> Iterator[None]:
     """While the block runs, the first of ``STOP_SIGNALS`` to arrive raises
     :class:`Interrupted` in the main thread; later ones are ignored, so that
-    they cannot cut the clean-up short. The previous handlers are restored
+    they cannot cut the clean-up short. A signal the process was started
+    ignoring (``nohup`` ignores SIGHUP) stays ignored. The previous handlers are restored
     on leaving (``main`` is also called in-process). Off the main thread,
     where Python cannot set handlers, nothing changes."""
     if threading.current_thread() is not threading.main_thread():
@@ -84,6 +85,8 @@ def stop_signals_raise() -> Iterator[None]:
     previous: Dict[int, Any] = {}
     try:
         for sig in STOP_SIGNALS:
+            if signal.getsignal(sig) is signal.SIG_IGN:
+                continue  # ignored on purpose (nohup): the run must survive it, as before
             previous[sig] = signal.signal(sig, handler)
         yield
     finally:
