@@ -24,6 +24,8 @@ PATH = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
 CAM = travrs.Camera(np.array([[30.0, 0, 16], [0, 30.0, 12], [0, 0, 1]]), 32, 24)
 T = np.eye(4)
 CUES = np.full((3, 2), 0.5)
+FEATURES = np.ones((2, 2, 25), np.float32)
+PROTOS = np.ones((1, 25), np.float32)
 
 # (call, argument named in the message, exception type)
 CASES = [
@@ -73,6 +75,16 @@ CASES = [
     (lambda: travrs.felzenszwalb(IMG, min_size=False), "min_size", TypeError),
     (lambda: travrs.Camera(np.eye(3), True, 24), "width", TypeError),
     (lambda: travrs.set_num_threads(True), "n", TypeError),
+    # The TARTS kernels of _core (travrs.prototype checks first, but they are importable).
+    (lambda: travrs._core.match_superpixels(LABELS, FEATURES, PROTOS, alignment=None), "alignment", TypeError),
+    (lambda: travrs._core.match_superpixels(LABELS, FEATURES, PROTOS, threshold=0.5), "threshold", TypeError),
+    (lambda: travrs._core.superpixel_features(LABELS, FEATURES, eta="x"), "eta", TypeError),
+    (lambda: travrs._core.segment_frame(IMG, FEATURES, PROTOS, 2.0), "n_segments", TypeError),
+    (lambda: travrs._core.reference_prototypes([FEATURES], -1), "n_prototypes", OverflowError),
+    (lambda: travrs._core.reference_prototypes([FEATURES], 1, True), "max_iter", TypeError),
+    (lambda: travrs._core.handcrafted_features(IMG, -1, 2), "rows", OverflowError),
+    (lambda: travrs._core.handcrafted_features(IMG, 2, 2.0), "cols", TypeError),
+    (lambda: travrs._core.handcrafted_features(IMG, 2, 2, standardise=1), "standardise", TypeError),
 ]
 
 

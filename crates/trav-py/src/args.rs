@@ -10,9 +10,10 @@
 //! `#[pyo3(from_py_with = args::n_segments)]`, and on failure raises the same
 //! exception type with the message `"n_segments: <Python's message>"`.
 //!
-//! The public functions of `travrs` use these. The `_core` functions that
-//! only the Python package calls (the TARTS kernels, the generative
-//! pipeline's class) get arguments that `travrs._args` has already checked.
+//! The public functions of `travrs` use these, and so do the TARTS kernels
+//! of `_core` that `travrs.prototype` calls (it checks the arguments first,
+//! but the kernels are importable). The generative pipeline's class gets
+//! arguments that `travrs._args` has already checked.
 
 use pyo3::prelude::*;
 
@@ -116,6 +117,16 @@ converters! {
     grid_shape((i64, i64));
     threshold(f64);
     name(str);
+    // TARTS kernels (called by travrs.prototype, which checks first)
+    alignment(str);
+    eta(f64);
+    threshold_mode(str) = "threshold";
+    weighting(str);
+    n_prototypes(usize);
+    kmeans_iterations(usize) = "max_iter";
+    grid_rows(usize) = "rows";
+    grid_cols(usize) = "cols";
+    standardise(bool);
     // threads
     n(usize);
 }

@@ -15,6 +15,7 @@ use trav_core::superpixels::slic::{slic, SlicParams};
 
 use crate::arrays::{self, array_arg, ArrayArg};
 use crate::errors::{count_arg, IntoPyResult};
+use crate::args;
 use crate::pool;
 
 const FEATURES: &str = "a float32 array of shape (h, w, D)";
@@ -119,19 +120,23 @@ pub fn frame_dict<'py>(
 ///     TypeError: wrong dtypes. ValueError: wrong shapes, bad labels, NaN or
 ///     infinite features or prototypes, a zero prototype.
 #[pyfunction]
-#[pyo3(signature = (labels, features, prototypes, alignment="coverage", eta=0.85, threshold="valley", weighting="superpixel"))]
+#[pyo3(
+    signature = (labels, features, prototypes, alignment="coverage".to_owned(), eta=0.85,
+                 threshold="valley".to_owned(), weighting="superpixel".to_owned()),
+    text_signature = "(labels, features, prototypes, alignment='coverage', eta=0.85, threshold='valley', weighting='superpixel')"
+)]
 #[allow(clippy::too_many_arguments)]
 fn match_superpixels<'py>(
     py: Python<'py>,
     labels: &Bound<'py, PyAny>,
     features: &Bound<'py, PyAny>,
     prototypes: &Bound<'py, PyAny>,
-    alignment: &str,
-    eta: f64,
-    threshold: &str,
-    weighting: &str,
+    #[pyo3(from_py_with = args::alignment)] alignment: String,
+    #[pyo3(from_py_with = args::eta)] eta: f64,
+    #[pyo3(from_py_with = args::threshold_mode)] threshold: String,
+    #[pyo3(from_py_with = args::weighting)] weighting: String,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let params = match_params(alignment, eta, threshold, weighting)?;
+    let params = match_params(&alignment, eta, &threshold, &weighting)?;
     let l = array_arg::<i32>(labels, "labels", &[2], LABELS)?;
     let f = array_arg::<f32>(features, "features", &[3], FEATURES)?;
     let p = array_arg::<f32>(prototypes, "prototypes", &[1, 2], PROTOS)?;
@@ -169,21 +174,26 @@ fn match_params(alignment: &str, eta: f64, threshold: &str, weighting: &str) -> 
 ///     TypeError / ValueError: as :func:`travrs.slic` and
 ///     :func:`match_superpixels`; features and prototypes are checked first.
 #[pyfunction]
-#[pyo3(signature = (image, features, prototypes, n_segments=400, compactness=30.0, alignment="coverage", eta=0.85, threshold="valley", weighting="superpixel"))]
+#[pyo3(
+    signature = (image, features, prototypes, n_segments=400, compactness=30.0, alignment="coverage".to_owned(),
+                 eta=0.85, threshold="valley".to_owned(), weighting="superpixel".to_owned()),
+    text_signature = "(image, features, prototypes, n_segments=400, compactness=30.0, alignment='coverage', eta=0.85, \
+                      threshold='valley', weighting='superpixel')"
+)]
 #[allow(clippy::too_many_arguments)]
 fn segment_frame<'py>(
     py: Python<'py>,
     image: &Bound<'py, PyAny>,
     features: &Bound<'py, PyAny>,
     prototypes: &Bound<'py, PyAny>,
-    n_segments: i64,
-    compactness: f64,
-    alignment: &str,
-    eta: f64,
-    threshold: &str,
-    weighting: &str,
+    #[pyo3(from_py_with = args::n_segments)] n_segments: i64,
+    #[pyo3(from_py_with = args::compactness)] compactness: f64,
+    #[pyo3(from_py_with = args::alignment)] alignment: String,
+    #[pyo3(from_py_with = args::eta)] eta: f64,
+    #[pyo3(from_py_with = args::threshold_mode)] threshold: String,
+    #[pyo3(from_py_with = args::weighting)] weighting: String,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let params = match_params(alignment, eta, threshold, weighting)?;
+    let params = match_params(&alignment, eta, &threshold, &weighting)?;
     let img = arrays::image_u8(image, "image", false)?;
     let view = img.view()?;
     let (h, w) = (img.height(), img.width());
@@ -205,15 +215,18 @@ fn segment_frame<'py>(
 /// (labels without pixels get zeros). Arguments as in
 /// :func:`match_superpixels`.
 #[pyfunction]
-#[pyo3(signature = (labels, features, alignment="coverage", eta=0.85))]
+#[pyo3(
+    signature = (labels, features, alignment="coverage".to_owned(), eta=0.85),
+    text_signature = "(labels, features, alignment='coverage', eta=0.85)"
+)]
 fn superpixel_features<'py>(
     py: Python<'py>,
     labels: &Bound<'py, PyAny>,
     features: &Bound<'py, PyAny>,
-    alignment: &str,
-    eta: f64,
+    #[pyo3(from_py_with = args::alignment)] alignment: String,
+    #[pyo3(from_py_with = args::eta)] eta: f64,
 ) -> PyResult<Bound<'py, numpy::PyArray2<f32>>> {
-    let a = parse_alignment(alignment, eta)?;
+    let a = parse_alignment(&alignment, eta)?;
     let l = array_arg::<i32>(labels, "labels", &[2], LABELS)?;
     let f = array_arg::<f32>(features, "features", &[3], FEATURES)?;
     let (h, w) = (l.shape[0], l.shape[1]);
@@ -252,8 +265,8 @@ fn superpixel_features<'py>(
 fn reference_prototypes<'py>(
     py: Python<'py>,
     grids: &Bound<'py, PySequence>,
-    n_prototypes: usize,
-    max_iter: usize,
+    #[pyo3(from_py_with = args::n_prototypes)] n_prototypes: usize,
+    #[pyo3(from_py_with = args::kmeans_iterations)] max_iter: usize,
 ) -> PyResult<Bound<'py, numpy::PyArray2<f32>>> {
     let args: Vec<ArrayArg<f32>> = (0..grids.len()?)
         .map(|i| array_arg::<f32>(&grids.get_item(i)?, "reference", &[3], FEATURES))
@@ -287,9 +300,9 @@ fn reference_prototypes<'py>(
 fn handcrafted_features<'py>(
     py: Python<'py>,
     image: &Bound<'py, PyAny>,
-    rows: usize,
-    cols: usize,
-    standardise: bool,
+    #[pyo3(from_py_with = args::grid_rows)] rows: usize,
+    #[pyo3(from_py_with = args::grid_cols)] cols: usize,
+    #[pyo3(from_py_with = args::standardise)] standardise: bool,
 ) -> PyResult<Bound<'py, numpy::PyArray3<f32>>> {
     let img = arrays::image_u8(image, "image", false)?;
     let view = img.view()?;
