@@ -234,6 +234,11 @@ def test_bad_poses_and_inputs():
         ad.step(img, (1.0, 2.0))
     with pytest.raises(ValueError, match="camera: no camera"):
         travrs.OnlineAdapter(seg, seq.T_base_camera, 0.6, 0.0).step(img, (0, 0, 0))
+    # A camera that is not one failed later with an AttributeError naming nothing.
+    with pytest.raises(TypeError, match="camera: expected a travrs.Camera, got str"):
+        travrs.OnlineAdapter(seg, seq.T_base_camera, 0.6, 0.0, camera="cam")
+    with pytest.raises(TypeError, match="camera: expected a travrs.Camera, got dict"):
+        ad.step(img, (9.1, 0.0, 0.0), camera={})
     with pytest.raises(ValueError, match="calibrated for 320×240"):
         ad.step(img[:100], (9.1, 0.0, 0.0))
     for kw, msg in [(dict(width=0.0), "width"), (dict(length=-1.0), "length"), (dict(update_every=0), "update_every"),

@@ -37,6 +37,10 @@ def test_grid_shape_rounds_to_nearest():
     assert grid_shape(20, 16, 16) == (1, 1)
     with pytest.raises(ValueError, match="at least one patch"):
         grid_shape(15, 64, 16)
+    with pytest.raises(TypeError, match="patch_size"):  # 1.5 was truncated to 1
+        grid_shape(100, 100, 1.5)
+    with pytest.raises(ValueError, match="patch_size"):
+        grid_shape(100, 100, 0)
 
 
 def test_token_layout_and_preprocessing_value_by_value(tmp_path, image):

@@ -30,7 +30,7 @@ PROTOS = np.ones((1, 25), np.float32)
 # (call, argument named in the message, exception type)
 CASES = [
     (lambda: travrs.slic(IMG, n_segments=40.0), "n_segments", TypeError),
-    (lambda: travrs.slic(IMG, n_segments=2**63), "n_segments", OverflowError),
+    (lambda: travrs.slic(IMG, n_segments=2**63), "n_segments", ValueError),  # out of range: ValueError, not Python's OverflowError
     (lambda: travrs.slic(IMG, compactness="30"), "compactness", TypeError),
     (lambda: travrs.slic(IMG, max_iter=None), "max_iter", TypeError),
     (lambda: travrs.slic(IMG, enforce_connectivity="no"), "enforce_connectivity", TypeError),
@@ -46,18 +46,18 @@ CASES = [
     (lambda: travrs.traversability_cues(IMG, LABELS, floor="x"), "floor", TypeError),
     (lambda: travrs.g_statistic(np.full((1, 4), 0.25), np.full(4, 0.25), floor=None), "floor", TypeError),
     (lambda: travrs.row_prior(np.zeros(3), "1", 24), "lam", TypeError),
-    (lambda: travrs.row_prior(np.zeros(3), 1.0, -1), "height", OverflowError),
+    (lambda: travrs.row_prior(np.zeros(3), 1.0, -1), "height", ValueError),  # out of range: ValueError, not Python's OverflowError
     (lambda: travrs.fit_generative_model(CUES, np.ones(3), np.zeros(3), 24.0), "height", TypeError),
     (lambda: travrs.fit_generative_model(CUES, np.ones(3), prior=np.full(3, 0.5), use_cues=3), "use_cues", TypeError),
     (lambda: travrs.fit_generative_model(CUES, np.ones(3), prior=np.full(3, 0.5), init=0), "init", TypeError),
-    (lambda: travrs.fit_generative_model(CUES, np.ones(3), prior=np.full(3, 0.5), seed=-1), "seed", OverflowError),
+    (lambda: travrs.fit_generative_model(CUES, np.ones(3), prior=np.full(3, 0.5), seed=-1), "seed", ValueError),  # out of range: ValueError, not Python's OverflowError
     (lambda: travrs.fit_generative_model(CUES, np.ones(3), prior=np.full(3, 0.5), max_iter=2.0), "max_iter", TypeError),
     (lambda: travrs.fit_generative_model(CUES, np.ones(3), prior=np.full(3, 0.5), tol="1e-3"), "tol", TypeError),
     (lambda: travrs.fit_generative_model(CUES, np.ones(3), prior=np.full(3, 0.5), truncation=1), "truncation", TypeError),
     (lambda: travrs.fit_generative_model(CUES, np.ones(3), prior=np.full(3, 0.5), obstacle_rate=1), "obstacle_rate", TypeError),
     (lambda: travrs.generative_log_ratio(CUES, np.ones((2, 2)), np.ones(2), np.zeros(3), 24, lam="x"), "lam", TypeError),
     (lambda: travrs.paint_superpixels(LABELS, np.zeros(1), fill="x"), "fill", TypeError),
-    (lambda: travrs.set_num_threads(-1), "n", OverflowError),
+    (lambda: travrs.set_num_threads(-1), "n", ValueError),  # out of range: ValueError, not Python's OverflowError
     (lambda: travrs.Camera(np.eye(3), 32.0, 24), "width", TypeError),
     (lambda: travrs.Camera(np.eye(3), 32, "24"), "height", TypeError),
     (lambda: travrs.Camera(np.eye(3), 32, 24, model=0), "model", TypeError),
@@ -80,9 +80,9 @@ CASES = [
     (lambda: travrs._core.match_superpixels(LABELS, FEATURES, PROTOS, threshold=0.5), "threshold", TypeError),
     (lambda: travrs._core.superpixel_features(LABELS, FEATURES, eta="x"), "eta", TypeError),
     (lambda: travrs._core.segment_frame(IMG, FEATURES, PROTOS, 2.0), "n_segments", TypeError),
-    (lambda: travrs._core.reference_prototypes([FEATURES], -1), "n_prototypes", OverflowError),
+    (lambda: travrs._core.reference_prototypes([FEATURES], -1), "n_prototypes", ValueError),  # out of range: ValueError, not Python's OverflowError
     (lambda: travrs._core.reference_prototypes([FEATURES], 1, True), "max_iter", TypeError),
-    (lambda: travrs._core.handcrafted_features(IMG, -1, 2), "rows", OverflowError),
+    (lambda: travrs._core.handcrafted_features(IMG, -1, 2), "rows", ValueError),  # out of range: ValueError, not Python's OverflowError
     (lambda: travrs._core.handcrafted_features(IMG, 2, 2.0), "cols", TypeError),
     (lambda: travrs._core.handcrafted_features(IMG, 2, 2, standardise=1), "standardise", TypeError),
 ]

@@ -28,6 +28,20 @@ def feats(v=0.0, shape=(3, 4, 8)):
     return np.full(shape, v, np.float32)
 
 
+def test_steps_of_exactly_the_spacing_are_all_stored():
+    # 0.1 m steps summed from 0 fall a rounding error short of 0.1 (0.30000000000000004 − 0.2):
+    # used directly, the memory stored 66 of 101 such frames.
+    cam = travrs.Camera(K, 640, 480)
+    mem = travrs.TrajectoryMemory(max_nodes=200, spacing=0.1)
+    T = travrs.forward_camera_mount(0.5)
+    x, added = 0.0, 0
+    for _ in range(101):
+        added += mem.add((x, 0.0, 0.0), T, cam, feats())
+        x += 0.1
+    assert added == 101
+    assert not mem.should_add((x - 0.1 + 0.0999, 0.0, 0.0))  # 0.1 mm short is short
+
+
 def test_fifo_spacing_and_indices():
     cam = travrs.Camera(K, 640, 480)
     mem = travrs.TrajectoryMemory(max_nodes=4, spacing=0.125)

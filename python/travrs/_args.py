@@ -91,3 +91,13 @@ def names(name: str, v: Any) -> Tuple[str, ...]:
         if not isinstance(x, str):
             raise TypeError(f"{name}: expected a list of names, got {v!r}")
     return out
+
+
+def camera(name: str, v: Any) -> Any:
+    """``v`` if it is a :class:`travrs.Camera`, else ``TypeError`` naming
+    ``name`` (a wrong object would otherwise fail later on an attribute)."""
+    from . import _core
+
+    if not isinstance(v, _core.Camera):
+        raise TypeError(f"{name}: expected a travrs.Camera, got {type(v).__name__}")
+    return v

@@ -38,7 +38,7 @@ from .trajectory import TrajectoryMemory, world_from_base
 
 __all__ = ["OnlineAdapter", "AdapterUpdate", "NORMALIZATIONS", "VIEWPOINT_RULES"]
 
-#: ``normalize`` options: "none" (the paper's eq. 5) or "l2" (the authors' code).
+#: ``normalize`` options: "none" (the paper's EMA, §3.5.2 eq. 7) or "l2" (the authors' code).
 NORMALIZATIONS = ("none", "l2")
 #: ``viewpoint`` options: "nearest" (default) or "authors" (≥ 1 m from the footprint, nearest first).
 VIEWPOINT_RULES = ("nearest", "authors")
@@ -104,7 +104,7 @@ class OnlineAdapter:
         viewpoint: "nearest" (the nearest older view that sees the footprint)
             or "authors" (the authors' code: candidates at least 1 m from the
             footprint centre, nearest first).
-        normalize: "none" (the paper's eq. 5 on raw features) or "l2" (the
+        normalize: "none" (the paper's EMA, §3.5.2 eq. 7, on raw features) or "l2" (the
             authors' code: prototype and f_new L2-normalised before the EMA).
         feature_dtype: storage type of the memory's feature grids,
             "float16" (half the memory) or "float32".
@@ -118,7 +118,8 @@ class OnlineAdapter:
 
     Raises:
         ValueError / TypeError: parameters out of range, a segmenter without
-        the interface, a non-rigid ``T_base_camera``.
+        the interface, a non-rigid ``T_base_camera``, a ``camera`` that is
+        not a ``travrs.Camera``.
     """
 
     def __init__(
@@ -156,14 +157,10 @@ class OnlineAdapter:
         self.sample_spacing = None if sample_spacing is None else _args.positive("sample_spacing", sample_spacing)
         self.viewpoint = _args.choice("viewpoint", viewpoint, VIEWPOINT_RULES)
         self.normalize = _args.choice("normalize", normalize, NORMALIZATIONS)
-        self.camera = camera
+        self.camera = None if camera is None else _args.camera("camera", camera)
         sp = _args.positive("spacing", spacing, allow_zero=True)
-        # Stored when the robot has moved `spacing` to within 1 µm, like the
-        # update distance: frames exactly `spacing` apart (0.1 m steps, or the
-        # chord of a 0.1 m arc) would otherwise fall an ulp short and be
-        # stored only every other frame.
-        try:
-            self.memory = TrajectoryMemory(max_nodes, max(sp - 1e-6, 0.0), feature_dtype)
+        try:  # stored when the robot has moved `spacing`, to within 1 µm (TrajectoryMemory.should_add)
+            self.memory = TrajectoryMemory(max_nodes, sp, feature_dtype)
         except ValueError as e:  # the memory's "dtype" is this constructor's feature_dtype
             msg = str(e)
             raise ValueError("feature_dtype" + msg[len("dtype"):] if msg.startswith("dtype:") else msg) from None
@@ -217,9 +214,11 @@ class OnlineAdapter:
         restarts, and the log gets an entry saying so.
 
         Raises:
+            TypeError: a pose that is not numbers; a camera that is not a
+                ``travrs.Camera``.
             ValueError: a pose that is not three numbers; no camera.
         """
-        cam = camera if camera is not None else self.camera
+        cam = _args.camera("camera", camera) if camera is not None else self.camera
         if cam is None:
             raise ValueError("camera: no camera given to step() and none to the constructor")
         try:

@@ -62,10 +62,9 @@ def grid_shape(height: int, width: int, patch_size: int) -> Tuple[int, int]:
 
     Raises:
         ValueError: a side shorter than one patch, or ``patch_size < 1``.
+        TypeError: a ``patch_size`` that is not an integer (1.5 was taken as 1).
     """
-    p = int(patch_size)
-    if p < 1:
-        raise ValueError(f"patch_size: expected an integer >= 1, got {patch_size}")
+    p = _args.integer("patch_size", patch_size, 1)
     if height < p or width < p:
         raise ValueError(
             f"image: expected at least one patch ({p}x{p} pixels), got {height}x{width}; "
@@ -171,8 +170,9 @@ class OnnxBackbone:
             DINOv2 ViT-S/14); must agree with ``travrs.patch_size`` metadata
             when the model has it.
         num_prefix_tokens: CLS + register tokens before the patch tokens.
-        providers: ``None`` or ``"cpu"`` (default), ``"cuda"`` (CUDA then CPU
-            fallback), or an onnxruntime provider list.
+        providers: ``None`` or ``"cpu"`` (default), ``"cuda"`` (CUDA, with
+            CPU for the operators CUDA lacks; a ``ValueError`` when this
+            onnxruntime has no CUDA provider), or an onnxruntime provider list.
         input_name, output_name: which input / output to use (default: first).
 
     Raises:

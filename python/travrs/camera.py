@@ -32,6 +32,8 @@ from . import _core
 from ._args import integer
 from ._messages import one_line
 
+__all__ = ["Camera", "ROS_DISTORTION_MODELS"]
+
 PathLike = Union[str, "os.PathLike[str]"]
 
 #: ROS ``distortion_model`` names and the lens model each maps to.

@@ -18,6 +18,9 @@ import numpy as np
 from ._messages import one_line
 from ._truncation import refuse_truncated
 
+__all__ = ["IMAGE_SUFFIXES", "PathLike", "UndecodableImageError", "read_image", "to_8bit", "read_label_image",
+           "temp_file_for", "write_bytes_atomic", "write_text_atomic", "write_image", "list_images"]
+
 PathLike = Union[str, "os.PathLike[str]"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".ppm", ".pgm", ".webp")

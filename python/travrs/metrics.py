@@ -50,30 +50,36 @@ class Scores:
 
     @property
     def total(self) -> int:
+        """All pixels counted, TP + FP + FN + TN."""
         return self.tp + self.fp + self.fn + self.tn
 
     @property
     def precision(self) -> float:
+        """TP / (TP + FP); with nothing predicted, 1 if nothing was to be found, else 0."""
         d = self.tp + self.fp
         return self.tp / d if d else (1.0 if self.fn == 0 else 0.0)
 
     @property
     def recall(self) -> float:
+        """TP / (TP + FN); with nothing to find, 1 if nothing was predicted, else 0."""
         d = self.tp + self.fn
         return self.tp / d if d else (1.0 if self.fp == 0 else 0.0)
 
     @property
     def f_score(self) -> float:
+        """2PR / (P + R), the harmonic mean of precision and recall (0 when both are 0)."""
         p, r = self.precision, self.recall
         return 2 * p * r / (p + r) if p + r > 0 else 0.0
 
     @property
     def iou(self) -> float:
+        """TP / (TP + FP + FN), intersection over union of the traversable class (1 when both are empty)."""
         d = self.tp + self.fp + self.fn
         return self.tp / d if d else 1.0
 
     @property
     def accuracy(self) -> float:
+        """(TP + TN) / total, the pixel accuracy (1 for no pixel)."""
         return (self.tp + self.tn) / self.total if self.total else 1.0
 
     def __add__(self, other: "Scores") -> "Scores":
@@ -105,8 +111,9 @@ def binary_scores(pred: np.ndarray, positive: np.ndarray, valid: Optional[np.nda
         positive: ground-truth traversable mask (bool, ``H×W``).
         valid: pixels that count (bool, ``H×W``); ``None`` counts every pixel.
 
-    A mask may also be an integer array of 0s and 1s; a score map (floats)
-    or any other value raises ``TypeError``: threshold it first.
+    A mask may also be an integer array of 0 and one other value (0/1,
+    0/255: non-zero is True); a score map (floats) or several non-zero
+    values raise ``TypeError``: threshold it first.
     """
     pred = _mask(pred, "pred")
     positive = _mask(positive, "positive")

@@ -99,6 +99,7 @@ class Source:
 
     @property
     def skipped(self) -> list:
+        """The bag messages skipped while reading (for a bag source; empty otherwise)."""
         return list(getattr(self._bag, "skipped", []))
 
     def __iter__(self) -> Iterator[SourceFrame]:

@@ -19,8 +19,8 @@ per pixel centre into the scene:
 All textures are procedural (value noise, fractal sums of octaves, no image
 files); octaves finer than a pixel's footprint on the ground are faded out,
 a cheap form of mip-mapping that keeps far terrain from aliasing. Rendering
-is NumPy only and deterministic given the seed: a 320×240 frame takes a few
-milliseconds.
+is NumPy only and deterministic given the seed: a 320×240 frame takes about
+30 ms here.
 
 Each :class:`Frame` carries the image, the **exact traversable mask** (pixels
 whose ray first hits the road, i.e. road not occluded), a label map, the
@@ -254,6 +254,7 @@ class Box:
     colour: Tuple[float, float, float] = (150, 110, 70)
 
     def bounding_sphere(self) -> Tuple[np.ndarray, float]:
+        """Centre and radius of a sphere enclosing the box (a cheap ray test before the exact one)."""
         h = 0.5 * self.height
         return np.array([self.x, self.y, h]), 0.5 * math.sqrt(self.sx ** 2 + self.sy ** 2 + self.height ** 2)
 
@@ -297,6 +298,7 @@ class Cylinder:
     colour: Tuple[float, float, float] = (170, 55, 40)
 
     def bounding_sphere(self) -> Tuple[np.ndarray, float]:
+        """Centre and radius of a sphere enclosing the cylinder (a cheap ray test before the exact one)."""
         return np.array([self.x, self.y, 0.5 * self.height]), math.sqrt(self.radius ** 2 + 0.25 * self.height ** 2)
 
     def intersect(self, o: np.ndarray, d: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
@@ -659,7 +661,9 @@ def default_scene(seed: int = 0, n_obstacles: int = 14, length: float = 32.0, **
     """The built-in scene: a winding road asphalt → gravel over
     ``transition`` (default 14–17 m), grass and rough verges, ``n_obstacles``
     boxes and cylinders placed beside the road (partly overlapping its edge
-    but clear of the robot's lane, |lateral| >= 0.9 m), a tree line and sky.
+    but clear of the robot's lane: a centre at |lateral| >= 0.9 m plus half
+    the obstacle's length, which keeps it outside the robot's 0.5 m), a tree
+    line and sky.
     Obstacle placement depends only on ``seed``."""
     seed = _args.integer("seed", seed, 0)
     n_obstacles = _args.integer("n_obstacles", n_obstacles, 0)

@@ -24,6 +24,9 @@ import numpy as np
 
 from . import _args, _core
 
+__all__ = ["DEFAULT_RHO", "AUTHORS_MIN_DISTANCE", "RULES", "world_from_base", "forward_camera_mount", "TrajectoryNode",
+           "Viewpoint", "TrajectoryMemory"]
+
 DTypeLike = Union[str, type, np.dtype]
 
 #: The paper's visibility threshold ρ_proj.
@@ -101,13 +104,13 @@ class Viewpoint(NamedTuple):
 
 class TrajectoryMemory:
     """FIFO of the last ``max_nodes`` views, one every ``spacing`` metres
-    (TARTS §3.5.1: L = 30 nodes, d = 0.1 m).
+    (TARTS §3.5.1 defines L and d; §4.2 sets L = 30 nodes, d = 0.1 m).
 
     Args:
         max_nodes: L, ≥ 1; the oldest node is dropped when a new one exceeds it.
         spacing: d, metres ≥ 0: a node is added when the base has moved at
             least this far (straight-line distance on the ground) from the
-            last node's position.
+            last node's position (to within 1 µm, see ``should_add``).
         dtype: storage type of the feature grids, ``"float16"`` (half the
             memory; features are unit-scale, float16 keeps ~3 significant
             digits) or ``"float32"``.
@@ -179,12 +182,14 @@ class TrajectoryMemory:
 
     def should_add(self, pose) -> bool:
         """Whether a node at ``pose`` would be added: the memory is empty, or
-        the base is at least ``spacing`` from the last node's position."""
+        the base is at least ``spacing`` from the last node's position, to
+        within 1 µm (poses exactly ``spacing`` apart, such as 0.1 m steps,
+        fall a rounding error short and were stored only every other time)."""
         x, y, _ = _pose(pose)
         if not self._nodes:
             return True
         last = self._nodes[-1].pose
-        return math.hypot(x - last[0], y - last[1]) >= self.spacing
+        return math.hypot(x - last[0], y - last[1]) >= self.spacing - 1e-6
 
     def add(self, pose, T_world_camera, camera: _core.Camera, features, timestamp: Optional[float] = None, *, force: bool = False) -> bool:
         """Adds a node when the robot has moved ``spacing`` since the last one
@@ -210,8 +215,7 @@ class TrajectoryMemory:
         if not force and not self.should_add(p):
             return False
         T = _core.check_rigid_transform(T_world_camera, "T_world_camera")
-        if not isinstance(camera, _core.Camera):
-            raise TypeError(f"camera: expected a travrs.Camera, got {type(camera).__name__}")
+        _args.camera("camera", camera)
         f = np.asarray(features)
         if f.ndim != 3 or f.size == 0:
             raise ValueError(f"features: expected a non-empty h×w×D array, got shape {f.shape}")
@@ -268,8 +272,9 @@ class TrajectoryMemory:
         sample_spacing: Optional[float] = None,
     ) -> Optional[Viewpoint]:
         """The past view to project the footprint of ``path`` into (TARTS
-        §3.5.1: a view is acceptable when at least ρ_proj of the footprint's
-        points project into its image).
+        §3.5.1: a view is acceptable when the share of the footprint's
+        points that project into its image exceeds ρ_proj; travrs accepts
+        a share equal to it too).
 
         * **older than the footprint**: node index < ``older_than`` (the index
           of the node where the footprint's path begins, e.g. from

@@ -31,8 +31,11 @@ where
     })
 }
 
-/// `obj` as an integer; like [`named`], and a bool (an `int` subclass that
-/// pyo3 would take as 0 or 1) is a `TypeError`, as in `travrs._args`.
+/// `obj` as an integer; like [`named`], except that a bool (an `int`
+/// subclass that pyo3 would take as 0 or 1) is a `TypeError`, as in
+/// `travrs._args`, and an integer out of the type's range (negative for a
+/// count, beyond 64 bits) is a `ValueError`, as the docstrings say, not
+/// Python's `OverflowError`.
 pub fn named_int<'a, 'py, T>(obj: &'a Bound<'py, PyAny>, name: &str) -> PyResult<T>
 where
     T: FromPyObject<'a, 'py>,
@@ -40,7 +43,27 @@ where
     if obj.is_instance_of::<pyo3::types::PyBool>() {
         return Err(pyo3::exceptions::PyTypeError::new_err(format!("{name}: expected an integer, got {}", obj.repr()?)));
     }
-    named(obj, name)
+    named(obj, name).map_err(|e: PyErr| {
+        let py = obj.py();
+        if e.is_instance_of::<pyo3::exceptions::PyOverflowError>(py) {
+            let got = obj.repr().map(|r| r.to_string()).unwrap_or_default();
+            pyo3::exceptions::PyValueError::new_err(format!("{name}: expected an integer in the argument's range, got {got}"))
+        } else {
+            e
+        }
+    })
+}
+
+/// [`named_int`] for an optional integer (None stays None).
+pub fn named_int_opt<'a, 'py, T>(obj: &'a Bound<'py, PyAny>, name: &str) -> PyResult<Option<T>>
+where
+    T: FromPyObject<'a, 'py>,
+{
+    if obj.is_none() {
+        Ok(None)
+    } else {
+        named_int(obj, name).map(Some)
+    }
 }
 
 /// One converter per argument name and type: `fn_name(Type)` converts
@@ -61,6 +84,11 @@ macro_rules! converters {
     (@one $f:ident (i64) $name:expr) => { converters!(@int $f i64 $name); };
     (@one $f:ident (u64) $name:expr) => { converters!(@int $f u64 $name); };
     (@one $f:ident (usize) $name:expr) => { converters!(@int $f usize $name); };
+    (@one $f:ident (Option<usize>) $name:expr) => {
+        pub fn $f(obj: &Bound<'_, PyAny>) -> PyResult<Option<usize>> {
+            named_int_opt(obj, $name)
+        }
+    };
     (@int $f:ident $t:ident $name:expr) => {
         pub fn $f(obj: &Bound<'_, PyAny>) -> PyResult<$t> {
             named_int(obj, $name)

@@ -1,7 +1,7 @@
 //! `travrs.felzenszwalb`: graph-based superpixels.
 
 use numpy::PyArray2;
-use pyo3::exceptions::{PyOverflowError, PyValueError};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use std::sync::Mutex;
 
@@ -117,9 +117,8 @@ fn segment_cached(view: ImageU8<'_>, params: &FelzenszwalbParams, labels: &mut [
 }
 
 /// `min_size` as a count: a Python int in `[0, 2**63)`. Anything else
-/// integral but out of range is a `ValueError` naming the argument (not an
-/// `OverflowError` from the conversion); a non-integer is a `TypeError`
-/// naming it.
+/// integral but out of range is a `ValueError` naming the argument and the
+/// range; a non-integer or a bool is a `TypeError` naming it.
 struct MinSize(usize);
 
 impl<'a, 'py> FromPyObject<'a, 'py> for MinSize {
@@ -132,7 +131,7 @@ impl<'a, 'py> FromPyObject<'a, 'py> for MinSize {
         };
         match args::named_int::<i64>(&obj, "min_size") {
             Ok(v) => usize::try_from(v).map(MinSize).map_err(|_| bad()),
-            Err(e) if e.is_instance_of::<PyOverflowError>(obj.py()) => Err(bad()),
+            Err(e) if e.is_instance_of::<PyValueError>(obj.py()) => Err(bad()), // beyond i64
             Err(e) => Err(e),
         }
     }

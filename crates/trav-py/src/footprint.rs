@@ -168,8 +168,8 @@ fn footprint_sample_points<'py>(
 }
 
 /// Chooses the past view to project a footprint into (TARTS §3.5.1: the
-/// view is acceptable when at least ρ_proj of the footprint's points project
-/// into its image).
+/// view is acceptable when the share of the footprint's points projecting
+/// into its image exceeds ρ_proj; a share equal to it is accepted too).
 ///
 /// Candidates are the nodes whose index is smaller than ``older_than`` (the
 /// index of the node where the footprint's path begins) and whose camera

@@ -37,7 +37,7 @@ use crate::args;
 ///         of their own, and smaller ones join a neighbour (see ``merge``).
 ///         When False, the raw k-means labels are returned, renumbered from
 ///         0, and a label may consist of several disconnected pieces.
-///     mask: optional ``H×W`` bool array; only pixels where it is True are
+///     mask: optional ``H×W`` bool array (or uint8, non-zero is True); only pixels where it is True are
 ///         segmented (``N`` and the seed grid are those of the mask) and the
 ///         others get label -1. An all-True mask gives the labels of no
 ///         mask; an all-False mask gives all -1; ``n_segments`` above the
