@@ -28,6 +28,22 @@ def feats(v=0.0, shape=(3, 4, 8)):
     return np.full(shape, v, np.float32)
 
 
+def test_a_node_not_added_still_has_its_arguments_checked():
+    # Too close to the last node, add() returned False before looking at them.
+    cam = travrs.Camera(K, 640, 480)
+    mem = travrs.TrajectoryMemory(max_nodes=5, spacing=1.0)
+    T = travrs.forward_camera_mount(0.5)
+    assert mem.add((0.0, 0.0, 0.0), T, cam, feats())
+    bad_T = T.copy()
+    bad_T[0, 0] = np.nan
+    for args, err, match in [((bad_T, cam, feats()), ValueError, "T_world_camera"),
+                             ((T, "cam", feats()), TypeError, "camera"),
+                             ((T, cam, np.ones(5, np.float32)), ValueError, "features")]:
+        with pytest.raises(err, match=match):
+            mem.add((0.1, 0.0, 0.0), *args)
+    assert not mem.add((0.1, 0.0, 0.0), T, cam, feats()) and len(mem) == 1
+
+
 def test_steps_of_exactly_the_spacing_are_all_stored():
     # 0.1 m steps summed from 0 fall a rounding error short of 0.1 (0.30000000000000004 − 0.2):
     # used directly, the memory stored 66 of 101 such frames.

@@ -208,12 +208,17 @@ class TrajectoryMemory:
                 3-D or not finite (also after conversion: values beyond
                 float16's range, 65504, need ``dtype="float32"``).
             TypeError: camera not a ``Camera``.
+
+        Every argument is checked when the node is not added too, except the
+        features' values (a finite check of the whole grid, made only when it
+        is stored).
         """
         force = _args.flag("force", force)
         ts = None if timestamp is None else _args.real("timestamp", timestamp)
         p = np.array(_pose(pose), dtype=np.float64)
-        if not force and not self.should_add(p):
-            return False
+        # Everything but the features' values is checked whether or not the
+        # node is added: a bad transform or camera used to pass unseen
+        # whenever the pose was too close to the last node.
         T = _core.check_rigid_transform(T_world_camera, "T_world_camera")
         _args.camera("camera", camera)
         f = np.asarray(features)
@@ -221,6 +226,8 @@ class TrajectoryMemory:
             raise ValueError(f"features: expected a non-empty h×w×D array, got shape {f.shape}")
         if not np.issubdtype(f.dtype, np.floating):
             raise TypeError(f"features: expected a float array, got dtype {f.dtype}")
+        if not force and not self.should_add(p):
+            return False
         with np.errstate(over="ignore"):
             stored = np.ascontiguousarray(f, dtype=self.dtype).copy()
         if not np.isfinite(stored).all():
