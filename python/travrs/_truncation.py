@@ -52,18 +52,22 @@ _SIGNATURES = (
 def refuse_truncated(p: Path, buf: np.ndarray) -> None:
     """Raises :class:`TruncatedImageError` naming ``p`` when the file's bytes ``buf`` are an
     image cut short (see the module's text for which formats are checked and
-    how); returns when they are complete or their format is not checked."""
-    data = buf.tobytes()
+    how); returns when they are complete or their format is not checked.
+    The file is read through a view, not copied: a whole copy is made only
+    for a PNG whose IEND is not in its last 4 KiB, and for PIL's decode of a
+    JPEG that does not end with EOI."""
+    data = buf.data.cast("B")  # the array's own buffer: no copy
+    head, tail = bytes(data[:12]), bytes(data[-4096:])
     for what, sig in _SIGNATURES:
-        if 2 <= len(data) < len(sig) and sig.startswith(data):
+        if 2 <= len(data) < len(sig) and sig.startswith(head):
             raise TruncatedImageError(f"{p}: a truncated {what} (the file has only {len(data)} bytes)")
     needed = _declared_size(data)
     if needed is not None and len(data) < needed[1]:
         raise TruncatedImageError(f"{p}: a truncated {needed[0]} ({len(data)} bytes, where its header implies at least {needed[1]})")
-    if data.startswith(_SIGNATURES[1][1]) and data.rfind(_PNG_END) < 0:
+    if head.startswith(_SIGNATURES[1][1]) and _PNG_END not in tail and buf.tobytes().rfind(_PNG_END) < 0:
         raise TruncatedImageError(f"{p}: a truncated PNG (it has no IEND chunk)")
-    if data.startswith(b"\xff\xd8") and not data[-64:].rstrip(b"\x00").endswith(b"\xff\xd9"):
-        _decode_jpeg_with_pil(p, data)
+    if head.startswith(b"\xff\xd8") and not tail[-64:].rstrip(b"\x00").endswith(b"\xff\xd9"):
+        _decode_jpeg_with_pil(p, buf.tobytes())
 
 
 def _decode_jpeg_with_pil(p: Path, data: bytes) -> None:
@@ -80,7 +84,7 @@ def _decode_jpeg_with_pil(p: Path, data: bytes) -> None:
         raise TruncatedImageError(f"{p}: a damaged or truncated JPEG ({type(e).__name__}: {one_line(e)})") from None
 
 
-def _declared_size(data: bytes) -> Optional[Tuple[str, int]]:
+def _declared_size(data: "bytes | memoryview") -> Optional[Tuple[str, int]]:
     """(format name, the least number of bytes a complete file has) for the
     formats whose headers say it; ``None`` for any other file."""
     if data[:2] == b"BM":
@@ -96,7 +100,7 @@ def _declared_size(data: bytes) -> Optional[Tuple[str, int]]:
     return None
 
 
-def _bmp_size(data: bytes) -> int:
+def _bmp_size(data: "bytes | memoryview") -> int:
     """Bytes up to the end of the pixel rows of an uncompressed or bit-field
     BMP; the header's own length (which is all that can be checked) for
     compressed ones."""
@@ -127,7 +131,7 @@ _PNM_MAXVAL = re.compile(rb"(" + _PNM_GAP + rb")(\d+)")
 _PNM_PARTIAL = re.compile(rb"P[456](?:\s|\d|#[^\n]*(?:\n|\Z))*\Z")
 
 
-def _pnm_size(data: bytes) -> int:
+def _pnm_size(data: "bytes | memoryview") -> int:
     """Bytes of a binary PBM/PGM/PPM: its header, one whitespace byte, and
     the raster (1 bit a pixel in rows of whole bytes, or 1 or 2 bytes a
     sample by maxval)."""
@@ -148,7 +152,7 @@ _TIFF_DATA_TAGS = ((273, 279), (324, 325))
 _TIFF_TYPE_SIZES = (0, 1, 1, 2, 4, 8, 1, 1, 2, 4, 8, 4, 8, 4)
 
 
-def _tiff_size(data: bytes) -> int:
+def _tiff_size(data: "bytes | memoryview") -> int:
     """Bytes up to the end of the first image directory, of every value it
     stores elsewhere in the file, and of every strip or tile it points to
     (classic TIFF; OpenCV reads the first image)."""

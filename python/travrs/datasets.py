@@ -156,7 +156,7 @@ def resize_labels(labels: np.ndarray, size: Tuple[int, int]) -> np.ndarray:
     H, W = lab.shape
     rows = np.minimum(((np.arange(h) + 0.5) * H / h).astype(np.int64), H - 1)
     cols = np.minimum(((np.arange(w) + 0.5) * W / w).astype(np.int64), W - 1)
-    return np.ascontiguousarray(lab[rows][:, cols]).astype(np.int32)
+    return lab[np.ix_(rows, cols)].astype(np.int32)
 
 
 def load_labelled(folder: "str | Path", protocol: "str | Protocol", size: Optional[Tuple[int, int]] = None) -> Iterator[LabelledImage]:

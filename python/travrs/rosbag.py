@@ -184,8 +184,9 @@ def decode_image(msg: Any) -> np.ndarray:
         order = _compressed_order(fmt)
         if img.ndim == 2 or img.shape[2] == 1:
             img = img.reshape(img.shape[0], img.shape[1])
-            if order in _bayer_codes():  # a mosaic compressed as it was (compressed_image_transport does so)
-                return cv2.cvtColor(img, _bayer_codes()[order])
+            code = _bayer_codes().get(order)
+            if code is not None:  # a mosaic compressed as it was (compressed_image_transport does so)
+                return cv2.cvtColor(img, code)
             return np.repeat(img[:, :, None], 3, axis=2)
         if order.startswith("rgb"):  # compressed in the camera's RGB order, not converted to BGR first
             return np.ascontiguousarray(img[:, :, :3])
@@ -216,8 +217,9 @@ def decode_image(msg: Any) -> np.ndarray:
         img = to_8bit(np.ascontiguousarray(rows).view(dt).reshape(h, w, ch).astype(np.uint16))
     else:
         img = np.ascontiguousarray(rows).reshape(h, w, ch)
-    if enc in _bayer_codes():
-        return cv2.cvtColor(img[:, :, 0], _bayer_codes()[enc])
+    code = _bayer_codes().get(enc)
+    if code is not None:
+        return cv2.cvtColor(img[:, :, 0], code)
     if enc in ("yuv422", "uyvy"):
         return cv2.cvtColor(img, cv2.COLOR_YUV2RGB_UYVY)
     if enc in ("yuv422_yuy2", "yuyv"):
