@@ -26,6 +26,7 @@ T = np.eye(4)
 CUES = np.full((3, 2), 0.5)
 FEATURES = np.ones((2, 2, 25), np.float32)
 PROTOS = np.ones((1, 25), np.float32)
+GP = travrs._core.GenerativePipeline
 
 # (call, argument named in the message, exception type)
 CASES = [
@@ -85,6 +86,25 @@ CASES = [
     (lambda: travrs._core.handcrafted_features(IMG, -1, 2), "rows", ValueError),  # out of range: ValueError, not Python's OverflowError
     (lambda: travrs._core.handcrafted_features(IMG, 2, 2.0), "cols", TypeError),
     (lambda: travrs._core.handcrafted_features(IMG, 2, 2, standardise=1), "standardise", TypeError),
+    # The engine of travrs.GenerativeSegmenter (which checks first, but it is importable).
+    (lambda: GP(cues="hue"), "cues", TypeError),
+    (lambda: GP(safe_window=(0, 0, 4)), "safe_window", ValueError),
+    (lambda: GP(floor="x"), "floor", TypeError),
+    (lambda: GP(max_iter=True), "max_iter", TypeError),
+    (lambda: GP(max_iter=-1), "max_iter", ValueError),  # out of range: ValueError, not Python's OverflowError
+    (lambda: GP(tol=None), "tol", TypeError),
+    (lambda: GP(truncation=1), "truncation", TypeError),
+    (lambda: GP(obstacle_rate=None), "obstacle_rate", TypeError),
+    (lambda: GP(init=0), "init", TypeError),
+    (lambda: GP(seed=-1), "seed", ValueError),
+    (lambda: GP(temporal="yes"), "temporal", TypeError),
+    (lambda: GP(temporal_steps=True), "temporal_steps", TypeError),
+    (lambda: GP(superpixels=None), "superpixels", TypeError),
+    (lambda: GP(sigma="0.5"), "sigma", TypeError),
+    (lambda: GP(k=[1]), "k", TypeError),
+    (lambda: GP(min_size=False), "min_size", TypeError),
+    (lambda: GP(min_size=-1), "min_size", ValueError),
+    (lambda: GP(grey=1), "grey", TypeError),
 ]
 
 
@@ -106,6 +126,9 @@ def test_text_signatures_show_the_defaults():
     assert inspect.signature(travrs.check_rigid_transform).parameters["name"].default == "T"
     if sys.version_info >= (3, 10):  # a class's text signature needs 3.10 under the stable ABI
         assert inspect.signature(travrs._core.Camera).parameters["model"].default == "pinhole"
+        p = inspect.signature(GP).parameters
+        assert (p["truncation"].default, p["init"].default, p["superpixels"].default, p["min_size"].default) == (
+            "mle", "fixed", "felzenszwalb", 100)
 
 
 def test_the_defaults_are_the_text_signatures():

@@ -10,10 +10,11 @@
 //! `#[pyo3(from_py_with = args::n_segments)]`, and on failure raises the same
 //! exception type with the message `"n_segments: <Python's message>"`.
 //!
-//! The public functions of `travrs` use these, and so do the TARTS kernels
-//! of `_core` that `travrs.prototype` calls (it checks the arguments first,
-//! but the kernels are importable). The generative pipeline's class gets
-//! arguments that `travrs._args` has already checked.
+//! The public functions of `travrs` use these, and so do the kernels and
+//! classes of `_core` that the Python package calls after checking the
+//! arguments itself (`travrs.prototype`'s TARTS kernels, the generative
+//! pipeline behind `travrs.GenerativeSegmenter`): they are importable, so
+//! they name their arguments too.
 
 use pyo3::prelude::*;
 
@@ -130,6 +131,11 @@ converters! {
     tol(f64);
     truncation(str);
     obstacle_rate(str);
+    cue_names(Option<Vec<String>>) = "cues";
+    temporal(bool);
+    temporal_steps(usize);
+    superpixels(str);
+    min_size(usize);
     fill(f64);
     // cameras and footprints
     image_width(i64) = "width";

@@ -407,27 +407,30 @@ pub struct PyGenerativePipeline {
 #[pymethods]
 impl PyGenerativePipeline {
     #[new]
-    #[pyo3(signature = (*, cues=None, safe_window=None, floor=1e-6, max_iter=10, tol=1e-3, truncation="mle",
-                        obstacle_rate="free", init="fixed", seed=0, temporal=false, temporal_steps=1,
-                        superpixels="felzenszwalb", sigma=0.5, k=100.0, min_size=100, grey=false))]
+    #[pyo3(signature = (*, cues=None, safe_window=None, floor=1e-6, max_iter=10, tol=1e-3, truncation="mle".to_owned(),
+                        obstacle_rate="free".to_owned(), init="fixed".to_owned(), seed=0, temporal=false, temporal_steps=1,
+                        superpixels="felzenszwalb".to_owned(), sigma=0.5, k=100.0, min_size=100, grey=false),
+           text_signature = "(*, cues=None, safe_window=None, floor=1e-6, max_iter=10, tol=1e-3, truncation='mle', \
+obstacle_rate='free', init='fixed', seed=0, temporal=False, temporal_steps=1, superpixels='felzenszwalb', sigma=0.5, \
+k=100.0, min_size=100, grey=False)")]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        cues: Option<Vec<String>>,
-        safe_window: Option<(i64, i64, i64, i64)>,
-        floor: f64,
-        max_iter: usize,
-        tol: f64,
-        truncation: &str,
-        obstacle_rate: &str,
-        init: &str,
-        seed: u64,
-        temporal: bool,
-        temporal_steps: usize,
-        superpixels: &str,
-        sigma: f64,
-        k: f64,
-        min_size: usize,
-        grey: bool,
+        #[pyo3(from_py_with = args::cue_names)] cues: Option<Vec<String>>,
+        #[pyo3(from_py_with = args::safe_window)] safe_window: Option<(i64, i64, i64, i64)>,
+        #[pyo3(from_py_with = args::floor)] floor: f64,
+        #[pyo3(from_py_with = args::em_iterations)] max_iter: usize,
+        #[pyo3(from_py_with = args::tol)] tol: f64,
+        #[pyo3(from_py_with = args::truncation)] truncation: String,
+        #[pyo3(from_py_with = args::obstacle_rate)] obstacle_rate: String,
+        #[pyo3(from_py_with = args::init)] init: String,
+        #[pyo3(from_py_with = args::seed)] seed: u64,
+        #[pyo3(from_py_with = args::temporal)] temporal: bool,
+        #[pyo3(from_py_with = args::temporal_steps)] temporal_steps: usize,
+        #[pyo3(from_py_with = args::superpixels)] superpixels: String,
+        #[pyo3(from_py_with = args::sigma)] sigma: f64,
+        #[pyo3(from_py_with = args::k)] k: f64,
+        #[pyo3(from_py_with = args::min_size)] min_size: usize,
+        #[pyo3(from_py_with = args::grey)] grey: bool,
     ) -> PyResult<Self> {
         let window = match safe_window {
             None => WindowSpec::Paper,
@@ -444,12 +447,12 @@ impl PyGenerativePipeline {
             cues: cue_names_arg(cues)?,
             window,
             floor,
-            em: EmOptions { max_iter, tol, truncation: truncation_arg(truncation)?, obstacle_rate: obstacle_rate_arg(obstacle_rate)? },
-            init: init_arg(init, seed)?,
+            em: EmOptions { max_iter, tol, truncation: truncation_arg(&truncation)?, obstacle_rate: obstacle_rate_arg(&obstacle_rate)? },
+            init: init_arg(&init, seed)?,
             temporal,
             temporal_steps,
         };
-        let method = match superpixels {
+        let method = match superpixels.as_str() {
             "felzenszwalb" => Superpixels::Felzenszwalb(FelzenszwalbParams { sigma, k, min_size, grey }),
             _ => return Err(PyValueError::new_err(format!("superpixels: expected 'felzenszwalb', got {superpixels:?}"))),
         };
