@@ -1400,6 +1400,26 @@ def test_inputs_the_outputs_would_overwrite_are_refused(tmp_path, capsys, images
     assert _tree(out) == before
 
 
+def test_rerun_time_is_a_date_for_a_bag(tmp_path, capsys, monkeypatch, bag):
+    """A bag's header stamps count from the Unix epoch: the recording's time
+    timeline shows dates (rerun's ``timestamp``), not a duration of decades."""
+    rr = pytest.importorskip("rerun", reason="rerun-sdk is not installed (pip install travrs[rerun])")
+    path, bh = bag
+    kinds = set()
+    real = rr.RecordingStream.set_time
+
+    def spy(self, timeline, **kw):
+        if timeline == "time":
+            kinds.update(kw)
+        return real(self, timeline, **kw)
+
+    monkeypatch.setattr(rr.RecordingStream, "set_time", spy)
+    rc, _, err = run(["segment", path, "--method", "generative", "--image-topic", bh.IMAGE_TOPIC,
+                      "--out", tmp_path / "o", "--rerun", tmp_path / "b.rrd", "-q"], capsys)
+    assert rc == 0, err
+    assert kinds == {"timestamp"}
+
+
 def test_a_refused_input_leaves_no_folder_for_the_rerun_recording(tmp_path, capsys, bag, frames):
     """--rerun's folders are made with the output folder, once a frame is segmented."""
     pytest.importorskip("rerun", reason="rerun-sdk is not installed (pip install travrs[rerun])")

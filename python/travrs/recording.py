@@ -1,7 +1,9 @@
 """Recordings for the `rerun <https://rerun.io>`_ viewer (``.rrd`` files).
 
 :class:`RerunRecording` logs, per frame on the ``frame`` timeline (and the
-``time`` timeline when frames have stamps): the image, the traversable mask
+``time`` timeline when frames have stamps: a duration for a video's
+``index / fps``, a date and time for a bag's header stamps, which ROS counts
+from the Unix epoch): the image, the traversable mask
 (a segmentation image: 1 = traversable), the score map in colour, and, when
 the frame has a pose, the robot's pose in the world frame (z up, the ground at
 z = 0, ``docs/footprint.md``), the camera (extrinsic ``T_base_camera`` and
@@ -44,12 +46,22 @@ class RerunRecording:
     Args:
         path: the ``.rrd`` file to write.
         application: the rerun application id.
+        clock: what the frames' stamps count: ``"relative"`` (seconds from
+            the start, e.g. a video's ``index / fps``; the ``time`` timeline
+            shows durations) or ``"epoch"`` (seconds since the Unix epoch, as
+            ROS header stamps are; it shows dates and times).
 
     Raises:
         ImportError: ``rerun-sdk`` is not installed (with the install hint).
+        ValueError: ``clock`` is neither.
     """
 
-    def __init__(self, path: Union[str, Path], application: str = "travrs") -> None:
+    CLOCKS = {"relative": "duration", "epoch": "timestamp"}
+
+    def __init__(self, path: Union[str, Path], application: str = "travrs", clock: str = "relative") -> None:
+        if clock not in self.CLOCKS:
+            raise ValueError(f"clock: expected one of {sorted(self.CLOCKS)}, got {clock!r}")
+        self._time_kind = self.CLOCKS[clock]
         rr = _rerun()
         self.rr = rr
         self.path = Path(path)
@@ -80,7 +92,7 @@ class RerunRecording:
         rr, rec = self.rr, self.rec
         rec.set_time("frame", sequence=int(frame.index))
         if frame.stamp is not None:
-            rec.set_time("time", duration=float(frame.stamp))
+            rec.set_time("time", **{self._time_kind: float(frame.stamp)})
         posed = frame.pose is not None and T_base_camera is not None and frame.camera is not None
         base = "world/robot/camera/image" if posed else "image"
         if posed:

@@ -243,13 +243,14 @@ def check_recording(path: Optional[str], inputs: Iterable[Path] = ()) -> Optiona
     return p
 
 
-def open_recording(path: Optional[Path], application: str) -> Any:
-    """The rerun recording of a ``check_recording`` path (None for None)."""
+def open_recording(path: Optional[Path], application: str, clock: str = "relative") -> Any:
+    """The rerun recording of a ``check_recording`` path (None for None);
+    ``clock`` as in :class:`travrs.recording.RerunRecording`."""
     if path is None:
         return None
     from ..recording import RerunRecording
 
-    return RerunRecording(path, application=application)
+    return RerunRecording(path, application=application, clock=clock)
 
 
 def _check_folder(option: str, d: Path) -> None:

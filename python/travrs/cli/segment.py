@@ -295,7 +295,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
                 out.mkdir(parents=True, exist_ok=True)
                 for d in frame_dirs:
                     d.mkdir(exist_ok=True)
-                recorder = open_recording(rerun, "travrs segment")
+                # A bag's header stamps count from the Unix epoch; a video's from its start.
+                recorder = open_recording(rerun, "travrs segment", "epoch" if src.kind == "rosbag" else "relative")
             writer.put((fr, r, event, t_seg, upd))
             n_frames += 1
         writer.close()
