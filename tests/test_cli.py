@@ -956,6 +956,19 @@ def test_segment_names_a_truncated_image_in_one_line_of_stderr(tmp_path, capfd, 
     assert not (tmp_path / "out").exists()
 
 
+def _png_with_damaged_idat(path: Path, image: np.ndarray) -> Path:
+    """``image`` as a PNG whose IDAT data is corrupted, its CRC left as it
+    was (as damage leaves it) and its IEND intact, so not truncated."""
+    io.write_image(path, image)
+    data = bytearray(path.read_bytes())
+    at = data.index(b"IDAT")
+    length = int.from_bytes(data[at - 4:at], "big")
+    for i in range(at + 4 + 16, at + 4 + length - 4, 7):
+        data[i] ^= 0x55
+    path.write_bytes(bytes(data))
+    return path
+
+
 @pytest.mark.parametrize("where", ["input", "reference"])
 def test_a_damaged_png_is_one_line_without_libpngs(tmp_path, capfd, frames, where):
     """A PNG corrupted inside (its IEND intact, so not truncated) made libpng
@@ -963,11 +976,7 @@ def test_a_damaged_png_is_one_line_without_libpngs(tmp_path, capfd, frames, wher
     (tmp_path / "in").mkdir()
     good = tmp_path / "in" / "a.png"
     io.write_image(good, frames[1][0].image)
-    bad = tmp_path / "in" / "b.png"
-    data = bytearray(good.read_bytes())
-    for i in range(100, len(data) - 20, 7):
-        data[i] ^= 0x55
-    bad.write_bytes(bytes(data))
+    bad = _png_with_damaged_idat(tmp_path / "in" / "b.png", frames[1][1].image)
     args = ([tmp_path / "in", "--method", "generative"] if where == "input"
             else [good, "--method", "tarts", "--reference", bad])
     capfd.readouterr()
@@ -975,6 +984,23 @@ def test_a_damaged_png_is_one_line_without_libpngs(tmp_path, capfd, frames, wher
     assert rc == 2, err
     assert err.startswith("travrs segment: ") and err.count("\n") == 1 and "b.png" in err, err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_damaged_png_gets_the_same_verdict_as_input_and_as_reference(tmp_path, capfd, frames):
+    """As --reference, a PNG damaged inside read "not an image file that
+    OpenCV can decode", where the same file as an input got PIL's verdict:
+    the reference is checked by the inputs' check, the option named first."""
+    good = tmp_path / "a.png"
+    io.write_image(good, frames[1][0].image)
+    bad = _png_with_damaged_idat(tmp_path / "b.png", frames[1][1].image)
+    capfd.readouterr()
+    rc_input, _, as_input = run(["segment", bad, "--method", "tarts", "--out", tmp_path / "o"], capfd)
+    rc_ref, _, as_ref = run(["segment", good, "--method", "tarts", "--reference", bad, "--out", tmp_path / "o"], capfd)
+    assert rc_input == rc_ref == 2
+    verdict = as_input.removeprefix("travrs segment: ")
+    assert verdict.startswith(f"{bad}: not a readable image (") and verdict.count("\n") == 1, as_input
+    assert as_ref == f"travrs segment: --reference: {verdict}"
+    assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.parametrize("method, option", [

@@ -26,7 +26,8 @@ import numpy as np
 from ._messages import native_stderr_silenced, one_line
 from .io import IMAGE_SUFFIXES, UndecodableImageError, read_image
 
-__all__ = ["InputError", "SourceFrame", "Source", "open_source", "VIDEO_SUFFIXES", "BAG_SUFFIXES"]
+__all__ = ["InputError", "SourceFrame", "Source", "open_source", "read_checked_image", "missing_input",
+           "VIDEO_SUFFIXES", "BAG_SUFFIXES"]
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv")
 BAG_SUFFIXES = (".bag", ".mcap", ".db3")
@@ -118,11 +119,14 @@ def _check_size(p: Path, w: int, h: int, min_size: Optional[Tuple[int, int]]) ->
         raise InputError(f"{p}: {w}×{h} is too small for this method (at least {min_size[0]}×{min_size[1]})")
 
 
-def _missing(p: Path, what: str = "no such file") -> InputError:
-    """The error for an input that is not there (a link to nowhere is named
-    as such: "no such file" would puzzle whoever sees it listed)."""
-    if os.path.islink(p):
+def missing_input(p: Path, what: str = "no such file") -> InputError:
+    """The error for a file that is not there: a link to nowhere is named as
+    such ("no such file" would puzzle whoever sees it listed), and so is a
+    folder where a file is expected; ``what`` otherwise."""
+    if os.path.islink(p) and not os.path.exists(p):
         return InputError(f"{p}: a symbolic link that leads nowhere (dangling or a loop)")
+    if os.path.isdir(p):
+        return InputError(f"{p}: is a folder, expected a file")
     return InputError(f"{p}: {what}")
 
 
@@ -132,15 +136,23 @@ def _input_error(p: Path, e: Exception) -> InputError:
     return InputError(msg if msg.startswith(str(p)) else f"{p}: {msg}")
 
 
-def _verify_image(p: Path, min_size: Optional[Tuple[int, int]] = None) -> None:
-    """Checks that the file is an image the frames will decode, of at least
-    ``min_size = (W, H)``, by decoding it with OpenCV, the decoder that reads
-    the frames. When OpenCV cannot decode it at all, PIL's verdict names
-    what the file is; a file cut short or of a pixel type travrs does not
-    take is reported in ``read_image``'s words, which say more. (PIL alone
-    would pass a truncated JPEG or a float TIFF that OpenCV then rejects.)"""
+def read_checked_image(p: Path, min_size: Optional[Tuple[int, int]] = None) -> np.ndarray:
+    """Reads an image file named on the command line (an input, or an option
+    such as ``--reference``) as ``read_image`` does, checking it the one way
+    every such file is checked: decoded by OpenCV, the decoder that reads
+    the frames, with the decoders' own lines kept off stderr, and of at least
+    ``min_size = (W, H)``. When OpenCV cannot decode it at all, PIL's
+    verdict names what the file is; a file cut short or of a pixel type
+    travrs does not take is reported in ``read_image``'s words, which say
+    more. (PIL alone would pass a truncated JPEG or a float TIFF that OpenCV
+    then rejects.)
+
+    Raises:
+        InputError: the file is missing, a folder, not a readable image or
+            too small; the message begins with the path.
+    """
     if not p.is_file():
-        raise _missing(p)
+        raise missing_input(p)
     try:
         with native_stderr_silenced():  # a damaged file's decoder speaks for itself (libpng: "IDAT: ...")
             img = read_image(p)
@@ -152,6 +164,7 @@ def _verify_image(p: Path, min_size: Optional[Tuple[int, int]] = None) -> None:
     except (OSError, ValueError) as e:  # cut short, a pixel type travrs does not take: read_image's words
         raise _input_error(p, e) from None
     _check_size(p, img.shape[1], img.shape[0], min_size)
+    return img
 
 
 def _pil_verdict(p: Path) -> Optional[Exception]:
@@ -174,7 +187,7 @@ def _pil_verdict(p: Path) -> Optional[Exception]:
 
 def _images(paths: List[Path], min_size: Optional[Tuple[int, int]] = None) -> Source:
     for p in paths:
-        _verify_image(p, min_size)
+        read_checked_image(p, min_size)
 
     # Names must be unique for the outputs: a.png and a.jpg (or two folders' a.png) get the parent prefixed.
     stems = [p.stem for p in paths]
@@ -203,7 +216,7 @@ def _video(p: Path, max_frames: Optional[int], min_size: Optional[Tuple[int, int
     import cv2
 
     if not p.is_file():
-        raise _missing(p)
+        raise missing_input(p)
     # FFmpeg's own complaints ("moov atom not found") would print beside our one-line message.
     os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
     cap = cv2.VideoCapture(str(p))
@@ -296,7 +309,7 @@ def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_
         raise InputError("--camera: applies with --odom-topic (the camera serves online adaptation)")
 
     if not p.exists():
-        raise _missing(p, "no such file or bag directory")
+        raise missing_input(p, "no such file or bag directory")
     try:
         topics = rosbag.list_topics(p)
     except ImportError as e:
@@ -438,7 +451,7 @@ def open_source(
         return src
     for p in paths:
         if not p.exists():
-            raise _missing(p)
+            raise missing_input(p)
         if p.suffix.lower() not in IMAGE_SUFFIXES:
             raise InputError(
                 f"{p}: not an image, video or bag (image suffixes: {', '.join(IMAGE_SUFFIXES)}; "

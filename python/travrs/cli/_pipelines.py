@@ -4,7 +4,6 @@ need (the chosen past view and the footprint in it)."""
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
@@ -18,10 +17,12 @@ PATCH = 16
 
 
 def missing_file(option: str, path: Any) -> UsageError:
-    """The usage error of ``option`` naming a file that is not there, or a
-    folder where a file is expected (both raise FileNotFoundError below)."""
-    what = "is a folder, expected a file" if os.path.isdir(path) else "no such file"
-    return UsageError(f"{option}: {path}: {what}")
+    """The usage error of ``option`` naming a file that is not there, a
+    folder where a file is expected (both raise FileNotFoundError below) or
+    a link that leads nowhere, in the words of the inputs' check."""
+    from ..sources import missing_input
+
+    return UsageError(f"{option}: {missing_input(Path(path))}")
 
 
 def make_backbone(model: Optional[str], patch_size: int = PATCH) -> Any:
@@ -149,19 +150,17 @@ def check_camera(value: Optional[str]) -> Any:
 
 def check_reference(path: Optional[str]) -> Optional[np.ndarray]:
     """Reads ``--reference`` (any size of at least one patch: TARTS averages
-    its patch features, so it is used as it is, never resized)."""
+    its patch features, so it is used as it is, never resized), checked as
+    an input image is (``travrs.sources.read_checked_image``: the same
+    verdict on a damaged file), the option named before it."""
     if path is None:
         return None
-    from .._messages import native_stderr_silenced
-    from ..io import read_image
+    from ..sources import InputError, read_checked_image
 
     p = Path(path)
     try:
-        with native_stderr_silenced():  # a damaged file's decoder would print beside the one line
-            img = read_image(p)
-    except FileNotFoundError:
-        raise missing_file("--reference", p) from None
-    except ValueError as e:
+        img = read_checked_image(p)
+    except InputError as e:
         raise UsageError(f"--reference: {e}") from None
     if img.shape[0] < PATCH or img.shape[1] < PATCH:
         raise UsageError(
