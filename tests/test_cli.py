@@ -548,7 +548,31 @@ def test_eval_scores_by_hand(tmp_path, capsys, eval_dirs):
     with open(tmp_path / "e" / "eval.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert [r["name"] for r in rows] == ["a", "b", "mean", "std", "pooled"]
-    assert float(rows[0]["iou"]) == pytest.approx(50 / 60)
+    assert [r["row"] for r in rows] == ["image", "image", "summary", "summary", "summary"]
+    assert float(rows[0]["iou"]) == pytest.approx(50 / 60) and rows[0]["tp"] == "50"
+    assert float(rows[4]["iou"]) == pytest.approx(70 / 100) and rows[4]["tp"] == ""
+    with open(tmp_path / "e" / "eval.csv") as fh:  # the columns before 'row' are where they were
+        assert next(csv.reader(fh)) == ["name", "precision", "recall", "f_score", "iou", "accuracy",
+                                        "tp", "fp", "fn", "tn", "row"]
+
+
+def test_eval_csv_tells_an_image_named_mean_from_the_mean(tmp_path, capsys):
+    """An image named mean.png gave a row of eval.csv that nothing told from
+    the summary row 'mean' (and likewise 'std', 'pooled')."""
+    pred, gt = tmp_path / "p", tmp_path / "g"
+    pred.mkdir()
+    gt.mkdir()
+    lab = np.zeros((4, 4), np.uint8)
+    lab[2:] = 255
+    for name in ("mean", "pooled", "std"):
+        io.write_image(gt / f"{name}_gt.png", lab)
+        io.write_image(pred / f"{name}.png", lab > 0)
+    rc, _, err = run(["eval", "--pred", pred, "--gt", gt, "--out", tmp_path / "e"], capsys)
+    assert rc == 0, err
+    with open(tmp_path / "e" / "eval.csv") as fh:
+        rows = [(r["name"], r["row"], r["tp"]) for r in csv.DictReader(fh)]
+    assert rows == [("mean", "image", "8"), ("pooled", "image", "8"), ("std", "image", "8"),
+                    ("mean", "summary", ""), ("std", "summary", ""), ("pooled", "summary", "")]
 
 
 def test_eval_ignore_values_and_protocols(tmp_path, capsys):

@@ -115,6 +115,33 @@ def roc_csv_rows(curve: Any, points: int = 2000) -> List[List[Any]]:
     return [[("" if i == 0 else float(curve.thresholds[i - 1])), float(curve.fpr[i]), float(curve.tpr[i])] for i in idx]
 
 
+#: The statistics over the images, in the order of the table's columns and of eval.csv's summary rows.
+STATISTICS = ("mean", "std", "pooled")
+
+
+def per_image_columns() -> List[str]:
+    """The fields of a per-image result, in eval.json's ``per_image`` and
+    eval.csv's columns: the name, the measures, the four confusion counts."""
+    from .. import metrics
+
+    return ["name", *metrics.MEASURES, "tp", "fp", "fn", "tn"]
+
+
+def eval_csv(per_image: List[List[Any]], summary: Dict[str, Dict[str, float]]) -> Tuple[List[str], List[List[Any]]]:
+    """The header and rows of ``eval.csv``: one row per image (``name``, the
+    measures, the four confusion counts), then one per statistic of
+    ``STATISTICS`` (``name`` the statistic, no counts). The last column,
+    ``row``, says which a row is (``image`` or ``summary``): an image named
+    ``mean.png`` is otherwise a row like the mean's. It is the last so that
+    readers of the earlier columns, by name or by position, read the same."""
+    from .. import metrics
+
+    headers = per_image_columns() + ["row"]
+    rows = [list(r) + ["image"] for r in per_image]
+    rows += [[stat] + [summary[k][stat] for k in metrics.MEASURES] + ["", "", "", "", "summary"] for stat in STATISTICS]
+    return headers, rows
+
+
 def _write_all(out: Path, outputs: List[Tuple[Path, Callable[[Path], Path]]]) -> None:
     """Writes every output (each atomically), in order. If one fails or the
     run is interrupted part-way, the files this run already wrote are
@@ -218,17 +245,14 @@ def run(args: argparse.Namespace, console: Console) -> int:
         "images": len(per),
         "labels_without_prediction": unmatched,
         "summary": summ,
-        "per_image": [dict(zip(["name"] + list(metrics.MEASURES) + ["tp", "fp", "fn", "tn"], r)) for r in rows],
+        "per_image": [dict(zip(per_image_columns(), r)) for r in rows],
     }
     headers = ["measure", "mean %", "sd %", "pooled %"]
-    table = format_table(headers, [[k] + [f"{100 * summ[k][a]:.1f}" for a in ("mean", "std", "pooled")]
+    table = format_table(headers, [[k] + [f"{100 * summ[k][a]:.1f}" for a in STATISTICS]
                                    for k in metrics.MEASURES])
     # (path, writer) of every output, in the order written; eval.json last.
     outputs: List[Tuple[Path, Callable[[Path], Path]]] = []
-    csv_rows = rows + [["mean"] + [summ[k]["mean"] for k in metrics.MEASURES] + ["", "", "", ""],
-                       ["std"] + [summ[k]["std"] for k in metrics.MEASURES] + ["", "", "", ""],
-                       ["pooled"] + [summ[k]["pooled"] for k in metrics.MEASURES] + ["", "", "", ""]]
-    csv_headers = ["name"] + list(metrics.MEASURES) + ["tp", "fp", "fn", "tn"]
+    csv_headers, csv_rows = eval_csv(rows, summ)
     outputs.append((out / "eval.csv", lambda q: write_csv(q, csv_headers, csv_rows)))
     if score_dir is not None:
         import io as _io
