@@ -927,7 +927,9 @@ def test_segment_options_and_inputs_checked_before_anything_is_written(tmp_path,
         "threads": [img, "--method", "generative", "--threads", "100000"],
         "compactness": [img, "--method", "tarts", "--compactness", "nan"],
         "n-segments": [img, "--method", "tarts", "--n-segments", "99999999999999999999"],
-        "robot-width": [img, "--method", "tarts", "--robot-width", "inf"],
+        # (a bag with odometry: without, --robot-width has no effect and is refused for that; the
+        # range is checked before the bag is opened)
+        "robot-width": [tmp_path / "run.bag", "--method", "tarts", "--odom-topic", "/odom", "--robot-width", "inf"],
         "out under a file": [img, "--method", "generative"],
         "dangling out": [img, "--method", "generative"],
         "rerun folder": [img, "--method", "generative", "--rerun", tmp_path],
@@ -936,7 +938,8 @@ def test_segment_options_and_inputs_checked_before_anything_is_written(tmp_path,
         "looping input": [tmp_path / "loop.png", "--method", "generative"],
     }[case]
     needle = {"threads": "--threads", "compactness": "--compactness", "n-segments": "--n-segments",
-              "robot-width": "--robot-width", "out under a file": "--out", "dangling out": "--out",
+              "robot-width": "--robot-width/--robot-length: expected width > 0",
+              "out under a file": "--out", "dangling out": "--out",
               "rerun folder": "--rerun", "truncated jpeg in folder": "b.jpg", "float tiff": "f.tiff",
               "looping input": "loop.png: a symbolic link that leads nowhere"}[case]
     if case == "out under a file":
@@ -1036,6 +1039,50 @@ def test_an_option_of_the_other_method_is_refused(tmp_path, capsys, images, meth
     rc, _, err = run(["segment", images / "f0.png", "--method", method, *option, "--out", tmp_path / "o"], capsys)
     assert rc == 2 and err.startswith(f"travrs segment: {option[0]}: applies to --method ") and err.count("\n") == 1, err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("argv, message", [
+    # odometry serves TARTS's online adaptation (and a --rerun recording's poses) only
+    (["run.bag", "--method", "generative", "--odom-topic", "/odom"],
+     "--odom-topic: has no effect with --method generative and no --rerun (odometry drives TARTS's online "
+     "adaptation and places the frames in a --rerun recording)"),
+    (["run.bag", "--method", "tarts", "--odom-topic", "/odom", "--no-adapt"],
+     "--odom-topic: has no effect with --no-adapt and no --rerun"),
+    (["f0.png", "--method", "tarts", "--no-adapt"], "--no-adapt: has no effect without --odom-topic"),
+    (["f0.png", "--method", "tarts", "--robot-width", "0.7"], "--robot-width: has no effect without online adaptation"),
+    (["run.bag", "--method", "tarts", "--odom-topic", "/odom", "--no-adapt", "--robot-length", "1", "--rerun", "r.rrd"],
+     "--robot-length: has no effect without online adaptation"),
+    # the camera and the base frame serve the poses
+    (["run.bag", "--method", "generative", "--camera-info-topic", "/info"],
+     "--camera-info-topic: applies with --odom-topic"),
+    (["run.bag", "--method", "tarts", "--base-frame", "base_footprint"], "--base-frame: applies with --odom-topic"),
+    (["f0.png", "--method", "generative", "--base-frame", "base_footprint"],
+     "--base-frame: applies to a ROS bag INPUT only"),
+])
+def test_segment_refuses_an_option_without_effect(tmp_path, capsys, images, argv, message):
+    """Options the run would ignore without a word (--odom-topic with the
+    generative model, --no-adapt or the robot's size without adaptation,
+    the camera or base frame without odometry) are usage errors naming the
+    option and why. (A bag that is not there: the options are judged first.)"""
+    args = [images / a if a == "f0.png" else tmp_path / a if a.endswith((".bag", ".rrd")) else a for a in argv]
+    rc, _, err = run(["segment", *args, "--out", tmp_path / "o"], capsys)
+    assert rc == 2 and err.startswith(f"travrs segment: {message}") and err.count("\n") == 1, err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("argv", [
+    ["--method", "tarts", "--odom-topic", "/odom", "--no-adapt", "--rerun", "r.rrd"],  # poses for the recording
+    ["--method", "generative", "--odom-topic", "/odom", "--rerun", "r.rrd"],
+    ["--method", "tarts", "--odom-topic", "/odom", "--robot-width", "0.7", "--robot-length", "0.3"],
+    ["--method", "tarts"],  # the defaults of options that have none here (the robot's size) are not refused
+    ["--method", "generative", "--superpixels", "slic", "--n-segments", "50"],
+])
+def test_segment_keeps_the_options_that_have_an_effect(argv):
+    from travrs.cli import segment
+
+    args = cli.build_parser().parse_args(["segment", "run.bag", *argv])
+    segment.method_options(args)  # does not raise
+    assert args.threshold == "valley" and args.robot_length in (0.0, 0.3)  # the defaults filled in
 
 
 def test_generative_with_slic_takes_n_segments_and_compactness(tmp_path, capsys, images):

@@ -305,8 +305,12 @@ def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_
 
     if camera is not None and camera_info_topic is not None:
         raise InputError("--camera, --camera-info-topic: give one of them (the camera's calibration)")
-    if camera is not None and odom_topic is None:
-        raise InputError("--camera: applies with --odom-topic (the camera serves online adaptation)")
+    if odom_topic is None:  # what serves the poses alone would be ignored without a word
+        for option, value, why in (("--camera", camera, "the camera serves online adaptation"),
+                                   ("--camera-info-topic", camera_info_topic, "the camera serves online adaptation"),
+                                   ("--base-frame", base_frame, "the frame that the odometry's poses are of")):
+            if value is not None:
+                raise InputError(f"{option}: applies with --odom-topic ({why})")
 
     if not p.exists():
         raise missing_input(p, "no such file or bag directory")
@@ -402,7 +406,9 @@ def open_source(
     bag has a single image topic; with ``odom_topic`` the frames carry
     poses and cameras (``camera_info_topic``, or one ``camera``, a
     ``travrs.Camera``, for every frame; the extrinsic comes from
-    ``/tf_static``). ``min_size = (W, H)``: image files and a video's first
+    ``/tf_static``). The bag options are refused for other inputs, and
+    ``camera_info_topic``, ``camera`` and ``base_frame`` without
+    ``odom_topic``: they would be ignored. ``min_size = (W, H)``: image files and a video's first
     frame smaller than this are refused (bag frames are checked as read).
 
     Raises:

@@ -48,19 +48,23 @@ def add_parser(sub: Any) -> None:
     t.add_argument("--compactness", type=float, default=None, help="SLIC compactness (default 30; as --n-segments)")
     t.add_argument("--threshold", default=None, choices=("valley", "otsu", "mean", "median", "valley-code"),
                    help="threshold of the similarity (default valley: valley-emphasis Otsu)")
-    t.add_argument("--no-adapt", action="store_true", help="no online adaptation, even with odometry")
-    t.add_argument("--robot-width", type=float, default=None, help="footprint width, metres (default 0.5)")
-    t.add_argument("--robot-length", type=float, default=None, help="robot body length, metres (default 0)")
+    t.add_argument("--no-adapt", action="store_true",
+                   help="no online adaptation, though the bag has odometry (with --odom-topic)")
+    t.add_argument("--robot-width", type=float, default=None,
+                   help="footprint width, metres, for online adaptation (default 0.5)")
+    t.add_argument("--robot-length", type=float, default=None,
+                   help="robot body length, metres, for online adaptation (default 0)")
     b = p.add_argument_group("ROS bags")
     b.add_argument("--image-topic", default=None, help="sensor_msgs/Image or CompressedImage topic "
                    "(default: the bag's only image topic)")
-    b.add_argument("--odom-topic", default=None, help="nav_msgs/Odometry topic (poses; enables adaptation for TARTS)")
+    b.add_argument("--odom-topic", default=None, help="nav_msgs/Odometry topic (poses: TARTS's online adaptation, "
+                   "the frames' places in a --rerun recording)")
     b.add_argument("--camera-info-topic", default=None, help="sensor_msgs/CameraInfo topic (the camera; with "
                    "--odom-topic, this or --camera is needed)")
     b.add_argument("--camera", default=None, metavar="FILE[:camN]",
                    help="the camera's calibration file, in place of --camera-info-topic: OpenCV or ROS calibration "
                    "YAML (or FileStorage XML/JSON), or a Kalibr camera chain (FILE:cam1 picks one of several)")
-    b.add_argument("--base-frame", default=None, help="the frame on the ground under the robot "
+    b.add_argument("--base-frame", default=None, help="the frame on the ground under the robot, with --odom-topic "
                    "(default: the odometry's child frame)")
     o = p.add_argument_group("outputs")
     o.add_argument("--max-frames", type=int, default=None, metavar="N", help="stop after N frames")
@@ -113,31 +117,57 @@ def _run_files(out: Path, video_out: bool) -> Dict[str, Path]:
     return f
 
 
-#: The defaults of the options that apply to one method only (given as None
-#: to the parser, so that an option given for the other method is seen).
+#: The defaults of the options that apply to one method or one setting only
+#: (given as None to the parser, so that an option the user typed is seen).
 METHOD_DEFAULTS = {"superpixels": "felzenszwalb", "n_segments": 400, "compactness": 30.0, "threshold": "valley",
                    "robot_width": 0.5, "robot_length": 0.0}
 
 
-def method_options(args: argparse.Namespace) -> None:
-    """Refuses an option of the other method (it would be ignored without a
-    word), then fills in the defaults of ``METHOD_DEFAULTS``."""
-    def given(name: str) -> bool:
-        v = getattr(args, name)
-        return v is not None and v is not False
+def _given(args: argparse.Namespace, name: str) -> bool:
+    """Whether the user typed option ``name`` (its default is None or False)."""
+    v = getattr(args, name)
+    return v is not None and v is not False
 
-    if args.method == "tarts":
-        for name in ("temporal", "superpixels"):
-            if given(name):
-                raise UsageError(f"--{name}: applies to --method generative only")
-    else:
-        for name in ("reference", "model", "threshold", "no_adapt", "robot_width", "robot_length"):
-            if given(name):
-                raise UsageError(f"--{name.replace('_', '-')}: applies to --method tarts only")
-        for name in ("n_segments", "compactness"):
-            if given(name) and args.superpixels != "slic":
-                raise UsageError(f"--{name.replace('_', '-')}: applies to --method tarts, or to the generative model "
-                                 "with --superpixels slic")
+
+def ineffective_options(args: argparse.Namespace) -> List[Tuple[Tuple[str, ...], str]]:
+    """``(options, why)`` for the options of ``segment`` (their ``args``
+    names) that would have no effect with this run's method and other
+    options, whether given or not, judged from the options as parsed (before ``METHOD_DEFAULTS`` are filled in).
+    Odometry serves TARTS's online adaptation and places the frames in a
+    ``--rerun`` recording; the robot's size is the footprint the adaptation
+    projects. (The bag options without a bag, and the camera and base frame
+    without ``--odom-topic``, are ``travrs.sources.open_source``'s to refuse.)"""
+    tarts = args.method == "tarts"
+    adapts = tarts and args.odom_topic is not None and not args.no_adapt
+    without_poses = "--method generative and no --rerun" if not tarts else "--no-adapt and no --rerun"
+    rules = [
+        (("temporal", "superpixels"), tarts, "applies to --method generative only"),
+        (("reference", "model", "threshold", "no_adapt", "robot_width", "robot_length"), not tarts,
+         "applies to --method tarts only"),
+        (("n_segments", "compactness"), not tarts and args.superpixels != "slic",
+         "applies to --method tarts, or to the generative model with --superpixels slic"),
+        (("no_adapt",), tarts and args.odom_topic is None,
+         "has no effect without --odom-topic (online adaptation needs a bag's odometry: without it there is "
+         "none to turn off)"),
+        (("robot_width", "robot_length"), tarts and not adapts,
+         "has no effect without online adaptation, which needs --odom-topic and no --no-adapt (the robot's "
+         "size is that of the footprint the adaptation projects)"),
+        (("odom_topic",), not adapts and not args.rerun,
+         f"has no effect with {without_poses} (odometry drives TARTS's online adaptation and places the "
+         "frames in a --rerun recording)"),
+    ]
+    return [(names, why) for names, ineffective, why in rules if ineffective]
+
+
+def method_options(args: argparse.Namespace) -> None:
+    """Refuses an option the user typed that would have no effect with the
+    chosen method and the other options (``ineffective_options``; it used
+    to be ignored without a word), then fills in the defaults of
+    ``METHOD_DEFAULTS``."""
+    for names, why in ineffective_options(args):
+        for name in names:
+            if _given(args, name):
+                raise UsageError(f"--{name.replace('_', '-')}: {why}")
     for name, default in METHOD_DEFAULTS.items():
         if getattr(args, name) is None:
             setattr(args, name, default)
