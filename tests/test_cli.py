@@ -1085,6 +1085,28 @@ def test_segment_keeps_the_options_that_have_an_effect(argv):
     assert args.threshold == "valley" and args.robot_length in (0.0, 0.3)  # the defaults filled in
 
 
+@pytest.mark.parametrize("argv, message", [
+    (["eval", "--pred", "P", "--gt", "P", "--scores", "P"], "travrs eval: --scores: has no effect without --roc"),
+    (["eval", "--pred", "P", "--gt", "P", "--threads", "2"],
+     "travrs eval: --threads: has no effect with eval (it sets the worker threads of the Rust kernels, and eval runs "
+     "none)"),
+    (["bench", "--quick", "--repeat", "5"],
+     "travrs bench: --repeat: has no effect with --quick (a smoke run times 3 calls)"),
+    (["export-dino", "P", "o.onnx", "--threads", "2"], "travrs export-dino: --threads: has no effect with export-dino"),
+    (["export-dino", "P", "o.onnx", "--timm-model", "vit_small_patch16_dinov3.lvd1689m"],
+     "travrs export-dino: --timm-model: has no effect with a Hugging Face model directory"),
+])
+def test_other_commands_refuse_an_option_without_effect(tmp_path, capsys, argv, message):
+    """eval's --scores without --roc, bench's --repeat with --quick,
+    export-dino's --timm-model with a Hugging Face folder, --threads where no
+    Rust kernel runs: each was accepted and ignored."""
+    (tmp_path / "P").mkdir()
+    args = [tmp_path / a if a in ("P", "o.onnx") else a for a in argv]
+    rc, _, err = run([*args, "--out", tmp_path / "o"] if argv[0] != "export-dino" else args, capsys)
+    assert rc == 2 and err.startswith(message) and err.count("\n") == 1, err
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["P"]
+
+
 def test_generative_with_slic_takes_n_segments_and_compactness(tmp_path, capsys, images):
     # --n-segments and --compactness were accepted but never reached the generative model's SLIC.
     img = io.read_image(images / "f0.png")

@@ -123,12 +123,17 @@ def export_dino(
         ImportError: torch / onnx / transformers / timm missing.
         FileNotFoundError: ``checkpoint`` does not exist.
         ValueError: a state dict without ``model_name``, or one that does not
-            fit the model; ``output`` is a folder.
+            fit the model; ``model_name`` with a Hugging Face directory
+            (which names its own model; it used to be ignored); ``output``
+            is a folder.
     """
     _offline()
     src, out = Path(checkpoint), Path(output)
     if not src.exists():
         raise FileNotFoundError(f"checkpoint not found: {src}")
+    if src.is_dir() and model_name:
+        raise ValueError(f"model_name: has no effect with a Hugging Face model directory ({src.name} names its model "
+                         "in its config.json); it names the model of a timm state dict")
     if out.is_dir():
         raise ValueError(f"output: {out} is a folder; expected the .onnx file to write")
     torch = _import_torch()

@@ -37,8 +37,9 @@ def _export_dino(args: argparse.Namespace, console: Console) -> int:
     check_outputs("output", [out], inputs=[Path(args.checkpoint)])  # before torch loads anything
     try:
         out = export_dino(args.checkpoint, out, model_name=args.timm_model, size=(args.height, args.width), opset=args.opset)
-    except (ImportError, FileNotFoundError, ValueError) as e:
-        raise UsageError(str(e)) from None
+    except (ImportError, FileNotFoundError, ValueError) as e:  # export_dino's model_name is --timm-model here
+        msg = str(e)
+        raise UsageError("--timm-model" + msg[len("model_name"):] if msg.startswith("model_name:") else msg) from None
     console.print(out)
     console.emit_json({"output": str(out)})
     return EXIT_OK
@@ -57,7 +58,7 @@ def _add_export(sub: argparse._SubParsersAction) -> None:
     ex.add_argument("--height", type=int, default=480, help="height of the traced example image (default 480)")
     ex.add_argument("--width", type=int, default=640, help="width of the traced example image (default 640)")
     ex.add_argument("--opset", type=int, default=17, help="ONNX opset (default 17)")
-    add_common_options(ex)
+    add_common_options(ex, threads=False)  # torch traces the model: no Rust kernel runs
     ex.set_defaults(func=_export_dino, command="export-dino")
 
 

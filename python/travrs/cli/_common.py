@@ -120,15 +120,22 @@ def stdout_failed(who: str, error: OSError) -> int:
 MAX_THREADS = 1024
 
 
-def add_common_options(p: argparse.ArgumentParser) -> None:
-    """``--quiet``, ``--json``, ``--debug`` and ``--threads`` on a subcommand."""
+def add_common_options(p: argparse.ArgumentParser, threads: bool = True) -> None:
+    """``--quiet``, ``--json``, ``--debug`` and ``--threads`` on a subcommand.
+    ``threads=False``: the command runs no Rust kernel, so ``--threads``
+    would have no effect; it is left out of the help and refused by
+    ``run_guarded`` with the reason (rather than argparse's bare
+    "unrecognized arguments")."""
     g = p.add_argument_group("output and run options")
     g.add_argument("--quiet", "-q", action="store_true", help="no progress bar and no messages (errors still print)")
     g.add_argument("--json", action="store_true",
                    help="print one JSON document on stdout instead of tables (implies no progress bar)")
     g.add_argument("--debug", action="store_true", help="on an internal error, print the traceback")
-    g.add_argument("--threads", type=int, default=0, metavar="N",
-                   help="worker threads of the Rust kernels (default 0: one per core)")
+    if threads:
+        g.add_argument("--threads", type=int, default=0, metavar="N",
+                       help="worker threads of the Rust kernels (default 0: one per core)")
+    else:
+        g.add_argument("--threads", type=int, default=None, dest="threads_without_effect", help=argparse.SUPPRESS)
 
 
 class Console:
@@ -179,6 +186,9 @@ def run_guarded(command: str, func: Callable[[argparse.Namespace, Console], int]
     threads = getattr(args, "threads", 0) or 0
     try:
         with stop_signals_raise():
+            if getattr(args, "threads_without_effect", None) is not None:
+                raise UsageError(f"--threads: has no effect with {command} (it sets the worker threads of the Rust "
+                                 f"kernels, and {command} runs none)")
             if not 0 <= threads <= MAX_THREADS:
                 raise UsageError(f"--threads: expected an integer in [0, {MAX_THREADS}], got {threads}")
             if threads:

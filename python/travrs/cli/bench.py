@@ -10,6 +10,10 @@ from typing import Any, Dict, List
 from ._common import Console, UsageError, add_common_options, check_outputs, output_dir
 
 
+#: Timed calls per contender: by default, and with --quick.
+REPEAT, QUICK_REPEAT = 10, 3
+
+
 def add_parser(sub: Any) -> None:
     p = sub.add_parser(
         "bench",
@@ -19,8 +23,10 @@ def add_parser(sub: Any) -> None:
         "beside the installed peers (fast-slic, scikit-image, OpenCV ximgproc), round-robin in one process; "
         "medians and ratios. Writes bench.md and bench.json to --out.",
     )
-    p.add_argument("--repeat", type=int, default=10, help="timed calls per contender (default 10)")
-    p.add_argument("--quick", action="store_true", help="one small size per pipeline and --repeat 3: a smoke run")
+    # --repeat defaults to None, so that one given with --quick (which sets 3) is seen and refused.
+    p.add_argument("--repeat", type=int, default=None, help=f"timed calls per contender (default {REPEAT})")
+    p.add_argument("--quick", action="store_true", help=f"one small size per pipeline and {QUICK_REPEAT} timed "
+                   "calls: a smoke run (not with --repeat)")
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default ./travrs-bench)")
     add_common_options(p)
     p.set_defaults(func=run, command="bench")
@@ -49,8 +55,12 @@ def tables(res: Dict[str, Any]) -> List[str]:
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
-    if args.repeat < 1:
-        raise UsageError(f"--repeat: expected an integer >= 1, got {args.repeat}")
+    if args.quick and args.repeat is not None:
+        raise UsageError(f"--repeat: has no effect with --quick (a smoke run times {QUICK_REPEAT} calls); "
+                         "leave one of them out")
+    repeat = QUICK_REPEAT if args.quick else (REPEAT if args.repeat is None else args.repeat)
+    if repeat < 1:
+        raise UsageError(f"--repeat: expected an integer >= 1, got {repeat}")
     out = output_dir(args.out, "travrs-bench")
     md, js = out / "bench.md", out / "bench.json"
     check_outputs("--out", [md, js])  # before the minutes of timing
@@ -61,7 +71,6 @@ def run(args: argparse.Namespace, console: Console) -> int:
     from ..io import write_text_atomic
     from ..report import write_json
 
-    repeat = 3 if args.quick else args.repeat
     head = (f"travrs {__version__}, {get_num_threads()} threads, median of {repeat} calls, round-robin; "
             "synthetic frames (travrs.synth)")
     console.print(head + " ...")

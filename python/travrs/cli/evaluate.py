@@ -32,11 +32,12 @@ def add_parser(sub: Any) -> None:
                    "(default binary: non-zero traversable)")
     p.add_argument("--ignore", default="", metavar="VALUES", help="label values to leave out, comma-separated (e.g. 0,2)")
     p.add_argument("--roc", action="store_true", help="also sweep the threshold on the score maps and plot the ROC")
-    p.add_argument("--scores", default=None, metavar="DIR", help="score maps for --roc (default PRED/scores or PRED/../scores)")
+    p.add_argument("--scores", default=None, metavar="DIR", help="score maps for --roc, and only with it "
+                   "(default PRED/scores or PRED/../scores)")
     p.add_argument("--out", default=None, metavar="DIR", help="where to write eval.json, eval.csv, roc.png "
                    "(default: PRED's folder; the segment output folder when PRED is one)")
     p.add_argument("--name", default=None, help="method name in tables and plots (default: from run.json or 'pred')")
-    add_common_options(p)
+    add_common_options(p, threads=False)  # NumPy and the decoders: no Rust kernel runs
     p.set_defaults(func=run, command="eval")
 
 
@@ -176,6 +177,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
     from ..datasets import get_protocol, ground_truth
     from ..report import format_table, write_csv, write_json
 
+    if args.scores is not None and not args.roc:
+        raise UsageError("--scores: has no effect without --roc (the score maps are read for the ROC only)")
     pred = Path(args.pred)
     gt = Path(args.gt)
     for opt, d in (("--pred", pred), ("--gt", gt)):
