@@ -132,11 +132,12 @@ def _given(args: argparse.Namespace, name: str) -> bool:
 def ineffective_options(args: argparse.Namespace) -> List[Tuple[Tuple[str, ...], str]]:
     """``(options, why)`` for the options of ``segment`` (their ``args``
     names) that would have no effect with this run's method and other
-    options, whether given or not, judged from the options as parsed (before ``METHOD_DEFAULTS`` are filled in).
-    Odometry serves TARTS's online adaptation and places the frames in a
-    ``--rerun`` recording; the robot's size is the footprint the adaptation
-    projects. (The bag options without a bag, and the camera and base frame
-    without ``--odom-topic``, are ``travrs.sources.open_source``'s to refuse.)"""
+    options, whether given or not, judged from the options as parsed
+    (before ``METHOD_DEFAULTS`` are filled in). Odometry serves TARTS's
+    online adaptation and places the frames in a ``--rerun`` recording; the
+    robot's size is the footprint the adaptation projects. (The bag
+    options without a bag, and the camera and base frame without
+    ``--odom-topic``, are ``travrs.sources.open_source``'s to refuse.)"""
     tarts = args.method == "tarts"
     adapts = tarts and args.odom_topic is not None and not args.no_adapt
     without_poses = "--method generative and no --rerun" if not tarts else "--no-adapt and no --rerun"
