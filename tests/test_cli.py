@@ -548,7 +548,31 @@ def test_eval_scores_by_hand(tmp_path, capsys, eval_dirs):
     with open(tmp_path / "e" / "eval.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert [r["name"] for r in rows] == ["a", "b", "mean", "std", "pooled"]
-    assert float(rows[0]["iou"]) == pytest.approx(50 / 60)
+    assert [r["row"] for r in rows] == ["image", "image", "summary", "summary", "summary"]
+    assert float(rows[0]["iou"]) == pytest.approx(50 / 60) and rows[0]["tp"] == "50"
+    assert float(rows[4]["iou"]) == pytest.approx(70 / 100) and rows[4]["tp"] == ""
+    with open(tmp_path / "e" / "eval.csv") as fh:  # the columns before 'row' are where they were
+        assert next(csv.reader(fh)) == ["name", "precision", "recall", "f_score", "iou", "accuracy",
+                                        "tp", "fp", "fn", "tn", "row"]
+
+
+def test_eval_csv_tells_an_image_named_mean_from_the_mean(tmp_path, capsys):
+    """An image named mean.png gave a row of eval.csv that nothing told from
+    the summary row 'mean' (and likewise 'std', 'pooled')."""
+    pred, gt = tmp_path / "p", tmp_path / "g"
+    pred.mkdir()
+    gt.mkdir()
+    lab = np.zeros((4, 4), np.uint8)
+    lab[2:] = 255
+    for name in ("mean", "pooled", "std"):
+        io.write_image(gt / f"{name}_gt.png", lab)
+        io.write_image(pred / f"{name}.png", lab > 0)
+    rc, _, err = run(["eval", "--pred", pred, "--gt", gt, "--out", tmp_path / "e"], capsys)
+    assert rc == 0, err
+    with open(tmp_path / "e" / "eval.csv") as fh:
+        rows = [(r["name"], r["row"], r["tp"]) for r in csv.DictReader(fh)]
+    assert rows == [("mean", "image", "8"), ("pooled", "image", "8"), ("std", "image", "8"),
+                    ("mean", "summary", ""), ("std", "summary", ""), ("pooled", "summary", "")]
 
 
 def test_eval_ignore_values_and_protocols(tmp_path, capsys):
@@ -903,7 +927,9 @@ def test_segment_options_and_inputs_checked_before_anything_is_written(tmp_path,
         "threads": [img, "--method", "generative", "--threads", "100000"],
         "compactness": [img, "--method", "tarts", "--compactness", "nan"],
         "n-segments": [img, "--method", "tarts", "--n-segments", "99999999999999999999"],
-        "robot-width": [img, "--method", "tarts", "--robot-width", "inf"],
+        # (a bag with odometry: without, --robot-width has no effect and is refused for that; the
+        # range is checked before the bag is opened)
+        "robot-width": [tmp_path / "run.bag", "--method", "tarts", "--odom-topic", "/odom", "--robot-width", "inf"],
         "out under a file": [img, "--method", "generative"],
         "dangling out": [img, "--method", "generative"],
         "rerun folder": [img, "--method", "generative", "--rerun", tmp_path],
@@ -912,7 +938,8 @@ def test_segment_options_and_inputs_checked_before_anything_is_written(tmp_path,
         "looping input": [tmp_path / "loop.png", "--method", "generative"],
     }[case]
     needle = {"threads": "--threads", "compactness": "--compactness", "n-segments": "--n-segments",
-              "robot-width": "--robot-width", "out under a file": "--out", "dangling out": "--out",
+              "robot-width": "--robot-width/--robot-length: expected width > 0",
+              "out under a file": "--out", "dangling out": "--out",
               "rerun folder": "--rerun", "truncated jpeg in folder": "b.jpg", "float tiff": "f.tiff",
               "looping input": "loop.png: a symbolic link that leads nowhere"}[case]
     if case == "out under a file":
@@ -956,6 +983,19 @@ def test_segment_names_a_truncated_image_in_one_line_of_stderr(tmp_path, capfd, 
     assert not (tmp_path / "out").exists()
 
 
+def _png_with_damaged_idat(path: Path, image: np.ndarray) -> Path:
+    """``image`` as a PNG whose IDAT data is corrupted, its CRC left as it
+    was (as damage leaves it) and its IEND intact, so not truncated."""
+    io.write_image(path, image)
+    data = bytearray(path.read_bytes())
+    at = data.index(b"IDAT")
+    length = int.from_bytes(data[at - 4:at], "big")
+    for i in range(at + 4 + 16, at + 4 + length - 4, 7):
+        data[i] ^= 0x55
+    path.write_bytes(bytes(data))
+    return path
+
+
 @pytest.mark.parametrize("where", ["input", "reference"])
 def test_a_damaged_png_is_one_line_without_libpngs(tmp_path, capfd, frames, where):
     """A PNG corrupted inside (its IEND intact, so not truncated) made libpng
@@ -963,11 +1003,7 @@ def test_a_damaged_png_is_one_line_without_libpngs(tmp_path, capfd, frames, wher
     (tmp_path / "in").mkdir()
     good = tmp_path / "in" / "a.png"
     io.write_image(good, frames[1][0].image)
-    bad = tmp_path / "in" / "b.png"
-    data = bytearray(good.read_bytes())
-    for i in range(100, len(data) - 20, 7):
-        data[i] ^= 0x55
-    bad.write_bytes(bytes(data))
+    bad = _png_with_damaged_idat(tmp_path / "in" / "b.png", frames[1][1].image)
     args = ([tmp_path / "in", "--method", "generative"] if where == "input"
             else [good, "--method", "tarts", "--reference", bad])
     capfd.readouterr()
@@ -975,6 +1011,23 @@ def test_a_damaged_png_is_one_line_without_libpngs(tmp_path, capfd, frames, wher
     assert rc == 2, err
     assert err.startswith("travrs segment: ") and err.count("\n") == 1 and "b.png" in err, err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_damaged_png_gets_the_same_verdict_as_input_and_as_reference(tmp_path, capfd, frames):
+    """As --reference, a PNG damaged inside read "not an image file that
+    OpenCV can decode", where the same file as an input got PIL's verdict:
+    the reference is checked by the inputs' check, the option named first."""
+    good = tmp_path / "a.png"
+    io.write_image(good, frames[1][0].image)
+    bad = _png_with_damaged_idat(tmp_path / "b.png", frames[1][1].image)
+    capfd.readouterr()
+    rc_input, _, as_input = run(["segment", bad, "--method", "tarts", "--out", tmp_path / "o"], capfd)
+    rc_ref, _, as_ref = run(["segment", good, "--method", "tarts", "--reference", bad, "--out", tmp_path / "o"], capfd)
+    assert rc_input == rc_ref == 2
+    verdict = as_input.removeprefix("travrs segment: ")
+    assert verdict.startswith(f"{bad}: not a readable image (") and verdict.count("\n") == 1, as_input
+    assert as_ref == f"travrs segment: --reference: {verdict}"
+    assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.parametrize("method, option", [
@@ -986,6 +1039,72 @@ def test_an_option_of_the_other_method_is_refused(tmp_path, capsys, images, meth
     rc, _, err = run(["segment", images / "f0.png", "--method", method, *option, "--out", tmp_path / "o"], capsys)
     assert rc == 2 and err.startswith(f"travrs segment: {option[0]}: applies to --method ") and err.count("\n") == 1, err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("argv, message", [
+    # odometry serves TARTS's online adaptation (and a --rerun recording's poses) only
+    (["run.bag", "--method", "generative", "--odom-topic", "/odom"],
+     "--odom-topic: has no effect with --method generative and no --rerun (odometry drives TARTS's online "
+     "adaptation and places the frames in a --rerun recording)"),
+    (["run.bag", "--method", "tarts", "--odom-topic", "/odom", "--no-adapt"],
+     "--odom-topic: has no effect with --no-adapt and no --rerun"),
+    (["f0.png", "--method", "tarts", "--no-adapt"], "--no-adapt: has no effect without --odom-topic"),
+    (["f0.png", "--method", "tarts", "--robot-width", "0.7"], "--robot-width: has no effect without online adaptation"),
+    (["run.bag", "--method", "tarts", "--odom-topic", "/odom", "--no-adapt", "--robot-length", "1", "--rerun", "r.rrd"],
+     "--robot-length: has no effect without online adaptation"),
+    # the camera and the base frame serve the poses
+    (["run.bag", "--method", "generative", "--camera-info-topic", "/info"],
+     "--camera-info-topic: applies with --odom-topic"),
+    (["run.bag", "--method", "tarts", "--base-frame", "base_footprint"], "--base-frame: applies with --odom-topic"),
+    (["f0.png", "--method", "generative", "--base-frame", "base_footprint"],
+     "--base-frame: applies to a ROS bag INPUT only"),
+])
+def test_segment_refuses_an_option_without_effect(tmp_path, capsys, images, argv, message):
+    """Options the run would ignore without a word (--odom-topic with the
+    generative model, --no-adapt or the robot's size without adaptation,
+    the camera or base frame without odometry) are usage errors naming the
+    option and why. (A bag that is not there: the options are judged first.)"""
+    args = [images / a if a == "f0.png" else tmp_path / a if a.endswith((".bag", ".rrd")) else a for a in argv]
+    rc, _, err = run(["segment", *args, "--out", tmp_path / "o"], capsys)
+    assert rc == 2 and err.startswith(f"travrs segment: {message}") and err.count("\n") == 1, err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("argv", [
+    ["--method", "tarts", "--odom-topic", "/odom", "--no-adapt", "--rerun", "r.rrd"],  # poses for the recording
+    ["--method", "generative", "--odom-topic", "/odom", "--rerun", "r.rrd"],
+    ["--method", "tarts", "--odom-topic", "/odom", "--robot-width", "0.7", "--robot-length", "0.3"],
+    ["--method", "tarts"],  # the defaults of options that have none here (the robot's size) are not refused
+    ["--method", "generative", "--superpixels", "slic", "--n-segments", "50"],
+])
+def test_segment_keeps_the_options_that_have_an_effect(argv):
+    from travrs.cli import segment
+
+    args = cli.build_parser().parse_args(["segment", "run.bag", *argv])
+    segment.method_options(args)  # does not raise
+    assert args.threshold == "valley" and args.robot_length in (0.0, 0.3)  # the defaults filled in
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["eval", "--pred", "P", "--gt", "P", "--scores", "P"], "travrs eval: --scores: has no effect without --roc"),
+    (["eval", "--pred", "P", "--gt", "P", "--threads", "2"],
+     "travrs eval: --threads: has no effect with eval (it sets the worker threads of the Rust kernels, and eval runs "
+     "none)"),
+    (["bench", "--quick", "--repeat", "5"],
+     "travrs bench: --repeat: has no effect with --quick (a smoke run times 3 calls)"),
+    (["export-dino", "P", "o.onnx", "--threads", "2"], "travrs export-dino: --threads: has no effect with export-dino"),
+    (["export-dino", "P", "o.onnx", "--timm-model", "vit_small_patch16_dinov3.lvd1689m"],
+     "travrs export-dino: --timm-model: has no effect with a Hugging Face model directory"),
+])
+def test_other_commands_refuse_an_option_without_effect(tmp_path, capsys, argv, message):
+    """eval's --scores without --roc, bench's --repeat with --quick,
+    export-dino's --timm-model with a Hugging Face folder, --threads where no
+    Rust kernel runs: each was accepted and ignored."""
+    (tmp_path / "P").mkdir()
+    args = [tmp_path / a if a in ("P", "o.onnx") else a for a in argv]
+    rc, _, err = run([*args, "--out", tmp_path / "o"] if argv[0] != "export-dino" else args, capsys)
+    assert rc == 2 and err.startswith(message) and err.count("\n") == 1, err
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["P"]
 
 
 def test_generative_with_slic_takes_n_segments_and_compactness(tmp_path, capsys, images):
