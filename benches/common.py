@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 # The timing helpers live in the package (travrs bench uses them too).
-from travrs.benchmark import interleaved_times, median_time  # noqa: F401
+from travrs.benchmark import blocked_times, interleaved_times, median_time  # noqa: F401
 
 ROOT = Path(__file__).resolve().parents[1]
 

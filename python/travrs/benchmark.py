@@ -18,7 +18,7 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-__all__ = ["median_time", "interleaved_times", "synthetic_frames", "generative_stages", "tarts_stages",
+__all__ = ["median_time", "interleaved_times", "blocked_times", "synthetic_frames", "generative_stages", "tarts_stages",
            "superpixel_peers", "run_all"]
 
 GEN_SIZES: Tuple[Tuple[int, int], ...] = ((160, 120), (640, 480))
@@ -49,6 +49,24 @@ def interleaved_times(fns: Sequence[Callable[[], object]], repeat: int = 15, war
             t = time.perf_counter()
             f()
             times[i].append(time.perf_counter() - t)
+    return [statistics.median(t) for t in times]
+
+
+def blocked_times(fns: Sequence[Callable[[], object]], block: int = 5, rounds: int = 4) -> List[float]:
+    """Median times of several functions each called ``block`` times in a
+    row (as a video loop calls a kernel, frame after frame), the blocks
+    taken round-robin ``rounds`` times so that load drifts affect them
+    alike. The first call of each block is not timed: it pays for what the
+    other functions left in the caches and the thread pools, which
+    :func:`interleaved_times` measures instead."""
+    times: List[List[float]] = [[] for _ in fns]
+    for _ in range(rounds):
+        for i, f in enumerate(fns):
+            f()
+            for _ in range(block):
+                t = time.perf_counter()
+                f()
+                times[i].append(time.perf_counter() - t)
     return [statistics.median(t) for t in times]
 
 
