@@ -151,6 +151,15 @@ class GenerativeSegmenter:
             median filter, with square kernels of ``post_filter_size``.
         post_filter_size: odd kernel size of the post-filter (5).
 
+    Threads: a segmenter may be shared. Each call (``segment``, a batch of
+    ``segment_sequence``, ``reset``, ``state``) runs whole, and a call made
+    while another thread's runs on the same segmenter waits for it (the GIL
+    released), so results are those of some sequential order of the calls:
+    exactly the sequential ones unless ``temporal=True`` or
+    ``init="random"``, whose frames depend on the frames before. Calls on
+    one segmenter never run in parallel: for throughput, use one segmenter
+    per thread (or ``segment_sequence``), and in video mode one per camera.
+
     Raises:
         TypeError: a value of the wrong kind (a float for an integer, a
             string for a number or a flag, a lone string for ``cues``).

@@ -6,6 +6,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use std::sync::{Mutex, PoisonError};
 use trav_core::descriptors::{Cue, N_CUES};
 use trav_core::generative::em::{self, EmOptions, EmWorkspace, FitReport, Init, ObstacleRate, SplitMix64, Truncation};
 use trav_core::generative::pipeline::{GenerativePipeline, Outcome, PipelineParams, Superpixels, Timings, WindowSpec};
@@ -399,9 +400,31 @@ type StateTuple<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>, f6
 /// max_iter=10, tol=1e-3, truncation="mle", obstacle_rate="free",
 /// init="fixed", seed=0, temporal=False, temporal_steps=1,
 /// superpixels="felzenszwalb", sigma=0.5, k=100.0, min_size=100, grey=False)``
-#[pyclass(module = "travrs._core", name = "GenerativePipeline")]
+///
+/// Safe to share between threads: each call runs whole, and a call made
+/// while another thread's runs on the same pipeline waits for it (with the
+/// GIL released). Calls are therefore serialised; for frames in parallel,
+/// use one pipeline per thread or ``run_batch``.
+#[pyclass(module = "travrs._core", name = "GenerativePipeline", frozen)]
 pub struct PyGenerativePipeline {
-    inner: GenerativePipeline,
+    /// Locked for each call (pyo3's borrow flag would refuse a second call
+    /// with a bare "Already borrowed" while the first runs without the GIL).
+    inner: Mutex<GenerativePipeline>,
+}
+
+impl PyGenerativePipeline {
+    /// Runs `f` on the pipeline with the GIL released, once no other call
+    /// on it is running. The lock is taken and given back inside
+    /// `py.detach`: a thread holding the GIL never waits for it, so a
+    /// thread holding it can always get the GIL back.
+    fn locked<R: Send>(&self, py: Python<'_>, f: impl FnOnce(&mut GenerativePipeline) -> R + Send) -> R {
+        py.detach(|| {
+            // A panic inside a call (a bug) leaves a pipeline that the next
+            // frame overwrites, as before the lock: go on with it.
+            let mut inner = self.inner.lock().unwrap_or_else(PoisonError::into_inner);
+            f(&mut inner)
+        })
+    }
 }
 
 #[pymethods]
@@ -456,7 +479,7 @@ k=100.0, min_size=100, grey=False)")]
             "felzenszwalb" => Superpixels::Felzenszwalb(FelzenszwalbParams { sigma, k, min_size, grey }),
             _ => return Err(PyValueError::new_err(format!("superpixels: expected 'felzenszwalb', got {superpixels:?}"))),
         };
-        Ok(Self { inner: GenerativePipeline::with_superpixels(params, method).py()? })
+        Ok(Self { inner: Mutex::new(GenerativePipeline::with_superpixels(params, method).py()?) })
     }
 
     /// Runs one frame: the pipeline's superpixels, or the given ``labels``;
@@ -464,23 +487,23 @@ k=100.0, min_size=100, grey=False)")]
     /// fitted parameters and the stage timings (see
     /// ``travrs.GenerativeResult``; ``labels`` is in it only when computed).
     #[pyo3(signature = (image, labels=None, superpixel_seconds=0.0))]
-    fn run<'py>(&mut self, py: Python<'py>, image: &Bound<'py, PyAny>, labels: Option<&Bound<'py, PyAny>>, superpixel_seconds: f64) -> PyResult<Bound<'py, PyDict>> {
+    fn run<'py>(&self, py: Python<'py>, image: &Bound<'py, PyAny>, labels: Option<&Bound<'py, PyAny>>, superpixel_seconds: f64) -> PyResult<Bound<'py, PyDict>> {
         let img = arrays::image_u8(image, "image", true)?;
         let view = img.view()?;
         let (h, w) = (img.height(), img.width());
-        let inner = &mut self.inner;
-        match labels {
-            Some(labels) => {
-                let lab = labels_i32(labels, "labels", (h, w))?;
-                let values = lab.values();
-                py.detach(|| pool::install_for(h * w, || inner.run_with_labels(view, values, superpixel_seconds))).py()?;
-                FrameOut::capture(&self.inner, false).into_dict(py)
-            }
-            None => {
-                py.detach(|| pool::install_for(h * w, || inner.run(view))).py()?;
-                FrameOut::capture(&self.inner, true).into_dict(py)
-            }
-        }
+        let lab = labels.map(|l| labels_i32(l, "labels", (h, w))).transpose()?;
+        let values = lab.as_ref().map(|l| l.values());
+        // The outputs are copied out before the lock is given back.
+        let out = self.locked(py, |p| {
+            pool::install_for(h * w, || {
+                match values {
+                    Some(values) => p.run_with_labels(view, values, superpixel_seconds),
+                    None => p.run(view),
+                }
+                .map(|()| FrameOut::capture(p, values.is_none()))
+            })
+        });
+        out.py()?.into_dict(py)
     }
 
     /// Runs a sequence of frames in order, their superpixels, descriptors
@@ -489,15 +512,14 @@ k=100.0, min_size=100, grey=False)")]
     /// frame in turn. Returns one dict per frame, as ``run`` (with
     /// ``labels``). On an error the frames before the bad one have been run
     /// (the carried state is theirs) but none is returned.
-    fn run_batch<'py>(&mut self, py: Python<'py>, images: Vec<Bound<'py, PyAny>>) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    fn run_batch<'py>(&self, py: Python<'py>, images: Vec<Bound<'py, PyAny>>) -> PyResult<Vec<Bound<'py, PyDict>>> {
         let args = images
             .iter()
             .enumerate()
             .map(|(i, im)| arrays::image_u8(im, "image", true).map_err(|e| renamed(py, e, &format!("images[{i}]"))))
             .collect::<PyResult<Vec<_>>>()?;
         let views = args.iter().map(|a| a.view()).collect::<PyResult<Vec<_>>>()?;
-        let inner = &mut self.inner;
-        let (outs, status) = py.detach(|| {
+        let (outs, status) = self.locked(py, |inner| {
             pool::install(|| {
                 let mut outs = Vec::with_capacity(views.len());
                 let status = inner.run_batch(&views, |p| -> trav_core::Result<()> {
@@ -514,15 +536,15 @@ k=100.0, min_size=100, grey=False)")]
 
     /// Forgets the carried parameters (temporal mode) and restarts the
     /// random initialisation from its seed.
-    fn reset(&mut self) {
-        self.inner.reset();
+    fn reset(&self, py: Python<'_>) {
+        self.locked(py, |p| p.reset());
     }
 
     /// The parameters carried to the next frame (temporal mode), as
     /// ``(rates, g_max, lambda)``, or None.
     #[getter]
     fn state<'py>(&self, py: Python<'py>) -> PyResult<Option<StateTuple<'py>>> {
-        match self.inner.state() {
+        match self.locked(py, |p| p.state().cloned()) {
             None => Ok(None),
             Some(m) => {
                 let rates = Array2::from_shape_fn((m.n_cues(), 2), |(a, b)| m.rates[a][b]).into_pyarray(py);
@@ -534,15 +556,13 @@ k=100.0, min_size=100, grey=False)")]
     /// Sets the carried parameters (temporal mode): ``rates`` 6×2,
     /// ``g_max`` 6, ``lam`` > 0; or all None to forget them.
     #[pyo3(signature = (rates=None, g_max=None, lam=None))]
-    fn set_state(&mut self, rates: Option<&Bound<'_, PyAny>>, g_max: Option<&Bound<'_, PyAny>>, lam: Option<f64>) -> PyResult<()> {
-        match (rates, g_max, lam) {
-            (None, None, None) => self.inner.set_state(None).py(),
-            (Some(r), Some(g), Some(l)) => {
-                let m = model_args(r, g, l, N_CUES)?;
-                self.inner.set_state(Some(m)).py()
-            }
-            _ => Err(PyValueError::new_err("rates, g_max, lam: expected all three or none")),
-        }
+    fn set_state(&self, py: Python<'_>, rates: Option<&Bound<'_, PyAny>>, g_max: Option<&Bound<'_, PyAny>>, lam: Option<f64>) -> PyResult<()> {
+        let state = match (rates, g_max, lam) {
+            (None, None, None) => None,
+            (Some(r), Some(g), Some(l)) => Some(model_args(r, g, l, N_CUES)?),
+            _ => return Err(PyValueError::new_err("rates, g_max, lam: expected all three or none")),
+        };
+        self.locked(py, |p| p.set_state(state)).py()
     }
 }
 
