@@ -13,6 +13,8 @@ calls lost updates, and the adapter and the memory interleaved their state.
 
 from __future__ import annotations
 
+import copy
+import pickle
 import random
 import threading
 
@@ -86,3 +88,69 @@ def test_one_generative_pipeline_run_and_run_batch_together():
         assert_same(g, want[i], f"run {i}")
     for i, g in enumerate(got[4]):
         assert_same(g, want[i], f"run_batch frame {i}")
+
+
+# ---------------------------------------------------------------- TARTS
+
+
+def _prototype_segmenter(reference):
+    return travrs.PrototypeSegmenter(travrs.HandcraftedBackbone(), reference, n_segments=200)
+
+
+def test_one_prototype_segmenter_segments_from_several_threads():
+    """Regression guard (passed before): segment keeps no state."""
+    frames = [textured(600 + s, *LARGE) for s in range(WORKERS)]
+    seg = _prototype_segmenter(frames[0][-64:, 200:300].copy())
+    want = [seg.segment(f) for f in frames]
+    got = run_threads([lambda f=f: seg.segment(f) for f in frames * 2])
+    for i, g in enumerate(got):
+        assert_same(g, want[i % len(frames)], f"frame {i % len(frames)}")
+
+
+def test_concurrent_prototype_updates_are_none_lost():
+    """The same EMA step from several threads: the order does not matter,
+    so the prototype must be the sequential one. Before, each update read
+    the prototype, computed, and wrote it back, and concurrent updates
+    overwrote one another (every run here lost some)."""
+    p0 = np.ones(16, np.float32)
+    f = np.arange(16, dtype=np.float64)
+    n, threads = 400, 4
+    want = _prototype_segmenter(p0.copy())
+    for _ in range(n * threads):
+        want.update(f, 0.999)
+    seg = _prototype_segmenter(p0.copy())
+    run_threads([lambda: [seg.update(f, 0.999) for _ in range(n)]] * threads, workers=threads)
+    assert_same(seg.prototype, want.prototype, "prototype")
+
+
+def test_segment_while_the_prototype_is_updated():
+    """Each frame is segmented with the prototype before or after an
+    update, never a mixture: each result is one of the sequential ones."""
+    frame = textured(700, *LARGE)
+    feats = travrs.HandcraftedBackbone()(frame)
+    f_new = feats[5:10, 5:10].reshape(-1, feats.shape[2]).mean(axis=0)
+    seg = _prototype_segmenter(frame[-64:, 200:300].copy())
+    ref = _prototype_segmenter(seg.prototype)
+    states = [ref.segment(frame).similarity]
+    for _ in range(6):
+        ref.update(f_new, 0.5)
+        states.append(ref.segment(frame).similarity)
+
+    def updater():
+        for _ in range(6):
+            seg.update(f_new, 0.5)
+
+    got = run_threads([updater] + [lambda: seg.segment(frame)] * 8)
+    for r in got[1:]:
+        assert any(np.array_equal(r.similarity, s) for s in states), "a result of no prototype the segmenter held"
+    assert_same(seg.prototype, ref.prototype, "prototype")
+
+
+def test_a_prototype_segmenter_still_pickles_and_copies():
+    """Regression guard: the lock that serialises updates is left out of a
+    pickle or a copy, which gets a fresh one (it pickled before the lock)."""
+    seg = _prototype_segmenter(np.ones(8, np.float32))
+    for other in (pickle.loads(pickle.dumps(seg)), copy.deepcopy(seg)):
+        other.update(np.arange(8.0), 0.5)
+        assert_same(seg.prototype, np.ones(8, np.float32))
+        assert other._lock is not seg._lock

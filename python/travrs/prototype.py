@@ -17,6 +17,7 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Union
 import numpy as np
 
 from . import _args, _core
+from ._locking import Locked
 from .backbones import check_image
 
 __all__ = ["PrototypeSegmenter", "PrototypeResult", "THRESHOLDS", "ALIGNMENTS", "WEIGHTINGS"]
@@ -72,7 +73,7 @@ def _as_features(f: Any, name: str) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float32)
 
 
-class PrototypeSegmenter:
+class PrototypeSegmenter(Locked):
     """TARTS segmentation from a reference (§3.3–3.4), with the EMA update of §3.5.2.
 
     Args:
@@ -99,6 +100,13 @@ class PrototypeSegmenter:
             the built-in SLIC (``travrs.slic``, run in the same Rust call as
             the matching), e.g. ``fast_slic``; the matching is then a
             separate Rust call.
+
+    Threads: a segmenter may be shared. ``segment`` keeps no state and runs
+    in parallel from several threads (the backbone and ``superpixels`` are
+    called from each: ``HandcraftedBackbone`` and ``OnnxBackbone`` allow
+    it). ``update`` is atomic: concurrent updates are applied one after the
+    other, none lost, and a frame is segmented with the prototype before or
+    after an update, never a mixture.
 
     Raises:
         ValueError / TypeError: bad options, a reference image smaller than
@@ -129,6 +137,7 @@ class PrototypeSegmenter:
         self.compactness = _args.positive("compactness", compactness)
         self.n_prototypes = _args.integer("n_prototypes", n_prototypes, 1, 2**31 - 1)
         self.superpixels = superpixels
+        self._init_lock()  # serialises update(); segment() reads self._prototypes once
         self._prototypes = self._make_prototypes(reference)
 
     # -- the prototype -----------------------------------------------------
@@ -195,6 +204,11 @@ class PrototypeSegmenter:
         if not np.all(np.isfinite(f)):
             raise ValueError("feature: holds NaN or infinite values")
         m = _args.real("momentum", momentum, 0.0, hi=1.0)
+        with self._lock:  # read, change and store as one step: a concurrent update is not lost
+            return self._update(f, m)
+
+    def _update(self, f: np.ndarray, m: float) -> float:
+        """The step of :meth:`update` on checked arguments, the lock held."""
         P = self._prototypes.astype(np.float64)
         j = 0
         if P.shape[0] > 1:
@@ -210,8 +224,11 @@ class PrototypeSegmenter:
         if np.linalg.norm(new) <= 1e-6 * max(np.linalg.norm(P[j]), np.linalg.norm(f)):
             raise ValueError("feature: this update would make the prototype (numerically) the zero vector")
         change = float(np.linalg.norm(new - P[j]))
-        self._prototypes = self._prototypes.copy()
-        self._prototypes[j] = stored
+        # Changed in a copy, then stored whole: a segment() running meanwhile
+        # reads the old prototype or the new one, never one being written.
+        prototypes = self._prototypes.copy()
+        prototypes[j] = stored
+        self._prototypes = prototypes
         return change
 
     # -- segmentation ------------------------------------------------------
