@@ -154,3 +154,158 @@ def test_a_prototype_segmenter_still_pickles_and_copies():
         other.update(np.arange(8.0), 0.5)
         assert_same(seg.prototype, np.ones(8, np.float32))
         assert other._lock is not seg._lock
+
+
+# ------------------------------------------------- trajectory memory
+
+
+class PausingNumpy:
+    """``numpy`` for ``travrs.trajectory``, except that one function pauses
+    the calls of one thread until told to go on: a race between threads made
+    to happen at a chosen point, every time."""
+
+    def __init__(self, name: str, thread: threading.Thread | None = None):
+        self.name, self.thread = name, thread
+        self.entered, self.resume = threading.Event(), threading.Event()
+
+    def __getattr__(self, attr):
+        fn = getattr(np, attr)
+        if attr != self.name:
+            return fn
+
+        def paused(*args, **kwargs):
+            if threading.current_thread() is self.thread and not self.resume.is_set():
+                self.entered.set()
+                assert self.resume.wait(TIMEOUT), "never resumed"
+            return fn(*args, **kwargs)
+
+        return paused
+
+
+def _memory_and_camera():
+    cam = travrs.Camera(np.array([[200.0, 0, 159.5], [0, 200.0, 119.5], [0, 0, 1]]), 320, 240)
+    mount = travrs.forward_camera_mount(0.8, 0.35)
+    feats = np.ones((15, 20, 4), np.float32)
+
+    def add(mem, x, **kw):
+        pose = np.array([x, 0.0, 0.0])
+        return mem.add(pose, travrs.world_from_base(pose) @ mount, cam, feats, **kw)
+
+    return add
+
+
+def _in_thread(fn):
+    out = {}
+
+    def run():
+        try:
+            out["value"] = fn()
+        except BaseException as e:  # reported by the test
+            out["error"] = e
+
+    t = threading.Thread(target=run, daemon=True)
+    return t, out
+
+
+def test_a_node_added_while_a_view_is_chosen_is_seen_next_time(monkeypatch):
+    """``select_viewpoint`` keeps the nodes' stacked transforms between
+    calls. Before, a node added while the stack was being built was left out
+    of it for good: the stale stack was stored after the add had cleared
+    it, and every later choice ignored the new node."""
+    add = _memory_and_camera()
+    mem = travrs.TrajectoryMemory(max_nodes=50, spacing=0.1)
+    for i in range(5):
+        add(mem, 0.5 * i)
+    path = np.array([[3.0, 0.0, 0.0], [3.4, 0.0, 0.0]])
+    t, out = _in_thread(lambda: mem.select_viewpoint(path, 0.5, older_than=10**9, rho=0.0))
+    numpy = PausingNumpy("stack", t)
+    monkeypatch.setattr(trajectory, "np", numpy)
+    t.start()
+    assert numpy.entered.wait(TIMEOUT)
+    add(mem, 2.6)  # nearer the path than any other node
+    numpy.resume.set()
+    t.join(TIMEOUT)
+    assert not t.is_alive() and "error" not in out, out
+    sel = mem.select_viewpoint(path, 0.5, older_than=10**9, rho=0.0)
+    assert sel is not None and sel.node.index == 5, "the new node was left out of the choice"
+
+
+def test_two_adds_at_once_keep_the_spacing_and_the_indices(monkeypatch):
+    """Two threads adding nodes at nearly the same pose: only the first is
+    stored (the spacing holds as for two adds in a row), and indices stay
+    unique. Before, both passed the spacing test before either was stored."""
+    add = _memory_and_camera()
+    mem = travrs.TrajectoryMemory(max_nodes=50, spacing=0.1)
+    add(mem, 0.0)
+    t, out = _in_thread(lambda: add(mem, 0.5))
+    numpy = PausingNumpy("ascontiguousarray", t)
+    monkeypatch.setattr(trajectory, "np", numpy)
+    t.start()
+    assert numpy.entered.wait(TIMEOUT)
+    assert add(mem, 0.52) is True
+    numpy.resume.set()
+    t.join(TIMEOUT)
+    assert not t.is_alive() and "error" not in out, out
+    assert out["value"] is False, "a node within spacing of another was stored"
+    assert [n.index for n in mem] == [0, 1] and mem.next_index == 2
+
+
+def test_many_adds_and_choices_at_once():
+    """Regression guard: adds from several threads and choices between them
+    leave unique, consecutive indices and a choice that sees every node."""
+    add = _memory_and_camera()
+    mem = travrs.TrajectoryMemory(max_nodes=10_000, spacing=0.0)
+    n = 150
+    path = np.array([[1000.0, 0.0, 0.0], [1000.4, 0.0, 0.0]])
+
+    def adder(k):
+        for i in range(n):
+            add(mem, 0.01 * (k * n + i), force=True)
+
+    def chooser():
+        for _ in range(n):
+            mem.select_viewpoint(path, 0.5, older_than=10**9, rho=0.0)
+
+    run_threads([lambda k=k: adder(k) for k in range(3)] + [chooser], workers=4)
+    assert sorted(nd.index for nd in mem) == list(range(3 * n)) and mem.next_index == 3 * n
+    far = np.array([[100.0, 0.0, 0.0], [100.4, 0.0, 0.0]])
+    sel = mem.select_viewpoint(far, 0.5, older_than=10**9, rho=0.0)
+    assert sel is None or sel.node.pose[0] == max(nd.pose[0] for nd in mem)
+
+
+def test_reading_the_memory_while_nodes_are_added():
+    """``nbytes`` and ``latest`` while another thread adds nodes to a full
+    memory. Before, ``nbytes`` iterated the deque itself and failed with
+    "RuntimeError: deque mutated during iteration" when an add came in
+    between."""
+    add = _memory_and_camera()
+    mem = travrs.TrajectoryMemory(max_nodes=30, spacing=0.0)
+    done = threading.Event()
+
+    def adder():
+        try:
+            for i in range(2000):
+                add(mem, 0.01 * i, force=True)
+        finally:
+            done.set()
+
+    def reader():
+        reads = 0
+        while not done.is_set():
+            assert mem.nbytes >= 0
+            latest = mem.latest
+            assert latest is None or latest.index < mem.next_index
+            reads += 1
+        return reads
+
+    run_threads([adder, reader, reader], workers=3)
+    assert len(mem) == 30 and mem.next_index == 2000
+
+
+def test_a_memory_still_pickles():
+    """Regression guard: the lock is left out of a pickle (it pickled before)."""
+    add = _memory_and_camera()
+    mem = travrs.TrajectoryMemory(max_nodes=5, spacing=0.1)
+    add(mem, 0.0)
+    back = pickle.loads(pickle.dumps(mem))
+    assert add(back, 0.5) and [n.index for n in back] == [0, 1] and len(mem) == 1

@@ -23,6 +23,7 @@ from typing import Deque, Iterator, NamedTuple, Optional, Tuple, Union
 import numpy as np
 
 from . import _args, _core
+from ._locking import Locked
 
 __all__ = ["DEFAULT_RHO", "AUTHORS_MIN_DISTANCE", "RULES", "world_from_base", "forward_camera_mount", "TrajectoryNode",
            "Viewpoint", "TrajectoryMemory"]
@@ -102,7 +103,7 @@ class Viewpoint(NamedTuple):
     distance: float
 
 
-class TrajectoryMemory:
+class TrajectoryMemory(Locked):
     """FIFO of the last ``max_nodes`` views, one every ``spacing`` metres
     (TARTS §3.5.1 defines L and d; §4.2 sets L = 30 nodes, d = 0.1 m).
 
@@ -118,6 +119,12 @@ class TrajectoryMemory:
     Memory: a 40×30×384 grid takes 0.92 MB in float16 and 1.84 MB in float32
     (the paper's figure), so L = 30 nodes hold 27.6 MB or 55.3 MB; ``nbytes``
     reports the exact total.
+
+    Threads: a memory may be shared, e.g. filled by a camera callback while
+    another thread chooses views. Each ``add`` and ``clear`` is atomic (the
+    spacing and the indices hold as for calls in a row), and reading it
+    (iteration, ``nodes``, ``nbytes``, ``select_viewpoint``) sees it before
+    or after each change.
     """
 
     def __init__(self, max_nodes: int = 30, spacing: float = 0.1, dtype: DTypeLike = "float16") -> None:
@@ -138,6 +145,10 @@ class TrajectoryMemory:
         self._next_index = 0
         # (nodes, cameras, stacked T_world_camera, indices), rebuilt after a change.
         self._stack: Optional[Tuple[list, list, np.ndarray, list]] = None
+        # Changes so far: a stack built from the nodes as they were is kept
+        # only if no change came while it was built.
+        self._changes = 0
+        self._init_lock()  # held to change the nodes, never while calling out
 
     # ------------------------------------------------------------ contents
 
@@ -160,7 +171,10 @@ class TrajectoryMemory:
     @property
     def latest(self) -> Optional[TrajectoryNode]:
         """The newest node, or None when empty."""
-        return self._nodes[-1] if self._nodes else None
+        try:  # one look at the deque: a clear() in between cannot fail it
+            return self._nodes[-1]
+        except IndexError:
+            return None
 
     @property
     def next_index(self) -> int:
@@ -171,12 +185,18 @@ class TrajectoryMemory:
     @property
     def nbytes(self) -> int:
         """Bytes held by the nodes' arrays (feature grids, poses, transforms)."""
-        return sum(n.nbytes for n in self._nodes)
+        return sum(n.nbytes for n in self.nodes)  # a copy: an add() meanwhile cannot stop the iteration
 
     def clear(self) -> None:
         """Drops every node (indices keep counting)."""
-        self._nodes.clear()
+        with self._lock:
+            self._nodes.clear()
+            self._changed()
+
+    def _changed(self) -> None:
+        """Marks a change of the nodes (the lock held)."""
         self._stack = None
+        self._changes += 1
 
     # -------------------------------------------------------------- adding
 
@@ -186,9 +206,10 @@ class TrajectoryMemory:
         within 1 µm (poses exactly ``spacing`` apart, such as 0.1 m steps,
         fall a rounding error short and were stored only every other time)."""
         x, y, _ = _pose(pose)
-        if not self._nodes:
+        newest = self.latest
+        if newest is None:
             return True
-        last = self._nodes[-1].pose
+        last = newest.pose
         return math.hypot(x - last[0], y - last[1]) >= self.spacing - 1e-6
 
     def add(self, pose, T_world_camera, camera: _core.Camera, features, timestamp: Optional[float] = None, *, force: bool = False) -> bool:
@@ -226,7 +247,7 @@ class TrajectoryMemory:
             raise ValueError(f"features: expected a non-empty h×w×D array, got shape {f.shape}")
         if not np.issubdtype(f.dtype, np.floating):
             raise TypeError(f"features: expected a float array, got dtype {f.dtype}")
-        if not force and not self.should_add(p):
+        if not force and not self.should_add(p):  # before the copy: most frames are not stored
             return False
         with np.errstate(over="ignore"):
             stored = np.ascontiguousarray(f, dtype=self.dtype).copy()
@@ -236,9 +257,13 @@ class TrajectoryMemory:
         stored.setflags(write=False)
         T.setflags(write=False)
         p.setflags(write=False)
-        self._nodes.append(TrajectoryNode(self._next_index, ts, p, T, camera, stored))
-        self._next_index += 1
-        self._stack = None
+        with self._lock:
+            # Again: another thread may have added a node since.
+            if not force and not self.should_add(p):
+                return False
+            self._nodes.append(TrajectoryNode(self._next_index, ts, p, T, camera, stored))
+            self._next_index += 1
+            self._changed()
         return True
 
     # ----------------------------------------------------------- footprint
@@ -308,13 +333,18 @@ class TrajectoryMemory:
             min_distance = AUTHORS_MIN_DISTANCE if rule == "authors" else 0.0
         if isinstance(older_than, bool) or not isinstance(older_than, (int, np.integer)):
             raise TypeError(f"older_than: expected a node index (int), got {older_than!r}")
+        with self._lock:  # the nodes and the stack as of one moment
+            stack, changes, next_index = self._stack, self._changes, self._next_index
+            nodes = list(self._nodes) if stack is None else []
         # Beyond the newest node or below the oldest, the selection is the same (and fits 64 bits).
-        older_than = max(-1, min(int(older_than), self._next_index))
-        if self._stack is None:
-            nodes = list(self._nodes)
+        older_than = max(-1, min(int(older_than), next_index))
+        if stack is None:
             T = np.stack([n.T_world_camera for n in nodes]) if nodes else np.zeros((0, 4, 4))
-            self._stack = (nodes, [n.camera for n in nodes], T, [n.index for n in nodes])
-        nodes, cams, T, idx = self._stack
+            stack = (nodes, [n.camera for n in nodes], T, [n.index for n in nodes])
+            with self._lock:
+                if self._changes == changes:  # else a node came or went meanwhile: build it anew next time
+                    self._stack = stack
+        nodes, cams, T, idx = stack
         sel = _core.select_viewpoint(
             cams, T, idx, path, width, length,
             older_than=int(older_than), rho=rho, min_distance=min_distance, sample_spacing=sample_spacing,
