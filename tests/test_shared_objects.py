@@ -309,3 +309,93 @@ def test_a_memory_still_pickles():
     add(mem, 0.0)
     back = pickle.loads(pickle.dumps(mem))
     assert add(back, 0.5) and [n.index for n in back] == [0, 1] and len(mem) == 1
+
+
+# -------------------------------------------------------------- adapter
+
+
+class BlockingSegmenter:
+    """A segmenter whose first ``segment`` call waits until released; it
+    records how many calls run at once."""
+
+    def __init__(self, dim=4):
+        self.release, self.entered = threading.Event(), threading.Event()
+        self.lock = threading.Lock()
+        self.running = self.most = self.calls = 0
+        self.dim = dim
+
+    def segment(self, image):
+        with self.lock:
+            self.calls += 1
+            first = self.calls == 1
+            self.running += 1
+            self.most = max(self.most, self.running)
+        try:
+            if first:
+                self.entered.set()
+                assert self.release.wait(TIMEOUT), "never released"
+            h, w = image.shape[:2]
+
+            class R:
+                features = np.ones((h // 16, w // 16, self.dim), np.float32)
+
+            return R()
+        finally:
+            with self.lock:
+                self.running -= 1
+
+    def update(self, feature, momentum):
+        return 0.0
+
+    @property
+    def prototype(self):
+        return np.ones(self.dim, np.float32)
+
+
+def test_adapter_steps_from_two_threads_run_one_after_the_other():
+    """A second ``step`` while one is running waits for it: the frames are
+    stored in the order their steps began, and the log counts them in that
+    order. Before, the second ran through while the first was segmenting,
+    so the second frame's pose came first in the footprint path and the
+    memory."""
+    cam = travrs.Camera(np.array([[200.0, 0, 159.5], [0, 200.0, 119.5], [0, 0, 1]]), 320, 240)
+    seg = BlockingSegmenter()
+    adapter = travrs.OnlineAdapter(seg, travrs.forward_camera_mount(0.8, 0.35), 0.5, 0.0, camera=cam, spacing=0.0)
+    image = np.zeros((240, 320, 3), np.uint8)
+    a, out_a = _in_thread(lambda: adapter.step(image, (0.0, 0.0, 0.0), stamp=1.0))
+    b, out_b = _in_thread(lambda: adapter.step(image, (0.2, 0.0, 0.0), stamp=2.0))
+    a.start()
+    assert seg.entered.wait(TIMEOUT)
+    b.start()
+    b.join(0.5)  # long enough for b to run through, as it did before
+    seg.release.set()
+    a.join(TIMEOUT)
+    b.join(TIMEOUT)
+    assert not a.is_alive() and not b.is_alive()
+    assert "error" not in out_a and "error" not in out_b, (out_a, out_b)
+    assert seg.most == 1, "two steps segmented at once"
+    assert [n.timestamp for n in adapter.memory] == [1.0, 2.0]
+    assert adapter.steps == 2
+
+
+def test_adapter_from_several_threads_keeps_a_consistent_state():
+    """Regression guard with the real segmenter: steps from several threads
+    at once all return and leave one memory node and one step per frame."""
+    seq = travrs.synth.default_sequence(n_frames=8, width=160, height=120)
+    frames = list(seq)
+    seg = _prototype_segmenter(seq.reference_image())
+    adapter = travrs.OnlineAdapter(seg, seq.T_base_camera, 0.5, 0.0, camera=seq.camera, spacing=0.0, update_every=0.2)
+    run_threads([lambda f=f: adapter.step(f.image, f.pose, stamp=f.stamp) for f in frames], workers=4)
+    assert adapter.steps == len(frames)
+    assert sorted(n.timestamp for n in adapter.memory) == [f.stamp for f in frames]
+    assert sorted(u.step for u in adapter.updates) == sorted({u.step for u in adapter.updates})
+
+
+def test_an_adapter_still_pickles():
+    """Regression guard: the lock is left out of a pickle (it pickled before)."""
+    seq = travrs.synth.default_sequence(n_frames=2, width=64, height=48)
+    adapter = travrs.OnlineAdapter(_prototype_segmenter(np.ones(8, np.float32)), seq.T_base_camera, 0.5, 0.0,
+                                   camera=seq.camera)
+    back = pickle.loads(pickle.dumps(adapter))
+    back.reset_path()
+    assert back.steps == 0 and back._lock is not adapter._lock

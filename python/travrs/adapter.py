@@ -34,6 +34,7 @@ from typing import Any, List, Optional
 import numpy as np
 
 from . import _args, _core
+from ._locking import Locked
 from .trajectory import TrajectoryMemory, world_from_base
 
 __all__ = ["OnlineAdapter", "AdapterUpdate", "NORMALIZATIONS", "VIEWPOINT_RULES"]
@@ -83,7 +84,7 @@ class AdapterUpdate:
     change: float = 0.0
 
 
-class OnlineAdapter:
+class OnlineAdapter(Locked):
     """TARTS online prototype adaptation (§3.5) around a segmenter.
 
     Args:
@@ -120,6 +121,15 @@ class OnlineAdapter:
         ValueError / TypeError: parameters out of range, a segmenter without
         the interface, a non-rigid ``T_base_camera``, a ``camera`` that is
         not a ``travrs.Camera``.
+
+    Threads: an adapter may be shared (a ROS 2 node's callbacks on a
+    multi-threaded executor). Each ``step`` runs whole: a ``step`` (or
+    ``reset_path``) called while another thread's runs waits for it, so the
+    state is always that of some order of the calls. The frames of one
+    drive must still come in order: from several threads at once, they are
+    taken in the order the threads get there, which nothing fixes. Call
+    ``step`` from one thread (a mutually exclusive callback group) to keep
+    the order.
     """
 
     def __init__(
@@ -170,6 +180,7 @@ class OnlineAdapter:
         self._path: List[np.ndarray] = []  # poses since the last update (the first is the last update's)
         self._path_start = 0  # memory index of the first node not older than the path
         self._travelled = 0.0
+        self._init_lock()  # held for a whole step()
 
     # ------------------------------------------------------------------
 
@@ -189,6 +200,11 @@ class OnlineAdapter:
     def reset_path(self) -> None:
         """Forgets the path since the last update (e.g. after relocalisation);
         the memory is kept."""
+        with self._lock:
+            self._restart_path()
+
+    def _restart_path(self) -> None:
+        """:meth:`reset_path`, the lock held."""
         self._path = []
         self._travelled = 0.0
 
@@ -230,16 +246,21 @@ class OnlineAdapter:
         shape = np.shape(image)
         if len(shape) >= 2 and (cam.width, cam.height) != (shape[1], shape[0]):
             raise ValueError(f"camera: calibrated for {cam.width}×{cam.height}, but the image is {shape[1]}×{shape[0]}")
+        with self._lock:  # one step at a time: the path, the memory and the log follow the calls' order
+            return self._step(image, p, cam, stamp)
+
+    def _step(self, image: np.ndarray, p: np.ndarray, cam: Any, stamp: Optional[float]) -> Any:
+        """The step of :meth:`step` on checked arguments, the lock held."""
         result = self.segmenter.segment(image)
         k = self.steps
         self.steps += 1
         if not np.all(np.isfinite(p)):
-            self.reset_path()
+            self._restart_path()
             self.updates.append(AdapterUpdate(k, stamp, False, f"pose is not finite: {p.tolist()}; frame not stored"))
             return result
         if max(abs(p[0]), abs(p[1])) > _core.MAX_POSE_COORDINATE:
             # The footprint refuses such poses; stored, they failed every later update.
-            self.reset_path()
+            self._restart_path()
             self.updates.append(AdapterUpdate(
                 k, stamp, False, f"pose {p.tolist()} is beyond ±{_core.MAX_POSE_COORDINATE:g} m (not metres?); frame not stored"))
             return result
@@ -249,7 +270,7 @@ class OnlineAdapter:
             if jump > self.max_jump:
                 self.updates.append(AdapterUpdate(
                     k, stamp, False, f"pose jumped {jump:.2f} m (> max_jump {self.max_jump} m); footprint path restarted"))
-                self.reset_path()
+                self._restart_path()
             else:
                 self._travelled += jump
         if not self._path:
