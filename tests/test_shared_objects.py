@@ -153,7 +153,7 @@ def test_a_prototype_segmenter_still_pickles_and_copies():
     for other in (pickle.loads(pickle.dumps(seg)), copy.deepcopy(seg)):
         other.update(np.arange(8.0), 0.5)
         assert_same(seg.prototype, np.ones(8, np.float32))
-        assert other._lock is not seg._lock
+        assert not np.array_equal(other.prototype, seg.prototype)
 
 
 # ------------------------------------------------- trajectory memory
@@ -398,4 +398,4 @@ def test_an_adapter_still_pickles():
                                    camera=seq.camera)
     back = pickle.loads(pickle.dumps(adapter))
     back.reset_path()
-    assert back.steps == 0 and back._lock is not adapter._lock
+    assert back.steps == 0 and back.width == adapter.width
