@@ -27,6 +27,45 @@ def test_set_num_threads_round_trip():
     assert travrs.get_num_threads() >= 1
 
 
+def _pool_threads(until=lambda ids: True) -> set:
+    """The ids of this process's travrs pool threads (named ``travrs-N``),
+    once ``until(ids)`` holds (a new thread names itself when it starts;
+    10 s at most)."""
+    import time
+
+    deadline = time.monotonic() + 10
+    while True:
+        ids = set()
+        for t in Path("/proc/self/task").iterdir():
+            try:
+                if (t / "comm").read_text().startswith("travrs-"):
+                    ids.add(t.name)
+            except OSError:  # the thread has just exited
+                pass
+        if until(ids) or time.monotonic() > deadline:
+            return ids
+        time.sleep(0.01)
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux's /proc to list threads")
+def test_setting_the_same_thread_count_keeps_the_pool():
+    """A loop that calls set_num_threads every frame does not start threads
+    every frame: the pool already in force is kept."""
+    try:
+        travrs.set_num_threads(3)
+        assert travrs.get_num_threads() == 3
+        first = _pool_threads(until=lambda ids: len(ids) >= 3)
+        assert len(first) == 3
+        travrs.set_num_threads(3)
+        assert travrs.get_num_threads() == 3
+        assert _pool_threads() == first
+        travrs.set_num_threads(2)  # a new count does start a new pool
+        assert travrs.get_num_threads() == 2
+        assert _pool_threads(until=lambda ids: bool(ids - first)) - first
+    finally:
+        travrs.set_num_threads(0)
+
+
 def _glibc_versions(path: Path) -> set:
     """The glibc symbol versions an ELF file asks for (``GLIBC_2.N`` strings
     of its dynamic string table), as (2, N) tuples."""

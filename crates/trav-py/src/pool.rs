@@ -47,9 +47,17 @@ pub fn install_for<R: Send>(pixels: usize, f: impl FnOnce() -> R + Send) -> R {
 ///
 /// ``n = 0`` restores the default (rayon's global pool: one thread per core,
 /// or the ``RAYON_NUM_THREADS`` environment variable). Results do not depend
-/// on the number of threads.
+/// on the number of threads. Asking for the setting already in force keeps
+/// the pool as it is (a loop may call this every frame).
 #[pyfunction]
 fn set_num_threads(#[pyo3(from_py_with = args::n)] n: usize) -> PyResult<()> {
+    let unchanged = POOL.read().is_ok_and(|p| match &*p {
+        None => n == 0,
+        Some(p) => n == p.current_num_threads(),
+    });
+    if unchanged {
+        return Ok(());
+    }
     let new = if n == 0 {
         None
     } else {
