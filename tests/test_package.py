@@ -27,12 +27,13 @@ def test_set_num_threads_round_trip():
     assert travrs.get_num_threads() >= 1
 
 
-def _pool_threads(until=lambda ids: True) -> set:
-    """The ids of this process's travrs pool threads (named ``travrs-N``),
-    once ``until(ids)`` holds (a new thread names itself when it starts;
-    10 s at most)."""
-    import time
+_SAME_POOL_CHILD = r"""
+import sys, time
+from pathlib import Path
+import travrs
 
+def pool_threads(until):
+    # ids of the travrs-N threads, once until(ids) holds (a thread names itself when it starts)
     deadline = time.monotonic() + 10
     while True:
         ids = set()
@@ -40,30 +41,35 @@ def _pool_threads(until=lambda ids: True) -> set:
             try:
                 if (t / "comm").read_text().startswith("travrs-"):
                     ids.add(t.name)
-            except OSError:  # the thread has just exited
+            except OSError:  # it has just exited
                 pass
         if until(ids) or time.monotonic() > deadline:
             return ids
         time.sleep(0.01)
 
+travrs.set_num_threads(3)
+assert travrs.get_num_threads() == 3
+first = pool_threads(lambda ids: len(ids) >= 3)
+assert len(first) == 3, first
+travrs.set_num_threads(3)
+assert travrs.get_num_threads() == 3  # runs on the pool in force: a new pool's thread would be named by now
+assert pool_threads(lambda ids: True) == first, "a new pool was started"
+travrs.set_num_threads(2)  # a new count does start a new pool
+assert travrs.get_num_threads() == 2
+assert pool_threads(lambda ids: bool(ids - first)) - first
+print("ok")
+"""
+
 
 @pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux's /proc to list threads")
 def test_setting_the_same_thread_count_keeps_the_pool():
     """A loop that calls set_num_threads every frame does not start threads
-    every frame: the pool already in force is kept."""
-    try:
-        travrs.set_num_threads(3)
-        assert travrs.get_num_threads() == 3
-        first = _pool_threads(until=lambda ids: len(ids) >= 3)
-        assert len(first) == 3
-        travrs.set_num_threads(3)
-        assert travrs.get_num_threads() == 3
-        assert _pool_threads() == first
-        travrs.set_num_threads(2)  # a new count does start a new pool
-        assert travrs.get_num_threads() == 2
-        assert _pool_threads(until=lambda ids: bool(ids - first)) - first
-    finally:
-        travrs.set_num_threads(0)
+    every frame: the pool already in force is kept. In a fresh process, so
+    that no earlier test's pool is still winding down its threads."""
+    import subprocess
+
+    r = subprocess.run([sys.executable, "-c", _SAME_POOL_CHILD], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr
 
 
 def _glibc_versions(path: Path) -> set:
