@@ -30,6 +30,11 @@ pub enum TravError {
     /// A numerical procedure could not produce a finite answer
     /// (Python: `ArithmeticError`).
     Numerical { what: String },
+    /// A working or output buffer could not be allocated: the input is too
+    /// large for the memory available (Python: `MemoryError`). `what` names
+    /// the buffer, `bytes` is its size (`usize::MAX` when it does not even
+    /// fit the address space). See [`crate::fallible`].
+    OutOfMemory { what: &'static str, bytes: usize },
 }
 
 impl TravError {
@@ -69,11 +74,37 @@ impl fmt::Display for TravError {
             }
             TravError::InvalidData { name, reason } => write!(f, "{name}: {reason}"),
             TravError::Numerical { what } => write!(f, "numerical failure: {what}"),
+            TravError::OutOfMemory { what, bytes } if *bytes > isize::MAX as usize => {
+                write!(f, "{what}: out of memory: could not allocate more than {} bytes (the address space)", isize::MAX)
+            }
+            TravError::OutOfMemory { what, bytes } => {
+                write!(f, "{what}: out of memory: could not allocate {bytes} bytes ({})", Binary(*bytes))
+            }
         }
     }
 }
 
 impl std::error::Error for TravError {}
+
+/// A byte count in binary units, one decimal: `1.5 KiB`, `3.0 GiB`.
+struct Binary(usize);
+
+impl fmt::Display for Binary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        const UNITS: [&str; 7] = ["bytes", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"];
+        let mut v = self.0 as f64;
+        let mut unit = 0;
+        while v >= 1024.0 && unit + 1 < UNITS.len() {
+            v /= 1024.0;
+            unit += 1;
+        }
+        if unit == 0 {
+            write!(f, "{} bytes", self.0)
+        } else {
+            write!(f, "{v:.1} {}", UNITS[unit])
+        }
+    }
+}
 
 /// Most iterations an iterative kernel accepts (SLIC, EM, the reference's
 /// k-means): each converges in tens, and a mistyped `10**9` would otherwise

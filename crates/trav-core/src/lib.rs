@@ -14,13 +14,17 @@
 //!
 //! Every fallible function returns [`error::TravError`], whose variants name
 //! the offending argument and what was expected, so that bindings can turn
-//! them into precise Python exceptions instead of panicking.
+//! them into precise Python exceptions instead of panicking. Buffers whose
+//! size the input decides are allocated through [`fallible`], so that an
+//! input too large for the memory available is
+//! [`TravError::OutOfMemory`] rather than an abort of the process.
 
 pub mod buffers;
 pub mod color;
 pub mod descriptors;
 pub mod dissimilarity;
 pub mod error;
+pub mod fallible;
 pub mod footprint;
 pub mod gaussian;
 pub mod generative;

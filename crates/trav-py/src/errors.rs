@@ -1,10 +1,12 @@
 //! Mapping of [`trav_core::TravError`] onto Python exceptions.
 //!
 //! Shape and parameter errors become `ValueError`; numerical failures
-//! `ArithmeticError`. Dtype problems are caught before the core is called
-//! and raised as `TypeError` (see `arrays.rs`).
+//! `ArithmeticError`; a buffer that cannot be allocated (an input too large
+//! for the memory available) `MemoryError`, naming the buffer and its size.
+//! Dtype problems are caught before the core is called and raised as
+//! `TypeError` (see `arrays.rs`).
 
-use pyo3::exceptions::{PyArithmeticError, PyValueError};
+use pyo3::exceptions::{PyArithmeticError, PyMemoryError, PyValueError};
 use pyo3::PyErr;
 use trav_core::TravError;
 
@@ -12,6 +14,7 @@ use trav_core::TravError;
 pub fn to_py(e: TravError) -> PyErr {
     match e {
         TravError::Numerical { .. } => PyArithmeticError::new_err(e.to_string()),
+        TravError::OutOfMemory { .. } => PyMemoryError::new_err(e.to_string()),
         _ => PyValueError::new_err(e.to_string()),
     }
 }
