@@ -16,6 +16,7 @@
 //! flip some of them.
 
 use crate::error::{Result, TravError};
+use crate::fallible::try_resize;
 
 /// Largest σ accepted: at σ = 100 the kernel spans 801 pixels, which blurs
 /// any image of practical size to near-uniform; beyond, only time is wasted.
@@ -94,18 +95,21 @@ fn reflect(i: isize, n: usize) -> usize {
 
 /// Smooths the `height × width` row-major `plane` in place; `tmp` is scratch
 /// (resized as needed, so a caller can reuse it across calls).
-pub fn blur_in_place(plane: &mut [f64], height: usize, width: usize, kernel: &GaussianKernel, tmp: &mut Vec<f64>) {
+///
+/// # Errors
+/// [`TravError::OutOfMemory`] when `tmp` cannot grow to the plane's size.
+pub fn blur_in_place(plane: &mut [f64], height: usize, width: usize, kernel: &GaussianKernel, tmp: &mut Vec<f64>) -> Result<()> {
     let parallel = plane.len() >= PAR_MIN_PIXELS;
-    blur_on(plane, height, width, kernel, tmp, parallel);
+    blur_on(plane, height, width, kernel, tmp, parallel)
 }
 
 /// [`blur_in_place`], row-parallel or not (tests use both).
-fn blur_on(plane: &mut [f64], height: usize, width: usize, kernel: &GaussianKernel, tmp: &mut Vec<f64>, parallel: bool) {
+fn blur_on(plane: &mut [f64], height: usize, width: usize, kernel: &GaussianKernel, tmp: &mut Vec<f64>, parallel: bool) -> Result<()> {
     debug_assert_eq!(plane.len(), height * width);
     if kernel.is_identity() || plane.is_empty() {
-        return;
+        return Ok(());
     }
-    tmp.resize(plane.len(), 0.0);
+    try_resize("Gaussian smoothing: the horizontally smoothed plane", tmp, plane.len(), 0.0)?;
     // Horizontal pass plane -> tmp, then vertical pass tmp -> plane (each
     // output row a weighted sum of whole rows). Rows are independent, so the
     // result does not depend on how they are split between threads.
@@ -131,6 +135,7 @@ fn blur_on(plane: &mut [f64], height: usize, width: usize, kernel: &GaussianKern
             vertical_row(src, y, height, width, dst, kernel);
         }
     }
+    Ok(())
 }
 
 /// Kernels up to this many taps are smoothed without allocating.
@@ -157,6 +162,11 @@ pub struct RowScratch {
 /// row `y − 1` (same layout). The arithmetic is [`blur_in_place`]'s,
 /// operation for operation, so the rows are bit-identical to its planes.
 ///
+/// # Errors
+/// [`TravError::OutOfMemory`] when the scratch rows cannot be allocated
+/// (`2r + 1` rows of `channels · width` values: σ = 100 on a wide image
+/// asks for hundreds of megabytes).
+///
 /// # Panics
 /// When `rows` reaches past `height`.
 #[allow(clippy::too_many_arguments)] // the image's shape, the rows, the buffers and two callbacks
@@ -169,22 +179,23 @@ pub fn blur_rows(
     scratch: &mut RowScratch,
     mut input: impl FnMut(usize, &mut [f64]),
     mut emit: impl FnMut(usize, Option<&[f64]>, &[f64]),
-) {
+) -> Result<()> {
     assert!(rows.end <= height, "rows beyond the image");
     if rows.is_empty() {
-        return;
+        return Ok(());
     }
     let r = kernel.radius;
-    let row_len = channels * width;
-    scratch.raw.resize(row_len, 0.0);
+    let row_len = channels.saturating_mul(width);
+    const WHAT: &str = "Gaussian smoothing: rows of the image";
+    try_resize(WHAT, &mut scratch.raw, row_len, 0.0)?;
     for o in scratch.out.iter_mut() {
-        o.resize(row_len, 0.0);
+        try_resize(WHAT, o, row_len, 0.0)?;
     }
     // Horizontally smoothed rows, `ring_rows` of them, row i in slot i % ring_rows.
     // With at least 2r + 1 rows, output row y needs rows y − r ..= y + r
     // (reflected ones included, which lie in that window); otherwise all.
     let ring_rows = height.min(2 * r + 1);
-    scratch.ring.resize(ring_rows * row_len, 0.0);
+    try_resize(WHAT, &mut scratch.ring, ring_rows.saturating_mul(row_len), 0.0)?;
     let window = ring_rows == 2 * r + 1;
     let mut next_row = if window { rows.start.saturating_sub(r) } else { 0 };
     let RowScratch { ring, raw, out } = scratch;
@@ -228,6 +239,7 @@ pub fn blur_rows(
         }
         emit(y, (k > 0).then_some(&prev[..]), cur);
     }
+    Ok(())
 }
 
 crate::simd::multiversion! {
@@ -400,7 +412,7 @@ mod tests {
             let plane: Vec<f64> = (0..h * w).map(|i| ((i * 37 + 11) % 256) as f64).collect();
             let mut got = plane.clone();
             let mut tmp = Vec::new();
-            blur_in_place(&mut got, h, w, &GaussianKernel::new(sigma).unwrap(), &mut tmp);
+            blur_in_place(&mut got, h, w, &GaussianKernel::new(sigma).unwrap(), &mut tmp).unwrap();
             let want = reference(&plane, h, w, sigma);
             for (a, b) in got.iter().zip(&want) {
                 assert!((a - b).abs() < 1e-9, "{h}x{w} σ={sigma}: {a} vs {b}");
@@ -414,15 +426,15 @@ mod tests {
         let plane: Vec<f64> = (0..h * w).map(|i| ((i * 7919) % 251) as f64).collect();
         let k = GaussianKernel::new(0.7).unwrap();
         let mut a = plane.clone();
-        blur_in_place(&mut a, h, w, &k, &mut Vec::new());
+        blur_in_place(&mut a, h, w, &k, &mut Vec::new()).unwrap();
         for threads in [1, 2, 4] {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             let mut b = plane.clone();
-            pool.install(|| blur_on(&mut b, h, w, &k, &mut Vec::new(), true));
+            pool.install(|| blur_on(&mut b, h, w, &k, &mut Vec::new(), true)).unwrap();
             assert_eq!(a, b);
         }
         let mut c = vec![42.0f64; 35];
-        blur_in_place(&mut c, 5, 7, &k, &mut Vec::new());
+        blur_in_place(&mut c, 5, 7, &k, &mut Vec::new()).unwrap();
         assert!(c.iter().all(|v| (v - 42.0).abs() < 1e-9));
     }
 }

@@ -52,6 +52,9 @@ use crate::args;
 ///         is not an integer.
 ///     ValueError: a wrong shape, an empty image, or a parameter out of
 ///         range (the message names it).
+///     MemoryError: an image too large for the memory available (the
+///         segmentation takes about 75 bytes a pixel); the message names the
+///         buffer and its size. The process is not harmed.
 #[pyfunction]
 #[pyo3(
     signature = (image, sigma=0.5, k=100.0, min_size=MinSize(100), grey=false),
@@ -74,7 +77,7 @@ fn felzenszwalb<'py>(
     let labels = py
         .detach(|| {
             pool::install_for(h * w, || {
-                let mut labels = vec![0i32; h * w];
+                let mut labels = trav_core::fallible::try_zeroed::<i32>("felzenszwalb: the labels", h * w)?;
                 segment_cached(view, &params, &mut labels).map(|_| labels)
             })
         })

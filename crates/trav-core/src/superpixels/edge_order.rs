@@ -32,6 +32,12 @@ use std::sync::atomic::{AtomicU8, Ordering};
 
 use rayon::prelude::*;
 
+use crate::error::Result;
+use crate::fallible::{try_reserve, try_resize, try_resize_with};
+
+/// What the order's buffers are called in an out-of-memory error.
+const WHAT: &str = "felzenszwalb: the sorted edges";
+
 /// Key of an id without an edge.
 pub const HOLE: u32 = u32::MAX;
 
@@ -96,6 +102,8 @@ struct Buckets {
     len: usize,
     /// Per-range, per-bucket counts, then write positions, while filling.
     next: Vec<u32>,
+    /// Size of the largest bucket of edges (holes excluded).
+    largest: usize,
 }
 
 impl Buckets {
@@ -108,7 +116,7 @@ impl Buckets {
     /// consecutive id ranges at once; returns how many edges (not holes)
     /// there are. Within each bucket the items are in id order, which the
     /// counting sorts in `sorted_bucket` rely on, whatever `ranges`.
-    fn fill(&mut self, keys: &[u32], buckets: usize, s: u32, ranges: usize) -> usize {
+    fn fill(&mut self, keys: &[u32], buckets: usize, s: u32, ranges: usize) -> Result<usize> {
         let slots = keys.len();
         let ranges = ranges.clamp(1, MAX_RANGES);
         let range = |r: usize| slots * r / ranges..slots * (r + 1) / ranges;
@@ -118,7 +126,7 @@ impl Buckets {
         let width = buckets + 1;
         let next = &mut self.next;
         next.clear();
-        next.resize(ranges * width, 0);
+        try_resize(WHAT, next, ranges * width, 0)?;
         let count = |r: usize, counts: &mut [u32]| {
             assert_eq!(counts.len(), width, "bucket counts");
             for &key in &keys[range(r)] {
@@ -135,8 +143,9 @@ impl Buckets {
         // after the ranges before r. The counts become those positions.
         let starts = &mut self.starts;
         starts.clear();
-        starts.resize(buckets + 2, 0);
+        try_resize(WHAT, starts, buckets + 2, 0)?;
         let mut at = 0u32;
+        let mut largest = 0;
         for c in 0..width {
             starts[c] = at;
             for r in 0..ranges {
@@ -144,14 +153,18 @@ impl Buckets {
                 next[r * width + c] = at;
                 at += n;
             }
+            if c < buckets {
+                largest = largest.max((at - starts[c]) as usize);
+            }
         }
         starts[width] = at;
         assert_eq!(at as usize, slots, "every id is counted");
         let filled = starts[buckets] as usize;
         if self.items.len() < slots {
-            self.items.resize(slots, 0);
+            try_resize(WHAT, &mut self.items, slots, 0)?;
         }
         self.len = filled;
+        self.largest = largest;
         let out = SharedOut { ptr: self.items.as_mut_ptr(), len: slots };
         let out = &out;
         let sub_mask = (1u32 << s) - 1;
@@ -182,7 +195,7 @@ impl Buckets {
         } else {
             next.par_chunks_mut(width).enumerate().for_each(|(r, next)| scatter(r, next));
         }
-        filled
+        Ok(filled)
     }
 }
 
@@ -219,17 +232,25 @@ impl EdgeOrder {
     /// Orders the edges of `keys` (indexed by id, [`HOLE`] for none):
     /// `count` of them, keys `<= max_key`.
     ///
+    /// # Errors
+    /// [`crate::TravError::OutOfMemory`] when the buffers cannot be
+    /// allocated (4 bytes an id, and the buckets' counts); the order is
+    /// then empty.
+    ///
     /// # Panics
     /// When `keys` holds a different number of edges than `count`, a key
     /// beyond 25 bits other than [`HOLE`], or more than `u32::MAX` ids.
     #[inline(never)]
-    pub fn fill(&mut self, keys: &[u32], count: usize, max_key: u32) {
-        self.fill_with(keys, count, max_key, rayon::current_num_threads());
+    pub fn fill(&mut self, keys: &[u32], count: usize, max_key: u32) -> Result<()> {
+        self.fill_with(keys, count, max_key, rayon::current_num_threads())
     }
 
     /// [`fill`](EdgeOrder::fill) using at most `threads` threads; the order
     /// is the same whatever `threads`.
-    pub fn fill_with(&mut self, keys: &[u32], count: usize, max_key: u32, threads: usize) {
+    ///
+    /// # Errors
+    /// As [`fill`](EdgeOrder::fill).
+    pub fn fill_with(&mut self, keys: &[u32], count: usize, max_key: u32, threads: usize) -> Result<()> {
         let mode = if keys.len() <= PACKED_MAX {
             Mode::Packed
         } else if keys.len() >= PAR_MIN_SLOTS {
@@ -237,18 +258,20 @@ impl EdgeOrder {
         } else {
             Mode::Buckets { ranges: 1 }
         };
-        self.fill_as(keys, count, max_key, mode);
+        self.fill_as(keys, count, max_key, mode)
     }
 
     /// [`fill`](EdgeOrder::fill) in the mode asked for (tests use all).
-    fn fill_as(&mut self, keys: &[u32], count: usize, max_key: u32, mode: Mode) {
+    fn fill_as(&mut self, keys: &[u32], count: usize, max_key: u32, mode: Mode) -> Result<()> {
         assert!(max_key < 1 << KEY_BITS, "keys have at most {KEY_BITS} bits");
         assert!(keys.len() <= u32::MAX as usize, "ids must fit 32 bits");
         self.slots = keys.len();
-        self.packed_mode = mode == Mode::Packed;
-        if self.packed_mode {
-            self.fill_packed(keys, count, max_key);
-            return;
+        // Empty until filled, so that a fill that fails leaves an order
+        // that visits nothing.
+        self.packed_mode = true;
+        self.packed_len = 0;
+        if mode == Mode::Packed {
+            return self.fill_packed(keys, count, max_key);
         }
         let id_bits = u32::BITS - (keys.len() as u32).saturating_sub(1).leading_zeros();
         self.sub_bits = MAX_SUB_BITS.min(32 - id_bits);
@@ -258,8 +281,10 @@ impl EdgeOrder {
             Mode::Buckets { ranges } => ranges,
             Mode::Packed => unreachable!("packed mode returned above"),
         };
-        let filled = self.bucketed.fill(keys, self.buckets, s, ranges);
+        let filled = self.bucketed.fill(keys, self.buckets, s, ranges)?;
         assert_eq!(filled, count, "edge count");
+        self.packed_mode = false;
+        Ok(())
     }
 
     /// Sorts the edges, packed, by (key, id) with a stable two-digit LSD
@@ -271,7 +296,7 @@ impl EdgeOrder {
     /// digit takes the remaining bits up to `max_key`, with one more value,
     /// past every key's, for the holes. Keys are concentrated at small weights,
     /// so the high digit's scatter writes to few places too.
-    fn fill_packed(&mut self, keys: &[u32], count: usize, max_key: u32) {
+    fn fill_packed(&mut self, keys: &[u32], count: usize, max_key: u32) -> Result<()> {
         const LO: u32 = PACKED_LOW_BITS;
         const LO_MASK: u32 = (1 << LO) - 1;
         // Keys are at most `max_key`; holes, and only they, are beyond.
@@ -297,8 +322,8 @@ impl EdgeOrder {
                 at += here;
             }
         }
-        self.packed.resize(keys.len(), 0);
-        self.packed_tmp.resize(keys.len(), 0);
+        try_resize(WHAT, &mut self.packed, keys.len(), 0)?;
+        try_resize(WHAT, &mut self.packed_tmp, keys.len(), 0)?;
         let tmp = &mut self.packed_tmp[..keys.len()];
         for (id, &key) in keys.iter().enumerate() {
             let d = (key & LO_MASK) as usize;
@@ -312,6 +337,7 @@ impl EdgeOrder {
             high[d] += 1;
         }
         self.packed_len = edges;
+        Ok(())
     }
 
     /// Number of edges held.
@@ -335,36 +361,50 @@ impl EdgeOrder {
     /// or more threads, the buckets are sorted on another thread, ahead of
     /// `f` (see the private `EdgeOrder::pipelined`); the runs are the
     /// same either way.
+    ///
+    /// # Errors
+    /// [`crate::TravError::OutOfMemory`] when the scratch of the bucket
+    /// sorts (up to the largest bucket's size) cannot be allocated; `f` has
+    /// not been called then.
     #[inline]
-    pub fn for_each_run(&mut self, f: impl FnMut(Run<'_>) + Send) {
-        self.for_each_run_with(f, rayon::current_num_threads());
+    pub fn for_each_run(&mut self, f: impl FnMut(Run<'_>) + Send) -> Result<()> {
+        self.for_each_run_with(f, rayon::current_num_threads())
     }
 
     /// [`for_each_run`](EdgeOrder::for_each_run) using at most `threads`
     /// threads (the pipeline needs two); the runs are the same whatever
     /// `threads`.
-    pub fn for_each_run_with(&mut self, f: impl FnMut(Run<'_>) + Send, threads: usize) {
+    ///
+    /// # Errors
+    /// As [`for_each_run`](EdgeOrder::for_each_run).
+    pub fn for_each_run_with(&mut self, f: impl FnMut(Run<'_>) + Send, threads: usize) -> Result<()> {
         let pipeline = !self.packed_mode && self.slots >= PIPELINE_MIN_SLOTS && threads >= 2;
-        self.for_each_run_as(f, pipeline);
+        self.for_each_run_as(f, pipeline)
     }
 
     /// [`for_each_run`](EdgeOrder::for_each_run), pipelined or not (tests use both).
-    fn for_each_run_as(&mut self, mut f: impl FnMut(Run<'_>) + Send, pipeline: bool) {
+    fn for_each_run_as(&mut self, mut f: impl FnMut(Run<'_>) + Send, pipeline: bool) -> Result<()> {
         if self.packed_mode {
             if self.packed_len > 0 {
                 f(Run::Packed(PackedRun { items: &self.packed[..self.packed_len] }));
             }
-            return;
+            return Ok(());
         }
         if pipeline {
-            self.pipelined(f);
-            return;
+            return self.pipelined(f);
+        }
+        // The bucket sorts' scratch, sized once for the largest bucket that
+        // needs it (as `sort_in_place` would grow it).
+        let largest = self.bucketed.largest;
+        if self.sub_bits != 0 && largest > SMALL_BUCKET && self.sorted.len() < largest {
+            try_resize(WHAT, &mut self.sorted, largest, 0)?;
         }
         for c in 0..self.buckets {
             if let Some(bucket) = self.sorted_bucket(c) {
                 f(Run::Bucket(bucket));
             }
         }
+        Ok(())
     }
 
     /// Buckets sorted by a helper thread ahead of `f`, which visits them on
@@ -382,7 +422,7 @@ impl EdgeOrder {
     /// machine is shared) therefore never stalls the visitor, and on a pool
     /// of one thread the visitor simply sorts everything. Every bucket is
     /// sorted exactly as in the sequential visit, so the runs are identical.
-    fn pipelined(&mut self, mut f: impl FnMut(Run<'_>) + Send) {
+    fn pipelined(&mut self, mut f: impl FnMut(Run<'_>) + Send) -> Result<()> {
         const FREE: u8 = 0;
         const HELPER: u8 = 1;
         const DONE: u8 = 2;
@@ -395,11 +435,14 @@ impl EdgeOrder {
         let offsets = &bucketed.starts[..=buckets];
         assert_eq!(offsets[buckets] as usize, total, "bucket sizes");
         if self.out.len() < total {
-            self.out.resize(total, 0);
+            try_resize(WHAT, &mut self.out, total, 0)?;
         }
+        // Room for the visitor to sort any bucket itself.
+        let own_room = bucketed.largest.saturating_sub(self.own.len());
+        try_reserve(WHAT, &mut self.own, own_room)?;
         let state = &mut self.state.0;
         state.clear();
-        state.resize_with(buckets, || AtomicU8::new(FREE));
+        try_resize_with(WHAT, state, buckets, || AtomicU8::new(FREE))?;
         let state = &self.state.0[..];
         let out = SharedOut { ptr: self.out.as_mut_ptr(), len: total };
         let out = &out;
@@ -454,16 +497,20 @@ impl EdgeOrder {
             }
         };
         rayon::join(visitor, helper);
+        Ok(())
     }
 
     /// Calls `f(key, id)` for every edge in (key, id) order.
-    pub fn for_each(&mut self, mut f: impl FnMut(u32, u32) + Send) {
+    ///
+    /// # Errors
+    /// As [`for_each_run`](EdgeOrder::for_each_run).
+    pub fn for_each(&mut self, mut f: impl FnMut(u32, u32) + Send) -> Result<()> {
         self.for_each_run(|run| {
             for i in 0..run.len() {
                 let (key, id) = run.edge(i);
                 f(key, id);
             }
-        });
+        })
     }
 
     /// Coarse bucket `c` sorted, if it holds any edge.
@@ -768,7 +815,7 @@ mod tests {
     fn visit_with(keys: &[u32], max_key: u32, mode: Mode, pipeline: bool) -> Vec<(u32, u32)> {
         let count = keys.iter().filter(|&&k| k != HOLE).count();
         let mut o = EdgeOrder::default();
-        o.fill_as(keys, count, max_key, mode);
+        o.fill_as(keys, count, max_key, mode).unwrap();
         assert_eq!(o.len(), count);
         let mut out = Vec::new();
         o.for_each_run_as(
@@ -778,7 +825,8 @@ mod tests {
                 }
             },
             pipeline,
-        );
+        )
+        .unwrap();
         out
     }
 
@@ -847,7 +895,7 @@ mod tests {
         want.sort_unstable();
         assert_eq!(visit_as(&keys, 4999, Mode::Buckets { ranges: 1 }), want);
         let mut o = EdgeOrder::default();
-        o.fill_as(&keys, edges.len(), 4999, Mode::Buckets { ranges: 1 });
+        o.fill_as(&keys, edges.len(), 4999, Mode::Buckets { ranges: 1 }).unwrap();
         assert_eq!(o.sub_bits, 8);
     }
 
@@ -883,6 +931,6 @@ mod tests {
     #[should_panic(expected = "edge count")]
     fn wrong_count_panics() {
         let mut o = EdgeOrder::default();
-        o.fill(&[1, 2, HOLE], 3, 2);
+        o.fill(&[1, 2, HOLE], 3, 2).unwrap();
     }
 }

@@ -41,6 +41,7 @@ use super::edge_order::{EdgeOrder, Run, SortedRun};
 use super::grid_graph::{Endpoints, GridGraph, MAX_KEY, PAR_MIN_PIXELS, WEIGHT_STEP};
 use super::union_find::{DisjointSets, Forest};
 use crate::error::{require_positive, Result, TravError};
+use crate::fallible::{try_reserve, try_zeroed};
 use crate::gaussian::GaussianKernel;
 use crate::image::ImageU8;
 use std::mem::MaybeUninit;
@@ -89,9 +90,11 @@ impl FelzenszwalbParams {
 ///
 /// # Errors
 /// [`TravError::InvalidParameter`] for a bad parameter;
-/// [`TravError::InvalidShape`] for an image over [`MAX_PIXELS`].
+/// [`TravError::InvalidShape`] for an image over [`MAX_PIXELS`];
+/// [`TravError::OutOfMemory`] when the image is too large for the memory
+/// available (the working buffers take about 75 bytes a pixel).
 pub fn felzenszwalb(image: ImageU8<'_>, params: &FelzenszwalbParams) -> Result<Vec<i32>> {
-    let mut labels = vec![0; image.len()];
+    let mut labels = try_zeroed("felzenszwalb: the labels", image.len())?;
     felzenszwalb_into(image, params, &mut labels)?;
     Ok(labels)
 }
@@ -200,7 +203,8 @@ impl Felzenszwalb {
     ///
     /// # Errors
     /// [`TravError::InvalidShape`] when `labels` has the wrong length or the
-    /// image exceeds [`MAX_PIXELS`].
+    /// image exceeds [`MAX_PIXELS`]; [`TravError::OutOfMemory`] when the
+    /// working buffers cannot be allocated (the segmenter stays usable).
     pub fn segment_into(&mut self, image: ImageU8<'_>, labels: &mut [i32]) -> Result<usize> {
         let (h, w, n) = (image.height(), image.width(), image.len());
         if n > MAX_PIXELS {
@@ -211,7 +215,7 @@ impl Felzenszwalb {
         }
         let threads = rayon::current_num_threads();
         if n < PAR_MIN_PIXELS || threads < 2 {
-            return Ok(self.segment_checked(image, labels, 1));
+            return self.segment_checked(image, labels, 1);
         }
         // Threads pay only when the cores are free: on a loaded machine a
         // descheduled worker stalls the steps that wait for it. So the
@@ -229,26 +233,26 @@ impl Felzenszwalb {
             rayon::scope(|_| self.segment_checked(image, labels, threads))
         } else {
             self.segment_checked(image, labels, threads)
-        };
+        }?;
         self.threading.record(parallel, start.elapsed().as_secs_f64() / n as f64);
         Ok(regions)
     }
 
     /// [`segment_into`](Felzenszwalb::segment_into) once the shapes are
     /// checked, on at most `threads` threads.
-    fn segment_checked(&mut self, image: ImageU8<'_>, labels: &mut [i32], threads: usize) -> usize {
-        self.build_graph(image, threads);
+    fn segment_checked(&mut self, image: ImageU8<'_>, labels: &mut [i32], threads: usize) -> Result<usize> {
+        self.build_graph(image, threads)?;
         let graph = &self.graph;
-        self.order.fill_with(graph.keys(), graph.edge_count(), graph.max_key(), threads);
-        self.merge(threads);
+        self.order.fill_with(graph.keys(), graph.edge_count(), graph.max_key(), threads)?;
+        self.merge(threads)?;
         self.enforce_min_size();
-        self.sets.write_labels(labels)
+        Ok(self.sets.write_labels(labels))
     }
 
     /// The graph of `image`: its 1 or 3 channels as `f64`, smoothed, row by
     /// row.
     #[inline(never)]
-    fn build_graph(&mut self, image: ImageU8<'_>, threads: usize) {
+    fn build_graph(&mut self, image: ImageU8<'_>, threads: usize) -> Result<()> {
         let (h, w) = (image.height(), image.width());
         let data = image.data();
         let grey = self.params.grey || !image.is_rgb();
@@ -272,19 +276,19 @@ impl Felzenszwalb {
                 }
             }
         };
-        self.graph.build_with(h, w, channels, &self.kernel, input, threads);
+        self.graph.build_with(h, w, channels, &self.kernel, input, threads)
     }
 
     /// Algorithm 1 of the paper over the sorted edges. Records, in order,
     /// the edges the minimum-size pass may need (see `enforce_min_size`).
     #[inline(never)] // one call per image; keeps profiles readable
-    fn merge(&mut self, threads: usize) {
+    fn merge(&mut self, threads: usize) -> Result<()> {
         // Thresholds in key units: w ≤ Int + k/|C|  ⇔  key ≤ Int_key + (k/step)/|C|.
         // A singleton's is Int = 0 plus k/1.
         let k = self.params.k / WEIGHT_STEP;
         let min = self.min_size();
         let graph = &self.graph;
-        self.sets.reset(graph.width() * graph.height(), threshold(0, 1, k));
+        self.sets.reset(graph.width() * graph.height(), threshold(0, 1, k))?;
         // The order holds the ids of the graph's edges (ids below
         // `id_limit` whose key is not MISSING), and the ends of each are
         // pixels, elements of `sets`: the merge loop relies on it.
@@ -293,10 +297,11 @@ impl Felzenszwalb {
         let mut sets = self.sets.forest();
         let rejected = &mut self.rejected;
         // Each edge is recorded at most once (and one more slot is written).
-        rejected.clear(graph.edge_count() + 1);
+        rejected.clear(graph.edge_count() + 1)?;
         let ends = graph.endpoint_table();
+        let mut visited = Ok(());
         rejected.append(|slots, mut n| {
-            order.for_each_run_with(
+            visited = order.for_each_run_with(
                 |run| {
                     n = match run {
                         Run::Packed(edges) => merge_run(&mut sets, ends, edges, k, min, slots, n),
@@ -307,6 +312,7 @@ impl Felzenszwalb {
             );
             n
         });
+        visited
     }
 
     /// `min_size` as the comparison uses it; 0 when the pass is off.
@@ -356,9 +362,9 @@ struct EdgeList {
 
 impl EdgeList {
     /// Empties the list and makes room for `capacity` ids.
-    fn clear(&mut self, capacity: usize) {
+    fn clear(&mut self, capacity: usize) -> Result<()> {
         self.ids.clear();
-        self.ids.reserve(capacity);
+        try_reserve("felzenszwalb: the edges of the minimum-size pass", &mut self.ids, capacity)
     }
 
     /// Appends ids with `f`, which gets the free slots and the number of
@@ -546,7 +552,7 @@ mod tests {
         let mut planes: Vec<Vec<f64>> = (0..3).map(|c| (0..n).map(|i| img[3 * i + c] as f64).collect()).collect();
         let mut tmp = Vec::new();
         for pl in planes.iter_mut() {
-            gaussian::blur_in_place(pl, h, w, &kernel, &mut tmp);
+            gaussian::blur_in_place(pl, h, w, &kernel, &mut tmp).unwrap();
         }
         let mut edges: Vec<(u32, usize, usize, usize)> = Vec::new(); // (key, id, a, b)
         for y in 0..h {

@@ -18,6 +18,8 @@
 
 use rayon::prelude::*;
 
+use crate::error::Result;
+use crate::fallible::try_resize;
 use crate::gaussian::{self, GaussianKernel, RowScratch};
 
 use super::edge_order::HOLE;
@@ -140,6 +142,10 @@ impl GridGraph {
     /// bands of rows go to different threads (each smoothing a few rows
     /// above it again); the keys do not depend on the split.
     ///
+    /// # Errors
+    /// [`crate::TravError::OutOfMemory`] when the keys (16 bytes a pixel)
+    /// or the smoothing rows cannot be allocated.
+    ///
     /// # Panics
     /// When `channels` is not 1 or 3 or `4·height·width` does not fit
     /// `u32` (callers validate image sizes first).
@@ -150,12 +156,15 @@ impl GridGraph {
         channels: usize,
         kernel: &GaussianKernel,
         input: impl Fn(usize, &mut [f64]) + Sync,
-    ) {
-        self.build_with(height, width, channels, kernel, input, rayon::current_num_threads());
+    ) -> Result<()> {
+        self.build_with(height, width, channels, kernel, input, rayon::current_num_threads())
     }
 
     /// [`build`](GridGraph::build) using at most `threads` threads (1: all
     /// on the calling thread); the keys are the same whatever `threads`.
+    ///
+    /// # Errors
+    /// As [`build`](GridGraph::build).
     pub fn build_with(
         &mut self,
         height: usize,
@@ -164,9 +173,9 @@ impl GridGraph {
         kernel: &GaussianKernel,
         input: impl Fn(usize, &mut [f64]) + Sync,
         threads: usize,
-    ) {
+    ) -> Result<()> {
         let bands = if height * width >= PAR_MIN_PIXELS { threads.clamp(1, MAX_BANDS) } else { 1 };
-        self.build_on(height, width, channels, kernel, input, bands);
+        self.build_on(height, width, channels, kernel, input, bands)
     }
 
     /// [`build`](GridGraph::build) in `bands` bands of rows (tests use several).
@@ -178,23 +187,24 @@ impl GridGraph {
         kernel: &GaussianKernel,
         input: impl Fn(usize, &mut [f64]) + Sync,
         bands: usize,
-    ) {
+    ) -> Result<()> {
         let n = height * width;
         assert!(channels == 1 || channels == 3, "1 or 3 channels");
         assert!(n.checked_mul(DIRECTIONS).is_some_and(|m| m <= u32::MAX as usize), "image too large");
+        try_resize("felzenszwalb: edge keys of the image graph", &mut self.keys, DIRECTIONS * n, MISSING)?;
         self.width = width;
         self.height = height;
-        self.keys.resize(DIRECTIONS * n, MISSING);
         let bands = bands.clamp(1, height.max(1));
         if self.scratch.len() < bands {
             self.scratch.resize_with(bands, Default::default);
         }
         // Band b computes the keys of rows bounds[b]..bounds[b + 1], which
         // need the smoothed rows up to one below the last.
-        let band = |b: usize, keys: &mut [u32], (scratch, buf): &mut (RowScratch, Vec<u32>)| -> u32 {
+        let band = |b: usize, keys: &mut [u32], (scratch, buf): &mut (RowScratch, Vec<u32>)| -> Result<u32> {
             let (y0, y1) = (height * b / bands, height * (b + 1) / bands);
             let mut max = 0;
             let rows = y0..(y1 + 1).min(height);
+            try_resize("felzenszwalb: edge keys of a row", buf, DIRECTIONS * width, MISSING)?;
             let mut keyed = |y: usize, cur: &[f64], next: Option<&[f64]>| {
                 let out = &mut keys[(y - y0) * DIRECTIONS * width..][..DIRECTIONS * width];
                 max = max.max(key_row(cur, next, width, channels, buf, out));
@@ -208,11 +218,11 @@ impl GridGraph {
                 if y + 1 == height && y < y1 {
                     keyed(y, row, None);
                 }
-            });
-            max
+            })?;
+            Ok(max)
         };
         let max = if bands == 1 {
-            band(0, &mut self.keys, &mut self.scratch[0])
+            band(0, &mut self.keys, &mut self.scratch[0])?
         } else {
             // Split the keys at the bands' first rows.
             let mut pieces = Vec::with_capacity(bands);
@@ -228,10 +238,10 @@ impl GridGraph {
                 .zip(self.scratch[..bands].par_iter_mut())
                 .enumerate()
                 .map(|(b, (keys, scratch))| band(b, keys, scratch))
-                .max()
-                .unwrap_or(0)
+                .try_reduce(|| 0, |a, b| Ok(a.max(b)))?
         };
         self.max_key = max;
+        Ok(())
     }
 
     /// Image width the graph was built for.
@@ -279,9 +289,9 @@ impl GridGraph {
 /// The keys of the edges of a row whose smoothed values are `cur`, the
 /// next row's being `next` (`None` for the last row), written to `out`
 /// (`4·width` ids) by id; returns their maximum. Rows hold `channels`
-/// consecutive runs of `width` values. `buf` is scratch.
-fn key_row(cur: &[f64], next: Option<&[f64]>, width: usize, channels: usize, buf: &mut Vec<u32>, out: &mut [u32]) -> u32 {
-    buf.resize(DIRECTIONS * width, MISSING);
+/// consecutive runs of `width` values. `buf` is scratch of `4·width` ids.
+fn key_row(cur: &[f64], next: Option<&[f64]>, width: usize, channels: usize, buf: &mut [u32], out: &mut [u32]) -> u32 {
+    let buf = &mut buf[..DIRECTIONS * width];
     let mut max = 0;
     for (d, dir) in buf.chunks_exact_mut(width).enumerate() {
         max = max.max(direction_row(cur, next, width, channels, d, dir));
@@ -351,7 +361,7 @@ mod tests {
                 raw[c * w..(c + 1) * w].copy_from_slice(&p[y * w..(y + 1) * w]);
             }
         };
-        g.build_on(h, w, planes.len(), kernel, input, bands);
+        g.build_on(h, w, planes.len(), kernel, input, bands).unwrap();
         g
     }
 
@@ -430,7 +440,7 @@ mod tests {
                 .iter()
                 .map(|p| {
                     let mut p = p.clone();
-                    gaussian::blur_in_place(&mut p, h, w, &kernel, &mut tmp);
+                    gaussian::blur_in_place(&mut p, h, w, &kernel, &mut tmp).unwrap();
                     p
                 })
                 .collect();

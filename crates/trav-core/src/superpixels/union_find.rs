@@ -23,6 +23,9 @@
 //! Roots are an implementation detail: the labels handed out by
 //! [`DisjointSets::write_labels`] depend only on the partition.
 
+use crate::error::Result;
+use crate::fallible::try_resize;
+
 /// Flag of a root's word; the low bits are its record index.
 const ROOT: u32 = 1 << 31;
 
@@ -79,22 +82,31 @@ pub struct Root {
 impl DisjointSets {
     /// Resets to `n` singletons of value `value`, reusing the buffers.
     ///
+    /// # Errors
+    /// [`crate::TravError::OutOfMemory`] when the buffers (8 bytes an
+    /// element) cannot be allocated; the sets are then empty.
+    ///
     /// # Panics
     /// When `n` exceeds [`MAX_ELEMENTS`] (callers check image sizes first).
-    pub fn reset(&mut self, n: usize, value: u32) {
+    pub fn reset(&mut self, n: usize, value: u32) -> Result<()> {
         assert!(n <= MAX_ELEMENTS, "DisjointSets: {n} elements do not fit 30-bit indices");
-        self.n = n;
+        const WHAT: &str = "felzenszwalb: the regions (disjoint sets of pixels)";
+        // Empty (one spare word) until the buffers are there.
+        self.n = 0;
         self.word.clear();
-        self.word.resize(n + 1, ROOT);
+        self.word.push(ROOT);
+        try_resize(WHAT, &mut self.word, n + 1, ROOT)?;
         // Each union of two singletons allocates a record: at most n / 2,
         // after the singletons' and the spare one. Their contents are
         // written when allocated.
         let records = n / 2 + FIRST_RECORD as usize;
         if self.record.len() < records {
-            self.record.resize(records, Record { size: 0, value: 0 });
+            try_resize(WHAT, &mut self.record, records, Record { size: 0, value: 0 })?;
         }
+        self.n = n;
         self.record[0] = Record { size: 1, value };
         self.used = FIRST_RECORD;
+        Ok(())
     }
 
     /// Number of elements.
@@ -361,7 +373,7 @@ mod tests {
     #[test]
     fn unions_values_and_labels() {
         let mut ds = DisjointSets::default();
-        ds.reset(6, 5);
+        ds.reset(6, 5).unwrap();
         let mut f = ds.forest();
         assert!(join(&mut f, 4, 1, 7));
         assert_eq!(size_and_value(&mut f, 1), (2, 7));
@@ -382,7 +394,7 @@ mod tests {
     #[test]
     fn declined_unions_change_nothing() {
         let mut ds = DisjointSets::default();
-        ds.reset(4, 3);
+        ds.reset(4, 3).unwrap();
         let mut f = ds.forest();
         join(&mut f, 0, 1, 8);
         for (x, y) in [(0, 2), (2, 3), (1, 3)] {
@@ -401,7 +413,7 @@ mod tests {
     #[test]
     fn larger_set_keeps_its_root() {
         let mut ds = DisjointSets::default();
-        ds.reset(5, 0);
+        ds.reset(5, 0).unwrap();
         let mut f = ds.forest();
         join(&mut f, 0, 1, 0);
         join(&mut f, 0, 2, 0);
@@ -420,7 +432,7 @@ mod tests {
         let mut want = None;
         for rot in 0..pairs.len() {
             let mut ds = DisjointSets::default();
-            ds.reset(10, 0);
+            ds.reset(10, 0).unwrap();
             let mut f = ds.forest();
             for i in 0..pairs.len() {
                 let (x, y) = pairs[(i + rot) % pairs.len()];
@@ -444,7 +456,7 @@ mod tests {
         // compress: depth grows to log2 n.
         let n = 1024u32;
         let mut ds = DisjointSets::default();
-        ds.reset(n as usize, 3);
+        ds.reset(n as usize, 3).unwrap();
         let mut f = ds.forest();
         let mut step = 1;
         while step < n {
@@ -472,7 +484,7 @@ mod tests {
         // n / 2 unions of singletons: the most records a partition needs.
         for n in [1usize, 2, 3, 7, 8] {
             let mut ds = DisjointSets::default();
-            ds.reset(n, 0);
+            ds.reset(n, 0).unwrap();
             let mut f = ds.forest();
             for i in (0..n as u32).step_by(2).filter(|&i| i + 1 < n as u32) {
                 assert!(join(&mut f, i, i + 1, i));
