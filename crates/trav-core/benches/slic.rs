@@ -62,7 +62,7 @@ fn bench_stages(c: &mut Criterion) {
     let img = ImageU8::new(&data, h, w, 3).unwrap();
     let mut g = c.benchmark_group("slic-stages-640x480");
     g.sample_size(30);
-    g.bench_function("lab_planes", |b| b.iter(|| black_box(lab_planes(&img))));
+    g.bench_function("lab_planes", |b| b.iter(|| black_box(lab_planes(&img).unwrap())));
     let raw = slic(img, None, &SlicParams { enforce_connectivity: false, ..Default::default() }).unwrap();
     for (name, rule) in
         [("enforce_connectivity", FragmentMerge::Earlier), ("enforce_connectivity_largest", FragmentMerge::Largest)]

@@ -11,6 +11,9 @@
 
 use std::sync::Mutex;
 
+use crate::error::Result;
+use crate::fallible::try_with_capacity;
+
 /// Most buffers kept.
 pub const MAX_BUFFERS: usize = 12;
 /// Most bytes kept in all.
@@ -20,16 +23,20 @@ static POOL: Mutex<Vec<Vec<f32>>> = Mutex::new(Vec::new());
 
 /// An empty vector with capacity for at least `len` values: the smallest
 /// pooled one that fits, or a new one.
-pub fn take(len: usize) -> Vec<f32> {
+///
+/// # Errors
+/// [`crate::TravError::OutOfMemory`] naming `what` when a new one cannot
+/// be allocated.
+pub fn take(what: &'static str, len: usize) -> Result<Vec<f32>> {
     if let Ok(mut pool) = POOL.lock() {
         let best = pool.iter().enumerate().filter(|(_, v)| v.capacity() >= len).min_by_key(|(_, v)| v.capacity());
         if let Some((i, _)) = best {
             let mut v = pool.swap_remove(i);
             v.clear();
-            return v;
+            return Ok(v);
         }
     }
-    Vec::with_capacity(len)
+    try_with_capacity(what, len)
 }
 
 /// Hands a buffer back for later [`take`]s (dropped when the pool is full).
@@ -51,18 +58,24 @@ mod tests {
 
     #[test]
     fn buffers_come_back_empty_and_big_enough() {
-        let mut v = take(1000);
+        let mut v = take("test", 1000).unwrap();
         assert!(v.capacity() >= 1000 && v.is_empty());
         v.extend(std::iter::repeat(1.0).take(1000));
         let ptr = v.as_ptr();
         give(v);
         // Another test may take it first; if we get it, it is empty.
-        let w = take(500);
+        let w = take("test", 500).unwrap();
         assert!(w.capacity() >= 500 && w.is_empty());
         if w.as_ptr() == ptr {
             assert!(w.capacity() >= 1000);
         }
         give(w);
         give(Vec::new()); // nothing to keep
+    }
+
+    #[test]
+    fn a_buffer_too_large_is_an_error() {
+        let e = take("test planes", usize::MAX / 8).unwrap_err();
+        assert!(matches!(e, crate::TravError::OutOfMemory { what: "test planes", .. }), "{e:?}");
     }
 }

@@ -209,14 +209,19 @@ impl LabPlanes {
 /// formula leaves a residue of about 0.005 from the rounding of the sRGB
 /// matrix), so a grey image and its three-channel copy convert to identical
 /// planes.
-pub fn lab_planes(image: &crate::ImageU8<'_>) -> LabPlanes {
+///
+/// # Errors
+/// [`crate::TravError::OutOfMemory`] when the planes cannot be allocated.
+pub fn lab_planes(image: &crate::ImageU8<'_>) -> crate::Result<LabPlanes> {
     use rayon::prelude::*;
     let (w, h) = (image.width(), image.height());
     let n = w * h;
     let channels = image.channels();
     let data = image.data();
     // The planes are written exactly once, so they are not zeroed first.
-    let (mut l, mut a, mut b) = (crate::buffers::take(n), crate::buffers::take(n), crate::buffers::take(n));
+    const WHAT: &str = "Lab planes of the image";
+    let take = |n| crate::buffers::take(WHAT, n);
+    let (mut l, mut a, mut b) = (take(n)?, take(n)?, take(n)?);
     // Rows in blocks, so that each task amortises its scratch buffers.
     const ROWS: usize = 8;
     l.spare_capacity_mut()[..n]
@@ -224,8 +229,8 @@ pub fn lab_planes(image: &crate::ImageU8<'_>) -> LabPlanes {
         .zip(a.spare_capacity_mut()[..n].par_chunks_mut(ROWS * w))
         .zip(b.spare_capacity_mut()[..n].par_chunks_mut(ROWS * w))
         .enumerate()
-        .for_each(|(blk, ((lo, ao), bo))| {
-            let mut lin = vec![0f32; 3 * w];
+        .try_for_each(|(blk, ((lo, ao), bo))| {
+            let mut lin = crate::fallible::try_zeroed::<f32>("linear RGB rows of the Lab conversion", 3 * w)?;
             let rows = lo.len() / w;
             for r in 0..rows {
                 let y = blk * ROWS + r;
@@ -233,7 +238,8 @@ pub fn lab_planes(image: &crate::ImageU8<'_>) -> LabPlanes {
                 let o = r * w..(r + 1) * w;
                 lab_row(src, channels, &mut lin, &mut lo[o.clone()], &mut ao[o.clone()], &mut bo[o]);
             }
-        });
+            Ok(())
+        })?;
     // SAFETY: the loop above wrote all n elements of each plane (every row
     // of every block, every column of every row).
     unsafe {
@@ -241,7 +247,7 @@ pub fn lab_planes(image: &crate::ImageU8<'_>) -> LabPlanes {
         a.set_len(n);
         b.set_len(n);
     }
-    LabPlanes { l, a, b, width: w, height: h }
+    Ok(LabPlanes { l, a, b, width: w, height: h })
 }
 
 /// An output value not written yet.
@@ -479,7 +485,7 @@ mod tests {
             data[3 * g..3 * g + 3].copy_from_slice(&[g as u8; 3]);
         }
         let img = crate::ImageU8::new(&data, h, w, 3).unwrap();
-        let lab = lab_planes(&img);
+        let lab = lab_planes(&img).unwrap();
         for i in 0..w * h {
             let p = &data[3 * i..3 * i + 3];
             let want = rgb_to_lab(p[0], p[1], p[2]);
@@ -498,9 +504,9 @@ mod tests {
         let data: Vec<u8> = (0..97 * 13 * 3).map(|i| ((i * 7919) % 256) as u8).collect();
         let img = crate::ImageU8::new(&data, 13, 97, 3).unwrap();
         crate::simd::force_portable(true);
-        let portable = lab_planes(&img);
+        let portable = lab_planes(&img).unwrap();
         crate::simd::force_portable(false);
-        assert_eq!(portable, lab_planes(&img));
+        assert_eq!(portable, lab_planes(&img).unwrap());
     }
 
     #[test]
@@ -517,8 +523,8 @@ mod tests {
     fn grey_image_converts_like_its_rgb_copy() {
         let grey: Vec<u8> = (0..=255u8).chain((0..=255u8).rev()).collect();
         let rgb: Vec<u8> = grey.iter().flat_map(|&g| [g, g, g]).collect();
-        let a = lab_planes(&crate::ImageU8::new(&grey, 2, 256, 1).unwrap());
-        let b = lab_planes(&crate::ImageU8::new(&rgb, 2, 256, 3).unwrap());
+        let a = lab_planes(&crate::ImageU8::new(&grey, 2, 256, 1).unwrap()).unwrap();
+        let b = lab_planes(&crate::ImageU8::new(&rgb, 2, 256, 3).unwrap()).unwrap();
         assert_eq!(a, b);
         assert!(a.a.iter().chain(a.b.iter()).all(|&v| v == 0.0));
     }

@@ -4,6 +4,7 @@
 //! contiguous from 0. These helpers relabel, count and check connectivity.
 
 use crate::error::{Result, TravError};
+use crate::fallible::{try_push, try_vec, try_zeroed};
 
 /// Pixel neighbourhood used when talking about connected regions.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -33,10 +34,13 @@ pub fn relabel_sequential(labels: &mut [i32]) -> usize {
 /// pixels) unchanged. Returns the number of labels. A table of `bound`
 /// entries replaces the hash map of [`relabel_sequential`].
 ///
+/// # Errors
+/// [`TravError::OutOfMemory`] when the table cannot be allocated.
+///
 /// # Panics
 /// If a label is `>= bound` (callers guarantee the bound).
-pub fn compact_labels(labels: &mut [i32], bound: usize) -> usize {
-    let mut map = vec![-1i32; bound];
+pub fn compact_labels(labels: &mut [i32], bound: usize) -> Result<usize> {
+    let mut map = try_vec("relabelling: the table of labels", bound, -1i32)?;
     let mut next = 0i32;
     for l in labels.iter_mut() {
         if *l < 0 {
@@ -49,7 +53,7 @@ pub fn compact_labels(labels: &mut [i32], bound: usize) -> usize {
         }
         *l = *m;
     }
-    next as usize
+    Ok(next as usize)
 }
 
 /// Number of distinct labels, assuming labels are contiguous from 0
@@ -65,7 +69,8 @@ pub fn count_labels(labels: &[i32]) -> usize {
 /// Returns the number of labels on success.
 ///
 /// # Errors
-/// [`TravError::InvalidData`] describing the first violation found.
+/// [`TravError::InvalidData`] describing the first violation found;
+/// [`TravError::OutOfMemory`] when the check's buffers cannot be allocated.
 pub fn check_label_map(labels: &[i32], height: usize, width: usize, connectivity: Connectivity) -> Result<usize> {
     if labels.len() != height * width {
         return Err(TravError::shape(
@@ -78,8 +83,9 @@ pub fn check_label_map(labels: &[i32], height: usize, width: usize, connectivity
     if labels.iter().any(|&l| l < 0) {
         return Err(TravError::data("labels", "negative label found"));
     }
-    let mut seen = vec![false; n];
-    let mut visited = vec![false; labels.len()];
+    const WHAT: &str = "label map check: the visited pixels";
+    let mut seen = try_zeroed::<bool>(WHAT, n)?;
+    let mut visited = try_zeroed::<bool>(WHAT, labels.len())?;
     let mut stack = Vec::new();
     for start in 0..labels.len() {
         if visited[start] {
@@ -94,7 +100,7 @@ pub fn check_label_map(labels: &[i32], height: usize, width: usize, connectivity
         }
         seen[l as usize] = true;
         visited[start] = true;
-        stack.push(start);
+        try_push(WHAT, &mut stack, start)?;
         while let Some(i) = stack.pop() {
             let (y, x) = ((i / width) as isize, (i % width) as isize);
             for (dy, dx) in neighbour_offsets(connectivity) {
@@ -105,7 +111,7 @@ pub fn check_label_map(labels: &[i32], height: usize, width: usize, connectivity
                 let j = ny as usize * width + nx as usize;
                 if !visited[j] && labels[j] == l {
                     visited[j] = true;
-                    stack.push(j);
+                    try_push(WHAT, &mut stack, j)?;
                 }
             }
         }
@@ -189,7 +195,7 @@ mod tests {
     #[test]
     fn compacts_bounded_labels_keeping_masked() {
         let mut l = vec![5, 5, -1, 2, 9, 2, -1];
-        assert_eq!(compact_labels(&mut l, 10), 3);
+        assert_eq!(compact_labels(&mut l, 10).unwrap(), 3);
         assert_eq!(l, vec![0, 0, -1, 1, 2, 1, -1]);
     }
 

@@ -36,8 +36,12 @@ use rayon::prelude::*;
 
 use crate::color::lab_planes;
 use crate::error::{Result, TravError};
+use crate::fallible::{try_collect, try_vec, try_zeroed};
 use crate::image::ImageU8;
 use crate::prototype::grid::PatchGrid;
+
+/// What the working buffers are called in an out-of-memory error.
+const WHAT: &str = "patch features: the working planes";
 
 /// Number of values per cell.
 pub const DIM: usize = 25;
@@ -111,7 +115,8 @@ pub const MODEL_SCALE: [f32; DIM] = {
 ///
 /// # Errors
 /// [`TravError::InvalidShape`] for a grey image or a grid finer than the
-/// image (`rows > H` or `cols > W`).
+/// image (`rows > H` or `cols > W`); [`TravError::OutOfMemory`] when the
+/// image is too large for the memory available (about 16 bytes a pixel).
 pub fn patch_features(image: ImageU8, rows: usize, cols: usize, standardise: bool) -> Result<Vec<f32>> {
     if !image.is_rgb() {
         return Err(TravError::shape("image", "an RGB image (H, W, 3)", "a grey image"));
@@ -121,11 +126,11 @@ pub fn patch_features(image: ImageU8, rows: usize, cols: usize, standardise: boo
     // CIELAB of every pixel: the conversion SLIC uses, which calls no libm
     // function, so that the features are the same bits on every platform
     // (a libm `cbrt` differs by an ulp between x86-64 and aarch64).
-    let planes = lab_planes(&image);
+    let planes = lab_planes(&image)?;
     let lab_at = |i: usize| [planes.l[i], planes.a[i], planes.b[i]];
     // L with a one-pixel replicated border, so that neighbours need no clamping
     let pw = w + 2;
-    let mut lpad = vec![0f32; (h + 2) * pw];
+    let mut lpad = try_zeroed::<f32>(WHAT, (h + 2) * pw)?;
     for yp in 0..h + 2 {
         let y = yp.saturating_sub(1).min(h - 1);
         for xp in 0..pw {
@@ -136,17 +141,19 @@ pub fn patch_features(image: ImageU8, rows: usize, cols: usize, standardise: boo
     // pixel (x, y) is lpad[(y + 1) * pw + x + 1]; offsets dx, dy in -1..=1
     let l_at = |x: isize, y: isize| -> f32 { lpad[((y + 1) as usize) * pw + (x + 1) as usize] };
     // rows of pixels of each cell row
-    let mut bands = vec![(usize::MAX, 0usize); rows];
+    let mut bands = try_vec(WHAT, rows, (usize::MAX, 0usize))?;
     for y in 0..h {
         let r = grid.row_of_pixel(y);
         bands[r].0 = bands[r].0.min(y);
         bands[r].1 = y + 1;
     }
-    let col_of: Vec<usize> = (0..w).map(|x| grid.col_of_pixel(x)).collect();
-    let stats: Vec<Vec<CellStats>> = bands
-        .par_iter()
-        .map(|&(y0, y1)| {
-            let mut cells = vec![CellStats::default(); cols];
+    let col_of = try_collect(WHAT, (0..w).map(|x| grid.col_of_pixel(x)))?;
+    let mut stats: Vec<Vec<CellStats>> = try_vec(WHAT, rows, Vec::new())?;
+    stats
+        .par_iter_mut()
+        .zip(bands.par_iter())
+        .try_for_each(|(cells, &(y0, y1))| -> Result<()> {
+            *cells = try_vec(WHAT, cols, CellStats::default())?;
             for y in y0..y1 {
                 let yi = y as isize;
                 for x in 0..w {
@@ -195,11 +202,10 @@ pub fn patch_features(image: ImageU8, rows: usize, cols: usize, standardise: boo
                     s.lbp[lbp_riu2(bits)] += 1.0;
                 }
             }
-            cells
-        })
-        .collect();
+            Ok(())
+        })?;
     planes.recycle();
-    let mut out = vec![0f32; rows * cols * DIM];
+    let mut out = try_zeroed::<f32>("patch features: the features", rows * cols * DIM)?;
     for (r, band) in stats.iter().enumerate() {
         for (c, s) in band.iter().enumerate() {
             let o = &mut out[(r * cols + c) * DIM..(r * cols + c + 1) * DIM];

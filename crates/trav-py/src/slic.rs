@@ -69,6 +69,9 @@ use crate::args;
 ///     TypeError: ``image`` is not a uint8 array, or ``mask`` not a bool array.
 ///     ValueError: wrong shape or channel count, an empty image, or a
 ///         parameter out of range (the message names it).
+///     MemoryError: an image (or ``n_segments``) too large for the memory
+///         available (about 70 bytes a pixel); the message names the buffer
+///         and its size. The process is not harmed.
 ///
 /// The GIL is released for the whole computation, which runs on the thread
 /// pool set by ``travrs.set_num_threads``; results do not depend on the

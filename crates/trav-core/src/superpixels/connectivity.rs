@@ -18,6 +18,11 @@
 use rayon::prelude::*;
 
 use super::runs::for_each_run;
+use crate::error::Result;
+use crate::fallible::{try_collect, try_push, try_reserve, try_to_vec, try_vec, try_with_capacity, try_zeroed};
+
+/// What the pass's buffers are called in an out-of-memory error.
+const WHAT: &str = "connectivity enforcement: the runs of the label map";
 
 /// A horizontal run `[x0, x1)` of one label in one row.
 #[derive(Debug, Clone, Copy)]
@@ -86,29 +91,34 @@ pub enum FragmentMerge {
 /// Negative labels mark pixels outside a mask: they are left unchanged and
 /// belong to no component. The output labels are contiguous from 0, in
 /// raster order of first appearance.
+///
+/// # Errors
+/// [`crate::TravError::OutOfMemory`] when the runs and the tables over
+/// them (about 40 bytes a run) cannot be allocated; `labels` is unchanged
+/// then.
 pub fn enforce_connectivity(
     labels: &mut [i32],
     height: usize,
     width: usize,
     min_size: usize,
     rule: FragmentMerge,
-) -> usize {
+) -> Result<usize> {
     debug_assert_eq!(labels.len(), height * width);
     if labels.is_empty() {
-        return 0;
+        return Ok(0);
     }
-    let (runs, row_start) = find_runs(labels, height, width);
-    let root = join_runs(&runs, &row_start);
+    let (runs, row_start) = find_runs(labels, height, width)?;
+    let root = join_runs(&runs, &row_start)?;
     let n_runs = runs.len();
 
-    let mut size = vec![0usize; n_runs];
+    let mut size = try_zeroed::<usize>(WHAT, n_runs)?;
     for (r, run) in runs.iter().enumerate() {
         size[root[r] as usize] += (run.x1 - run.x0) as usize;
     }
-    let keep = kept_components(&runs, &root, &size, min_size);
+    let keep = kept_components(&runs, &root, &size, min_size)?;
     let final_label = match rule {
-        FragmentMerge::Earlier => merge_into_earlier(&runs, &row_start, &root, &keep),
-        FragmentMerge::Largest => merge_into_largest(&runs, &row_start, &root, &size, &keep),
+        FragmentMerge::Earlier => merge_into_earlier(&runs, &row_start, &root, &keep)?,
+        FragmentMerge::Largest => merge_into_largest(&runs, &row_start, &root, &size, &keep)?,
     };
     let next = final_label.iter().copied().max().map_or(0, |m| m + 1);
 
@@ -120,33 +130,32 @@ pub fn enforce_connectivity(
             row[run.x0 as usize..run.x1 as usize].fill(l);
         }
     });
-    next as usize
+    Ok(next as usize)
 }
 
 /// Runs of every row (masked pixels, label < 0, skipped), flattened in
 /// raster order, with the index of each row's first run (`height + 1`
 /// entries).
-fn find_runs(labels: &[i32], height: usize, width: usize) -> (Vec<Run>, Vec<usize>) {
-    let per_row: Vec<Vec<Run>> = labels
-        .par_chunks(width)
-        .map(|row| {
-            let mut out = Vec::with_capacity(32);
-            for_each_run(row, |x0, x1| {
-                if row[x0] >= 0 {
-                    out.push(Run { x0: x0 as u32, x1: x1 as u32, label: row[x0] });
-                }
-            });
-            out
-        })
-        .collect();
-    let mut row_start = Vec::with_capacity(height + 1);
-    let mut runs = Vec::with_capacity(per_row.iter().map(Vec::len).sum());
+fn find_runs(labels: &[i32], height: usize, width: usize) -> Result<(Vec<Run>, Vec<usize>)> {
+    let mut per_row: Vec<Vec<Run>> = try_vec(WHAT, height, Vec::new())?;
+    per_row.par_iter_mut().zip(labels.par_chunks(width)).try_for_each(|(out, row)| {
+        try_reserve(WHAT, out, 32)?;
+        let mut grown = Ok(());
+        for_each_run(row, |x0, x1| {
+            if row[x0] >= 0 && grown.is_ok() {
+                grown = try_push(WHAT, out, Run { x0: x0 as u32, x1: x1 as u32, label: row[x0] });
+            }
+        });
+        grown
+    })?;
+    let mut row_start = try_with_capacity(WHAT, height + 1)?;
+    let mut runs = try_with_capacity(WHAT, per_row.iter().map(Vec::len).sum())?;
     for r in &per_row {
         row_start.push(runs.len());
         runs.extend_from_slice(r);
     }
     row_start.push(runs.len());
-    (runs, row_start)
+    Ok((runs, row_start))
 }
 
 /// Calls `f(i, j)` for every run `i` of the previous row that overlaps run
@@ -175,8 +184,8 @@ fn for_each_overlap(
 /// Union–find over runs: vertically overlapping runs of one label are one
 /// component. Returns each run's root, the first run (in raster order) of
 /// its component.
-fn join_runs(runs: &[Run], row_start: &[usize]) -> Vec<u32> {
-    let mut parent: Vec<u32> = (0..runs.len() as u32).collect();
+fn join_runs(runs: &[Run], row_start: &[usize]) -> Result<Vec<u32>> {
+    let mut parent: Vec<u32> = try_collect(WHAT, 0..runs.len() as u32)?;
     fn find(parent: &mut [u32], mut x: u32) -> u32 {
         while parent[x as usize] != x {
             let p = parent[x as usize];
@@ -205,7 +214,7 @@ fn join_runs(runs: &[Run], row_start: &[usize]) -> Vec<u32> {
         let p = root[r] as usize;
         root[r] = root[p];
     }
-    root
+    Ok(root)
 }
 
 /// The component of the pixel left of run `r`'s first pixel, or else of the
@@ -230,8 +239,8 @@ fn first_pixel_neighbour(runs: &[Run], row_start: &[usize], root: &[u32], r: usi
 /// For each component (indexed by its root), the root of the first
 /// component met left of or above one of its runs that starts earlier in
 /// raster order; `NONE` if there is none.
-fn earlier_neighbours(runs: &[Run], row_start: &[usize], root: &[u32]) -> Vec<u32> {
-    let mut adjacent = vec![NONE; runs.len()];
+fn earlier_neighbours(runs: &[Run], row_start: &[usize], root: &[u32]) -> Result<Vec<u32>> {
+    let mut adjacent = try_vec(WHAT, runs.len(), NONE)?;
     for y in 0..row_start.len() - 1 {
         let here = row_start[y]..row_start[y + 1];
         // Left neighbours.
@@ -254,20 +263,20 @@ fn earlier_neighbours(runs: &[Run], row_start: &[usize], root: &[u32]) -> Vec<u3
             }
         });
     }
-    adjacent
+    Ok(adjacent)
 }
 
 /// Which components keep a label of their own (indexed by root): those of
 /// at least `min_size` pixels, and the largest component of each input label
 /// (ties: the earliest), the body of its superpixel.
-fn kept_components(runs: &[Run], root: &[u32], size: &[usize], min_size: usize) -> Vec<bool> {
-    let mut keep = vec![false; runs.len()];
+fn kept_components(runs: &[Run], root: &[u32], size: &[usize], min_size: usize) -> Result<Vec<bool>> {
+    let mut keep = try_zeroed::<bool>(WHAT, runs.len())?;
     // Largest component per label, by a table when labels are dense (SLIC's
     // are below the number of seeds), else by sorting.
     let bound = runs.iter().map(|r| r.label as usize + 1).max().unwrap_or(0);
     let better = |r: usize, b: usize| size[r] > size[b] || (size[r] == size[b] && r < b);
     if bound <= 4 * runs.len() + 64 {
-        let mut best = vec![u32::MAX; bound];
+        let mut best = try_vec(WHAT, bound, u32::MAX)?;
         for r in 0..runs.len() {
             if root[r] as usize != r {
                 continue;
@@ -284,7 +293,10 @@ fn kept_components(runs: &[Run], root: &[u32], size: &[usize], min_size: usize) 
             }
         }
     } else {
-        let mut roots: Vec<u32> = (0..runs.len() as u32).filter(|&r| root[r as usize] == r).collect();
+        let mut roots: Vec<u32> = Vec::new();
+        for r in (0..runs.len() as u32).filter(|&r| root[r as usize] == r) {
+            try_push(WHAT, &mut roots, r)?;
+        }
         for &r in &roots {
             keep[r as usize] = size[r as usize] >= min_size;
         }
@@ -298,16 +310,16 @@ fn kept_components(runs: &[Run], root: &[u32], size: &[usize], min_size: usize) 
             }
         }
     }
-    keep
+    Ok(keep)
 }
 
 /// [`FragmentMerge::Earlier`]: final label of each component (indexed by
 /// root; other entries unused), decided in order of first runs.
-fn merge_into_earlier(runs: &[Run], row_start: &[usize], root: &[u32], keep: &[bool]) -> Vec<i32> {
+fn merge_into_earlier(runs: &[Run], row_start: &[usize], root: &[u32], keep: &[bool]) -> Result<Vec<i32>> {
     // The full scan is needed only for fragments whose first pixel has no
     // neighbour on its left or above (the image's first pixel, mask edges).
     let mut scanned: Option<Vec<u32>> = None;
-    let mut final_label = vec![-1i32; runs.len()];
+    let mut final_label = try_vec(WHAT, runs.len(), -1i32)?;
     let mut next = 0i32;
     for r in 0..runs.len() {
         if root[r] as usize != r {
@@ -315,9 +327,13 @@ fn merge_into_earlier(runs: &[Run], row_start: &[usize], root: &[u32], keep: &[b
         }
         let adj = if keep[r] {
             NONE
+        } else if let Some(adj) = first_pixel_neighbour(runs, row_start, root, r) {
+            adj
         } else {
-            first_pixel_neighbour(runs, row_start, root, r)
-                .unwrap_or_else(|| scanned.get_or_insert_with(|| earlier_neighbours(runs, row_start, root))[r])
+            match &scanned {
+                Some(scan) => scan[r],
+                None => scanned.insert(earlier_neighbours(runs, row_start, root)?)[r],
+            }
         };
         final_label[r] = if keep[r] || adj == NONE {
             next += 1;
@@ -327,26 +343,26 @@ fn merge_into_earlier(runs: &[Run], row_start: &[usize], root: &[u32], keep: &[b
             final_label[adj as usize]
         };
     }
-    final_label
+    Ok(final_label)
 }
 
 /// [`FragmentMerge::Largest`]: final label of each component (indexed by
 /// root; other entries unused), by the rounds of [`enforce_connectivity`].
 /// Linear in the number of runs and of their contacts: no sorting, and each
 /// fragment's neighbour list is walked once after it is decided.
-fn merge_into_largest(runs: &[Run], row_start: &[usize], root: &[u32], size: &[usize], keep: &[bool]) -> Vec<i32> {
+fn merge_into_largest(runs: &[Run], row_start: &[usize], root: &[u32], size: &[usize], keep: &[bool]) -> Result<Vec<i32>> {
     let n = runs.len();
     // Kept components rank by size, then earliness (smaller root).
     let ranks_above = |c: u32, d: u32| {
         d == NONE || size[c as usize] > size[d as usize] || (size[c as usize] == size[d as usize] && c < d)
     };
     // Fragments, numbered in raster order; `slot` maps a root to its number.
-    let mut slot = vec![NONE; n];
+    let mut slot = try_vec(WHAT, n, NONE)?;
     let mut fragments = Vec::new();
     for c in 0..n {
         if root[c] as usize == c && !keep[c] {
             slot[c] = fragments.len() as u32;
-            fragments.push(c as u32);
+            try_push(WHAT, &mut fragments, c as u32)?;
         }
     }
     // Each fragment's highest-ranked kept neighbour (its round-1 decision),
@@ -354,7 +370,7 @@ fn merge_into_largest(runs: &[Run], row_start: &[usize], root: &[u32], size: &[u
     // fragment's own runs: the runs beside them and those overlapping them
     // in the rows above and below. Fragments are a small part of a frame,
     // and rows without fragment runs cost one test per run.
-    let mut target = vec![NONE; fragments.len()];
+    let mut target = try_vec(WHAT, fragments.len(), NONE)?;
     let mut contacts: Vec<(u32, u32)> = Vec::new();
     let rows = row_start.len() - 1;
     for y in 0..rows {
@@ -373,14 +389,15 @@ fn merge_into_largest(runs: &[Run], row_start: &[usize], root: &[u32], size: &[u
                         target[s as usize] = d;
                     }
                 } else if d != root[r] {
-                    contacts.push((s, slot[d as usize]));
+                    return try_push(WHAT, &mut contacts, (s, slot[d as usize]));
                 }
+                Ok(())
             };
             if r > row_start[y] && runs[r - 1].x1 == run.x0 {
-                touch(root[r - 1]);
+                touch(root[r - 1])?;
             }
             if r + 1 < row_start[y + 1] && runs[r + 1].x0 == run.x1 {
-                touch(root[r + 1]);
+                touch(root[r + 1])?;
             }
             for (side, other) in [y.wrapping_sub(1), y + 1].into_iter().enumerate() {
                 if other >= rows {
@@ -393,22 +410,22 @@ fn merge_into_largest(runs: &[Run], row_start: &[usize], root: &[u32], size: &[u
                 }
                 at[side] = k;
                 while k < hi && runs[k].x0 < run.x1 {
-                    touch(root[k]);
+                    touch(root[k])?;
                     k += 1;
                 }
             }
         }
     }
     // Neighbour lists, by a counting sort of the contacts.
-    let mut start = vec![0u32; fragments.len() + 1];
+    let mut start = try_zeroed::<u32>(WHAT, fragments.len() + 1)?;
     for &(s, _) in &contacts {
         start[s as usize + 1] += 1;
     }
     for i in 0..fragments.len() {
         start[i + 1] += start[i];
     }
-    let mut fill = start.clone();
-    let mut adjacent = vec![0u32; contacts.len()];
+    let mut fill = try_to_vec(WHAT, &start)?;
+    let mut adjacent = try_zeroed::<u32>(WHAT, contacts.len())?;
     for &(s, t) in &contacts {
         adjacent[fill[s as usize] as usize] = t;
         fill[s as usize] += 1;
@@ -418,8 +435,11 @@ fn merge_into_largest(runs: &[Run], row_start: &[usize], root: &[u32], size: &[u
 
     // Rounds: `frontier` holds the fragments decided in the last round; each
     // round reads only decisions taken before it.
-    let mut frontier: Vec<u32> = (0..fragments.len() as u32).filter(|&s| target[s as usize] != NONE).collect();
-    let mut offered = vec![NONE; fragments.len()];
+    let mut frontier: Vec<u32> = Vec::new();
+    for s in (0..fragments.len() as u32).filter(|&s| target[s as usize] != NONE) {
+        try_push(WHAT, &mut frontier, s)?;
+    }
+    let mut offered = try_vec(WHAT, fragments.len(), NONE)?;
     let mut next = Vec::new();
     while !frontier.is_empty() {
         for &f in &frontier {
@@ -429,7 +449,7 @@ fn merge_into_largest(runs: &[Run], row_start: &[usize], root: &[u32], size: &[u
                     continue;
                 }
                 if offered[g as usize] == NONE {
-                    next.push(g);
+                    try_push(WHAT, &mut next, g)?;
                     offered[g as usize] = t;
                 } else if ranks_above(t, offered[g as usize]) {
                     offered[g as usize] = t;
@@ -450,12 +470,12 @@ fn merge_into_largest(runs: &[Run], row_start: &[usize], root: &[u32], size: &[u
             continue;
         }
         target[s] = fragments[s];
-        stack.push(s as u32);
+        try_push(WHAT, &mut stack, s as u32)?;
         while let Some(f) = stack.pop() {
             for &g in neighbours(f) {
                 if target[g as usize] == NONE {
                     target[g as usize] = fragments[s];
-                    stack.push(g);
+                    try_push(WHAT, &mut stack, g)?;
                 }
             }
         }
@@ -463,8 +483,8 @@ fn merge_into_largest(runs: &[Run], row_start: &[usize], root: &[u32], size: &[u
 
     // Labels in raster order of each group's first pixel: the group's first
     // component is the first of its members met in root order.
-    let mut group_label = vec![-1i32; n];
-    let mut final_label = vec![-1i32; n];
+    let mut group_label = try_vec(WHAT, n, -1i32)?;
+    let mut final_label = try_vec(WHAT, n, -1i32)?;
     let mut next_label = 0i32;
     for c in 0..n {
         if root[c] as usize != c {
@@ -477,7 +497,7 @@ fn merge_into_largest(runs: &[Run], row_start: &[usize], root: &[u32], size: &[u
         }
         final_label[c] = group_label[t];
     }
-    final_label
+    Ok(final_label)
 }
 
 #[cfg(test)]
@@ -487,7 +507,7 @@ pub(crate) mod tests {
 
     fn run(labels: &[i32], h: usize, w: usize, min_size: usize) -> (Vec<i32>, usize) {
         let mut l = labels.to_vec();
-        let n = enforce_connectivity(&mut l, h, w, min_size, FragmentMerge::Earlier);
+        let n = enforce_connectivity(&mut l, h, w, min_size, FragmentMerge::Earlier).unwrap();
         (l, n)
     }
 
@@ -617,7 +637,7 @@ pub(crate) mod tests {
             2, 2, 2, 2, 2,
         ];
         let mut a = l.to_vec();
-        let n = enforce_connectivity(&mut a, 4, 5, 2, FragmentMerge::Largest);
+        let n = enforce_connectivity(&mut a, 4, 5, 2, FragmentMerge::Largest).unwrap();
         #[rustfmt::skip]
         let want = [
             0, 0, 0, 1, 1,
@@ -643,7 +663,7 @@ pub(crate) mod tests {
              2,  2,  2,  3,  3,  3,  3,
         ];
         let mut a = l.to_vec();
-        let n = enforce_connectivity(&mut a, 3, 7, 3, FragmentMerge::Largest);
+        let n = enforce_connectivity(&mut a, 3, 7, 3, FragmentMerge::Largest).unwrap();
         #[rustfmt::skip]
         let want = [
              0,  0,  0,  0,  0,  0,  0,
@@ -661,7 +681,7 @@ pub(crate) mod tests {
         ];
         for rule in [FragmentMerge::Largest, FragmentMerge::Earlier] {
             let mut b = l.to_vec();
-            assert_eq!(enforce_connectivity(&mut b, 3, 6, 5, rule), 3);
+            assert_eq!(enforce_connectivity(&mut b, 3, 6, 5, rule).unwrap(), 3);
             assert_eq!(b, vec![0, 0, 0, -1, -1, -1, -1, -1, -1, -1, -1, -1, 1, 1, 1, 2, 2, 2]);
         }
     }
@@ -703,7 +723,7 @@ pub(crate) mod tests {
             2, 2, 2, 2, 2, 3, 3, 3, 3, 3,
         ];
         let mut a = l.to_vec();
-        let n = enforce_connectivity(&mut a, 8, 10, 7, FragmentMerge::Largest);
+        let n = enforce_connectivity(&mut a, 8, 10, 7, FragmentMerge::Largest).unwrap();
         assert_eq!((a.clone(), n), (want.to_vec(), 4));
         assert_eq!(check_label_map(&a, 8, 10, Connectivity::Four).unwrap(), 4);
         // The same map flipped left to right: body 1 is now on the left and
@@ -711,7 +731,7 @@ pub(crate) mod tests {
         // still join 1 (24 px), C2 still 0.
         let flip = |m: &[i32]| -> Vec<i32> { m.chunks(10).flat_map(|r| r.iter().rev().copied()).collect() };
         let mut b = flip(&l);
-        let n = enforce_connectivity(&mut b, 8, 10, 7, FragmentMerge::Largest);
+        let n = enforce_connectivity(&mut b, 8, 10, 7, FragmentMerge::Largest).unwrap();
         // Renumbered in raster order: 1 -> 0, 0 -> 1, 3 -> 2, 2 -> 3.
         let renumber = [1, 0, 3, 2];
         let want_flipped: Vec<i32> = flip(&want).iter().map(|&v| renumber[v as usize]).collect();
@@ -733,7 +753,7 @@ pub(crate) mod tests {
              0,  1, -1, -1, -1, -1, -1,
         ];
         let mut a = l.to_vec();
-        let n = enforce_connectivity(&mut a, 5, 7, 4, FragmentMerge::Largest);
+        let n = enforce_connectivity(&mut a, 5, 7, 4, FragmentMerge::Largest).unwrap();
         #[rustfmt::skip]
         let want = [
              0,  0,  0,  0,  1,  1,  1,
@@ -940,7 +960,7 @@ pub(crate) mod tests {
             let labels: Vec<i32> = (0..h * w).map(|i| cells[(i / w / block) * w + (i % w) / block]).collect();
             let min_size = rand(12) as usize;
             let mut out = labels.clone();
-            let n = enforce_connectivity(&mut out, h, w, min_size, FragmentMerge::Largest);
+            let n = enforce_connectivity(&mut out, h, w, min_size, FragmentMerge::Largest).unwrap();
             assert_eq!(out, largest_reference(&labels, h, w, min_size), "trial {trial}");
             for (a, b) in labels.iter().zip(&out) {
                 assert_eq!(*a < 0, *b < 0);

@@ -71,6 +71,7 @@ use super::connectivity::enforce_connectivity;
 pub use super::connectivity::FragmentMerge;
 use crate::color::{lab_planes, LabPlanes};
 use crate::error::{require_iterations, require_positive, Result, TravError};
+use crate::fallible::{try_collect, try_push, try_vec, try_zeroed};
 use crate::image::ImageU8;
 use crate::labels::compact_labels;
 use kernel::{Kernel, Probe, Row};
@@ -155,7 +156,9 @@ pub enum Distance {
 /// [`TravError::InvalidParameter`] when `n_segments` is outside
 /// `[1, height·width]`, `compactness` is not finite and positive,
 /// `max_iter` or `subsample` is 0, or `min_size_factor` is outside [0, 1];
-/// [`TravError::InvalidShape`] when the mask's length is not `height·width`.
+/// [`TravError::InvalidShape`] when the mask's length is not `height·width`;
+/// [`TravError::OutOfMemory`] when the image (or `n_segments`) is too large
+/// for the memory available (about 70 bytes a pixel, and over 100 a seed).
 ///
 /// # Example
 /// ```
@@ -168,10 +171,10 @@ pub enum Distance {
 /// ```
 pub fn slic(image: ImageU8<'_>, mask: Option<&[bool]>, params: &SlicParams) -> Result<Vec<i32>> {
     validate(image.height(), image.width(), mask, params)?;
-    let lab = lab_planes(&image);
+    let lab = lab_planes(&image)?;
     let labels = run(&lab, mask, params);
     lab.recycle();
-    Ok(labels)
+    labels
 }
 
 /// [`slic`] on an image already converted to Lab planes.
@@ -180,7 +183,7 @@ pub fn slic(image: ImageU8<'_>, mask: Option<&[bool]>, params: &SlicParams) -> R
 /// As [`slic`].
 pub fn slic_lab(lab: &LabPlanes, mask: Option<&[bool]>, params: &SlicParams) -> Result<Vec<i32>> {
     validate(lab.height, lab.width, mask, params)?;
-    Ok(run(lab, mask, params))
+    run(lab, mask, params)
 }
 
 fn validate(height: usize, width: usize, mask: Option<&[bool]>, p: &SlicParams) -> Result<()> {
@@ -231,10 +234,13 @@ struct Window {
     y1: usize,
 }
 
-fn run(lab: &LabPlanes, mask: Option<&[bool]>, p: &SlicParams) -> Vec<i32> {
+/// What SLIC's buffers are called in an out-of-memory error.
+const WHAT: &str = "slic: the centres' search windows";
+
+fn run(lab: &LabPlanes, mask: Option<&[bool]>, p: &SlicParams) -> Result<Vec<i32>> {
     let (h, w) = (lab.height, lab.width);
-    let Some(seeding) = seed(lab, mask, p.n_segments) else {
-        return vec![-1; h * w]; // an empty mask: nothing to segment
+    let Some(seeding) = seed(lab, mask, p.n_segments)? else {
+        return try_vec("slic: the labels", h * w, -1); // an empty mask: nothing to segment
     };
     let Seeding { mut centers, mut labels, rx, ry, pixels } = seeding;
     let k_eff = p.n_segments.min(pixels);
@@ -244,46 +250,46 @@ fn run(lab: &LabPlanes, mask: Option<&[bool]>, p: &SlicParams) -> Vec<i32> {
     // A huge compactness must not overflow f32 (inf · 0 would be NaN): capped
     // far above any colour distance, it still makes space decide alone.
     let weight = weight.min(1e30);
-    let xs: Vec<f32> = (0..w).map(|x| x as f32).collect();
-    let prefix = RowPrefix::new(lab);
+    let xs = try_collect("slic: the column coordinates", (0..w).map(|x| x as f32))?;
+    let prefix = RowPrefix::new(lab)?;
     let mut pass = Pass {
         lab,
         prefix: &prefix,
         mask,
         xs: &xs,
-        windows: vec![Window::default(); centers.len()],
-        band_lists: vec![Vec::new(); h.div_ceil(BAND)],
+        windows: try_vec(WHAT, centers.len(), Window::default())?,
+        band_lists: try_vec(WHAT, h.div_ceil(BAND), Vec::new())?,
         weight: weight as f32,
         manhattan,
         kernel: kernel::best(manhattan),
         count_changes: p.subsample == 1,
     };
-    let mut row_runs: Vec<Vec<RunSum>> = vec![Vec::new(); h];
+    let mut row_runs: Vec<Vec<RunSum>> = try_vec("slic: runs of the assigned rows", h, Vec::new())?;
 
     for it in 0..p.max_iter {
         let last = it + 1 == p.max_iter;
         // Early iterations visit one row in `subsample`; the last, all rows.
         let rows = if last { (1, 0) } else { (p.subsample, it % p.subsample) };
-        pass.plan(&centers, rx, ry);
-        let changes = pass.assign(&centers, &mut labels, &mut row_runs, rows, !last);
+        pass.plan(&centers, rx, ry)?;
+        let changes = pass.assign(&centers, &mut labels, &mut row_runs, rows, !last)?;
         // Unchanged labels right after an update on all rows: a fixed point,
         // later iterations would return the same labels.
         if it > 0 && changes == 0 && p.subsample == 1 {
             break;
         }
         if !last {
-            update_centers(&mut centers, &row_runs);
+            update_centers(&mut centers, &row_runs)?;
         }
     }
 
     prefix.recycle();
     if p.enforce_connectivity {
         let min_size = (p.min_size_factor * pixels as f64 / centers.len() as f64) as usize;
-        enforce_connectivity(&mut labels, h, w, min_size, p.merge);
+        enforce_connectivity(&mut labels, h, w, min_size, p.merge)?;
     } else {
-        compact_labels(&mut labels, centers.len());
+        compact_labels(&mut labels, centers.len())?;
     }
-    labels
+    Ok(labels)
 }
 
 /// What one assignment step reads: the image, the centres' windows and, for
@@ -307,7 +313,7 @@ struct Pass<'a> {
 impl Pass<'_> {
     /// Windows of the current centres and the centres listed per band (in
     /// increasing index order).
-    fn plan(&mut self, centers: &[Center], rx: f64, ry: f64) {
+    fn plan(&mut self, centers: &[Center], rx: f64, ry: f64) -> Result<()> {
         let (w, h) = (self.lab.width, self.lab.height);
         for (win, c) in self.windows.iter_mut().zip(centers) {
             *win = window(c, rx, ry, w, h);
@@ -318,10 +324,11 @@ impl Pass<'_> {
         for (k, win) in self.windows.iter().enumerate() {
             if win.y0 < win.y1 {
                 for list in &mut self.band_lists[win.y0 / BAND..=(win.y1 - 1) / BAND] {
-                    list.push(k as u32);
+                    try_push(WHAT, list, k as u32)?;
                 }
             }
         }
+        Ok(())
     }
 
     /// Assigns the rows `y ≡ phase (mod step)` of `labels`, bands in
@@ -334,7 +341,7 @@ impl Pass<'_> {
         row_runs: &mut [Vec<RunSum>],
         (step, phase): (usize, usize),
         accumulate: bool,
-    ) -> usize {
+    ) -> Result<usize> {
         let w = self.lab.width;
         labels
             .par_chunks_mut(BAND * w)
@@ -344,7 +351,8 @@ impl Pass<'_> {
             // One scratch per rayon job (a run of bands), not per band.
             .map_init(
                 || RowScratch::new(w),
-                |scratch, (band, ((lab_band, runs_band), list))| {
+                |scratch, (band, ((lab_band, runs_band), list))| -> Result<usize> {
+                    let scratch = scratch.as_mut().map_err(|e| e.clone())?;
                     let mut changes = 0;
                     for (r, (row_labels, runs)) in lab_band.chunks_mut(w).zip(runs_band.iter_mut()).enumerate() {
                         let y = band * BAND + r;
@@ -352,22 +360,22 @@ impl Pass<'_> {
                         if y % step != phase {
                             continue;
                         }
-                        changes += self.assign_row(y, list, centers, row_labels, scratch);
+                        changes += self.assign_row(y, list, centers, row_labels, scratch)?;
                         if accumulate {
-                            row_sums(row_labels, self.prefix.row(y), runs);
+                            row_sums(row_labels, self.prefix.row(y), runs)?;
                         }
                     }
-                    changes
+                    Ok(changes)
                 },
             )
-            .sum()
+            .try_reduce(|| 0, |a, b| Ok(a + b))
     }
 
     /// Assigns one row: for each centre of `list` whose window covers row
     /// `y`, the pixels of its window where the distance beats the best so
     /// far take its label (ties: the lower index, listed first). Returns the
     /// number of pixels whose label changed.
-    fn assign_row(&self, y: usize, list: &[u32], centers: &[Center], labels: &mut [i32], s: &mut RowScratch) -> usize {
+    fn assign_row(&self, y: usize, list: &[u32], centers: &[Center], labels: &mut [i32], s: &mut RowScratch) -> Result<usize> {
         let w = labels.len();
         let (l, a, b) = self.lab.row(y);
         match self.mask {
@@ -392,7 +400,7 @@ impl Pass<'_> {
             let c = centers[k as usize];
             let dy = yf - c.y;
             let wy = if self.manhattan { self.weight * dy.abs() } else { self.weight * (dy * dy) };
-            s.probes.push(Probe {
+            let probe = Probe {
                 l: c.l,
                 a: c.a,
                 b: c.b,
@@ -403,17 +411,18 @@ impl Pass<'_> {
                 x0: win.x0,
                 x1: win.x1 as f32,
                 n: win.x1 - win.x0,
-            });
+            };
+            try_push("slic: the centres of a row", &mut s.probes, probe)?;
         }
         let row = Row { l, a, b, x: self.xs };
         // The kernel writes a label only where a centre wins, so pixels that
         // no window reaches keep their previous label.
         (self.kernel)(&row, &mut s.dist, labels, &s.probes);
-        if self.count_changes {
+        Ok(if self.count_changes {
             labels.iter().zip(s.labels.iter()).map(|(&n, &o)| (o != n) as u32).sum::<u32>() as usize
         } else {
             0
-        }
+        })
     }
 }
 
@@ -438,8 +447,9 @@ struct RowScratch {
 }
 
 impl RowScratch {
-    fn new(w: usize) -> Self {
-        Self { dist: vec![0.0; w], labels: vec![0; w], probes: Vec::with_capacity(64) }
+    fn new(w: usize) -> Result<Self> {
+        const WHAT: &str = "slic: the distances of a row";
+        Ok(Self { dist: try_zeroed(WHAT, w)?, labels: try_zeroed(WHAT, w)?, probes: Vec::with_capacity(64) })
     }
 }
 

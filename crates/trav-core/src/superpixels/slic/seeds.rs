@@ -5,6 +5,11 @@ use rayon::prelude::*;
 
 use super::Center;
 use crate::color::LabPlanes;
+use crate::error::Result;
+use crate::fallible::{try_collect, try_push, try_vec, try_with_capacity};
+
+/// What the seeding's buffers are called in an out-of-memory error.
+const WHAT: &str = "slic: the seed grid";
 
 /// Initial state: seeds, the labels of the grid cells, the search radii.
 pub(super) struct Seeding {
@@ -18,11 +23,18 @@ pub(super) struct Seeding {
 }
 
 /// Grid seeds (see module docs); `None` for an empty mask.
-pub(super) fn seed(lab: &LabPlanes, mask: Option<&[bool]>, n_segments: usize) -> Option<Seeding> {
+///
+/// # Errors
+/// [`crate::TravError::OutOfMemory`] when the grid (a few words a seed) or
+/// the labels cannot be allocated.
+pub(super) fn seed(lab: &LabPlanes, mask: Option<&[bool]>, n_segments: usize) -> Result<Option<Seeding>> {
     let (h, w) = (lab.height, lab.width);
     let (pixels, (bx0, bx1, by0, by1)) = match mask {
         None => (h * w, (0, w, 0, h)),
-        Some(m) => mask_extent(m, h, w)?,
+        Some(m) => match mask_extent(m, h, w) {
+            Some(extent) => extent,
+            None => return Ok(None),
+        },
     };
     let k = n_segments.min(pixels);
     let (bw, bh) = (bx1 - bx0, by1 - by0);
@@ -34,14 +46,14 @@ pub(super) fn seed(lab: &LabPlanes, mask: Option<&[bool]>, n_segments: usize) ->
     let nx = clamp(kb / ny as f64, bw);
     let (sx, sy) = (bw as f64 / nx as f64, bh as f64 / ny as f64);
     // A pixel belongs to the cell containing its centre (x + 0.5).
-    let cell_col: Vec<usize> = (0..bw).map(|x| (((x as f64 + 0.5) / sx) as usize).min(nx - 1)).collect();
-    let cell_row: Vec<usize> = (0..bh).map(|y| (((y as f64 + 0.5) / sy) as usize).min(ny - 1)).collect();
+    let cell_col = try_collect(WHAT, (0..bw).map(|x| (((x as f64 + 0.5) / sx) as usize).min(nx - 1)))?;
+    let cell_row = try_collect(WHAT, (0..bh).map(|y| (((y as f64 + 0.5) / sy) as usize).min(ny - 1)))?;
 
     // The seed pixel of each cell: the pixel containing the cell's centre,
     // or with a mask that excludes it, the in-mask pixel nearest to it.
     const NONE: usize = usize::MAX;
     let centre = |i: usize, j: usize| (bx0 as f64 + (j as f64 + 0.5) * sx, by0 as f64 + (i as f64 + 0.5) * sy);
-    let mut cell_seed = vec![NONE; nx * ny];
+    let mut cell_seed = try_vec(WHAT, nx * ny, NONE)?;
     for i in 0..ny {
         for j in 0..nx {
             let (cx, cy) = centre(i, j);
@@ -52,7 +64,7 @@ pub(super) fn seed(lab: &LabPlanes, mask: Option<&[bool]>, n_segments: usize) ->
         }
     }
     if let Some(m) = mask {
-        let mut best = vec![f64::INFINITY; nx * ny];
+        let mut best = try_vec(WHAT, nx * ny, f64::INFINITY)?;
         for y in by0..by1 {
             for x in bx0..bx1 {
                 if !m[y * w + x] {
@@ -73,19 +85,19 @@ pub(super) fn seed(lab: &LabPlanes, mask: Option<&[bool]>, n_segments: usize) ->
     }
 
     let perturb = sx >= 3.0 && sy >= 3.0;
-    let mut seed_of_cell = vec![-1i32; nx * ny];
-    let mut centers = Vec::with_capacity(k);
+    let mut seed_of_cell = try_vec(WHAT, nx * ny, -1i32)?;
+    let mut centers = try_with_capacity(WHAT, k)?;
     for (cell, &s) in cell_seed.iter().enumerate() {
         if s == NONE {
             continue;
         }
         let s = if perturb { lowest_gradient(lab, mask, s) } else { s };
         seed_of_cell[cell] = centers.len() as i32;
-        centers.push(Center { l: lab.l[s], a: lab.a[s], b: lab.b[s], x: (s % w) as f32, y: (s / w) as f32 });
+        try_push(WHAT, &mut centers, Center { l: lab.l[s], a: lab.a[s], b: lab.b[s], x: (s % w) as f32, y: (s / w) as f32 })?;
     }
 
     // Image columns of each cell column.
-    let mut col_ranges = vec![bx1..bx1; nx];
+    let mut col_ranges = try_vec(WHAT, nx, bx1..bx1)?;
     for (x, &j) in cell_col.iter().enumerate() {
         let r = &mut col_ranges[j];
         if r.start == bx1 {
@@ -93,7 +105,7 @@ pub(super) fn seed(lab: &LabPlanes, mask: Option<&[bool]>, n_segments: usize) ->
         }
         r.end = bx0 + x + 1;
     }
-    let mut labels = vec![-1i32; h * w];
+    let mut labels = try_vec("slic: the labels", h * w, -1i32)?;
     labels.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
         if y < by0 || y >= by1 {
             return;
@@ -115,7 +127,7 @@ pub(super) fn seed(lab: &LabPlanes, mask: Option<&[bool]>, n_segments: usize) ->
             }
         }
     });
-    Some(Seeding { centers, labels, rx: sx, ry: sy, pixels })
+    Ok(Some(Seeding { centers, labels, rx: sx, ry: sy, pixels }))
 }
 
 /// In-mask pixel count and bounding box `(x0, x1, y0, y1)`; `None` if empty.

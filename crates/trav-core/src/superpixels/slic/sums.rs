@@ -14,6 +14,8 @@ use rayon::prelude::*;
 use super::super::runs::for_each_run;
 use super::Center;
 use crate::color::LabPlanes;
+use crate::error::Result;
+use crate::fallible::{try_push, try_zeroed};
 
 /// Columns over which one f32 running sum runs before it restarts: a
 /// sum of L over a whole row grows with the width, and at a million columns
@@ -51,15 +53,20 @@ pub(super) struct RowSums<'a> {
 
 impl RowPrefix {
     /// The running sums of every row of `lab`, rows in parallel.
-    pub fn new(lab: &LabPlanes) -> Self {
+    ///
+    /// # Errors
+    /// [`crate::TravError::OutOfMemory`] when the sums (12 bytes a pixel)
+    /// cannot be allocated.
+    pub fn new(lab: &LabPlanes) -> Result<Self> {
         let (w, h) = (lab.width, lab.height);
         let stride = w + 1;
         let blocks = w / SUM_BLOCK + 1; // block indices ⌊x/B⌋ of x = 0..=w
         // Every entry is written by `scan_blocks`, so the planes are not zeroed.
         let n = stride * h;
-        let take = crate::buffers::take;
-        let (mut l, mut a, mut b) = (take(n), take(n), take(n));
-        let mut base = vec![[0f64; 3]; blocks * h];
+        const WHAT: &str = "slic: running sums of the Lab rows";
+        let take = |n| crate::buffers::take(WHAT, n);
+        let (mut l, mut a, mut b) = (take(n)?, take(n)?, take(n)?);
+        let mut base = try_zeroed::<[f64; 3]>(WHAT, blocks * h)?;
         l.spare_capacity_mut()[..n]
             .par_chunks_mut(stride)
             .zip(a.spare_capacity_mut()[..n].par_chunks_mut(stride))
@@ -78,7 +85,7 @@ impl RowPrefix {
             a.set_len(n);
             b.set_len(n);
         }
-        Self { l, a, b, stride, base, blocks }
+        Ok(Self { l, a, b, stride, base, blocks })
     }
 
     /// Hands the sums' memory back to [`crate::buffers`].
@@ -183,11 +190,16 @@ pub(super) struct RunSum {
 /// (runs of label −1, outside a mask, skipped); `prefix` is the row's
 /// running sums. A run within one [`SUM_BLOCK`] costs three f32
 /// subtractions; one across blocks adds the bases' difference, in f64.
-pub(super) fn row_sums(labels: &[i32], prefix: RowSums<'_>, out: &mut Vec<RunSum>) {
+///
+/// # Errors
+/// [`crate::TravError::OutOfMemory`] when `out` cannot grow; it then holds
+/// the runs appended before.
+pub(super) fn row_sums(labels: &[i32], prefix: RowSums<'_>, out: &mut Vec<RunSum>) -> Result<()> {
     let RowSums { l: pl, a: pa, b: pb, base } = prefix;
+    let mut grown = Ok(());
     for_each_run(labels, |x0, x1| {
         let k = labels[x0];
-        if k >= 0 {
+        if k >= 0 && grown.is_ok() {
             let (k0, k1) = (x0 / SUM_BLOCK, x1 / SUM_BLOCK);
             let (l, a, b) = if k0 == k1 {
                 (pl[x1] - pl[x0], pa[x1] - pa[x0], pb[x1] - pb[x0])
@@ -195,16 +207,21 @@ pub(super) fn row_sums(labels: &[i32], prefix: RowSums<'_>, out: &mut Vec<RunSum
                 let across = |c: usize, p: &[f32]| ((base[k1][c] - base[k0][c]) + (p[x1] as f64 - p[x0] as f64)) as f32;
                 (across(0, pl), across(1, pa), across(2, pb))
             };
-            out.push(RunSum { label: k, x0: x0 as u32, x1: x1 as u32, l, a, b });
+            grown = try_push("slic: runs of the assigned rows", out, RunSum { label: k, x0: x0 as u32, x1: x1 as u32, l, a, b });
         }
     });
+    grown
 }
 
 /// Moves each centre to the mean of its pixels, adding the row sums in row
 /// order (one fixed order: deterministic).
-pub(super) fn update_centers(centers: &mut [Center], row_runs: &[Vec<RunSum>]) {
+///
+/// # Errors
+/// [`crate::TravError::OutOfMemory`] when the sums (48 bytes a centre)
+/// cannot be allocated.
+pub(super) fn update_centers(centers: &mut [Center], row_runs: &[Vec<RunSum>]) -> Result<()> {
     // n, Σx, Σy, ΣL, Σa, Σb
-    let mut acc = vec![[0f64; 6]; centers.len()];
+    let mut acc = try_zeroed::<[f64; 6]>("slic: sums of the centres' pixels", centers.len())?;
     for (y, runs) in row_runs.iter().enumerate() {
         for r in runs {
             let e = &mut acc[r.label as usize];
@@ -229,6 +246,7 @@ pub(super) fn update_centers(centers: &mut [Center], row_runs: &[Vec<RunSum>]) {
             };
         }
     }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -268,10 +286,10 @@ mod tests {
             width: w,
             height: h,
         };
-        let prefix = RowPrefix::new(&lab);
+        let prefix = RowPrefix::new(&lab).unwrap();
         let labels = [3, 3, 3, -1, -1, 5, 3, 3];
         let mut out = Vec::new();
-        row_sums(&labels, prefix.row(1), &mut out);
+        row_sums(&labels, prefix.row(1), &mut out).unwrap();
         let want = vec![
             RunSum { label: 3, x0: 0, x1: 3, l: 3.0, a: 3.0, b: -6.0 },
             RunSum { label: 5, x0: 5, x1: 6, l: 5.0, a: 1.0, b: -2.0 },
@@ -298,10 +316,10 @@ mod tests {
     fn a_very_wide_constant_row_has_exact_run_means() {
         let w = 1_000_000;
         let lab = LabPlanes { l: vec![74.603; w], a: vec![-20.5; w], b: vec![33.25; w], width: w, height: 1 };
-        let prefix = RowPrefix::new(&lab);
+        let prefix = RowPrefix::new(&lab).unwrap();
         let labels: Vec<i32> = (0..w).map(|x| (x / 20) as i32).collect();
         let mut out = Vec::new();
-        row_sums(&labels, prefix.row(0), &mut out);
+        row_sums(&labels, prefix.row(0), &mut out).unwrap();
         assert_eq!(out.len(), w / 20);
         for r in &out {
             let n = (r.x1 - r.x0) as f32;
@@ -324,10 +342,10 @@ mod tests {
         };
         let lab =
             LabPlanes { l: plane(0.0, 100.0), a: plane(-90.0, 100.0), b: plane(-110.0, 95.0), width: w, height: h };
-        let prefix = RowPrefix::new(&lab);
+        let prefix = RowPrefix::new(&lab).unwrap();
         let labels: Vec<i32> = (0..w).map(|x| ((x / run) % 5) as i32).collect();
         let mut out = Vec::new();
-        row_sums(&labels, prefix.row(2), &mut out);
+        row_sums(&labels, prefix.row(2), &mut out).unwrap();
         assert_eq!(out.len(), w.div_ceil(run));
         for r in &out {
             let direct =
