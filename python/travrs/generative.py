@@ -288,6 +288,10 @@ class GenerativeSegmenter:
             TypeError: image not a uint8 array; labels not integer.
             ValueError: wrong shapes; an image too small for the safe window
                 (fewer than 3 columns or 8 rows) or a safe window outside it.
+            MemoryError: an image too large for the memory available (about
+                120 bytes a pixel with the Felzenszwalb superpixels, 70 with
+                given labels); the message names the buffer and its size.
+                The process is not harmed and the segmenter stays usable.
         """
         t0 = time.perf_counter()
         if labels is None and self._fused:
@@ -336,7 +340,7 @@ class GenerativeSegmenter:
         Raises:
             ValueError: a ``batch_size`` that is not an integer >= 1 (at
                 the call).
-            ValueError, TypeError: as ``segment``, naming the frame
+            ValueError, TypeError, MemoryError: as ``segment``, naming the frame
                 (``images[i]``, its index in the batch), when the iteration
                 reaches it; the frames before it have been yielded and their
                 state carried.

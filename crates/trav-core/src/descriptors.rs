@@ -34,6 +34,7 @@ use crate::color::{lab_a, lab_a_row};
 #[cfg(test)]
 use crate::color::{hsv_saturation_u8, hsv_value, hue_bin, luma_u8};
 use crate::error::{Result, TravError};
+use crate::fallible::{try_resize, try_zeroed};
 use crate::image::ImageU8;
 use crate::safe_window::Rect;
 
@@ -169,23 +170,33 @@ impl PixelBins {
     }
 
     /// Quantises every channel of `image` (RGB, or grey read as R = G = B).
-    pub fn compute(&mut self, image: ImageU8<'_>) {
+    ///
+    /// # Errors
+    /// [`TravError::OutOfMemory`] when the planes (14 bytes a pixel) cannot
+    /// be allocated; the workspace then holds no frame (size 0 × 0) until
+    /// the next `compute`.
+    pub fn compute(&mut self, image: ImageU8<'_>) -> Result<()> {
         let (w, h) = (image.width(), image.height());
         let n = w * h;
-        self.width = w;
-        self.height = h;
+        (self.width, self.height) = (0, 0);
+        const WHAT: &str = "descriptors: the per-pixel bins";
         for b in self.bins.iter_mut() {
-            b.resize(n, 0);
+            try_resize(WHAT, b, n, 0)?;
         }
-        self.saturation.resize(n, 0);
-        self.luma.resize(n, 0);
-        self.illumination.resize(n, 0.0);
-        self.magnitude.resize(n, 0);
+        try_resize(WHAT, &mut self.saturation, n, 0)?;
+        try_resize(WHAT, &mut self.luma, n, 0)?;
+        try_resize(WHAT, &mut self.illumination, n, 0.0)?;
+        try_resize(WHAT, &mut self.magnitude, n, 0)?;
+        (self.width, self.height) = (w, h);
         self.colour_pass(image);
         self.illumination_range = min_max_f32(&self.illumination);
-        self.texture_pass();
+        if let Err(e) = self.texture_pass() {
+            (self.width, self.height) = (0, 0);
+            return Err(e);
+        }
         self.magnitude_range = min_max_u16(&self.magnitude);
         self.scale_pass();
+        Ok(())
     }
 
     /// Hue, saturation, luma and the raw illumination channel.
@@ -214,7 +225,7 @@ impl PixelBins {
     /// Scharr gradient of the saturation (magnitude, orientation bin) and
     /// LBP of the luma, edge pixels replicated.
     #[inline(never)]
-    fn texture_pass(&mut self) {
+    fn texture_pass(&mut self) -> Result<()> {
         let (w, h) = (self.width, self.height);
         let sat = &self.saturation;
         let luma = &self.luma;
@@ -225,11 +236,12 @@ impl PixelBins {
             .zip(lbp.par_chunks_mut(ROW_BLOCK * w))
             .enumerate()
             .with_min_len(blocks_per_task(w))
-            .for_each(|(blk, ((mag, ori), lbp))| {
+            .try_for_each(|(blk, ((mag, ori), lbp))| {
                 // Rows padded by one replicated pixel on each side.
-                let mut pad = vec![0u8; 6 * (w + 2)];
-                let mut gx = vec![0i16; w];
-                let mut gy = vec![0i16; w];
+                const WHAT: &str = "descriptors: the rows of the gradient";
+                let mut pad = try_zeroed::<u8>(WHAT, 6 * (w + 2))?;
+                let mut gx = try_zeroed::<i16>(WHAT, w)?;
+                let mut gy = try_zeroed::<i16>(WHAT, w)?;
                 for (r, ((mag, ori), lbp)) in mag.chunks_mut(w).zip(ori.chunks_mut(w)).zip(lbp.chunks_mut(w)).enumerate() {
                     let y = blk * ROW_BLOCK + r;
                     let rows = [y.saturating_sub(1), y, (y + 1).min(h - 1)];
@@ -247,7 +259,8 @@ impl PixelBins {
                     let (l0, l1, l2) = (&lp[..w + 2], &lp[w + 2..2 * (w + 2)], &lp[2 * (w + 2)..]);
                     lbp_row(l0, l1, l2, lbp);
                 }
-            });
+                Ok(())
+            })
     }
 
     /// Min–max scaling of the illumination channel and the magnitude.
@@ -562,13 +575,15 @@ struct Partial {
 }
 
 impl Partial {
-    fn reset(&mut self, n: usize) {
+    fn reset(&mut self, n: usize) -> Result<()> {
+        const WHAT: &str = "histograms: the counts of the superpixels";
         self.bins.clear();
-        self.bins.resize(n * STRIDE, 0);
+        try_resize(WHAT, &mut self.bins, n.saturating_mul(STRIDE), 0)?;
         self.sizes.clear();
-        self.sizes.resize(n, 0);
+        try_resize(WHAT, &mut self.sizes, n, 0)?;
         self.row_sums.clear();
-        self.row_sums.resize(n, 0);
+        try_resize(WHAT, &mut self.row_sums, n, 0)?;
+        Ok(())
     }
 
     /// Counts rows `rows`; returns the first label `>= n`, if any.
@@ -629,7 +644,9 @@ impl Histograms {
     /// [`TravError::InvalidShape`] when `labels` does not match the image;
     /// [`TravError::InvalidData`] for a label `>= n_regions` or more regions
     /// than pixels;
-    /// [`TravError::InvalidParameter`] for a window outside the image.
+    /// [`TravError::InvalidParameter`] for a window outside the image;
+    /// [`TravError::OutOfMemory`] when the counts (about 700 bytes a region,
+    /// per thread) cannot be allocated.
     pub fn accumulate(&mut self, bins: &PixelBins, labels: &[i32], n_regions: usize, window: &Rect) -> Result<()> {
         let (w, h) = (bins.width(), bins.height());
         if labels.len() != w * h || w * h == 0 {
@@ -646,7 +663,7 @@ impl Histograms {
         let bands = if w * h >= crate::MIN_TASK_PIXELS { rayon::current_num_threads().clamp(1, h) } else { 1 };
         let rows_per = h.div_ceil(bands);
         let bad = if bands == 1 {
-            self.total.reset(n_regions);
+            self.total.reset(n_regions)?;
             self.total.count_rows(&planes, labels, w, h, 0..h)
         } else {
             self.partial.resize_with(bands, Partial::default);
@@ -655,12 +672,12 @@ impl Histograms {
                 .par_iter_mut()
                 .enumerate()
                 .map(|(t, acc)| {
-                    acc.reset(n_regions);
-                    acc.count_rows(&planes, labels, w, h, (t * rows_per).min(h)..((t + 1) * rows_per).min(h))
+                    acc.reset(n_regions)?;
+                    Ok(acc.count_rows(&planes, labels, w, h, (t * rows_per).min(h)..((t + 1) * rows_per).min(h)))
                 })
-                .reduce(|| None, |a, b| a.or(b));
+                .try_reduce(|| None, |a, b| Ok(a.or(b)))?;
             // Integer sums in band order: exact whatever the thread count.
-            self.total.reset(n_regions);
+            self.total.reset(n_regions)?;
             for p in &self.partial {
                 self.total.add(p);
             }
@@ -673,7 +690,7 @@ impl Histograms {
         self.window.resize(TOTAL_BINS, 0);
         self.window_area = window.area() as u64;
         self.window_inside.clear();
-        self.window_inside.resize(n_regions, 0);
+        try_resize("histograms: the superpixels' overlap with the safe window", &mut self.window_inside, n_regions, 0)?;
         for y in window.y..window.y + window.height {
             for i in y * w + window.x..y * w + window.x + window.width {
                 for (j, cue) in Cue::ALL.iter().enumerate() {
@@ -884,7 +901,7 @@ mod tests {
         let data = vec![90u8; 12 * 10 * 3];
         let img = ImageU8::new(&data, 10, 12, 3).unwrap();
         let mut pb = PixelBins::new();
-        pb.compute(img);
+        pb.compute(img).unwrap();
         assert!(pb.plane(Cue::Hue).iter().all(|&b| b == NOT_COUNTED));
         assert!(pb.plane(Cue::GradientOrientation).iter().all(|&b| b == NOT_COUNTED));
         assert!(pb.plane(Cue::Lbp).iter().all(|&b| b == 31));
@@ -898,7 +915,7 @@ mod tests {
         let data = image(w, h, 7);
         let img = ImageU8::new(&data, h, w, 3).unwrap();
         let mut pb = PixelBins::new();
-        pb.compute(img);
+        pb.compute(img).unwrap();
         let labels: Vec<i32> = (0..w * h).map(|i| ((i % w) / 10 + 4 * ((i / w) / 10)) as i32 - ((i % 17 == 0) as i32) * 100).collect();
         let n = 12;
         let labels: Vec<i32> = labels.into_iter().map(|l| if l < 0 { -1 } else { l }).collect();
@@ -927,7 +944,7 @@ mod tests {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             pool.install(|| {
                 let mut pb = PixelBins::new();
-                pb.compute(img);
+                pb.compute(img).unwrap();
                 let mut hs = Histograms::new();
                 hs.accumulate(&pb, &labels, 100, &win).unwrap();
                 (pb.plane(Cue::Illumination).to_vec(), hs.total.bins.clone(), hs.total.row_sums.clone(), hs.window.clone(), hs.total.sizes.clone())

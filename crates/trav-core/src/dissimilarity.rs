@@ -89,7 +89,8 @@ pub const ROUNDING: f64 = 1e-12;
 /// fit.
 ///
 /// # Errors
-/// [`TravError::InvalidParameter`] for a bad floor.
+/// [`TravError::InvalidParameter`] for a bad floor;
+/// [`TravError::OutOfMemory`] when `out` (48 bytes a region) cannot grow.
 pub fn cue_matrix(hists: &Histograms, floor: f64, out: &mut Vec<f64>) -> Result<()> {
     check_floor(floor)?;
     let n = hists.n_regions();
@@ -101,7 +102,7 @@ pub fn cue_matrix(hists: &Histograms, floor: f64, out: &mut Vec<f64>) -> Result<
         ln_m.push(m.iter().map(|&v| v.max(floor).ln()).collect());
     }
     out.clear();
-    out.resize(n * N_CUES, 0.0);
+    crate::fallible::try_resize("cues: the cue matrix", out, n.saturating_mul(N_CUES), 0.0)?;
     let row = |k: usize, x: &mut [f64]| {
         let mut counts = [0u64; 32];
         for (j, cue) in Cue::ALL.iter().enumerate() {

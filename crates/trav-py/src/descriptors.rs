@@ -1,12 +1,13 @@
 //! The generative model's descriptors (Table 1): per-pixel bins and the
 //! per-superpixel and safe-window histograms.
 
-use numpy::ndarray::{Array1, Array2};
+use numpy::ndarray::Array1;
 use numpy::IntoPyArray;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use trav_core::descriptors::{Cue, Histograms, PixelBins};
+use trav_core::fallible::{try_collect, try_to_vec, try_zeroed};
 use trav_core::labels::count_labels;
 use trav_core::safe_window::Rect;
 
@@ -64,16 +65,18 @@ fn descriptor_bins<'py>(py: Python<'py>, image: &Bound<'py, PyAny>) -> PyResult<
     let img = arrays::image_u8(image, "image", true)?;
     let view = img.view()?;
     let (h, w) = (img.height(), img.width());
-    let bins = py.detach(|| {
-        pool::install_for(h * w, || {
-            let mut b = PixelBins::new();
-            b.compute(view);
-            b
+    let bins = py
+        .detach(|| {
+            pool::install_for(h * w, || {
+                let mut b = PixelBins::new();
+                b.compute(view).map(|_| b)
+            })
         })
-    });
+        .py()?;
     let d = PyDict::new(py);
     for cue in Cue::ALL {
-        d.set_item(cue.name(), arrays::array2_from_vec(py, (h, w), bins.plane(cue).to_vec())?)?;
+        let plane = try_to_vec("descriptor_bins: the bins", bins.plane(cue)).py()?;
+        d.set_item(cue.name(), arrays::array2_from_vec(py, (h, w), plane)?)?;
     }
     Ok(d)
 }
@@ -91,7 +94,7 @@ pub(crate) fn histograms(py: Python<'_>, image: &Bound<'_, PyAny>, labels: &Boun
         .detach(|| {
             pool::install_for(h * w, || {
                 let mut b = PixelBins::new();
-                b.compute(view);
+                b.compute(view)?;
                 let mut hs = Histograms::new();
                 hs.accumulate(&b, values, n, &rect).map(|_| hs)
             })
@@ -126,6 +129,9 @@ pub(crate) fn histograms(py: Python<'_>, image: &Bound<'_, PyAny>, labels: &Boun
 ///     TypeError: image not uint8, labels not integer.
 ///     ValueError: shapes differ, the safe window is empty or leaves the
 ///         image (or the image cannot hold the paper's), a label ≥ H·W.
+///     MemoryError: an image or a number of superpixels too large for the
+///         memory available (about 700 bytes a superpixel), naming the
+///         buffer and its size.
 #[pyfunction]
 #[pyo3(signature = (image, labels, safe_window=None))]
 fn superpixel_histograms<'py>(
@@ -138,15 +144,14 @@ fn superpixel_histograms<'py>(
     let n = hs.n_regions();
     let sp = PyDict::new(py);
     let win = PyDict::new(py);
+    const WHAT: &str = "superpixel_histograms: the histograms";
     for cue in Cue::ALL {
         let b = cue.bins();
-        let mut m = Array2::<f64>::zeros((n, b));
-        for (k, mut row) in m.rows_mut().into_iter().enumerate() {
-            if let Some(s) = row.as_slice_mut() {
-                hs.normalized_into(Some(k), cue, s);
-            }
+        let mut m = try_zeroed::<f64>(WHAT, n.saturating_mul(b)).py()?;
+        for (k, row) in m.chunks_mut(b).enumerate() {
+            hs.normalized_into(Some(k), cue, row);
         }
-        sp.set_item(cue.name(), m.into_pyarray(py))?;
+        sp.set_item(cue.name(), arrays::array2_from_vec(py, (n, b), m)?)?;
         let mut wv = vec![0.0; b];
         hs.normalized_into(None, cue, &mut wv);
         win.set_item(cue.name(), Array1::from(wv).into_pyarray(py))?;
@@ -154,9 +159,12 @@ fn superpixel_histograms<'py>(
     let d = PyDict::new(py);
     d.set_item("superpixels", sp)?;
     d.set_item("window", win)?;
-    d.set_item("sizes", Array1::from_iter(hs.sizes().iter().map(|&s| s as i64)).into_pyarray(py))?;
-    d.set_item("rows", Array1::from_iter((0..n).map(|k| hs.mean_row_from_bottom(k))).into_pyarray(py))?;
-    d.set_item("window_overlap", Array1::from_iter(hs.window_overlap().iter().map(|&s| s as i64)).into_pyarray(py))?;
+    let sizes = try_collect(WHAT, hs.sizes().iter().map(|&s| s as i64)).py()?;
+    let rows = try_collect(WHAT, (0..n).map(|k| hs.mean_row_from_bottom(k))).py()?;
+    let overlap = try_collect(WHAT, hs.window_overlap().iter().map(|&s| s as i64)).py()?;
+    d.set_item("sizes", Array1::from(sizes).into_pyarray(py))?;
+    d.set_item("rows", Array1::from(rows).into_pyarray(py))?;
+    d.set_item("window_overlap", Array1::from(overlap).into_pyarray(py))?;
     d.set_item("safe_window", (rect.x, rect.y, rect.width, rect.height))?;
     Ok(d)
 }

@@ -8,6 +8,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::{Mutex, PoisonError};
 use trav_core::descriptors::{Cue, N_CUES};
+use trav_core::fallible::{try_collect, try_to_vec, try_vec, try_zeroed};
 use trav_core::generative::em::{self, EmOptions, EmWorkspace, FitReport, Init, ObstacleRate, SplitMix64, Truncation};
 use trav_core::generative::pipeline::{GenerativePipeline, Outcome, PipelineParams, Superpixels, Timings, WindowSpec};
 use trav_core::superpixels::felzenszwalb::FelzenszwalbParams;
@@ -128,7 +129,7 @@ fn row_prior<'py>(py: Python<'py>, rows: &Bound<'py, PyAny>, #[pyo3(from_py_with
         return Err(PyValueError::new_err("rows: expected finite mean rows >= 0"));
     }
     let p = RowPrior::new(lam, height);
-    let out: Vec<f64> = c.iter().map(|&v| p.traversable(v)).collect();
+    let out = try_collect("row_prior: the probabilities", c.iter().map(|&v| p.traversable(v))).py()?;
     let arr = numpy::ndarray::ArrayD::from_shape_vec(shape, out).map_err(|_| PyValueError::new_err("internal error: shape"))?;
     Ok(arr.into_pyarray(py).into_any())
 }
@@ -261,7 +262,7 @@ fn fit_generative_model<'py>(
                 }
                 None => None,
             };
-            em::initial_model(&data, &pr, init_mode, share.as_deref(), &use_cue, &opts, &mut SplitMix64::new(seed))
+            em::initial_model(&data, &pr, init_mode, share.as_deref(), &use_cue, &opts, &mut SplitMix64::new(seed)).py()?
         }
         _ => return Err(PyValueError::new_err("rates, g_max: expected both or neither")),
     };
@@ -269,8 +270,9 @@ fn fit_generative_model<'py>(
     let (model, report) = py.detach(|| em::fit(&data, &pr, &start, &use_cue, &opts, &mut ws)).py()?;
     let names: Vec<String> = (0..j).map(|c| format!("cue {c}")).collect();
     let d = report_dict(py, &model, &report, &names, h.is_none())?;
-    d.set_item("log_ratio", Array1::from(ws.log_ratios().to_vec()).into_pyarray(py))?;
-    let p: Vec<f64> = ws.log_ratios().iter().map(|&l| posterior::probability(l)).collect();
+    const WHAT: &str = "fit_generative_model: the superpixels' posteriors";
+    d.set_item("log_ratio", Array1::from(try_to_vec(WHAT, ws.log_ratios()).py()?).into_pyarray(py))?;
+    let p = try_collect(WHAT, ws.log_ratios().iter().map(|&l| posterior::probability(l))).py()?;
     d.set_item("probability", Array1::from(p).into_pyarray(py))?;
     Ok(d)
 }
@@ -317,7 +319,8 @@ fn generative_log_ratio<'py>(
         (None, _) => 1.0,
     };
     let model = model_args(rates, g_max, lam, j)?;
-    let w = vec![1.0; n];
+    const WHAT: &str = "generative_log_ratio: the superpixels' log ratios";
+    let w = try_vec(WHAT, n, 1.0).py()?;
     let data = CueData { x: &x, n_cues: j, weights: &w };
     data.validate().py()?;
     for c in (0..j).filter(|&c| use_cue[c]) {
@@ -337,7 +340,7 @@ fn generative_log_ratio<'py>(
         None => Prior::Fixed { traversable: &pv },
     };
     pr.validate(n).py()?;
-    let mut out = vec![0.0; n];
+    let mut out = try_zeroed::<f64>(WHAT, n).py()?;
     posterior::log_ratios(&data, &pr, &model, &use_cue, &mut out);
     Ok(Array1::from(out).into_pyarray(py))
 }
@@ -364,7 +367,7 @@ fn paint_superpixels<'py>(py: Python<'py>, labels: &Bound<'py, PyAny>, values: &
     }
     let lab = labels_i32(labels, "labels", (shape[0], shape[1]))?;
     let v = vector(values, "values", None)?;
-    let mut out = vec![0.0; shape[0] * shape[1]];
+    let mut out = try_zeroed::<f64>("paint_superpixels: the painted map", shape[0] * shape[1]).py()?;
     trav_core::labels::paint(lab.values(), &v, fill, shape[1], &mut out).py()?;
     arrays::array2_from_vec(py, (shape[0], shape[1]), out)
 }
@@ -500,7 +503,7 @@ k=100.0, min_size=100, grey=False)")]
                     Some(values) => p.run_with_labels(view, values, superpixel_seconds),
                     None => p.run(view),
                 }
-                .map(|()| FrameOut::capture(p, values.is_none()))
+                .and_then(|()| FrameOut::capture(p, values.is_none()))
             })
         });
         out.py()?.into_dict(py)
@@ -523,7 +526,7 @@ k=100.0, min_size=100, grey=False)")]
             pool::install(|| {
                 let mut outs = Vec::with_capacity(views.len());
                 let status = inner.run_batch(&views, |p| -> trav_core::Result<()> {
-                    outs.push(FrameOut::capture(p, true));
+                    outs.push(FrameOut::capture(p, true)?);
                     Ok(())
                 });
                 (outs, status)
@@ -594,25 +597,30 @@ struct FrameOut {
 }
 
 impl FrameOut {
-    fn capture(p: &GenerativePipeline, with_labels: bool) -> Self {
-        Self {
+    /// # Errors
+    /// [`trav_core::TravError::OutOfMemory`] when the copies cannot be
+    /// allocated.
+    fn capture(p: &GenerativePipeline, with_labels: bool) -> trav_core::Result<Self> {
+        const MAPS: &str = "GenerativePipeline: the frame's maps";
+        const REGIONS: &str = "GenerativePipeline: the frame's superpixel arrays";
+        Ok(Self {
             shape: p.shape(),
             n_regions: p.n_regions(),
             model: p.model().clone(),
             report: p.report().clone(),
             reasons: p.reasons(),
-            mask: p.mask().to_vec(),
-            probability: p.probability().to_vec(),
-            log_ratio: p.log_ratio_map().to_vec(),
-            cues: p.cues().to_vec(),
-            sizes: p.sizes().to_vec(),
-            rows: p.rows().to_vec(),
-            superpixel_log_ratio: p.log_ratios().to_vec(),
+            mask: try_to_vec(MAPS, p.mask())?,
+            probability: try_to_vec(MAPS, p.probability())?,
+            log_ratio: try_to_vec(MAPS, p.log_ratio_map())?,
+            cues: try_to_vec(REGIONS, p.cues())?,
+            sizes: try_to_vec(REGIONS, p.sizes())?,
+            rows: try_to_vec(REGIONS, p.rows())?,
+            superpixel_log_ratio: try_to_vec(REGIONS, p.log_ratios())?,
             window: p.window(),
             outcome: p.outcome(),
             timings: p.timings(),
-            labels: with_labels.then(|| p.labels().to_vec()),
-        }
+            labels: if with_labels { Some(try_to_vec(MAPS, p.labels())?) } else { None },
+        })
     }
 
     fn into_dict(self, py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {

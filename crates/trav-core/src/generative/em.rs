@@ -58,6 +58,10 @@ use super::prior::{lambda_estimate, MAX_LAMBDA, MIN_LAMBDA};
 use super::truncexp::{mle_decay, paper_decay, Decay};
 use super::Model;
 use crate::error::{require_iterations, require_non_negative, Result, TravError};
+use crate::fallible::{try_collect, try_resize};
+
+/// What EM's buffers are called in an out-of-memory error.
+const WHAT: &str = "EM: the superpixels' responsibilities";
 
 /// How a class's rate is obtained from its weighted mean.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -239,6 +243,10 @@ pub fn lambda_all(weights: &[f64], rows: &[f64]) -> f64 {
 /// the window) the uniform start. `use_cue` selects the cues whose rates the
 /// start estimates. `rng` is used by [`Init::Random`] only; pass the same
 /// generator across frames to continue its sequence.
+///
+/// # Errors
+/// [`TravError::OutOfMemory`] when the responsibilities (8 bytes a
+/// superpixel) cannot be allocated.
 pub fn initial_model(
     data: &CueData<'_>,
     prior: &Prior<'_>,
@@ -247,7 +255,7 @@ pub fn initial_model(
     use_cue: &[bool],
     opts: &EmOptions,
     rng: &mut SplitMix64,
-) -> Model {
+) -> Result<Model> {
     let lambda = match prior {
         Prior::Rows { rows, .. } => lambda_all(data.weights, rows),
         Prior::Fixed { .. } => 1.0,
@@ -269,23 +277,23 @@ pub fn initial_model(
             }
         }
         Init::Fixed => {
-            let Some(share) = window_share else { return m };
+            let Some(share) = window_share else { return Ok(m) };
             if share.len() != data.len() || data.validate().is_err() {
-                return m;
+                return Ok(m);
             }
-            let r1: Vec<f64> = share.iter().map(|&s| if s.is_finite() { s.clamp(0.0, 1.0) } else { 0.0 }).collect();
+            let r1 = try_collect(WHAT, share.iter().map(|&s| if s.is_finite() { s.clamp(0.0, 1.0) } else { 0.0 }))?;
             let w1: f64 = r1.iter().zip(data.weights).map(|(r, w)| r * w).sum();
             let w2: f64 = r1.iter().zip(data.weights).map(|(r, w)| (1.0 - r) * w).sum();
             if w1 <= 0.0 || w2 <= 0.0 {
-                return m;
+                return Ok(m);
             }
             let gmax = cue_maxima(data);
             let varies = informative_cues(data);
             let active: Vec<bool> = (0..data.n_cues).map(|j| varies[j] && use_cue.get(j).copied().unwrap_or(false)).collect();
-            m = m_step(data, prior, &r1, &gmax, &active, opts, &m).model;
+            m = m_step(data, prior, &r1, &gmax, &active, opts, &m)?.model;
         }
     }
-    m
+    Ok(m)
 }
 
 /// Scratch buffers of [`fit`], reusable across frames.
@@ -364,9 +372,9 @@ pub fn fit(
         *g = g.max(m);
     }
     ws.log_ratio.clear();
-    ws.log_ratio.resize(n, 0.0);
+    try_resize(WHAT, &mut ws.log_ratio, n, 0.0)?;
     ws.r1.clear();
-    ws.r1.resize(n, 0.0);
+    try_resize(WHAT, &mut ws.r1, n, 0.0)?;
     let total_weight: f64 = data.weights.iter().sum();
     if total_weight <= 0.0 {
         report.note(Note::NoSamples);
@@ -395,7 +403,7 @@ pub fn fit(
             *r = probability(l);
         }
         // M-step.
-        let step = m_step(data, prior, &ws.r1, &gmax, &report.active, opts, &model);
+        let step = m_step(data, prior, &ws.r1, &gmax, &report.active, opts, &model)?;
         for class in 0..2 {
             if step.empty[class] {
                 report.note(Note::EmptyClass(class));
@@ -438,7 +446,7 @@ struct MStep {
 /// `g_j = gmax[j]`, each class's rate from its weighted mean, λ from the
 /// traversable weight. Inactive cues and empty classes keep `model`'s
 /// values.
-fn m_step(data: &CueData<'_>, prior: &Prior<'_>, r1: &[f64], gmax: &[f64], active: &[bool], opts: &EmOptions, model: &Model) -> MStep {
+fn m_step(data: &CueData<'_>, prior: &Prior<'_>, r1: &[f64], gmax: &[f64], active: &[bool], opts: &EmOptions, model: &Model) -> Result<MStep> {
     let mut next = model.clone();
     let mut largest_change: f64 = 0.0;
     let mut at_bound = vec![[false; 2]; data.n_cues];
@@ -470,12 +478,12 @@ fn m_step(data: &CueData<'_>, prior: &Prior<'_>, r1: &[f64], gmax: &[f64], activ
         next.g[j] = g;
     }
     if let Prior::Rows { rows, .. } = prior {
-        let w: Vec<f64> = r1.iter().zip(data.weights).map(|(r, w)| r * w).collect();
+        let w = try_collect(WHAT, r1.iter().zip(data.weights).map(|(r, w)| r * w))?;
         if let Some(l) = lambda_estimate(&w, rows) {
             next.lambda = l;
         }
     }
-    MStep { model: next, largest_change, at_bound, empty: [w1 <= 0.0, w2 <= 0.0] }
+    Ok(MStep { model: next, largest_change, at_bound, empty: [w1 <= 0.0, w2 <= 0.0] })
 }
 
 /// Decays of the two classes from their mean fractions `rho` (class 2's is
@@ -551,7 +559,7 @@ mod tests {
         let x = vec![1.5, 0.0, 1.5, 0.0];
         let data = CueData { x: &x, n_cues: 2, weights: &w };
         let prior = Prior::Rows { rows: &rows, height: 20 };
-        let init = initial_model(&data, &prior, Init::Fixed, None, &[true; 2], &EmOptions::default(), &mut SplitMix64::new(0));
+        let init = initial_model(&data, &prior, Init::Fixed, None, &[true; 2], &EmOptions::default(), &mut SplitMix64::new(0)).unwrap();
         let mut ws = EmWorkspace::new();
         let (_, rep) = fit(&data, &prior, &init, &[true, true], &EmOptions::default(), &mut ws).unwrap();
         assert_eq!(rep.iterations, 0);
@@ -582,7 +590,7 @@ mod tests {
         let rows = vec![2.0, 5.0, 8.0, 60.0, 70.0, 80.0];
         let data = CueData { x: &x, n_cues: 1, weights: &w };
         let prior = Prior::Rows { rows: &rows, height: 100 };
-        let init = initial_model(&data, &prior, Init::Fixed, None, &[true], &EmOptions::default(), &mut SplitMix64::new(0));
+        let init = initial_model(&data, &prior, Init::Fixed, None, &[true], &EmOptions::default(), &mut SplitMix64::new(0)).unwrap();
         let mut ws = EmWorkspace::new();
         let (m, rep) = fit(&data, &prior, &init, &[true], &EmOptions::default(), &mut ws).unwrap();
         assert!(rep.notes.contains(&Note::RateAtBound { cue: 0, class: 0 }), "{rep:?}");
@@ -600,7 +608,7 @@ mod tests {
         let prior = Prior::Rows { rows: &rows, height: 10 };
         let mut rng = SplitMix64::new(42);
         for _ in 0..50 {
-            let m = initial_model(&data, &prior, Init::Random { seed: 42 }, None, &[true], &EmOptions::default(), &mut rng);
+            let m = initial_model(&data, &prior, Init::Random { seed: 42 }, None, &[true], &EmOptions::default(), &mut rng).unwrap();
             let (lo, hi) = RANDOM_RANGE;
             assert_eq!(m.g[0], 0.0); // taken from the data by `fit`
             assert!(m.rates[0].iter().all(|&a| a * 8.0 >= lo && a * 8.0 < hi));

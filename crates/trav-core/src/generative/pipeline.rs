@@ -57,6 +57,7 @@ use super::Model;
 use crate::descriptors::{Cue, Histograms, PixelBins, N_CUES};
 use crate::dissimilarity::{check_floor, cue_matrix, DEFAULT_FLOOR};
 use crate::error::{Result, TravError};
+use crate::fallible::{try_collect, try_reserve, try_resize};
 use crate::image::ImageU8;
 use crate::labels::{count_labels, paint};
 use crate::safe_window::Rect;
@@ -198,7 +199,7 @@ impl Segmenter {
     }
 
     fn segment_into(&mut self, image: ImageU8<'_>, labels: &mut Vec<i32>) -> Result<()> {
-        labels.resize(image.len(), 0);
+        try_resize("felzenszwalb: the labels", labels, image.len(), 0)?;
         match self {
             Segmenter::Felzenszwalb(f) => f.segment_into(image, labels).map(|_| ()),
         }
@@ -259,16 +260,18 @@ impl FrameWorker {
         let t1 = Instant::now();
         let labels = labels.map_or(&out.labels[..], |(given, _)| given);
         let n = count_labels(labels);
-        self.bins.compute(image);
+        self.bins.compute(image)?;
         self.hists.accumulate(&self.bins, labels, n, &window)?;
         let t2 = Instant::now();
         cue_matrix(&self.hists, params.floor, &mut out.cues)?;
         let hists = &self.hists;
-        out.sizes.clear();
+        const WHAT: &str = "generative model: the superpixels' sizes and rows";
+        for v in [&mut out.sizes, &mut out.rows, &mut out.window_share] {
+            v.clear();
+            try_reserve(WHAT, v, n)?;
+        }
         out.sizes.extend(hists.sizes().iter().map(|&s| s as f64));
-        out.rows.clear();
         out.rows.extend((0..n).map(|k| hists.mean_row_from_bottom(k)));
-        out.window_share.clear();
         out.window_share.extend(hists.window_overlap().iter().zip(&out.sizes).map(|(&o, &s)| if s > 0.0 { o as f64 / s } else { 0.0 }));
         (out.height, out.width, out.window, out.n_regions) = (h, w, window, n);
         out.seconds = [superpixel_seconds, (t2 - t1).as_secs_f64(), t2.elapsed().as_secs_f64()];
@@ -495,7 +498,7 @@ impl GenerativePipeline {
         let (init, opts) = match carried {
             Some(m) => (m, EmOptions { max_iter: self.params.temporal_steps, ..self.params.em }),
             None => {
-                let m = initial_model(&data, &prior, self.params.init, Some(&f.window_share), &self.params.cues, &self.params.em, &mut self.rng);
+                let m = initial_model(&data, &prior, self.params.init, Some(&f.window_share), &self.params.cues, &self.params.em, &mut self.rng)?;
                 (m, self.params.em)
             }
         };
@@ -508,15 +511,17 @@ impl GenerativePipeline {
             Outcome::Fitted
         };
         self.log_ratio.clear();
+        const WHAT: &str = "generative model: the superpixels' log ratios";
         match self.outcome {
             Outcome::Fitted => {
+                try_reserve(WHAT, &mut self.log_ratio, self.em_ws.log_ratios().len())?;
                 self.log_ratio.extend_from_slice(self.em_ws.log_ratios());
                 if self.params.temporal {
                     self.state = Some(model.clone());
                 }
             }
-            Outcome::AllTraversable => self.log_ratio.resize(self.frame.n_regions, CERTAIN),
-            Outcome::NoSuperpixels => self.log_ratio.resize(self.frame.n_regions, -CERTAIN),
+            Outcome::AllTraversable => try_resize(WHAT, &mut self.log_ratio, self.frame.n_regions, CERTAIN)?,
+            Outcome::NoSuperpixels => try_resize(WHAT, &mut self.log_ratio, self.frame.n_regions, -CERTAIN)?,
         }
         self.model = model;
         self.report = report;
@@ -525,12 +530,13 @@ impl GenerativePipeline {
 
     fn paint_maps(&mut self, labels: &[i32]) -> Result<()> {
         let n = labels.len();
-        let lr32: Vec<f32> = self.log_ratio.iter().map(|&l| l as f32).collect();
-        let p32: Vec<f32> = self.log_ratio.iter().map(|&l| probability(l) as f32).collect();
-        let trav: Vec<bool> = self.log_ratio.iter().map(|&l| l >= 0.0).collect();
-        self.log_ratio_map.resize(n, 0.0);
-        self.probability.resize(n, 0.0);
-        self.mask.resize(n, false);
+        const WHAT: &str = "generative model: the painted maps";
+        let lr32 = try_collect(WHAT, self.log_ratio.iter().map(|&l| l as f32))?;
+        let p32 = try_collect(WHAT, self.log_ratio.iter().map(|&l| probability(l) as f32))?;
+        let trav = try_collect(WHAT, self.log_ratio.iter().map(|&l| l >= 0.0))?;
+        try_resize(WHAT, &mut self.log_ratio_map, n, 0.0)?;
+        try_resize(WHAT, &mut self.probability, n, 0.0)?;
+        try_resize(WHAT, &mut self.mask, n, false)?;
         let w = self.frame.width;
         paint(labels, &lr32, -CERTAIN as f32, w, &mut self.log_ratio_map)?;
         paint(labels, &p32, 0.0, w, &mut self.probability)?;
