@@ -259,6 +259,8 @@ class PrototypeSegmenter(Locked):
             TypeError / ValueError: not an ``H×W×3`` uint8 image, a grid that
                 does not match it, features holding NaN or infinite values
                 (a broken model: no defined similarity exists).
+            MemoryError: an image too large for the memory available; the
+                message names the buffer and its size.
         """
         img = check_image(image)
         feats = _as_features(self.backbone(img), "features")

@@ -118,7 +118,9 @@ pub fn frame_dict<'py>(
 ///
 /// Raises:
 ///     TypeError: wrong dtypes. ValueError: wrong shapes, bad labels, NaN or
-///     infinite features or prototypes, a zero prototype.
+///     infinite features or prototypes, a zero prototype. MemoryError: a
+///     label map or grid too large for the memory available (the message
+///     names the buffer and its size).
 #[pyfunction]
 #[pyo3(
     signature = (labels, features, prototypes, alignment="coverage".to_owned(), eta=0.85,
@@ -171,7 +173,7 @@ fn match_params(alignment: &str, eta: f64, threshold: &str, weighting: &str) -> 
 ///     ``times["slic"]`` is the SLIC time.
 ///
 /// Raises:
-///     TypeError / ValueError: as :func:`travrs.slic` and
+///     TypeError / ValueError / MemoryError: as :func:`travrs.slic` and
 ///     :func:`match_superpixels`; features and prototypes are checked first.
 #[pyfunction]
 #[pyo3(
@@ -238,7 +240,7 @@ fn superpixel_features<'py>(
                 let n = count_regions(ls, h, w)?;
                 let grid = PatchGrid::new(g.rows(), g.cols(), h, w)?;
                 let wts = align(ls, n, &grid, a)?;
-                Ok((n, aggregate(&wts, &g)))
+                Ok((n, aggregate(&wts, &g)?))
             })
         })
         .py()?;
@@ -295,6 +297,8 @@ fn reference_prototypes<'py>(
 /// Raises:
 ///     TypeError / ValueError: not an ``H×W×3`` uint8 image, or a grid finer
 ///     than the image.
+///     MemoryError: an image too large for the memory available (about 16
+///         bytes a pixel), naming the buffer and its size.
 #[pyfunction]
 #[pyo3(signature = (image, rows, cols, standardise=true))]
 fn handcrafted_features<'py>(

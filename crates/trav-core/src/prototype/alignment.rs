@@ -31,7 +31,11 @@
 use rayon::prelude::*;
 
 use crate::error::{Result, TravError};
+use crate::fallible::{try_collect, try_par_collect, try_reserve, try_to_vec, try_vec, try_zeroed};
 use crate::prototype::grid::{FeatureGrid, PatchGrid};
+
+/// What the alignment's buffers are called in an out-of-memory error.
+const WHAT: &str = "alignment: the superpixels' cells";
 
 /// Threshold of "covered" in the authors' code ([`Alignment::CodeCoverage`]).
 pub const CODE_COVERAGE: f64 = 0.999;
@@ -135,11 +139,11 @@ fn slot_index(slots: &mut Vec<Slot>, label: u32, last: &mut usize) -> usize {
 }
 
 /// Exact overlaps of every label with every cell, per cell in row-major order.
-fn cell_overlaps(labels: &[i32], grid: &PatchGrid) -> Vec<Vec<Slot>> {
-    let rows: Vec<_> = (0..grid.rows).map(|r| grid.row_shares(r)).collect();
-    let cols: Vec<_> = (0..grid.cols).map(|c| grid.col_shares(c)).collect();
+fn cell_overlaps(labels: &[i32], grid: &PatchGrid) -> Result<Vec<Vec<Slot>>> {
+    let rows = try_collect(WHAT, (0..grid.rows).map(|r| grid.row_shares(r)))?;
+    let cols = try_collect(WHAT, (0..grid.cols).map(|c| grid.col_shares(c)))?;
     let w = grid.width;
-    (0..grid.cells())
+    let per_cell = (0..grid.cells())
         .into_par_iter()
         .map(|cell| {
             let (r, c) = (cell / grid.cols, cell % grid.cols);
@@ -158,14 +162,18 @@ fn cell_overlaps(labels: &[i32], grid: &PatchGrid) -> Vec<Vec<Slot>> {
                 }
             }
             slots
-        })
-        .collect()
+        });
+    try_par_collect(WHAT, per_cell)
 }
+
+/// Per-label lists of `(cell, value)` entries: label `k`'s are
+/// `entries[offsets[k]..offsets[k + 1]]`.
+type ByLabel<T> = (Vec<usize>, Vec<(u32, T)>);
 
 /// Gathers per-cell entries `(label, cell, a, b, c)` into per-label lists,
 /// in cell order (a counting sort: deterministic whatever the thread count).
-fn by_label<T: Copy>(per_cell: &[Vec<(u32, T)>], n_labels: usize) -> (Vec<usize>, Vec<(u32, T)>) {
-    let mut offsets = vec![0usize; n_labels + 1];
+fn by_label<T: Copy + Default>(per_cell: &[Vec<(u32, T)>], n_labels: usize) -> Result<ByLabel<T>> {
+    let mut offsets = try_zeroed::<usize>(WHAT, n_labels + 1)?;
     for entries in per_cell {
         for &(l, _) in entries {
             offsets[l as usize + 1] += 1;
@@ -175,15 +183,16 @@ fn by_label<T: Copy>(per_cell: &[Vec<(u32, T)>], n_labels: usize) -> (Vec<usize>
         offsets[k + 1] += offsets[k];
     }
     let total = offsets[n_labels];
-    let mut out: Vec<Option<(u32, T)>> = vec![None; total];
-    let mut next = offsets.clone();
+    // Every entry is written once: `next` runs through each label's range.
+    let mut out: Vec<(u32, T)> = try_vec(WHAT, total, (0, T::default()))?;
+    let mut next = try_to_vec(WHAT, &offsets)?;
     for (cell, entries) in per_cell.iter().enumerate() {
         for &(l, v) in entries {
-            out[next[l as usize]] = Some((cell as u32, v));
+            out[next[l as usize]] = (cell as u32, v);
             next[l as usize] += 1;
         }
     }
-    (offsets, out.into_iter().flatten().collect())
+    Ok((offsets, out))
 }
 
 /// Computes the cell weights of every superpixel under `alignment`.
@@ -207,21 +216,21 @@ pub fn align(labels: &[i32], n_labels: usize, grid: &PatchGrid, alignment: Align
             if !(eta.is_finite() && (0.0..1.0).contains(&eta)) {
                 return Err(TravError::param("eta", "a coverage fraction in [0, 1)", eta));
             }
-            Ok(coverage(labels, n_labels, grid, Some(eta)))
+            coverage(labels, n_labels, grid, Some(eta))
         }
-        Alignment::CodeCoverage => Ok(coverage(labels, n_labels, grid, None)),
-        Alignment::Bilinear => Ok(bilinear(labels, n_labels, grid)),
+        Alignment::CodeCoverage => coverage(labels, n_labels, grid, None),
+        Alignment::Bilinear => bilinear(labels, n_labels, grid),
     }
 }
 
 /// The two coverage rules; `eta = None` is the authors' code rule.
-fn coverage(labels: &[i32], n_labels: usize, grid: &PatchGrid, eta: Option<f64>) -> AlignWeights {
+fn coverage(labels: &[i32], n_labels: usize, grid: &PatchGrid, eta: Option<f64>) -> Result<AlignWeights> {
     type Entry = (u32, (f64, f64, f64));
-    let per_cell: Vec<Vec<Entry>> = cell_overlaps(labels, grid)
+    let per_cell = cell_overlaps(labels, grid)?
         .into_iter()
-        .map(|v| v.into_iter().map(|s| (s.label, (s.area, s.sx, s.sy))).collect())
-        .collect();
-    let (offsets, entries) = by_label(&per_cell, n_labels);
+        .map(|v| v.into_iter().map(|s| (s.label, (s.area, s.sx, s.sy))).collect());
+    let per_cell: Vec<Vec<Entry>> = try_collect(WHAT, per_cell)?;
+    let (offsets, entries) = by_label(&per_cell, n_labels)?;
     let area = grid.cell_area();
     let tol = 1e-9 * area;
     let choose = |k: usize| -> (Vec<u32>, Vec<f64>, u64) {
@@ -266,46 +275,51 @@ fn coverage(labels: &[i32], n_labels: usize, grid: &PatchGrid, eta: Option<f64>)
         }
         (vec![pick], vec![1.0], pixels)
     };
-    let chosen: Vec<_> = (0..n_labels).into_par_iter().map(choose).collect();
+    let chosen = try_par_collect(WHAT, (0..n_labels).into_par_iter().map(choose))?;
     assemble(chosen)
 }
 
-fn assemble(chosen: Vec<(Vec<u32>, Vec<f64>, u64)>) -> AlignWeights {
+fn assemble(chosen: Vec<(Vec<u32>, Vec<f64>, u64)>) -> Result<AlignWeights> {
     let mut out = AlignWeights { offsets: vec![0], ..Default::default() };
+    let total = chosen.iter().map(|c| c.0.len()).sum();
+    try_reserve(WHAT, &mut out.cells, total)?;
+    try_reserve(WHAT, &mut out.weights, total)?;
+    try_reserve(WHAT, &mut out.offsets, chosen.len())?;
+    try_reserve(WHAT, &mut out.pixels, chosen.len())?;
     for (cells, weights, pixels) in chosen {
         out.cells.extend_from_slice(&cells);
         out.weights.extend_from_slice(&weights);
         out.offsets.push(out.cells.len());
         out.pixels.push(pixels);
     }
-    out
+    Ok(out)
 }
 
 /// Bilinear sample position along one axis: `(i0, i1, λ)` so that pixel `p`
 /// takes `(1 − λ)·f[i0] + λ·f[i1]` (half-pixel convention, edges clamped).
-fn bilinear_taps(n_px: usize, n_cells: usize) -> Vec<(usize, usize, f64)> {
+fn bilinear_taps(n_px: usize, n_cells: usize) -> Result<Vec<(usize, usize, f64)>> {
     let scale = n_cells as f64 / n_px as f64;
-    (0..n_px)
+    let taps = (0..n_px)
         .map(|p| {
             let u = ((p as f64 + 0.5) * scale - 0.5).max(0.0);
             let i0 = (u.floor() as usize).min(n_cells - 1);
             let i1 = (i0 + 1).min(n_cells - 1);
             let lam = if i1 == i0 { 0.0 } else { u - i0 as f64 };
             (i0, i1, lam)
-        })
-        .collect()
+        });
+    try_collect(WHAT, taps)
 }
 
-fn bilinear(labels: &[i32], n_labels: usize, grid: &PatchGrid) -> AlignWeights {
-    let ty = bilinear_taps(grid.height, grid.rows);
-    let tx = bilinear_taps(grid.width, grid.cols);
+fn bilinear(labels: &[i32], n_labels: usize, grid: &PatchGrid) -> Result<AlignWeights> {
+    let ty = bilinear_taps(grid.height, grid.rows)?;
+    let tx = bilinear_taps(grid.width, grid.cols)?;
     let (w, cols) = (grid.width, grid.cols);
     // Pixels are processed in blocks of the cell holding their centre; every
     // tap of such a pixel lies in the 3x3 cells around its block.
-    let row_ranges = pixel_ranges(grid.height, |y| grid.row_of_pixel(y), grid.rows);
-    let col_ranges = pixel_ranges(grid.width, |x| grid.col_of_pixel(x), grid.cols);
+    let row_ranges = pixel_ranges(grid.height, |y| grid.row_of_pixel(y), grid.rows)?;
+    let col_ranges = pixel_ranges(grid.width, |x| grid.col_of_pixel(x), grid.cols)?;
     type Acc = (u32, [f64; 9], u64);
-    let per_block: Vec<Vec<Acc>> = (0..grid.cells())
+    let per_block = (0..grid.cells())
         .into_par_iter()
         .map(|cell| {
             let (br, bc) = (cell / cols, cell % cols);
@@ -332,13 +346,13 @@ fn bilinear(labels: &[i32], n_labels: usize, grid: &PatchGrid) -> AlignWeights {
                 }
             }
             acc
-        })
-        .collect();
+        });
+    let per_block: Vec<Vec<Acc>> = try_par_collect(WHAT, per_block)?;
     type Entry = (u32, ([f64; 9], u64));
-    let per_cell: Vec<Vec<Entry>> =
-        per_block.into_iter().map(|v| v.into_iter().map(|(l, a, n)| (l, (a, n))).collect()).collect();
-    let (offsets, entries) = by_label(&per_cell, n_labels);
-    let chosen: Vec<_> = (0..n_labels)
+    let per_cell = per_block.into_iter().map(|v| v.into_iter().map(|(l, a, n)| (l, (a, n))).collect());
+    let per_cell: Vec<Vec<Entry>> = try_collect(WHAT, per_cell)?;
+    let (offsets, entries) = by_label(&per_cell, n_labels)?;
+    let chosen = (0..n_labels)
         .into_par_iter()
         .map(|k| {
             let list = &entries[offsets[k]..offsets[k + 1]];
@@ -367,14 +381,13 @@ fn bilinear(labels: &[i32], n_labels: usize, grid: &PatchGrid) -> AlignWeights {
             let inv = if pixels > 0 { 1.0 / pixels as f64 } else { 0.0 };
             weights.iter_mut().for_each(|v| *v *= inv);
             (cells, weights, pixels)
-        })
-        .collect();
-    assemble(chosen)
+        });
+    assemble(try_par_collect(WHAT, chosen)?)
 }
 
 /// For each cell along an axis, the range of pixels whose centre it holds.
-fn pixel_ranges(n_px: usize, cell_of: impl Fn(usize) -> usize, n_cells: usize) -> Vec<std::ops::Range<usize>> {
-    let mut ranges = vec![0..0; n_cells];
+fn pixel_ranges(n_px: usize, cell_of: impl Fn(usize) -> usize, n_cells: usize) -> Result<Vec<std::ops::Range<usize>>> {
+    let mut ranges = try_vec(WHAT, n_cells, 0..0)?;
     let mut start = 0;
     for p in 0..=n_px {
         if p == n_px || (p > start && cell_of(p) != cell_of(start)) {
@@ -382,15 +395,18 @@ fn pixel_ranges(n_px: usize, cell_of: impl Fn(usize) -> usize, n_cells: usize) -
             start = p;
         }
     }
-    ranges
+    Ok(ranges)
 }
 
 /// The representative feature of every superpixel, `v_k = Σ_c w_kc f_c`
 /// (TARTS §3.4.1 `AlignAndAggregate`), as a `K × D` row-major array. A label
 /// with no pixel gets the zero vector.
-pub fn aggregate(weights: &AlignWeights, features: &FeatureGrid) -> Vec<f32> {
+///
+/// # Errors
+/// [`TravError::OutOfMemory`] when the `K × D` array cannot be allocated.
+pub fn aggregate(weights: &AlignWeights, features: &FeatureGrid) -> Result<Vec<f32>> {
     let d = features.dim();
-    let mut out = vec![0f32; weights.labels() * d];
+    let mut out = try_zeroed::<f32>("superpixel features: the aligned features", weights.labels().saturating_mul(d))?;
     out.par_chunks_mut(d).enumerate().for_each(|(k, row)| {
         let mut acc = vec![0f64; d];
         for (c, w) in weights.of(k) {
@@ -402,7 +418,7 @@ pub fn aggregate(weights: &AlignWeights, features: &FeatureGrid) -> Vec<f32> {
             *o = a as f32;
         }
     });
-    out
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -521,7 +537,7 @@ mod tests {
         let g = grid(1, 2, 1, 4);
         let w = align(&labels, 3, &g, Alignment::default()).unwrap();
         let f = [1.0f32, 0.0, 0.0, 2.0];
-        let v = aggregate(&w, &FeatureGrid::new(&f, 1, 2, 2).unwrap());
+        let v = aggregate(&w, &FeatureGrid::new(&f, 1, 2, 2).unwrap()).unwrap();
         assert_eq!(v, vec![1.0, 0.0, 0.0, 0.0, 0.0, 2.0]);
     }
 

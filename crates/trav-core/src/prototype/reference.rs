@@ -4,6 +4,7 @@
 use rayon::prelude::*;
 
 use crate::error::{require_iterations, Result, TravError};
+use crate::fallible::{try_collect, try_par_collect, try_reserve, try_vec};
 use crate::prototype::grid::FeatureGrid;
 
 fn check_grids(grids: &[FeatureGrid]) -> Result<usize> {
@@ -79,7 +80,9 @@ fn norm(a: &[f32]) -> f64 {
 ///
 /// # Errors
 /// As [`mean_prototype`]; [`TravError::InvalidParameter`] for `k = 0` or
-/// `max_iter` outside `[1, MAX_ITERATIONS]` ([`crate::error::MAX_ITERATIONS`]).
+/// `max_iter` outside `[1, MAX_ITERATIONS]` ([`crate::error::MAX_ITERATIONS`]);
+/// [`TravError::OutOfMemory`] when the per-patch buffers cannot be
+/// allocated.
 pub fn kmeans_prototypes(grids: &[FeatureGrid], k: usize, max_iter: usize) -> Result<Vec<f32>> {
     if k == 0 {
         return Err(TravError::param("n_prototypes", "an integer >= 1", k));
@@ -90,18 +93,17 @@ pub fn kmeans_prototypes(grids: &[FeatureGrid], k: usize, max_iter: usize) -> Re
         return Ok(mean);
     }
     let d = mean.len();
-    let points: Vec<&[f32]> = grids
-        .iter()
-        .flat_map(|g| (0..g.cells()).map(move |c| g.cell(c)))
-        .filter(|p| p.iter().any(|&v| v != 0.0))
-        .collect();
+    const WHAT: &str = "reference prototypes: the reference patches";
+    let mut points: Vec<&[f32]> = Vec::new();
+    try_reserve(WHAT, &mut points, grids.iter().map(|g| g.cells()).sum())?;
+    points.extend(grids.iter().flat_map(|g| (0..g.cells()).map(move |c| g.cell(c))).filter(|p| p.iter().any(|&v| v != 0.0)));
     let mn = norm(&mean);
-    let first = argmax(points.par_iter().map(|p| cosine(p, &mean, mn)).collect());
+    let first = argmax(try_par_collect(WHAT, points.par_iter().map(|p| cosine(p, &mean, mn)))?);
     let mut centres: Vec<Vec<f32>> = vec![points[first].to_vec()];
     // best similarity of each point to the centres chosen so far
-    let mut best: Vec<f64> = points.par_iter().map(|p| cosine(p, &centres[0], norm(&centres[0]))).collect();
+    let mut best: Vec<f64> = try_par_collect(WHAT, points.par_iter().map(|p| cosine(p, &centres[0], norm(&centres[0]))))?;
     while centres.len() < k {
-        let far = argmax(best.iter().map(|&b| -b).collect());
+        let far = argmax(try_collect(WHAT, best.iter().map(|&b| -b))?);
         if best[far] >= 1.0 - 1e-9 {
             break; // every point already matches a centre
         }
@@ -110,13 +112,11 @@ pub fn kmeans_prototypes(grids: &[FeatureGrid], k: usize, max_iter: usize) -> Re
         best.par_iter_mut().zip(points.par_iter()).for_each(|(b, p)| *b = b.max(cosine(p, &c, cn)));
         centres.push(c);
     }
-    let mut assign: Vec<usize> = vec![usize::MAX; points.len()];
+    let mut assign: Vec<usize> = try_vec(WHAT, points.len(), usize::MAX)?;
     for _ in 0..max_iter {
         let norms: Vec<f64> = centres.iter().map(|c| norm(c)).collect();
-        let next: Vec<usize> = points
-            .par_iter()
-            .map(|p| argmax(centres.iter().zip(&norms).map(|(c, &n)| cosine(p, c, n)).collect()))
-            .collect();
+        let next: Vec<usize> =
+            try_par_collect(WHAT, points.par_iter().map(|p| argmax(centres.iter().zip(&norms).map(|(c, &n)| cosine(p, c, n)).collect())))?;
         if next == assign {
             break;
         }

@@ -5,6 +5,7 @@
 use std::time::Instant;
 
 use crate::error::{Result, TravError};
+use crate::fallible::{try_collect, try_zeroed};
 use crate::image::ImageU8;
 use crate::prototype::alignment::{aggregate, align, count_regions, Alignment};
 use crate::prototype::grid::{FeatureGrid, PatchGrid};
@@ -66,7 +67,9 @@ pub struct FrameMatch {
 /// # Errors
 /// [`TravError::InvalidShape`] for a label map of the wrong size, a grid
 /// finer than the image or a dimension that differs from the prototypes';
-/// [`TravError::InvalidData`] for bad labels or NaN / infinite features.
+/// [`TravError::InvalidData`] for bad labels or NaN / infinite features;
+/// [`TravError::OutOfMemory`] when the frame is too large for the memory
+/// available.
 pub fn match_frame(
     labels: &[i32],
     height: usize,
@@ -87,27 +90,29 @@ pub fn match_frame(
     features.require_finite("features")?;
     let grid = PatchGrid::new(features.rows(), features.cols(), height, width)?;
     let weights = align(labels, n, &grid, params.alignment)?;
-    let regions = aggregate(&weights, features);
+    let regions = aggregate(&weights, features)?;
     let t1 = Instant::now();
     let cosine = cosine_scores(&regions, prototypes)?;
-    let present: Vec<bool> = weights.pixels.iter().map(|&p| p > 0).collect();
-    let normalised = min_max_normalise(&cosine, &present);
+    const WHAT: &str = "matching: the superpixels' scores";
+    let present = try_collect(WHAT, weights.pixels.iter().map(|&p| p > 0))?;
+    let normalised = min_max_normalise(&cosine, &present)?;
     let t2 = Instant::now();
     let (scores, positive, tau, contrast) = match normalised {
-        None => (vec![0f32; n], vec![false; n], 1.0, false),
+        None => (try_zeroed(WHAT, n)?, try_zeroed(WHAT, n)?, 1.0, false),
         Some(s) => {
-            let w: Vec<f64> = match params.weighting {
-                Weighting::Superpixel => present.iter().map(|&p| p as u8 as f64).collect(),
-                Weighting::Pixel => weights.pixels.iter().map(|&p| p as f64).collect(),
+            let w = match params.weighting {
+                Weighting::Superpixel => try_collect(WHAT, present.iter().map(|&p| p as u8 as f64))?,
+                Weighting::Pixel => try_collect(WHAT, weights.pixels.iter().map(|&p| p as f64))?,
             };
             let t = threshold(&s, &w, params.threshold)?;
-            let pos = s.iter().zip(&present).map(|(&c, &p)| p && t.accepts(c)).collect();
-            (s.iter().map(|&c| c as f32).collect(), pos, t.value, true)
+            let pos = try_collect(WHAT, s.iter().zip(&present).map(|(&c, &p)| p && t.accepts(c)))?;
+            (try_collect(WHAT, s.iter().map(|&c| c as f32))?, pos, t.value, true)
         }
     };
     let t3 = Instant::now();
-    let mut mask = vec![false; labels.len()];
-    let mut similarity = vec![0f32; labels.len()];
+    const MAPS: &str = "matching: the painted mask and similarity";
+    let mut mask = try_zeroed::<bool>(MAPS, labels.len())?;
+    let mut similarity = try_zeroed::<f32>(MAPS, labels.len())?;
     paint(labels, &positive, false, width, &mut mask)?;
     paint(labels, &scores, 0.0, width, &mut similarity)?;
     let t4 = Instant::now();

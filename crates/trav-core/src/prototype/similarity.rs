@@ -9,6 +9,10 @@
 use rayon::prelude::*;
 
 use crate::error::{Result, TravError};
+use crate::fallible::{try_collect, try_par_collect};
+
+/// What the scores are called in an out-of-memory error.
+const WHAT: &str = "matching: the superpixels' similarities";
 
 /// Scores whose range `max − min` is at most this are "constant": the
 /// normalised map is undefined and [`min_max_normalise`] reports no contrast.
@@ -72,7 +76,8 @@ fn norm(v: &[f32]) -> f64 {
 /// prototype.
 ///
 /// # Errors
-/// [`TravError::InvalidShape`] when the dimensions differ.
+/// [`TravError::InvalidShape`] when the dimensions differ;
+/// [`TravError::OutOfMemory`] when the scores cannot be allocated.
 pub fn cosine_scores(regions: &[f32], prototypes: &Prototypes) -> Result<Vec<f64>> {
     let d = prototypes.dim();
     if regions.len() % d != 0 {
@@ -82,8 +87,8 @@ pub fn cosine_scores(regions: &[f32], prototypes: &Prototypes) -> Result<Vec<f64
             format!("{} values, not a multiple of {d}", regions.len()),
         ));
     }
-    let pn: Vec<f64> = (0..prototypes.count()).map(|j| norm(prototypes.get(j))).collect();
-    Ok(regions
+    let pn = try_collect(WHAT, (0..prototypes.count()).map(|j| norm(prototypes.get(j))))?;
+    let scores = regions
         .par_chunks(d)
         .map(|v| {
             let vn = norm(v);
@@ -96,15 +101,19 @@ pub fn cosine_scores(regions: &[f32], prototypes: &Prototypes) -> Result<Vec<f64
                     (dot / (vn * pn[j])).clamp(-1.0, 1.0)
                 })
                 .fold(f64::NEG_INFINITY, f64::max)
-        })
-        .collect())
+        });
+    try_par_collect(WHAT, scores)
 }
 
 /// Min–max normalises the scores of the labels marked `present` to `[0, 1]`
 /// (absent labels get 0). Returns `None` when fewer than two distinct
 /// values exist (range ≤ [`MIN_RANGE`]): constant similarities carry no
 /// contrast, the "target absent" case of TARTS §5.
-pub fn min_max_normalise(scores: &[f64], present: &[bool]) -> Option<Vec<f64>> {
+///
+/// # Errors
+/// [`TravError::OutOfMemory`] when the normalised scores cannot be
+/// allocated.
+pub fn min_max_normalise(scores: &[f64], present: &[bool]) -> Result<Option<Vec<f64>>> {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for (&s, &p) in scores.iter().zip(present) {
         if p {
@@ -114,16 +123,11 @@ pub fn min_max_normalise(scores: &[f64], present: &[bool]) -> Option<Vec<f64>> {
     }
     // written so that NaN (no present label) also means "no contrast"
     if hi - lo <= MIN_RANGE || (hi - lo).is_nan() {
-        return None;
+        return Ok(None);
     }
     let r = hi - lo;
-    Some(
-        scores
-            .iter()
-            .zip(present)
-            .map(|(&s, &p)| if p { ((s - lo) / r).clamp(0.0, 1.0) } else { 0.0 })
-            .collect(),
-    )
+    let normalised = scores.iter().zip(present).map(|(&s, &p)| if p { ((s - lo) / r).clamp(0.0, 1.0) } else { 0.0 });
+    try_collect(WHAT, normalised).map(Some)
 }
 
 #[cfg(test)]
@@ -161,10 +165,10 @@ mod tests {
     fn normalisation_and_constant_scores() {
         let s = [0.2, 0.6, 0.4, 9.0];
         let present = [true, true, true, false];
-        let n = min_max_normalise(&s, &present).unwrap();
+        let n = min_max_normalise(&s, &present).unwrap().unwrap();
         let want = [0.0, 1.0, 0.5, 0.0];
         assert!(n.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-12), "{n:?}");
-        assert!(min_max_normalise(&[0.3, 0.3], &[true, true]).is_none());
-        assert!(min_max_normalise(&[0.3], &[true]).is_none());
+        assert!(min_max_normalise(&[0.3, 0.3], &[true, true]).unwrap().is_none());
+        assert!(min_max_normalise(&[0.3], &[true]).unwrap().is_none());
     }
 }

@@ -141,8 +141,9 @@ pub fn code_valley_split(hist: &[f64]) -> Option<usize> {
     best_split(hist, |w1, w2, m1, m2, p| (1.0 - p) * w1 * w2 * (m1 - m2) * (m1 - m2))
 }
 
-fn weighted_median(scores: &[f64], weights: &[f64]) -> f64 {
-    let mut pairs: Vec<(f64, f64)> = scores.iter().copied().zip(weights.iter().copied()).filter(|p| p.1 > 0.0).collect();
+fn weighted_median(scores: &[f64], weights: &[f64]) -> Result<f64> {
+    let mut pairs: Vec<(f64, f64)> = crate::fallible::try_with_capacity("threshold: the weighted scores", scores.len())?;
+    pairs.extend(scores.iter().copied().zip(weights.iter().copied()).filter(|p| p.1 > 0.0));
     pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
     let total: f64 = pairs.iter().map(|p| p.1).sum();
     let half = total / 2.0;
@@ -150,13 +151,13 @@ fn weighted_median(scores: &[f64], weights: &[f64]) -> f64 {
     for (i, &(c, w)) in pairs.iter().enumerate() {
         cum += w;
         if cum > half {
-            return c;
+            return Ok(c);
         }
         if cum == half {
-            return pairs.get(i + 1).map_or(c, |n| 0.5 * (c + n.0));
+            return Ok(pairs.get(i + 1).map_or(c, |n| 0.5 * (c + n.0)));
         }
     }
-    pairs.last().map_or(0.0, |p| p.0)
+    Ok(pairs.last().map_or(0.0, |p| p.0))
 }
 
 /// Chooses the threshold of `scores` (each in `[0, 1]`) under `method`;
@@ -188,7 +189,7 @@ pub fn threshold(scores: &[f64], weights: &[f64], method: ThresholdMethod) -> Re
             let m = scores.iter().zip(weights).filter(|p| *p.1 > 0.0).map(|(c, w)| c * w).sum::<f64>() / total;
             Threshold { value: m, split: None }
         }
-        ThresholdMethod::Median => Threshold { value: weighted_median(scores, weights), split: None },
+        ThresholdMethod::Median => Threshold { value: weighted_median(scores, weights)?, split: None },
         ThresholdMethod::Otsu => hist_method(BINS, otsu_split),
         ThresholdMethod::Valley => hist_method(BINS, valley_split),
         ThresholdMethod::ValleyCode => hist_method(CODE_BINS, code_valley_split),
