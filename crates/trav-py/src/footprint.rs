@@ -5,6 +5,7 @@ use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray3, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
+use trav_core::fallible::{try_collect, try_with_capacity};
 use trav_core::footprint::{patch_grid, projection, shape, viewpoint, Camera, RigidTransform};
 
 use crate::arrays::{self, bool_mask, describe, f64_values, MaskArg};
@@ -36,7 +37,7 @@ fn read_path(obj: &Bound<'_, PyAny>) -> PyResult<Vec<[f64; 3]>> {
         [3] => {}
         _ => return Err(PyValueError::new_err(format!("path: expected {expected}, got shape {shape:?}"))),
     }
-    let path: Vec<[f64; 3]> = v.chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
+    let path: Vec<[f64; 3]> = try_collect("path: the poses", v.chunks_exact(3).map(|c| [c[0], c[1], c[2]])).py()?;
     shape::check_path(&path).py()?;
     Ok(path)
 }
@@ -88,6 +89,8 @@ fn footprint(path: &Bound<'_, PyAny>, width: f64, length: f64, sample_spacing: O
 ///     ValueError: T not rigid (tolerance 1e-6: orthonormal, det +1, last
 ///         row 0 0 0 1), a non-finite pose, an empty path, width ≤ 0,
 ///         length < 0, sample_spacing ≤ 0.
+///     MemoryError: a camera image (one byte a pixel) or a path too large
+///         for the memory available, naming the buffer and its size.
 #[pyfunction]
 #[pyo3(signature = (camera, T_world_camera, path, width, length=0.0, *, sample_spacing=None))]
 #[allow(non_snake_case)]
@@ -106,7 +109,7 @@ fn project_footprint<'py>(
     let (mask, frac) = py.detach(|| {
         pool::install(|| (projection::footprint_mask(cam, &t, &polys), projection::visible_fraction(cam, &t, &pts)))
     });
-    Ok((arrays::array2_from_vec(py, (cam.height(), cam.width()), mask)?, frac))
+    Ok((arrays::array2_from_vec(py, (cam.height(), cam.width()), mask.py()?)?, frac))
 }
 
 /// The share of the footprint's sample points that ``camera`` at
@@ -143,8 +146,11 @@ fn visible_fraction(
 fn footprint_polygons<'py>(py: Python<'py>, path: &Bound<'py, PyAny>, #[pyo3(from_py_with = args::width)] width: f64, #[pyo3(from_py_with = args::length)] length: f64) -> PyResult<Bound<'py, PyArray3<f64>>> {
     let path = read_path(path)?;
     let polys = shape::footprint_polygons(&path, width, length).py()?;
-    let a = Array3::from_shape_fn((polys.len(), 4, 2), |(p, v, c)| polys[p][v][c]);
-    Ok(a.into_pyarray(py))
+    let mut flat = try_with_capacity("footprint_polygons: the vertices", polys.len() * 8).py()?;
+    flat.extend(polys.iter().flatten().flatten());
+    Array3::from_shape_vec((polys.len(), 4, 2), flat)
+        .map(|a| a.into_pyarray(py))
+        .map_err(|_| PyValueError::new_err("internal error: polygon shape"))
 }
 
 /// The footprint's sample points: the centres ``((i+½)s, (j+½)s)`` of the
@@ -164,7 +170,9 @@ fn footprint_sample_points<'py>(
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let (_, pts) = footprint(path, width, length, sample_spacing)?;
     let n = pts.len();
-    arrays::array2_from_vec(py, (n, 2), pts.into_iter().flatten().collect())
+    let mut flat = try_with_capacity("footprint_sample_points: the points", n * 2).py()?;
+    flat.extend(pts.into_iter().flatten());
+    arrays::array2_from_vec(py, (n, 2), flat)
 }
 
 /// Chooses the past view to project a footprint into (TARTS §3.5.1: the

@@ -13,6 +13,7 @@
 use rayon::prelude::*;
 
 use crate::error::{Result, TravError};
+use crate::fallible::{try_collect, try_zeroed};
 use crate::prototype::grid::{PatchGrid, Share};
 
 fn check_dims(height: usize, width: usize, grid: (usize, usize)) -> Result<()> {
@@ -30,32 +31,30 @@ fn check_dims(height: usize, width: usize, grid: (usize, usize)) -> Result<()> {
 ///
 /// # Errors
 /// `InvalidShape` for an empty mask or a mask buffer of the wrong length;
-/// `InvalidParameter` for a zero grid size.
+/// `InvalidParameter` for a zero grid size; `OutOfMemory` when the grid
+/// (8 bytes a cell) cannot be allocated.
 pub fn patch_coverage(mask: &[bool], height: usize, width: usize, grid: (usize, usize)) -> Result<Vec<f64>> {
     check_dims(height, width, grid)?;
     if mask.len() != height * width {
         return Err(TravError::shape("mask", format!("{} values ({height}×{width})", height * width), mask.len()));
     }
     let (gh, gw) = grid;
+    const WHAT: &str = "patch grid: the coverage of the cells";
     // The cell geometry of the TARTS alignment kernels (exact boundaries).
-    let cols: Vec<Vec<Share>> = (0..gw).map(|j| PatchGrid::shares(width, gw, j)).collect();
+    let cols: Vec<Vec<Share>> = try_collect(WHAT, (0..gw).map(|j| PatchGrid::shares(width, gw, j)))?;
     let cell_area = (height as f64 / gh as f64) * (width as f64 / gw as f64);
-    let out: Vec<Vec<f64>> = (0..gh)
-        .into_par_iter()
-        .map(|i| {
-            let mut acc = vec![0.0; gw];
-            for (r, wr) in PatchGrid::shares(height, gh, i) {
-                let line = &mask[r * width..(r + 1) * width];
-                for (a, shares) in acc.iter_mut().zip(&cols) {
-                    let covered: f64 = shares.iter().filter(|&&(p, _)| line[p]).map(|&(_, len)| len).sum();
-                    *a += wr * covered;
-                }
+    let mut out = try_zeroed::<f64>(WHAT, gh.saturating_mul(gw))?;
+    out.par_chunks_mut(gw).enumerate().for_each(|(i, acc)| {
+        for (r, wr) in PatchGrid::shares(height, gh, i) {
+            let line = &mask[r * width..(r + 1) * width];
+            for (a, shares) in acc.iter_mut().zip(&cols) {
+                let covered: f64 = shares.iter().filter(|&&(p, _)| line[p]).map(|&(_, len)| len).sum();
+                *a += wr * covered;
             }
-            acc.iter_mut().for_each(|a| *a = (*a / cell_area).clamp(0.0, 1.0));
-            acc
-        })
-        .collect();
-    Ok(out.concat())
+        }
+        acc.iter_mut().for_each(|a| *a = (*a / cell_area).clamp(0.0, 1.0));
+    });
+    Ok(out)
 }
 
 /// The positive cells: coverage strictly above `threshold`.
@@ -66,7 +65,7 @@ pub fn patch_mask(mask: &[bool], height: usize, width: usize, grid: (usize, usiz
     if !(0.0..1.0).contains(&threshold) {
         return Err(TravError::param("threshold", "a number in [0, 1)", threshold));
     }
-    Ok(patch_coverage(mask, height, width, grid)?.into_iter().map(|c| c > threshold).collect())
+    try_collect("patch grid: the positive cells", patch_coverage(mask, height, width, grid)?.into_iter().map(|c| c > threshold))
 }
 
 /// The mean feature vector over the positive cells of `mask` (`h·w`
@@ -86,7 +85,7 @@ where
     if mask.len() != h * w {
         return Err(TravError::shape("mask", format!("an h×w = {h}×{w} mask, like the feature grid"), format!("{} values", mask.len())));
     }
-    let mut sum = vec![0.0f64; d];
+    let mut sum = try_zeroed::<f64>("masked mean: the sums", d)?;
     let mut count = 0usize;
     for (k, _) in mask.iter().enumerate().filter(|(_, &m)| m) {
         let f = &features[k * d..(k + 1) * d];

@@ -22,6 +22,8 @@
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
+use crate::error::Result;
+use crate::fallible::{try_vec, try_zeroed};
 use crate::footprint::camera::Camera;
 use crate::footprint::clip::clip_polygon;
 use crate::footprint::raster::{self, Span};
@@ -74,22 +76,22 @@ pub fn project_polygon(camera: &Camera, t_world_camera: &RigidTransform, poly: &
 /// The H×W mask (row-major) of the footprint `polys` seen by `camera` at
 /// `t_world_camera` (see the module docs). Polygons are processed in
 /// parallel; the result does not depend on the number of threads.
-pub fn footprint_mask(camera: &Camera, t_world_camera: &RigidTransform, polys: &[GroundQuad]) -> Vec<bool> {
+///
+/// # Errors
+/// [`crate::TravError::OutOfMemory`] when the mask (one byte a pixel of the
+/// camera's image) or the polygons' spans cannot be allocated.
+pub fn footprint_mask(camera: &Camera, t_world_camera: &RigidTransform, polys: &[GroundQuad]) -> Result<Vec<bool>> {
     let (w, h) = (camera.width(), camera.height());
-    let spans: Vec<Vec<Span>> = polys
-        .par_iter()
-        .map(|poly| {
-            let img = project_polygon(camera, t_world_camera, poly);
-            let mut s = Vec::new();
-            raster::fill_polygon(&img, w, h, &mut s);
-            s
-        })
-        .collect();
-    let mut mask = vec![false; w * h];
+    let mut spans: Vec<Vec<Span>> = try_vec("footprint: the polygons' spans", polys.len(), Vec::new())?;
+    spans.par_iter_mut().zip(polys.par_iter()).try_for_each(|(s, poly)| {
+        let img = project_polygon(camera, t_world_camera, poly);
+        raster::fill_polygon(&img, w, h, s)
+    })?;
+    let mut mask = try_zeroed("footprint: the mask", w * h)?;
     for s in &spans {
         raster::paint(&mut mask, w, s);
     }
-    mask
+    Ok(mask)
 }
 
 /// The share of `points` (ground, world frame) that the camera sees: in
@@ -169,7 +171,7 @@ mod tests {
         }).collect();
         let polys = footprint_polygons(&path, 0.6, 0.4).unwrap();
         for cam in [pinhole(&[]), pinhole(&[-0.3, 0.08, 0.001, 0.0005, 0.0])] {
-            let m = footprint_mask(&cam, &t, &polys);
+            let m = footprint_mask(&cam, &t, &polys).unwrap();
             let r = reference(&cam, &t, &polys);
             let n = r.iter().filter(|&&b| b).count();
             assert!(n > 1000, "reference has {n} pixels");
@@ -182,9 +184,9 @@ mod tests {
     fn looking_away_gives_nothing() {
         let t = forward_camera(0.8, -0.3); // looking up at the sky
         let polys = footprint_polygons(&[[0.5, 0.0, 0.0], [3.0, 0.0, 0.0]], 0.6, 0.0).unwrap();
-        assert!(footprint_mask(&pinhole(&[]), &t, &polys).iter().all(|&b| !b));
+        assert!(footprint_mask(&pinhole(&[]), &t, &polys).unwrap().iter().all(|&b| !b));
         let behind = footprint_polygons(&[[-0.5, 0.0, 0.0], [-3.0, 0.0, 0.0]], 0.6, 0.0).unwrap();
-        assert!(footprint_mask(&pinhole(&[]), &forward_camera(0.8, 0.5), &behind).iter().all(|&b| !b));
+        assert!(footprint_mask(&pinhole(&[]), &forward_camera(0.8, 0.5), &behind).unwrap().iter().all(|&b| !b));
     }
 
     #[test]
@@ -199,7 +201,7 @@ mod tests {
         let polys = footprint_polygons(&path, 0.2, 0.0).unwrap();
         let raw = cam.project_normalized(1.7, 0.5);
         assert!(cam.in_image(raw[0], raw[1]), "the raw polynomial folds it in: {raw:?}");
-        assert!(footprint_mask(&cam, &t, &polys).iter().all(|&b| !b));
+        assert!(footprint_mask(&cam, &t, &polys).unwrap().iter().all(|&b| !b));
     }
 
     #[test]
@@ -208,7 +210,7 @@ mod tests {
         let path: Vec<[f64; 3]> = (0..40).map(|i| [-1.0 + 0.1 * i as f64, 0.0, 0.1]).collect();
         let polys = footprint_polygons(&path, 0.6, 0.5).unwrap();
         let cam = pinhole(&[-0.2, 0.03, 0.0, 0.0, 0.0]);
-        let run = |n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| footprint_mask(&cam, &t, &polys));
+        let run = |n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap().install(|| footprint_mask(&cam, &t, &polys).unwrap());
         let one = run(1);
         assert_eq!(one, run(3));
         assert_eq!(one, run(8));

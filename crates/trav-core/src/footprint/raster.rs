@@ -7,6 +7,12 @@
 //! Two polygons that share an edge thus cover each pixel centre on it
 //! exactly once, and no pixel between them is lost.
 
+use crate::error::Result;
+use crate::fallible::{try_push, try_reserve};
+
+/// What the fill's buffers are called in an out-of-memory error.
+const WHAT: &str = "footprint: the rows of a polygon";
+
 /// A run of filled pixels on one row: columns `start..end`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Span {
@@ -18,9 +24,13 @@ pub struct Span {
 /// Appends to `out` the spans of the polygon `poly` (pixel coordinates,
 /// closed implicitly) on a `width × height` grid. Vertices that are not
 /// finite make the polygon fill nothing.
-pub fn fill_polygon(poly: &[[f64; 2]], width: usize, height: usize, out: &mut Vec<Span>) {
+///
+/// # Errors
+/// [`crate::TravError::OutOfMemory`] when the crossings (one per edge and
+/// row) or the spans cannot be allocated.
+pub fn fill_polygon(poly: &[[f64; 2]], width: usize, height: usize, out: &mut Vec<Span>) -> Result<()> {
     if poly.len() < 3 || width == 0 || height == 0 || poly.iter().any(|p| !p[0].is_finite() || !p[1].is_finite()) {
-        return;
+        return Ok(());
     }
     let hmax = (height - 1) as f64;
     // (row, x, +1 upward / −1 downward)
@@ -41,6 +51,7 @@ pub fn fill_polygon(poly: &[[f64; 2]], width: usize, height: usize, out: &mut Ve
         }
         let slope = (hi[0] - lo[0]) / (hi[1] - lo[1]);
         let (v0, v1) = (v0 as u32, v1 as u32);
+        try_reserve(WHAT, &mut crossings, (v1 - v0) as usize + 1)?;
         for v in v0..=v1 {
             crossings.push((v, lo[0] + (v as f64 - lo[1]) * slope, dir));
         }
@@ -63,12 +74,13 @@ pub fn fill_polygon(poly: &[[f64; 2]], width: usize, height: usize, out: &mut Ve
                 let c0 = start.ceil().clamp(0.0, wmax);
                 let c1 = x.ceil().clamp(0.0, wmax);
                 if c1 > c0 {
-                    out.push(Span { row, start: c0 as u32, end: c1 as u32 });
+                    try_push(WHAT, out, Span { row, start: c0 as u32, end: c1 as u32 })?;
                 }
             }
             k += 1;
         }
     }
+    Ok(())
 }
 
 /// Sets the pixels of `spans` in a row-major `width`-wide mask.
@@ -85,7 +97,7 @@ mod tests {
 
     fn raster(poly: &[[f64; 2]], w: usize, h: usize) -> Vec<bool> {
         let mut spans = Vec::new();
-        fill_polygon(poly, w, h, &mut spans);
+        fill_polygon(poly, w, h, &mut spans).unwrap();
         let mut m = vec![false; w * h];
         paint(&mut m, w, &spans);
         m

@@ -25,6 +25,7 @@
 //! at the vertex mean of each of its polygons instead.
 
 use crate::error::{require_non_negative, require_positive, Result, TravError};
+use crate::fallible::{try_collect, try_push, try_with_capacity};
 
 /// One ground polygon, four vertices `(x, y)` on z = 0.
 pub type GroundQuad = [[f64; 2]; 4];
@@ -64,7 +65,8 @@ pub fn check_path(path: &[[f64; 3]]) -> Result<()> {
 /// The footprint's polygons (see the module docs).
 ///
 /// # Errors
-/// As [`check_path`]; `width` not finite and > 0; `length` not finite and ≥ 0.
+/// As [`check_path`]; `width` not finite and > 0; `length` not finite and ≥ 0;
+/// `OutOfMemory` when the polygons (128 bytes a pose) cannot be allocated.
 pub fn footprint_polygons(path: &[[f64; 3]], width: f64, length: f64) -> Result<Vec<GroundQuad>> {
     check_path(path)?;
     require_positive("width", width)?;
@@ -74,7 +76,7 @@ pub fn footprint_polygons(path: &[[f64; 3]], width: f64, length: f64) -> Result<
         let (s, c) = p[2].sin_cos();
         ([p[0] - hw * s, p[1] + hw * c], [p[0] + hw * s, p[1] - hw * c])
     };
-    let mut polys = Vec::with_capacity(path.len() * 2);
+    let mut polys = try_with_capacity("footprint: the polygons", path.len().saturating_mul(2))?;
     for pair in path.windows(2) {
         let (l0, r0) = side(&pair[0]);
         let (l1, r1) = side(&pair[1]);
@@ -122,9 +124,11 @@ pub fn inside(poly: &[[f64; 2]], x: f64, y: f64) -> bool {
 ///
 /// # Errors
 /// `spacing` not finite and > 0; `InvalidParameter` naming `sample_spacing`
-/// when the lattice over the footprint would exceed [`MAX_LATTICE_POINTS`].
+/// when the lattice over the footprint would exceed [`MAX_LATTICE_POINTS`];
+/// `OutOfMemory` when the points cannot be allocated.
 pub fn sample_points(polys: &[GroundQuad], spacing: f64) -> Result<Vec<[f64; 2]>> {
     require_positive("sample_spacing", spacing)?;
+    const WHAT: &str = "footprint: the sample points";
     let mut cells: Vec<(i64, i64)> = Vec::new();
     let mut examined = 0usize;
     for poly in polys {
@@ -156,7 +160,7 @@ pub fn sample_points(polys: &[GroundQuad], spacing: f64) -> Result<Vec<[f64; 2]>
             for i in i0..=i1 {
                 let x = (i as f64 + 0.5) * spacing;
                 if inside(poly, x, y) {
-                    cells.push((j, i));
+                    try_push(WHAT, &mut cells, (j, i))?;
                 }
             }
         }
@@ -169,10 +173,7 @@ pub fn sample_points(polys: &[GroundQuad], spacing: f64) -> Result<Vec<[f64; 2]>
         // mean, so that its visible share is not 0/0.
         return Ok(polys.iter().filter(|p| area(p) != 0.0).map(vertex_mean).collect());
     }
-    Ok(cells
-        .into_iter()
-        .map(|(j, i)| [(i as f64 + 0.5) * spacing, (j as f64 + 0.5) * spacing])
-        .collect())
+    try_collect(WHAT, cells.into_iter().map(|(j, i)| [(i as f64 + 0.5) * spacing, (j as f64 + 0.5) * spacing]))
 }
 
 /// The shoelace (signed) area of a polygon.
