@@ -9,6 +9,7 @@
 use numpy::{PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
+use trav_core::fallible::{try_collect, try_with_capacity};
 use trav_core::ImageU8;
 
 use crate::errors::IntoPyResult;
@@ -166,7 +167,7 @@ pub fn labels_i32<'py>(obj: &Bound<'py, PyAny>, name: &str, shape: (usize, usize
     let wide = np.call_method1("require", (obj, "int64", "CA"))?;
     let wide = wide.cast::<numpy::PyArray2<i64>>().map_err(|_| PyTypeError::new_err(format!("{name}: expected {expected}")))?;
     let ro = wide.readonly();
-    let mut owned = Vec::with_capacity(shape.0 * shape.1);
+    let mut owned = try_with_capacity("labels: a copy as int32", shape.0 * shape.1).py()?;
     for &v in ro.as_array().iter() {
         let v32 = i32::try_from(v).map_err(|_| PyValueError::new_err(format!("{name}: expected labels that fit int32, got {v}")))?;
         owned.push(v32);
@@ -196,7 +197,8 @@ pub fn f64_values(obj: &Bound<'_, PyAny>, name: &str, expected: &str) -> PyResul
     let arr = arr.cast::<PyArrayDyn<f64>>().map_err(|_| type_error())?;
     let ro = arr.readonly();
     let view = ro.as_array();
-    Ok((view.shape().to_vec(), view.iter().copied().collect()))
+    let values = try_collect("array argument: a copy as float64", view.iter().copied()).py()?;
+    Ok((view.shape().to_vec(), values))
 }
 
 /// A 2-D mask argument: a bool array read in place when C-contiguous,
@@ -236,7 +238,7 @@ pub fn bool_mask<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<MaskArg<'
         let ro = c_aligned(untyped)?.cast_into::<numpy::PyArray2<bool>>()?.readonly();
         Ok(MaskArg { array: Some(ro), owned: None, height, width })
     } else if let Ok(u) = untyped.cast::<numpy::PyArray2<u8>>() {
-        let owned = u.readonly().as_array().iter().map(|&v| v != 0).collect();
+        let owned = try_collect("mask: a copy as bool", u.readonly().as_array().iter().map(|&v| v != 0)).py()?;
         Ok(MaskArg { array: None, owned: Some(owned), height, width })
     } else {
         Err(err())

@@ -10,6 +10,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 use rayon::prelude::*;
+use trav_core::fallible::try_zeroed;
 use trav_core::footprint::{Camera, LensModel};
 
 use crate::arrays::f64_values;
@@ -190,11 +191,12 @@ impl PyCamera {
     fn project<'py>(&self, py: Python<'py>, points_camera: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
         let (v, n, single) = read_points(points_camera, "points_camera", 3)?;
         let cam = &self.inner;
-        let out: Vec<f64> = py.detach(|| {
+        let mut out = try_zeroed::<f64>("project: the pixels", v.len() / 3 * 2).py()?;
+        py.detach(|| {
             pool::install(|| {
-                v.par_chunks(3)
-                    .flat_map_iter(|p| cam.project([p[0], p[1], p[2]]).unwrap_or([f64::NAN; 2]))
-                    .collect()
+                out.par_chunks_mut(2).zip(v.par_chunks(3)).for_each(|(o, p)| {
+                    o.copy_from_slice(&cam.project([p[0], p[1], p[2]]).unwrap_or([f64::NAN; 2]));
+                })
             })
         });
         points_out(py, out, n, 2, single)
@@ -214,14 +216,15 @@ impl PyCamera {
     fn unproject<'py>(&self, py: Python<'py>, pixels: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
         let (v, n, single) = read_points(pixels, "pixels", 2)?;
         let cam = &self.inner;
-        let out: Vec<f64> = py.detach(|| {
+        let mut out = try_zeroed::<f64>("unproject: the rays", v.len() / 2 * 3).py()?;
+        py.detach(|| {
             pool::install(|| {
-                v.par_chunks(2)
-                    .flat_map_iter(|p| match cam.unproject(p[0], p[1]) {
+                out.par_chunks_mut(3).zip(v.par_chunks(2)).for_each(|(o, p)| {
+                    o.copy_from_slice(&match cam.unproject(p[0], p[1]) {
                         Some([x, y]) => [x, y, 1.0],
                         None => [f64::NAN; 3],
-                    })
-                    .collect()
+                    });
+                })
             })
         });
         points_out(py, out, n, 3, single)

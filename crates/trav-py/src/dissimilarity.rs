@@ -48,7 +48,7 @@ fn g_statistic<'py>(py: Python<'py>, s: &Bound<'py, PyAny>, m: &Bound<'py, PyAny
         return Err(PyValueError::new_err(format!("m: expected shape ({b},) or {sshape:?}, got {mshape:?}")));
     }
     let rows = sv.len() / b;
-    let mut out = Vec::with_capacity(rows);
+    let mut out = trav_core::fallible::try_with_capacity("g_statistic: the statistics", rows).py()?;
     for r in 0..rows {
         let mm = if broadcast { &mv[..] } else { &mv[r * b..(r + 1) * b] };
         out.push(dissimilarity::g_statistic(&sv[r * b..(r + 1) * b], mm, floor).py()?);
