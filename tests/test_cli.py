@@ -14,6 +14,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import cv2
@@ -239,6 +240,30 @@ def test_an_interrupted_run_leaves_no_half_written_video(tmp_path, capsys, video
     assert not (out / "overlay.mp4").exists()
     assert no_partial_files(out)
     assert len(list((out / "masks").iterdir())) == 2  # the two frames done, each complete
+
+
+def test_a_frame_too_large_for_the_memory_is_one_line_not_an_internal_error(tmp_path, capsys, video, monkeypatch):
+    """The kernels raise MemoryError naming the buffer (tests/test_out_of_memory.py):
+    the command says so in one line, saves no traceback, and leaves no part file."""
+    calls = {"n": 0}
+    real = travrs.GenerativeSegmenter.segment
+    msg = "felzenszwalb: edge keys of the image graph: out of memory: could not allocate 576000000 bytes (549.3 MiB)"
+
+    def big(self, image, labels=None):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise MemoryError(msg)
+        return real(self, image, labels)
+
+    monkeypatch.setattr(travrs.GenerativeSegmenter, "segment", big)
+    before = set(Path(tempfile.gettempdir()).glob("travrs-segment-*.log"))
+    out = tmp_path / "v"
+    rc, _, err = run(["segment", video, "--method", "generative", "--out", out], capsys)
+    assert rc == 1
+    assert err == (f"travrs segment: out of memory: {msg} (the frames are too large for the memory available: "
+                   "resize them, or free memory)\n"), err
+    assert set(Path(tempfile.gettempdir()).glob("travrs-segment-*.log")) == before
+    assert no_partial_files(out) and not (out / "overlay.mp4").exists()
 
 
 def test_segment_video_temporal_matches_the_segmenter_frame_by_frame(tmp_path, capsys, video):

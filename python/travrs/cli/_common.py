@@ -175,7 +175,9 @@ class Console:
 def run_guarded(command: str, func: Callable[[argparse.Namespace, Console], int], args: argparse.Namespace) -> int:
     """Runs a command with the exit-code convention: 0 done; 2 bad usage or
     input (``UsageError``, ``travrs.sources.InputError``), a one-line
-    message; 1 anything else, a short message and where the traceback went
+    message; 1 for an input too large for the memory available
+    (``MemoryError``, one line: not a bug, so no traceback is saved) and
+    for anything else, a short message and where the traceback went
     (``--debug`` prints it instead); 130 on Ctrl-C, and 128 + the signal on
     SIGTERM (143) or SIGHUP (129), after the same clean-up; 141 when the
     reader of stdout closed it, 1 and one line when stdout cannot be
@@ -209,6 +211,11 @@ def run_guarded(command: str, func: Callable[[argparse.Namespace, Console], int]
         return 128 + e.signum
     except StdoutError as e:
         return stdout_failed(f"travrs {command}", e.error)
+    except MemoryError as e:
+        # The kernels name the buffer and its size; Python's own MemoryError may say nothing.
+        print(f"travrs {command}: out of memory: {' '.join(str(e).split()) or 'an allocation failed'} (the frames are too large "
+              "for the memory available: resize them, or free memory)", file=sys.stderr)
+        return EXIT_INTERNAL
     except Exception as e:  # noqa: BLE001 - the top of the command: report, never a raw traceback
         if getattr(args, "debug", False):
             traceback.print_exc()
