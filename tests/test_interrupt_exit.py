@@ -8,6 +8,15 @@ bounded number of calls, so an exit that waits for them (ThreadPoolExecutor
 joins its threads at exit) ends; daemon threads are cut off while they may
 be inside a kernel. Regression guards: they passed before the locks, and
 they check that the locks added no hang.
+
+The daemon case also crashed: on Python < 3.14 a daemon thread that comes
+out of a kernel after finalization has begun is ended by ``pthread_exit``,
+whose forced unwinding through the Rust frames segfaulted in about one run
+in thirty (2 of 60 runs on CPython 3.11, with the newest and the oldest
+supported dependencies). Such a thread now parks before it asks for the GIL
+(``crates/trav-py/src/detach.rs``): 0 of 60 runs crashed. The case is
+repeated twelve times below, so that a regression shows in about one suite
+run in three.
 """
 
 from __future__ import annotations
@@ -70,7 +79,7 @@ SCRIPT = textwrap.dedent(
 )
 
 
-@pytest.mark.parametrize("mode, calls", [("executor", 2), ("daemon", 10_000)])
+@pytest.mark.parametrize("mode, calls", [("executor", 2)] + [("daemon", 10_000)] * 12)
 def test_ctrl_c_while_threads_are_in_kernels_exits(tmp_path, mode, calls):
     script = tmp_path / "interrupted.py"
     script.write_text(SCRIPT)
@@ -83,3 +92,46 @@ def test_ctrl_c_while_threads_are_in_kernels_exits(tmp_path, mode, calls):
     # Python ends an uncaught KeyboardInterrupt by the signal itself.
     assert proc.returncode == -signal.SIGINT, (proc.returncode, proc.stderr[-2000:])
     assert proc.stderr.rstrip().endswith("KeyboardInterrupt"), proc.stderr[-2000:]
+
+
+WINDOW_SCRIPT = textwrap.dedent(
+    """
+    import threading, time
+    import numpy as np
+    import travrs
+
+    img = np.random.default_rng(0).integers(0, 256, (2000, 3000, 3), dtype=np.uint8)
+    started = threading.Event()
+
+    def work():
+        started.set()
+        while True:
+            travrs.felzenszwalb(img)
+
+    class SlowExit:
+        # Deleted while the modules are torn down, after finalization has
+        # begun: the worker's kernel ends meanwhile, and it must not re-enter.
+        def __del__(self):
+            time.sleep(2)
+
+    threading.Thread(target=work, daemon=True).start()
+    started.wait()
+    time.sleep(0.1)
+    slow = SlowExit()
+    print("exiting", flush=True)
+    """
+)
+
+
+def test_a_daemon_thread_whose_kernel_ends_during_finalization_does_not_stop_the_exit(tmp_path):
+    """The kernel ends while the main thread is still finalizing (a module
+    global's ``__del__`` sleeps): the thread parks, and the process exits
+    normally, neither hung nor crashed."""
+    script = tmp_path / "window.py"
+    script.write_text(WINDOW_SCRIPT)
+    try:
+        proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=TIMEOUT)
+    except subprocess.TimeoutExpired as e:
+        pytest.fail(f"the interpreter did not exit within {TIMEOUT} s: {e.stderr!r}")
+    assert proc.returncode == 0 and proc.stdout.strip() == "exiting", (proc.returncode, proc.stderr[-2000:])
+

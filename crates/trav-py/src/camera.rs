@@ -8,6 +8,7 @@ use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayDyn};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use crate::detach::DetachKernel;
 use pyo3::types::PyTuple;
 use rayon::prelude::*;
 use trav_core::fallible::try_zeroed;
@@ -192,7 +193,7 @@ impl PyCamera {
         let (v, n, single) = read_points(points_camera, "points_camera", 3)?;
         let cam = &self.inner;
         let mut out = try_zeroed::<f64>("project: the pixels", v.len() / 3 * 2).py()?;
-        py.detach(|| {
+        py.run_detached(|| {
             pool::install(|| {
                 out.par_chunks_mut(2).zip(v.par_chunks(3)).for_each(|(o, p)| {
                     o.copy_from_slice(&cam.project([p[0], p[1], p[2]]).unwrap_or([f64::NAN; 2]));
@@ -217,7 +218,7 @@ impl PyCamera {
         let (v, n, single) = read_points(pixels, "pixels", 2)?;
         let cam = &self.inner;
         let mut out = try_zeroed::<f64>("unproject: the rays", v.len() / 2 * 3).py()?;
-        py.detach(|| {
+        py.run_detached(|| {
             pool::install(|| {
                 out.par_chunks_mut(3).zip(v.par_chunks(2)).for_each(|(o, p)| {
                     o.copy_from_slice(&match cam.unproject(p[0], p[1]) {

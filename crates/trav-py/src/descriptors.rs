@@ -5,6 +5,7 @@ use numpy::ndarray::Array1;
 use numpy::IntoPyArray;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use crate::detach::DetachKernel;
 use pyo3::types::PyDict;
 use trav_core::descriptors::{Cue, Histograms, PixelBins};
 use trav_core::fallible::{try_collect, try_to_vec, try_zeroed};
@@ -66,7 +67,7 @@ fn descriptor_bins<'py>(py: Python<'py>, image: &Bound<'py, PyAny>) -> PyResult<
     let view = img.view()?;
     let (h, w) = (img.height(), img.width());
     let bins = py
-        .detach(|| {
+        .run_detached(|| {
             pool::install_for(h * w, || {
                 let mut b = PixelBins::new();
                 b.compute(view).map(|_| b)
@@ -91,7 +92,7 @@ pub(crate) fn histograms(py: Python<'_>, image: &Bound<'_, PyAny>, labels: &Boun
     let values = lab.values();
     let n = count_labels(values);
     let hists = py
-        .detach(|| {
+        .run_detached(|| {
             pool::install_for(h * w, || {
                 let mut b = PixelBins::new();
                 b.compute(view)?;

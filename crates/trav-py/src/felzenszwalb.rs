@@ -3,6 +3,7 @@
 use numpy::PyArray2;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use crate::detach::DetachKernel;
 use std::sync::Mutex;
 
 use trav_core::superpixels::felzenszwalb::{felzenszwalb_into, Felzenszwalb, FelzenszwalbParams};
@@ -75,7 +76,7 @@ fn felzenszwalb<'py>(
     let view = img.view()?;
     let (h, w) = (img.height(), img.width());
     let labels = py
-        .detach(|| {
+        .run_detached(|| {
             pool::install_for(h * w, || {
                 let mut labels = trav_core::fallible::try_zeroed::<i32>("felzenszwalb: the labels", h * w)?;
                 segment_cached(view, &params, &mut labels).map(|_| labels)

@@ -5,6 +5,7 @@ use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray3, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
+use crate::detach::DetachKernel;
 use trav_core::fallible::{try_collect, try_with_capacity};
 use trav_core::footprint::{patch_grid, projection, shape, viewpoint, Camera, RigidTransform};
 
@@ -106,7 +107,7 @@ fn project_footprint<'py>(
     let t = rigid(T_world_camera, "T_world_camera")?;
     let (polys, pts) = footprint(path, width, length, sample_spacing)?;
     let cam: &Camera = &camera.get().inner;
-    let (mask, frac) = py.detach(|| {
+    let (mask, frac) = py.run_detached(|| {
         pool::install(|| (projection::footprint_mask(cam, &t, &polys), projection::visible_fraction(cam, &t, &pts)))
     });
     Ok((arrays::array2_from_vec(py, (cam.height(), cam.width()), mask.py()?)?, frac))
@@ -131,7 +132,7 @@ fn visible_fraction(
     let t = rigid(T_world_camera, "T_world_camera")?;
     let (_, pts) = footprint(path, width, length, sample_spacing)?;
     let cam: &Camera = &camera.get().inner;
-    Ok(py.detach(|| projection::visible_fraction(cam, &t, &pts)))
+    Ok(py.run_detached(|| projection::visible_fraction(cam, &t, &pts)))
 }
 
 /// The footprint's ground polygons (see ``project_footprint``).
@@ -239,7 +240,7 @@ fn select_viewpoint<'py>(
         .map(|((c, t), &index)| viewpoint::ViewCandidate { camera: &c.get().inner, t_world_camera: *t, index })
         .collect();
     debug_assert_eq!(viewpoint::DEFAULT_RHO, 0.95); // the signature's default
-    let sel = py.detach(|| viewpoint::select_viewpoint(&cands, &pts, older_than, rho, min_distance)).py()?;
+    let sel = py.run_detached(|| viewpoint::select_viewpoint(&cands, &pts, older_than, rho, min_distance)).py()?;
     Ok(sel.map(|s| (s.position, s.visible_fraction, s.distance)))
 }
 
@@ -284,7 +285,7 @@ fn patch_coverage<'py>(py: Python<'py>, mask: &Bound<'py, PyAny>, #[pyo3(from_py
     let m = bool_mask(mask, "mask")?;
     let grid = read_grid(grid_shape, &m)?;
     let (h, w, v) = (m.height, m.width, m.values());
-    let cov = py.detach(|| pool::install(|| patch_grid::patch_coverage(v, h, w, grid))).py()?;
+    let cov = py.run_detached(|| pool::install(|| patch_grid::patch_coverage(v, h, w, grid))).py()?;
     arrays::array2_from_vec(py, grid, cov)
 }
 
@@ -300,7 +301,7 @@ fn patch_mask<'py>(py: Python<'py>, mask: &Bound<'py, PyAny>, #[pyo3(from_py_wit
     let m = bool_mask(mask, "mask")?;
     let grid = read_grid(grid_shape, &m)?;
     let (h, w, v) = (m.height, m.width, m.values());
-    let out = py.detach(|| pool::install(|| patch_grid::patch_mask(v, h, w, grid, threshold))).py()?;
+    let out = py.run_detached(|| pool::install(|| patch_grid::patch_mask(v, h, w, grid, threshold))).py()?;
     arrays::array2_from_vec(py, grid, out)
 }
 
@@ -311,7 +312,7 @@ fn mean_of<T: Copy + Into<f64> + numpy::Element + Sync>(
 ) -> PyResult<Option<Vec<f64>>> {
     let (h, w, d) = a.as_array().dim();
     let data = a.as_slice().map_err(|_| PyValueError::new_err("features: internal error, lost contiguity"))?;
-    py.detach(|| patch_grid::masked_mean(data, h, w, d, mask)).py()
+    py.run_detached(|| patch_grid::masked_mean(data, h, w, d, mask)).py()
 }
 
 /// Mean feature over the positive cells of a patch mask: f_new of TARTS

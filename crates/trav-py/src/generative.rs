@@ -5,6 +5,7 @@ use numpy::ndarray::{Array1, Array2};
 use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
+use crate::detach::DetachKernel;
 use pyo3::types::PyDict;
 use std::sync::{Mutex, PoisonError};
 use trav_core::descriptors::{Cue, N_CUES};
@@ -267,7 +268,7 @@ fn fit_generative_model<'py>(
         _ => return Err(PyValueError::new_err("rates, g_max: expected both or neither")),
     };
     let mut ws = EmWorkspace::new();
-    let (model, report) = py.detach(|| em::fit(&data, &pr, &start, &use_cue, &opts, &mut ws)).py()?;
+    let (model, report) = py.run_detached(|| em::fit(&data, &pr, &start, &use_cue, &opts, &mut ws)).py()?;
     let names: Vec<String> = (0..j).map(|c| format!("cue {c}")).collect();
     let d = report_dict(py, &model, &report, &names, h.is_none())?;
     const WHAT: &str = "fit_generative_model: the superpixels' posteriors";
@@ -421,7 +422,7 @@ impl PyGenerativePipeline {
     /// `py.detach`: a thread holding the GIL never waits for it, so a
     /// thread holding it can always get the GIL back.
     fn locked<R: Send>(&self, py: Python<'_>, f: impl FnOnce(&mut GenerativePipeline) -> R + Send) -> R {
-        py.detach(|| {
+        py.run_detached(|| {
             // A panic inside a call (a bug) leaves a pipeline that the next
             // frame overwrites, as before the lock: go on with it.
             let mut inner = self.inner.lock().unwrap_or_else(PoisonError::into_inner);

@@ -12,6 +12,7 @@ mod arrays;
 #[allow(dead_code)]
 mod camera;
 mod descriptors;
+mod detach;
 mod dissimilarity;
 mod errors;
 mod felzenszwalb;

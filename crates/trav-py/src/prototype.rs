@@ -5,6 +5,7 @@ use numpy::ndarray::{Array2, Array3};
 use numpy::IntoPyArray;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
+use crate::detach::DetachKernel;
 use pyo3::types::{PyDict, PySequence};
 use trav_core::prototype::alignment::{aggregate, align, count_regions, Alignment};
 use trav_core::prototype::reference::kmeans_prototypes;
@@ -145,7 +146,7 @@ fn match_superpixels<'py>(
     let (h, w) = (l.shape[0], l.shape[1]);
     let (grid, protos) = (grid_of(&f)?, protos_of(&p)?);
     let ls = l.slice();
-    let r = py.detach(|| pool::install(|| match_frame(ls, h, w, &grid, &protos, &params))).py()?;
+    let r = py.run_detached(|| pool::install(|| match_frame(ls, h, w, &grid, &protos, &params))).py()?;
     frame_dict(py, r, h, w)
 }
 
@@ -205,7 +206,7 @@ fn segment_frame<'py>(
     let n_segments = count_arg("n_segments", n_segments, format!("an integer in [1, {}] (the number of pixels)", h * w))?;
     let sp = SlicParams { n_segments, compactness, ..Default::default() };
     let (labels, r) = py
-        .detach(|| pool::install(|| segment_frame_core(view, &grid, &protos, &params, |im| slic(im, None, &sp))))
+        .run_detached(|| pool::install(|| segment_frame_core(view, &grid, &protos, &params, |im| slic(im, None, &sp))))
         .py()?;
     let d = frame_dict(py, r, h, w)?;
     d.set_item("labels", arrays::array2_from_vec(py, (h, w), labels)?)?;
@@ -235,7 +236,7 @@ fn superpixel_features<'py>(
     let g = grid_of(&f)?;
     let ls = l.slice();
     let (n, v) = py
-        .detach(|| {
+        .run_detached(|| {
             pool::install(|| -> trav_core::Result<(usize, Vec<f32>)> {
                 let n = count_regions(ls, h, w)?;
                 let grid = PatchGrid::new(g.rows(), g.cols(), h, w)?;
@@ -274,7 +275,7 @@ fn reference_prototypes<'py>(
         .map(|i| array_arg::<f32>(&grids.get_item(i)?, "reference", &[3], FEATURES))
         .collect::<PyResult<_>>()?;
     let views: Vec<FeatureGrid> = args.iter().map(grid_of).collect::<PyResult<_>>()?;
-    let p = py.detach(|| pool::install(|| kmeans_prototypes(&views, n_prototypes, max_iter))).py()?;
+    let p = py.run_detached(|| pool::install(|| kmeans_prototypes(&views, n_prototypes, max_iter))).py()?;
     let d = views.first().map_or(1, |g| g.dim());
     let k = p.len() / d;
     Array2::from_shape_vec((k, d), p)
@@ -311,7 +312,7 @@ fn handcrafted_features<'py>(
     let img = arrays::image_u8(image, "image", false)?;
     let view = img.view()?;
     let f = py
-        .detach(|| pool::install(|| trav_core::patch_features::patch_features(view, rows, cols, standardise)))
+        .run_detached(|| pool::install(|| trav_core::patch_features::patch_features(view, rows, cols, standardise)))
         .py()?;
     Array3::from_shape_vec((rows, cols, trav_core::patch_features::DIM), f)
         .map(|a| a.into_pyarray(py))

@@ -2,6 +2,7 @@
 
 use numpy::PyArray2;
 use pyo3::prelude::*;
+use crate::detach::DetachKernel;
 use trav_core::superpixels::slic::{slic as slic_core, Distance, FragmentMerge, SlicParams};
 use trav_core::TravError;
 
@@ -150,7 +151,7 @@ fn slic<'py>(
         distance,
         subsample,
     };
-    let labels = py.detach(|| pool::install(|| slic_core(view, mask_slice, &params))).py()?;
+    let labels = py.run_detached(|| pool::install(|| slic_core(view, mask_slice, &params))).py()?;
     arrays::array2_from_vec(py, (h, w), labels)
 }
 
