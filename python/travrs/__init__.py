@@ -13,7 +13,7 @@ Images are NumPy arrays, ``H×W×3`` uint8 RGB (the NumPy/PIL convention).
 
 from __future__ import annotations
 
-from ._core import __version__, felzenszwalb, get_num_threads, set_num_threads, slic
+from ._core import __version__, felzenszwalb, get_num_threads, memory_info, release_memory, set_num_threads, slic
 from .backbones import HandcraftedBackbone, OnnxBackbone
 from .prototype import PrototypeResult, PrototypeSegmenter
 from ._core import (
@@ -54,6 +54,8 @@ __all__ = [
     "PrototypeSegmenter",
     "felzenszwalb",
     "get_num_threads",
+    "memory_info",
+    "release_memory",
     "set_num_threads",
     "slic",
     # generative traversability model (Sapienza & Camilleri)

@@ -8,47 +8,61 @@
 //! with [`give`] are kept (at most [`MAX_BUFFERS`], [`MAX_BYTES`] in all)
 //! and handed out again by [`take`]. Contents are never reused: a taken
 //! buffer is empty and must be filled by its user.
+//!
+//! What is kept follows the frames being processed (see [`crate::kept`]): a
+//! buffer more than twice as large as asked for is not handed out, and one
+//! not taken for [`IDLE_TAKES`] takes is freed. After one 4000×3000 SLIC
+//! call (five 48 MB planes kept), a few 640×480 calls free those planes and
+//! keep six of 1.2 MB instead. [`release`] frees everything at once.
 
 use std::sync::Mutex;
 
 use crate::error::Result;
 use crate::fallible::try_with_capacity;
+use crate::kept::Kept;
 
 /// Most buffers kept.
 pub const MAX_BUFFERS: usize = 12;
 /// Most bytes kept in all.
 pub const MAX_BYTES: usize = 256 << 20;
 
-static POOL: Mutex<Vec<Vec<f32>>> = Mutex::new(Vec::new());
+/// Takes after which a buffer not taken is freed: about eight SLIC calls
+/// (six takes each).
+pub const IDLE_TAKES: u64 = 4 * MAX_BUFFERS as u64;
+
+static POOL: Mutex<Kept<Vec<f32>>> = Mutex::new(Kept::new(MAX_BUFFERS, MAX_BYTES / 4, IDLE_TAKES));
 
 /// An empty vector with capacity for at least `len` values: the smallest
-/// pooled one that fits, or a new one.
+/// pooled one that fits (at most twice as large), or a new one.
 ///
 /// # Errors
 /// [`crate::TravError::OutOfMemory`] naming `what` when a new one cannot
 /// be allocated.
 pub fn take(what: &'static str, len: usize) -> Result<Vec<f32>> {
-    if let Ok(mut pool) = POOL.lock() {
-        let best = pool.iter().enumerate().filter(|(_, v)| v.capacity() >= len).min_by_key(|(_, v)| v.capacity());
-        if let Some((i, _)) = best {
-            let mut v = pool.swap_remove(i);
-            v.clear();
-            return Ok(v);
-        }
+    if let Some(mut v) = POOL.lock().ok().and_then(|mut pool| pool.take(len)) {
+        v.clear();
+        return Ok(v);
     }
     try_with_capacity(what, len)
 }
 
-/// Hands a buffer back for later [`take`]s (dropped when the pool is full).
+/// Hands a buffer back for later [`take`]s (the least recently used are
+/// dropped when the pool is full).
 pub fn give(v: Vec<f32>) {
-    if v.capacity() == 0 {
-        return;
-    }
     if let Ok(mut pool) = POOL.lock() {
-        let held: usize = pool.iter().map(|b| b.capacity() * 4).sum();
-        if pool.len() < MAX_BUFFERS && held + v.capacity() * 4 <= MAX_BYTES {
-            pool.push(v);
-        }
+        pool.put(v);
+    }
+}
+
+/// Bytes of the buffers kept now.
+pub fn held_bytes() -> usize {
+    POOL.lock().map(|p| p.total() * std::mem::size_of::<f32>()).unwrap_or(0)
+}
+
+/// Frees every kept buffer (the next calls allocate theirs afresh).
+pub fn release() {
+    if let Ok(mut pool) = POOL.lock() {
+        pool.clear();
     }
 }
 

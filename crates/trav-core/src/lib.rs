@@ -29,6 +29,7 @@ pub mod footprint;
 pub mod gaussian;
 pub mod generative;
 pub mod image;
+pub mod kept;
 pub mod labels;
 pub mod patch_features;
 pub mod prototype;

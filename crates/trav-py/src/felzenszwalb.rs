@@ -6,6 +6,7 @@ use pyo3::prelude::*;
 use std::sync::Mutex;
 
 use trav_core::superpixels::felzenszwalb::{felzenszwalb_into, Felzenszwalb, FelzenszwalbParams};
+use trav_core::kept::Kept;
 use trav_core::{ImageU8, Result as CoreResult};
 
 use crate::arrays;
@@ -88,21 +89,25 @@ fn felzenszwalb<'py>(
 /// Images up to this many pixels reuse a kept segmenter's buffers.
 const CACHE_MAX_PIXELS: usize = 1 << 20;
 
-/// Segmenters kept between calls, most recently used last. A call takes the
-/// last one (or makes one) and puts it back: consecutive calls then reuse
-/// the same buffers, already faulted in and sized for the last image (video
-/// frames allocate nothing but their output), and the same record of
-/// whether one thread or the pool has been faster, whichever pool thread
-/// runs them; calls at the same time each take their own. At most
-/// `KEEP_SEGMENTERS` are kept.
-static SEGMENTERS: Mutex<Vec<Felzenszwalb>> = Mutex::new(Vec::new());
+/// Segmenters kept between calls (see `trav_core::kept`). A call takes the
+/// smallest kept one sized for its image or at most twice as large (or
+/// makes one) and puts it back: consecutive calls then reuse the same
+/// buffers, already faulted in (video frames allocate nothing but their
+/// output), and the same record of whether one thread or the pool has been
+/// faster, whichever pool thread runs them; calls at the same time each
+/// take their own. At most `KEEP_SEGMENTERS` are kept, and one not taken
+/// for `IDLE_CALLS` calls is dropped: a segmenter sized for a 1024×1024
+/// image (75 MB) does not stay after the camera switches to 640×480.
+static SEGMENTERS: Mutex<Kept<Felzenszwalb>> =
+    Mutex::new(Kept::new(KEEP_SEGMENTERS, KEEP_SEGMENTERS * CACHE_MAX_PIXELS, IDLE_CALLS));
 const KEEP_SEGMENTERS: usize = 4;
+const IDLE_CALLS: u64 = 32;
 
 fn segment_cached(view: ImageU8<'_>, params: &FelzenszwalbParams, labels: &mut [i32]) -> CoreResult<usize> {
     if view.len() > CACHE_MAX_PIXELS {
         return felzenszwalb_into(view, params, labels);
     }
-    let kept = SEGMENTERS.lock().ok().and_then(|mut kept| kept.pop());
+    let kept = SEGMENTERS.lock().ok().and_then(|mut kept| kept.take(view.len()));
     let mut seg = match kept {
         Some(mut seg) => {
             seg.set_params(*params)?;
@@ -112,11 +117,21 @@ fn segment_cached(view: ImageU8<'_>, params: &FelzenszwalbParams, labels: &mut [
     };
     let regions = seg.segment_into(view, labels);
     if let Ok(mut kept) = SEGMENTERS.lock() {
-        if kept.len() < KEEP_SEGMENTERS {
-            kept.push(seg);
-        }
+        kept.put(seg);
     }
     regions
+}
+
+/// The kept segmenters: how many, and the pixels they are sized for in all.
+pub fn kept() -> (usize, usize) {
+    SEGMENTERS.lock().map(|k| (k.len(), k.total())).unwrap_or((0, 0))
+}
+
+/// Drops the kept segmenters.
+pub fn release() {
+    if let Ok(mut kept) = SEGMENTERS.lock() {
+        kept.clear();
+    }
 }
 
 /// `min_size` as a count: a Python int in `[0, 2**63)`. Anything else

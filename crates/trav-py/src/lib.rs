@@ -17,6 +17,7 @@ mod errors;
 mod felzenszwalb;
 mod footprint;
 mod generative;
+mod memory;
 mod pool;
 mod prototype;
 mod slic;
@@ -26,6 +27,7 @@ mod slic;
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     pool::register(m)?;
+    memory::register(m)?;
     slic::register(m)?;
     prototype::register(m)?;
     felzenszwalb::register(m)?;

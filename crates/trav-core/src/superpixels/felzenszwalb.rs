@@ -124,6 +124,16 @@ pub struct Felzenszwalb {
     rejected: EdgeList,
     /// Whether threads have paid off lately.
     threading: ThreadChoice,
+    /// Pixels of the largest image segmented: the buffers are sized for it.
+    sized_for: usize,
+}
+
+/// A kept segmenter's size is the pixels its buffers are sized for (about
+/// 75 bytes each).
+impl crate::kept::Keep for Felzenszwalb {
+    fn size(&self) -> usize {
+        self.sized_for
+    }
 }
 
 /// Chooses between one thread and the pool for images large enough for
@@ -177,6 +187,7 @@ impl Felzenszwalb {
             order: EdgeOrder::default(),
             rejected: EdgeList::default(),
             threading: ThreadChoice::default(),
+            sized_for: 0,
         })
     }
 
@@ -213,6 +224,7 @@ impl Felzenszwalb {
         if labels.len() != n {
             return Err(TravError::shape("labels", format!("{n} values for {h}x{w}"), labels.len()));
         }
+        self.sized_for = self.sized_for.max(n);
         let threads = rayon::current_num_threads();
         if n < PAR_MIN_PIXELS || threads < 2 {
             return self.segment_checked(image, labels, 1);
