@@ -202,7 +202,7 @@ def test_camera_looking_away_logs_why_nothing_was_updated():
     ad = travrs.OnlineAdapter(seg, seq.T_base_camera, 0.6, 0.0, camera=seq.camera)
     drive(ad, seq)
     assert ad.updates and not ad.applied and not seg.calls
-    later = ad.updates[1:]
+    later = list(ad.updates)[1:]
     assert all(u.reason.startswith("no view sees >= 0.95 of the footprint") for u in later)
     assert all(u.visible_fraction == 0.0 and u.node is None for u in later)
 
@@ -345,3 +345,33 @@ def test_adapter_on_bags_matches_the_direct_run(tmp_path, changing_road, kind):
     assert [(u.step, u.node, u.applied, u.patches) for u in a.updates] == [
         (u.step, u.node, u.applied, u.patches) for u in b.updates]
     np.testing.assert_allclose(sb.prototype, sa.prototype, rtol=1e-5, atol=1e-6)
+
+
+def test_the_log_is_bounded_and_counts_everything():
+    # Hours of frames with unusable poses log one entry each: the log keeps
+    # the last log_size, the counters all of them.
+    seq = straight_sequence(2, width=64, height=48)
+    ad = travrs.OnlineAdapter(RecordingSegmenter(), seq.T_base_camera, 0.6, 0.0, camera=seq.camera, log_size=5)
+    img = seq[0].image
+    for k in range(40):
+        ad.step(img, (0.0, float("nan"), 0.0), stamp=float(k))
+    assert len(ad.updates) == 5 and ad.logged == 40 and ad.applied_count == 0
+    assert [u.step for u in ad.updates] == list(range(35, 40))
+    assert "updates=0/40" in repr(ad)
+    with pytest.raises(ValueError, match="log_size"):
+        travrs.OnlineAdapter(RecordingSegmenter(), seq.T_base_camera, 0.6, 0.0, camera=seq.camera, log_size=0)
+
+
+def test_standing_still_keeps_the_path_bounded(monkeypatch):
+    # A parked robot with a running camera: poses jitter by 0.1 mm, no update
+    # is ever due, and the path since the last update must not grow forever.
+    import travrs.adapter as adapter_module
+
+    monkeypatch.setattr(adapter_module, "MAX_PATH_POSES", 16, raising=False)
+    seq = straight_sequence(2, width=64, height=48)
+    ad = travrs.OnlineAdapter(RecordingSegmenter(), seq.T_base_camera, 0.6, 0.0, camera=seq.camera)
+    img = seq[0].image
+    for k in range(100):
+        ad.step(img, (1e-4 * (k % 3), 0.0, 0.0))
+    assert 2 <= len(ad._path) <= 16
+    assert np.array_equal(ad._path[0], [0.0, 0.0, 0.0]) and np.array_equal(ad._path[-1], [1e-4 * (99 % 3), 0, 0])

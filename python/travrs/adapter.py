@@ -22,20 +22,29 @@ metres). Every ``update_every`` metres travelled (d_extract) it
 
 Every due update is logged as an :class:`AdapterUpdate` in
 :attr:`OnlineAdapter.updates`: which node, its visible fraction, the number
-of patches, the prototype's change — or why no update happened.
+of patches, the prototype's change — or why no update happened. The log
+keeps the last ``log_size`` entries (10,000 by default: at one update per
+0.5 m, the last 5 km; about 0.5 kB each), and ``logged`` /
+``applied_count`` count every entry, so that a robot driving for hours
+keeps bounded memory. The path since the last update holds at most
+``MAX_PATH_POSES`` poses (standing still, it is thinned, keeping its ends).
 """
 
 from __future__ import annotations
 
+import collections
 import math
 from dataclasses import dataclass, replace
-from typing import Any, List, Optional
+from typing import Any, Deque, List, Optional
 
 import numpy as np
 
 from . import _args, _core
 from ._locking import Locked
 from .trajectory import TrajectoryMemory, world_from_base
+
+#: Most poses kept in the path since the last update (see ``OnlineAdapter.step``).
+MAX_PATH_POSES = 2048
 
 __all__ = ["OnlineAdapter", "AdapterUpdate", "NORMALIZATIONS", "VIEWPOINT_RULES"]
 
@@ -116,6 +125,8 @@ class OnlineAdapter(Locked):
             joining the two poses with a quadrilateral.
         sample_spacing: metres between the footprint sample points used for
             visibility (default width / 8, see ``project_footprint``).
+        log_size: entries :attr:`updates` keeps (the most recent; the
+            older are dropped, ``logged`` still counts them).
 
     Raises:
         ValueError / TypeError: parameters out of range, a segmenter without
@@ -151,6 +162,7 @@ class OnlineAdapter(Locked):
         majority: float = 0.5,
         max_jump: float = 1.0,
         sample_spacing: Optional[float] = None,
+        log_size: int = 10_000,
     ) -> None:
         for attr in ("segment", "update"):
             if not callable(getattr(segmenter, attr, None)):
@@ -164,6 +176,7 @@ class OnlineAdapter(Locked):
         self.rho = _args.real("rho", rho, lo=0.0, hi=1.0)
         self.majority = _args.real("majority", majority, lo=0.0, hi=1.0, hi_open=True)
         self.max_jump = _args.positive("max_jump", max_jump)
+        self.log_size = _args.integer("log_size", log_size, 1, 1 << 40)
         self.sample_spacing = None if sample_spacing is None else _args.positive("sample_spacing", sample_spacing)
         self.viewpoint = _args.choice("viewpoint", viewpoint, VIEWPOINT_RULES)
         self.normalize = _args.choice("normalize", normalize, NORMALIZATIONS)
@@ -174,8 +187,15 @@ class OnlineAdapter(Locked):
         except ValueError as e:  # the memory's "dtype" is this constructor's feature_dtype
             msg = str(e)
             raise ValueError("feature_dtype" + msg[len("dtype"):] if msg.startswith("dtype:") else msg) from None
-        #: The adaptation log, oldest first.
-        self.updates: List[AdapterUpdate] = []
+        #: The adaptation log, oldest first: its last ``log_size`` entries
+        #: (a bounded deque, so that hours of driving keep a few MB).
+        self.updates: Deque[AdapterUpdate] = collections.deque(maxlen=self.log_size)
+        #: Entries ever logged, and those applied (including ones the log
+        #: no longer holds).
+        self.logged = 0
+        self.applied_count = 0
+        #: The poses of the latest due update's footprint path (None before one).
+        self.last_path: Optional[np.ndarray] = None
         self.steps = 0
         self._path: List[np.ndarray] = []  # poses since the last update (the first is the last update's)
         self._path_start = 0  # memory index of the first node not older than the path
@@ -189,13 +209,19 @@ class OnlineAdapter(Locked):
             f"OnlineAdapter(width={self.width}, length={self.length}, update_every={self.update_every}, "
             f"momentum={self.momentum}, max_nodes={self.memory.max_nodes}, spacing={self.memory.spacing}, "
             f"rho={self.rho}, viewpoint={self.viewpoint!r}, normalize={self.normalize!r}, "
-            f"steps={self.steps}, updates={sum(u.applied for u in self.updates)}/{len(self.updates)})"
+            f"steps={self.steps}, updates={self.applied_count}/{self.logged})"
         )
 
     @property
     def applied(self) -> List[AdapterUpdate]:
         """The log entries whose update was applied."""
         return [u for u in self.updates if u.applied]
+
+    def _log(self, entry: AdapterUpdate) -> None:
+        """Appends to the log (the oldest entry goes beyond ``log_size``)."""
+        self.updates.append(entry)
+        self.logged += 1
+        self.applied_count += entry.applied
 
     def reset_path(self) -> None:
         """Forgets the path since the last update (e.g. after relocalisation);
@@ -256,19 +282,19 @@ class OnlineAdapter(Locked):
         self.steps += 1
         if not np.all(np.isfinite(p)):
             self._restart_path()
-            self.updates.append(AdapterUpdate(k, stamp, False, f"pose is not finite: {p.tolist()}; frame not stored"))
+            self._log(AdapterUpdate(k, stamp, False, f"pose is not finite: {p.tolist()}; frame not stored"))
             return result
         if max(abs(p[0]), abs(p[1])) > _core.MAX_POSE_COORDINATE:
             # The footprint refuses such poses; stored, they failed every later update.
             self._restart_path()
-            self.updates.append(AdapterUpdate(
+            self._log(AdapterUpdate(
                 k, stamp, False, f"pose {p.tolist()} is beyond ±{_core.MAX_POSE_COORDINATE:g} m (not metres?); frame not stored"))
             return result
         T_wc = world_from_base(p) @ self.T_base_camera
         if self._path:
             jump = math.hypot(p[0] - self._path[-1][0], p[1] - self._path[-1][1])
             if jump > self.max_jump:
-                self.updates.append(AdapterUpdate(
+                self._log(AdapterUpdate(
                     k, stamp, False, f"pose jumped {jump:.2f} m (> max_jump {self.max_jump} m); footprint path restarted"))
                 self._restart_path()
             else:
@@ -277,11 +303,15 @@ class OnlineAdapter(Locked):
             # The path starts here; only nodes stored before this frame are older than it.
             self._path_start = self.memory.next_index
         self._path.append(p)
+        if len(self._path) > MAX_PATH_POSES:
+            # Standing (or turning on the spot) for long: every other pose
+            # goes, the first and the last stay, so the path stays bounded.
+            self._path = self._path[:1] + self._path[1:-1:2] + self._path[-1:]
         # Due once update_every is reached, up to 1 µm of rounding (0.1 m steps
         # summed five times give 0.49999999999999994).
         due = self._travelled >= self.update_every - 1e-6
         if due:
-            self.updates.append(self._update(k, stamp))
+            self._log(self._update(k, stamp))
             # The next path starts at this pose: views stored before this frame are older.
             self._path = [p]
             self._travelled = 0.0
@@ -294,7 +324,7 @@ class OnlineAdapter(Locked):
     def _update(self, k: int, stamp: Optional[float]) -> AdapterUpdate:
         """The update of the module docstring (view, mask, patch mask, f_new,
         EMA) for the current path; returns its log entry."""
-        path = np.stack(self._path)
+        path = self.last_path = np.stack(self._path)
         entry = AdapterUpdate(k, stamp, False, "", travelled=self._travelled, path_poses=len(path))
         sel = self.memory.select_viewpoint(
             path, self.width, self.length, older_than=self._path_start, rho=self.rho, rule=self.viewpoint,

@@ -93,26 +93,24 @@ class Adaptation:
         self.adapter = OnlineAdapter(segmenter, T_base_camera, width, length, camera=camera, **kw)
         self.keep_images = keep_images
         self._images: Dict[int, np.ndarray] = {}
-        self._poses: List[np.ndarray] = []
 
     def step(self, image: np.ndarray, pose: np.ndarray, camera: Any = None, stamp: Optional[float] = None
              ) -> Tuple[Any, Optional[AdaptationEvent]]:
         from .. import _core
 
         ad = self.adapter
-        n_before = len(ad.updates)
+        n_before = ad.logged
         next_node = ad.memory.next_index
         result = ad.step(image, pose, camera=camera, stamp=stamp)
-        self._poses.append(np.asarray(pose, np.float64))
         event = None
-        new = ad.updates[n_before:]
+        new = list(ad.updates)[len(ad.updates) - min(ad.logged - n_before, len(ad.updates)):]
         applied = [u for u in new if u.applied]
         if applied:
             u = applied[-1]
             past, fp = None, None
             node = next((n for n in ad.memory if n.index == u.node), None)
             if node is not None:
-                path = np.stack(self._poses[len(self._poses) - u.path_poses:])
+                path = ad.last_path
                 fp, _ = _core.project_footprint(node.camera, node.T_world_camera, path, ad.width, ad.length,
                                                 sample_spacing=ad.sample_spacing)
                 past = self._images.get(int(node.index))
