@@ -202,7 +202,7 @@ def test_camera_looking_away_logs_why_nothing_was_updated():
     ad = travrs.OnlineAdapter(seg, seq.T_base_camera, 0.6, 0.0, camera=seq.camera)
     drive(ad, seq)
     assert ad.updates and not ad.applied and not seg.calls
-    later = list(ad.updates)[1:]
+    later = ad.updates[1:]
     assert all(u.reason.startswith("no view sees >= 0.95 of the footprint") for u in later)
     assert all(u.visible_fraction == 0.0 and u.node is None for u in later)
 
@@ -355,8 +355,9 @@ def test_the_log_is_bounded_and_counts_everything():
     img = seq[0].image
     for k in range(40):
         ad.step(img, (0.0, float("nan"), 0.0), stamp=float(k))
-    assert len(ad.updates) == 5 and ad.logged == 40 and ad.applied_count == 0
-    assert [u.step for u in ad.updates] == list(range(35, 40))
+        assert 5 <= len(ad.updates) <= 6 or len(ad.updates) == k + 1  # cut back to 5 at 6 (1.25 × 5, at least one more)
+    assert ad.logged == 40 and ad.applied_count == 0
+    assert [u.step for u in ad.updates][-5:] == list(range(35, 40)) and ad.updates[0].step >= 34
     assert "updates=0/40" in repr(ad)
     with pytest.raises(ValueError, match="log_size"):
         travrs.OnlineAdapter(RecordingSegmenter(), seq.T_base_camera, 0.6, 0.0, camera=seq.camera, log_size=0)

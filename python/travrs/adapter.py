@@ -23,8 +23,9 @@ metres). Every ``update_every`` metres travelled (d_extract) it
 Every due update is logged as an :class:`AdapterUpdate` in
 :attr:`OnlineAdapter.updates`: which node, its visible fraction, the number
 of patches, the prototype's change — or why no update happened. The log
-keeps the last ``log_size`` entries (10,000 by default: at one update per
-0.5 m, the last 5 km; about 0.5 kB each), and ``logged`` /
+keeps at least the last ``log_size`` entries and at most a quarter more
+(10,000 by default: at one update per 0.5 m, the last 5 km; about 0.5 kB
+each), and ``logged`` /
 ``applied_count`` count every entry, so that a robot driving for hours
 keeps bounded memory. The path since the last update holds at most
 ``MAX_PATH_POSES`` poses (standing still, it is thinned, keeping its ends).
@@ -32,10 +33,9 @@ keeps bounded memory. The path since the last update holds at most
 
 from __future__ import annotations
 
-import collections
 import math
 from dataclasses import dataclass, replace
-from typing import Any, Deque, List, Optional
+from typing import Any, List, Optional
 
 import numpy as np
 
@@ -125,8 +125,9 @@ class OnlineAdapter(Locked):
             joining the two poses with a quadrilateral.
         sample_spacing: metres between the footprint sample points used for
             visibility (default width / 8, see ``project_footprint``).
-        log_size: entries :attr:`updates` keeps (the most recent; the
-            older are dropped, ``logged`` still counts them).
+        log_size: entries :attr:`updates` keeps at least (the most recent;
+            when 1.25 times as many are held the older are dropped,
+            ``logged`` still counts them).
 
     Raises:
         ValueError / TypeError: parameters out of range, a segmenter without
@@ -187,9 +188,10 @@ class OnlineAdapter(Locked):
         except ValueError as e:  # the memory's "dtype" is this constructor's feature_dtype
             msg = str(e)
             raise ValueError("feature_dtype" + msg[len("dtype"):] if msg.startswith("dtype:") else msg) from None
-        #: The adaptation log, oldest first: its last ``log_size`` entries
-        #: (a bounded deque, so that hours of driving keep a few MB).
-        self.updates: Deque[AdapterUpdate] = collections.deque(maxlen=self.log_size)
+        #: The adaptation log, oldest first: a list of at least the last
+        #: ``log_size`` entries (trimmed to that whenever it reaches 1.25
+        #: times as many), so that hours of driving keep a few MB.
+        self.updates: List[AdapterUpdate] = []
         #: Entries ever logged, and those applied (including ones the log
         #: no longer holds).
         self.logged = 0
@@ -218,10 +220,14 @@ class OnlineAdapter(Locked):
         return [u for u in self.updates if u.applied]
 
     def _log(self, entry: AdapterUpdate) -> None:
-        """Appends to the log (the oldest entry goes beyond ``log_size``)."""
+        """Appends to the log; at 1.25 ``log_size`` entries it is cut back to
+        the last ``log_size`` (in amortised constant time, and the log stays
+        a list, sliced and indexed as before)."""
         self.updates.append(entry)
         self.logged += 1
         self.applied_count += entry.applied
+        if len(self.updates) >= self.log_size + max(1, self.log_size // 4):
+            del self.updates[: len(self.updates) - self.log_size]
 
     def reset_path(self) -> None:
         """Forgets the path since the last update (e.g. after relocalisation);

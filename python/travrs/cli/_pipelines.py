@@ -103,7 +103,7 @@ class Adaptation:
         next_node = ad.memory.next_index
         result = ad.step(image, pose, camera=camera, stamp=stamp)
         event = None
-        new = list(ad.updates)[len(ad.updates) - min(ad.logged - n_before, len(ad.updates)):]
+        new = ad.updates[len(ad.updates) - min(ad.logged - n_before, len(ad.updates)):]
         applied = [u for u in new if u.applied]
         if applied:
             u = applied[-1]

@@ -189,13 +189,12 @@ def _run(args: argparse.Namespace, console: Console, videos: List["AtomicVideoWr
         rows.append([m] + [f"{v:.1f}" for v in pct] + [f"{ms:.1f}"])
     headers = ["method", "P %", "R %", "F %", "IoU %", "IoU sd", "acc %", "IoU % (2nd half)", "ms/frame"]
     table = format_table(headers, rows)
-    applied = adaptation.adapter.applied
     notes = (
         f"{n} synthetic frames of {w}×{h}, scored per frame against the exact traversable mask (road not "
         f"occluded), mean over frames; 2nd half: frames {half}–{n - 1} (from {half * step:.1f} m driven; the road turns to gravel "
         f"over {transition[0]:.1f}–{transition[1]:.1f} m). ms/frame: median segmentation "
         f"time on this machine ({_threads()} threads; rendering not included). Online adaptation: "
-        f"{len(applied)} prototype updates applied of {len(adaptation.adapter.updates)} due (every 0.5 m)."
+        f"{adaptation.adapter.applied_count} prototype updates applied of {adaptation.adapter.logged} due (every 0.5 m)."
     )
     files.append(_write_text(files_of["metrics.md"], "# travrs demo\n\n" + table + "\n\n" + notes + "\n"))
     files.append(write_csv(files_of["metrics.csv"], ["method"] + [f"{k}_{a}" for k in metrics.MEASURES for a in ("mean", "std")]
@@ -219,8 +218,8 @@ def _run(args: argparse.Namespace, console: Console, videos: List["AtomicVideoWr
         "backbone": repr(backbone),
         "methods": summary,
         "roc_auc": {m: roc[m].auc for m in METHODS},
-        "updates_applied": len(applied),
-        "updates_due": len(adaptation.adapter.updates),
+        "updates_applied": adaptation.adapter.applied_count,
+        "updates_due": adaptation.adapter.logged,
         "render_seconds": render_t,
         "files": [str(p) for p in files],
     }

@@ -369,9 +369,9 @@ def run(args: argparse.Namespace, console: Console) -> int:
         "options": {k: v for k, v in vars(args).items() if k not in ("func",) and not callable(v)},
     }
     if adaptation is not None:
-        ups = adaptation.adapter.updates
-        summary["updates"] = {"due": len(ups), "applied": sum(u.applied for u in ups),
-                              "reasons": sorted({u.reason for u in ups if not u.applied})}
+        ad = adaptation.adapter  # counted over the whole run; the reasons from the log it keeps
+        summary["updates"] = {"due": ad.logged, "applied": ad.applied_count,
+                              "reasons": sorted({u.reason for u in ad.updates if not u.applied})}
     if args.rerun:
         summary["rerun"] = args.rerun
     write_json(run_files["run"], summary)
