@@ -266,6 +266,38 @@ def test_a_frame_too_large_for_the_memory_is_one_line_not_an_internal_error(tmp_
     assert no_partial_files(out) and not (out / "overlay.mp4").exists()
 
 
+def test_segment_writes_timings_as_it_goes(tmp_path, capsys, frames, monkeypatch):
+    """A run of hours keeps no per-frame rows in memory: timings.csv is
+    written a row per frame as the frames are done (under a temporary name,
+    renamed at the end). At the 13th frame, all but the at most five frames
+    still queued for the writer thread are on disk."""
+    p = tmp_path / "long.avi"
+    vw = cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*"MJPG"), 10.0, (W, H))
+    for i in range(16):
+        vw.write(np.ascontiguousarray(frames[1][i % 5].image[:, :, ::-1]))
+    vw.release()
+    out = tmp_path / "o"
+    seen = {}
+    calls = {"n": 0}
+    real = travrs.GenerativeSegmenter.segment
+
+    def watching(self, image, labels=None):
+        if calls["n"] == 12:
+            parts = [q for q in out.iterdir() if q.name.startswith(".timings.csv.")]
+            seen["rows"] = [q.read_text().count("\n") - 1 for q in parts]
+            seen["final"] = (out / "timings.csv").exists()
+        calls["n"] += 1
+        return real(self, image, labels)
+
+    monkeypatch.setattr(travrs.GenerativeSegmenter, "segment", watching)
+    rc, _, err = run(["segment", p, "--method", "generative", "--out", out, "--no-overlays", "-q"], capsys)
+    assert rc == 0, err
+    assert len(seen["rows"]) == 1 and seen["rows"][0] >= 12 - 5 and not seen["final"], seen
+    with open(out / "timings.csv") as fh:
+        assert [int(r["frame"]) for r in csv.DictReader(fh)] == list(range(16))
+    assert no_partial_files(out)
+
+
 def test_segment_video_temporal_matches_the_segmenter_frame_by_frame(tmp_path, capsys, video):
     # Outputs are written on a background thread while the next frame is
     # segmented: each frame's files must still be that frame's results, in

@@ -72,6 +72,31 @@ def test_rows_need_one_cell_per_header(tmp_path):
     assert report.format_table(["a"], ([i] for i in range(2))).splitlines()[3] == "| 1 |"
 
 
+def test_a_csv_written_row_by_row_is_the_one_written_at_once(tmp_path):
+    rows = [[1, "a b", np.float32("nan")], [np.int64(2), 'quote "x"', 0.25], [3, "", np.float64("inf")]]
+    whole = report.write_csv(tmp_path / "whole.csv", ["i", "s", "v"], rows)
+    with report.CsvRowWriter(tmp_path / "rows.csv", ["i", "s", "v"]) as w:
+        for r in rows:
+            w.write(r)
+        # Each row is on disk as it is written, under a temporary name.
+        (part,) = [p for p in tmp_path.iterdir() if p.name.startswith(".rows.csv.")]
+        assert part.read_text().count("\n") == 1 + len(rows) and not (tmp_path / "rows.csv").exists()
+    assert (tmp_path / "rows.csv").read_bytes() == whole.read_bytes() and w.rows == 3
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rows.csv", "whole.csv"]
+
+
+def test_a_csv_written_row_by_row_is_not_left_half_written(tmp_path):
+    with pytest.raises(RuntimeError):
+        with report.CsvRowWriter(tmp_path / "t.csv", ["a"]) as w:
+            w.write([1])
+            raise RuntimeError("the run failed")
+    w = report.CsvRowWriter(tmp_path / "u.csv", ["a", "b"])
+    with pytest.raises(ValueError, match=r"rows\[0\]: expected 2 cells"):
+        w.write([1])
+    w.close(ok=False)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_resized_labels_stay_on_the_area_resized_image():
     """Labels resized with cv2.INTER_NEAREST sat about half an output pixel
     down and right of the INTER_AREA image. The reference is the centroid of

@@ -8,12 +8,13 @@ import io as _io
 import json
 import math
 import numbers
+import os
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Sequence, Union
 
-from .io import write_text_atomic
+from .io import temp_file_for, write_text_atomic
 
-__all__ = ["format_table", "write_json", "write_csv", "jsonable"]
+__all__ = ["format_table", "write_json", "write_csv", "CsvRowWriter", "jsonable"]
 
 
 def _plain(v: Any) -> Any:
@@ -91,8 +92,70 @@ def write_csv(path: Union[str, Path], headers: Sequence[str], rows: Sequence[Seq
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(list(headers))
     for r in rows:
-        w.writerow([("" if (isinstance(_plain(c), float) and not math.isfinite(c)) else c) for c in r])
+        w.writerow(_csv_cells(r))
     return write_text_atomic(path, buf.getvalue())
+
+
+def _csv_cells(row: Sequence[Any]) -> List[Any]:
+    """A row's cells as the CSV files hold them: a non-finite float is empty."""
+    return [("" if (isinstance(_plain(c), float) and not math.isfinite(c)) else c) for c in row]
+
+
+class CsvRowWriter:
+    """A CSV file like :func:`write_csv`'s, written row by row as results
+    come (a run of hours keeps no rows in memory) under a temporary name in
+    its folder, and renamed into place by ``close()``; ``close(False)``, or
+    leaving a ``with`` block by an exception, deletes it instead, so that a
+    failed run leaves no half-written file.
+
+    Args:
+        path: the file to write (its folder is made if missing).
+        headers: the column names; every row has one cell per header.
+    """
+
+    def __init__(self, path: Union[str, Path], headers: Sequence[str]) -> None:
+        self.path = Path(path)
+        self.headers = list(headers)
+        fd, tmp = temp_file_for(self.path)
+        self._tmp = Path(tmp)
+        try:
+            self._file = os.fdopen(fd, "w", newline="", encoding="utf-8")
+        except BaseException:
+            os.close(fd)
+            self._tmp.unlink(missing_ok=True)
+            raise
+        self._csv = csv.writer(self._file, lineterminator="\n")
+        self._csv.writerow(self.headers)
+        self.rows = 0
+        self._closed = False
+
+    def write(self, row: Sequence[Any]) -> None:
+        """Appends one row (``ValueError`` unless it has one cell per header)."""
+        (row,) = _check_rows(self.headers, [row])
+        self._csv.writerow(_csv_cells(row))
+        # On disk at once: a run killed outright (power, SIGKILL) leaves its
+        # rows so far in the part file, and nothing waits in a buffer.
+        self._file.flush()
+        self.rows += 1
+
+    def close(self, ok: bool = True) -> Path:
+        """Renames the file into place (``ok``) or deletes it; returns its path."""
+        if not self._closed:
+            self._closed = True
+            try:
+                self._file.close()
+                if ok:
+                    os.replace(self._tmp, self.path)
+            finally:
+                if not ok or self._tmp.exists():
+                    self._tmp.unlink(missing_ok=True)
+        return self.path
+
+    def __enter__(self) -> "CsvRowWriter":
+        return self
+
+    def __exit__(self, exc_type: Any, *exc: Any) -> None:
+        self.close(exc_type is None)
 
 
 def records_table(records: List[Dict[str, Any]], keys: Sequence[str]) -> List[List[Any]]:

@@ -179,7 +179,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     from ..io import write_image
     from .. import plots
     from ..plots import colourize, inset, overlay
-    from ..report import write_csv, write_json
+    from ..report import CsvRowWriter, write_json
     from ..sources import open_source
 
     tarts = args.method == "tarts"
@@ -228,13 +228,18 @@ def run(args: argparse.Namespace, console: Console) -> int:
         slic = {"n_segments": args.n_segments, "compactness": args.compactness} if args.superpixels == "slic" else {}
         seg = GenerativeSegmenter(temporal=args.temporal, superpixels=args.superpixels, **slic)
     video: Optional[AtomicVideoWriter] = None
-    rows: List[List[Any]] = []
-    files = 0
     stage_keys = TARTS_STAGES if tarts else GEN_STAGES
+    headers = ["frame", "name", "stamp", "width", "height", "segment_s"] + [f"{k}_s" for k in stage_keys] \
+        + ["write_s", "traversable_fraction", "update"]
+    # timings.csv is written a row per frame as the frames are done (hours of
+    # frames keep no rows in memory), and renamed into place at the end.
+    timings: Optional[CsvRowWriter] = None
+    seg_times: List[float] = []
+    files = 0
 
     def write_outputs(item: Tuple[Any, Any, Any, float, str]) -> None:
         """Everything a frame writes, on the writer thread (in frame order)."""
-        nonlocal video, files
+        nonlocal video, timings, files
         fr, r, event, t_seg, upd = item
         t1 = time.perf_counter()
         # A prototype update with its past view and footprint, to show.
@@ -288,9 +293,12 @@ def run(args: argparse.Namespace, console: Console) -> int:
         if recorder is not None:
             recorder.log_frame(fr, r, args.method, event, T_base_camera=src.T_base_camera)
         t_write = time.perf_counter() - t1
-        rows.append([fr.index, fr.name, "" if fr.stamp is None else f"{fr.stamp:.6f}", fr.image.shape[1],
-                     fr.image.shape[0], f"{t_seg:.6f}"] + [f"{float(stages.get(k, 0.0)):.6f}" for k in stage_keys]
-                    + [f"{t_write:.6f}", float(r.mask.mean()), upd])
+        if timings is None:
+            timings = CsvRowWriter(run_files["timings"], headers)
+        timings.write([fr.index, fr.name, "" if fr.stamp is None else f"{fr.stamp:.6f}", fr.image.shape[1],
+                       fr.image.shape[0], f"{t_seg:.6f}"] + [f"{float(stages.get(k, 0.0)):.6f}" for k in stage_keys]
+                      + [f"{t_write:.6f}", float(r.mask.mean()), upd])
+        seg_times.append(t_seg)
 
     # Frame i's outputs are written while frame i + 1 is segmented.
     writer: BackgroundWriter[Tuple[Any, Any, Any, float, str]] = BackgroundWriter(write_outputs)
@@ -345,6 +353,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
             video.close(ok)
             if ok:
                 files += 1
+        if timings is not None:
+            timings.close(ok)
         if recorder is not None:
             recorder.close(ok)
     if n_frames == 0:
@@ -352,10 +362,6 @@ def run(args: argparse.Namespace, console: Console) -> int:
                          (f" ({len(src.skipped)} bag frames without a pose)" if src.skipped else ""))
     for w in src.warnings:
         print(f"travrs segment: warning: {w}", file=sys.stderr)
-    headers = ["frame", "name", "stamp", "width", "height", "segment_s"] + [f"{k}_s" for k in stage_keys] \
-        + ["write_s", "traversable_fraction", "update"]
-    write_csv(run_files["timings"], headers, rows)
-    seg_times = [float(r[5]) for r in rows]
     summary: Dict[str, Any] = {
         "command": "segment",
         "method": args.method,
