@@ -1235,6 +1235,7 @@ def test_demo_failing_after_the_frames_leaves_no_video(tmp_path, capsys, monkeyp
     out = tmp_path / "d"
     rc, _, err = run(["demo", "--out", out, "--frames", "10", "--size", "64x48", "-q"], capsys)
     assert rc == 1 and "simulated failure" in err
+    Path(err.split("traceback in ")[1].split(";")[0]).unlink()  # the internal error's log
     assert not (out / "overlays.mp4").exists()
     assert no_partial_files(out)
 

@@ -4,6 +4,8 @@ through ONNX into OnnxBackbone (no weights are downloaded)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -75,7 +77,9 @@ def test_a_failed_export_leaves_no_part_file(tmp_path, capsys, monkeypatch):
     pytest.importorskip("onnx")
     (tmp_path / "hf").mkdir()
     rc = cli.main(["export-dino", str(tmp_path / "hf"), str(tmp_path / "out" / "v.onnx")])
-    assert rc == 1 and "internal error" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert rc == 1 and "internal error" in err
+    Path(err.split("traceback in ")[1].split(";")[0]).unlink()  # the internal error's log
     assert list((tmp_path / "out").iterdir()) == []
 
 
