@@ -146,9 +146,8 @@ class CsvRowWriter:
                 self._file.close()
                 if ok:
                     os.replace(self._tmp, self.path)
-            finally:
-                if not ok or self._tmp.exists():
-                    self._tmp.unlink(missing_ok=True)
+            finally:  # gone once renamed; otherwise (not ok, or a failed rename) deleted
+                self._tmp.unlink(missing_ok=True)
         return self.path
 
     def __enter__(self) -> "CsvRowWriter":

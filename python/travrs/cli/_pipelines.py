@@ -103,7 +103,8 @@ class Adaptation:
         next_node = ad.memory.next_index
         result = ad.step(image, pose, camera=camera, stamp=stamp)
         event = None
-        new = ad.updates[len(ad.updates) - min(ad.logged - n_before, len(ad.updates)):]
+        logged = ad.logged - n_before  # entries this step added (the log may have been cut back)
+        new = ad.updates[-logged:] if logged else []
         applied = [u for u in new if u.applied]
         if applied:
             u = applied[-1]
