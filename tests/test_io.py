@@ -234,3 +234,54 @@ def test_a_pnm_header_with_long_comments_is_read(tmp_path):
     assert _truncation._declared_size(b"P5\n" + b"#" * 64 + b"\n\x01")[1] == 0  # not a header: the decoder's
     assert _truncation._declared_size(b"P5" + b" " * 64 + b"x")[1] == 0
     assert _truncation._declared_size(b"P6\n64 48\n25")[1] > 11  # cut inside maxval: truncated
+
+
+def test_a_part_file_is_renamed_on_success_and_deleted_otherwise(tmp_path):
+    out = tmp_path / "sub" / "o.bin"
+    with io.PartFile(out, ".part.bin") as part:
+        assert part.tmp.parent == out.parent and part.tmp.name.startswith(".o.bin.") and part.tmp.name.endswith(".part.bin")
+        part.tmp.write_bytes(b"new")
+        assert not out.exists()
+    assert out.read_bytes() == b"new" and part.finish() == out  # a second finish does nothing
+    with pytest.raises(RuntimeError, match="failed"):
+        with io.PartFile(out) as part:
+            part.tmp.write_bytes(b"half")
+            raise RuntimeError("the writing failed")
+    assert out.read_bytes() == b"new"  # the old output is untouched
+    io.PartFile(out).finish(False)
+    (tmp_path / "d").mkdir()
+    (tmp_path / "d" / "x").write_bytes(b"")
+    bad = io.PartFile(tmp_path / "d")  # a folder that is not empty cannot be replaced by a file
+    with pytest.raises(OSError):
+        bad.finish(True)
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["d", "o.bin", "sub", "x"]
+
+
+class _FailingRelease:
+    def release(self):
+        raise OSError("disk full")
+
+
+def test_writers_that_cannot_finish_leave_no_part_file(tmp_path):
+    from travrs import report
+
+    video = AtomicVideoWriter(tmp_path / "v.avi", 5.0, (16, 16))
+    video.write(np.zeros((16, 16, 3), np.uint8))
+    real, video._w = video._w, _FailingRelease()
+    with pytest.raises(OSError, match="disk full"):
+        video.close(True)
+    real.release()
+    video.close(True)  # closed already: nothing more happens
+    w = report.CsvRowWriter(tmp_path / "t.csv", ["a"])
+    w.write([1])
+    real_file = w._file
+
+    class _FailingClose:
+        def close(self):
+            real_file.close()
+            raise OSError("disk full")
+
+    w._file = _FailingClose()
+    with pytest.raises(OSError, match="disk full"):
+        w.close(True)
+    assert list(tmp_path.iterdir()) == []

@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any, Optional, Tuple, Union
 
 from .backbones import grid_shape
-from .io import temp_file_for
+from .io import PartFile
 
 __all__ = ["export_dino"]
 
@@ -167,9 +167,8 @@ def export_dino(
     )
     if "dynamo" in inspect.signature(torch.onnx.export).parameters:
         kwargs["dynamo"] = False
-    fd, tmp = temp_file_for(out, ".part.onnx")
-    os.close(fd)
-    try:
+    with PartFile(out, ".part.onnx") as part:  # a failed or interrupted export leaves no part file
+        tmp = str(part.tmp)
         with torch.no_grad():
             torch.onnx.export(Tokens(model), (example,), tmp, **kwargs)
         m = onnx.load(tmp)
@@ -177,9 +176,4 @@ def export_dino(
             entry = m.metadata_props.add()
             entry.key, entry.value = k, str(v)
         onnx.save(m, tmp)
-        os.replace(tmp, out)
-    except BaseException:  # a failed or interrupted export leaves no part file
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
     return out

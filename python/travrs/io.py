@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
-from typing import Union
+from typing import Any, Union
 
 import numpy as np
 
@@ -19,7 +19,7 @@ from ._messages import one_line
 from ._truncation import refuse_truncated
 
 __all__ = ["IMAGE_SUFFIXES", "PathLike", "UndecodableImageError", "read_image", "to_8bit", "read_label_image",
-           "temp_file_for", "write_bytes_atomic", "write_text_atomic", "write_image", "list_images"]
+           "temp_file_for", "PartFile", "write_bytes_atomic", "write_text_atomic", "write_image", "list_images"]
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -166,19 +166,58 @@ def temp_file_for(path: Path, suffix: str = ".part") -> tuple[int, str]:
     return fd, tmp
 
 
+class PartFile:
+    """The temporary file an output is written under, renamed onto the
+    output only when the writing succeeded: readers never see a half-written
+    file, and a run that fails or is interrupted leaves neither a part file
+    nor a changed output.
+
+    ``PartFile(path, suffix)`` makes the empty file ``.NAME.XXXX<suffix>``
+    in ``path``'s folder (the folder made if missing; see
+    :func:`temp_file_for`), closed, at :attr:`tmp`; whoever writes the output
+    writes there (by name: OpenCV, rerun and torch open files themselves).
+    :meth:`finish` then renames it onto ``path`` or deletes it. As a context
+    manager it finishes on leaving the block: renamed after a normal exit,
+    deleted after an exception (which goes on).
+
+    Args:
+        path: the output.
+        suffix: the end of the temporary name, e.g. ``".part.mp4"`` for a
+            writer that picks the format from the suffix.
+    """
+
+    def __init__(self, path: PathLike, suffix: str = ".part") -> None:
+        self.path = Path(path)
+        fd, tmp = temp_file_for(self.path, suffix)
+        os.close(fd)
+        self.tmp = Path(tmp)
+        self.finished = False
+
+    def finish(self, ok: bool = True) -> Path:
+        """Renames :attr:`tmp` onto ``path`` (``ok``) or deletes it; when the
+        rename fails, deletes it too and raises. Only the first call acts;
+        returns ``path``."""
+        if not self.finished:
+            self.finished = True
+            try:
+                if ok:
+                    os.replace(self.tmp, self.path)
+            finally:  # gone once renamed; otherwise (not ok, or a failed rename) deleted
+                self.tmp.unlink(missing_ok=True)
+        return self.path
+
+    def __enter__(self) -> "PartFile":
+        return self
+
+    def __exit__(self, exc_type: Any, *exc: Any) -> None:
+        self.finish(exc_type is None)
+
+
 def write_bytes_atomic(path: PathLike, data: bytes) -> Path:
     """Writes ``data`` to ``path`` through a temporary file and a rename."""
-    p = Path(path)
-    fd, tmp = temp_file_for(p)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, p)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return p
+    with PartFile(path) as part:
+        part.tmp.write_bytes(data)
+    return part.path
 
 
 def write_text_atomic(path: PathLike, text: str) -> Path:

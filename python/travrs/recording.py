@@ -18,13 +18,12 @@ name and renamed when the recording is closed.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any, List, Optional, Union
 
 import numpy as np
 
-from .io import temp_file_for
+from .io import PartFile
 
 __all__ = ["RerunRecording"]
 
@@ -65,15 +64,13 @@ class RerunRecording:
         rr = _rerun()
         self.rr = rr
         self.path = Path(path)
-        fd, tmp = temp_file_for(self.path, ".part.rrd")
-        os.close(fd)
-        self._tmp = Path(tmp)
+        self._part = PartFile(self.path, ".part.rrd")
         try:  # interrupted here (Ctrl-C, a stop signal), the part file goes too
             self.rec = rr.RecordingStream(application)
-            self.rec.save(str(self._tmp))
+            self.rec.save(str(self._part.tmp))
             self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         except BaseException:
-            self._tmp.unlink(missing_ok=True)
+            self._part.finish(False)
             raise
         self._path: List[List[float]] = []
         self._poses: List[List[float]] = []
@@ -138,15 +135,16 @@ class RerunRecording:
             return self.path
         self._closed = True
         rr, rec = self.rr, self.rec
-        if not ok:
+        written = False
+        try:
+            if ok and len(self._path) > 1:
+                rec.log("world/path", rr.LineStrips3D([self._path], colors=[80, 160, 255], radii=0.02), static=True)
+            if ok:
+                rec.flush()
             rec.disconnect()
-            self._tmp.unlink(missing_ok=True)
-            return self.path
-        if len(self._path) > 1:
-            rec.log("world/path", rr.LineStrips3D([self._path], colors=[80, 160, 255], radii=0.02), static=True)
-        rec.flush()
-        rec.disconnect()
-        os.replace(self._tmp, self.path)
+            written = True
+        finally:  # a recording that could not be finished is deleted, not renamed
+            self._part.finish(ok and written)
         return self.path
 
     def __enter__(self) -> "RerunRecording":

@@ -8,11 +8,10 @@ import io as _io
 import json
 import math
 import numbers
-import os
 from pathlib import Path
 from typing import Any, Dict, List, Mapping, Sequence, Union
 
-from .io import temp_file_for, write_text_atomic
+from .io import PartFile, write_text_atomic
 
 __all__ = ["format_table", "write_json", "write_csv", "CsvRowWriter", "jsonable"]
 
@@ -116,13 +115,11 @@ class CsvRowWriter:
     def __init__(self, path: Union[str, Path], headers: Sequence[str]) -> None:
         self.path = Path(path)
         self.headers = list(headers)
-        fd, tmp = temp_file_for(self.path)
-        self._tmp = Path(tmp)
+        self._part = PartFile(self.path)
         try:
-            self._file = os.fdopen(fd, "w", newline="", encoding="utf-8")
+            self._file = open(self._part.tmp, "w", newline="", encoding="utf-8")
         except BaseException:
-            os.close(fd)
-            self._tmp.unlink(missing_ok=True)
+            self._part.finish(False)
             raise
         self._csv = csv.writer(self._file, lineterminator="\n")
         self._csv.writerow(self.headers)
@@ -142,12 +139,12 @@ class CsvRowWriter:
         """Renames the file into place (``ok``) or deletes it; returns its path."""
         if not self._closed:
             self._closed = True
+            written = False
             try:
                 self._file.close()
-                if ok:
-                    os.replace(self._tmp, self.path)
-            finally:  # gone once renamed; otherwise (not ok, or a failed rename) deleted
-                self._tmp.unlink(missing_ok=True)
+                written = True
+            finally:  # a file that could not be closed (flushed) is deleted, not renamed
+                self._part.finish(ok and written)
         return self.path
 
     def __enter__(self) -> "CsvRowWriter":

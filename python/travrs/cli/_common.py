@@ -22,7 +22,7 @@ from typing import Any, Callable, Dict, Generic, Iterable, Iterator, List, Optio
 import numpy as np
 
 from .._messages import one_line
-from ..io import temp_file_for
+from ..io import PartFile
 from ..report import jsonable
 
 T = TypeVar("T")
@@ -352,18 +352,16 @@ class AtomicVideoWriter:
         import cv2
 
         self.path = Path(path)
-        fd, tmp = temp_file_for(self.path, ".part" + self.path.suffix)
-        os.close(fd)
-        self.tmp = Path(tmp)
+        self._part = PartFile(self.path, ".part" + self.path.suffix)
         try:  # a stop signal while OpenCV opens the file leaves no part behind either
             codec = "mp4v" if self.path.suffix.lower() == ".mp4" else "MJPG"
             fourcc = cv2.VideoWriter_fourcc(*codec)  # type: ignore[attr-defined]
             self.size = (int(size[0]), int(size[1]))
-            self._w = cv2.VideoWriter(str(self.tmp), fourcc, float(fps), self.size)
+            self._w = cv2.VideoWriter(str(self._part.tmp), fourcc, float(fps), self.size)
             if not self._w.isOpened():
                 raise RuntimeError(f"{self.path}: OpenCV cannot write this video format")
         except BaseException:
-            self.tmp.unlink(missing_ok=True)
+            self._part.finish(False)
             raise
         self.frames = 0
 
@@ -377,11 +375,15 @@ class AtomicVideoWriter:
         self.frames += 1
 
     def close(self, ok: bool = True) -> None:
-        self._w.release()
-        if ok:
-            os.replace(self.tmp, self.path)
-        else:
-            self.tmp.unlink(missing_ok=True)
+        """Finishes the video and renames it into place (``ok``), or deletes it."""
+        if self._part.finished:
+            return
+        released = False
+        try:
+            self._w.release()
+            released = True
+        finally:
+            self._part.finish(ok and released)
 
     def __enter__(self) -> "AtomicVideoWriter":
         return self
