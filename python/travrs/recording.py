@@ -18,6 +18,7 @@ name and renamed when the recording is closed.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any, List, Optional, Union
 
@@ -57,6 +58,11 @@ class RerunRecording:
 
     CLOCKS = {"relative": "duration", "epoch": "timestamp"}
 
+    #: The robot's path (``world/path``, logged on closing) keeps a position
+    #: only this far (metres) from the last one kept: a robot standing still
+    #: for hours adds nothing to it.
+    PATH_SPACING = 0.01
+
     def __init__(self, path: Union[str, Path], application: str = "travrs", clock: str = "relative") -> None:
         if clock not in self.CLOCKS:
             raise ValueError(f"clock: expected one of {sorted(self.CLOCKS)}, got {clock!r}")
@@ -72,8 +78,7 @@ class RerunRecording:
         except BaseException:
             self._part.finish(False)
             raise
-        self._path: List[List[float]] = []
-        self._poses: List[List[float]] = []
+        self._path: List[List[float]] = []  # the robot's positions, PATH_SPACING apart
         self._extrinsic_logged = False
         self.frames = 0
         self._closed = False
@@ -82,8 +87,13 @@ class RerunRecording:
                   T_base_camera: Optional[np.ndarray] = None) -> None:
         """Logs one frame (a :class:`travrs.sources.SourceFrame`, or anything
         with ``index``, ``image``, ``stamp``, ``pose``, ``camera``) and its
-        segmentation result; ``event`` is a prototype update (with
-        ``update``, ``past_image``, ``footprint``) or None."""
+        segmentation result; ``event`` is a prototype update or None: an
+        object with ``update`` (a :class:`travrs.AdapterUpdate`),
+        ``past_image`` and ``footprint`` (the chosen past view and the
+        footprint's mask in it, or None), ``width`` and ``length`` (the
+        robot's, metres) and ``path`` (the ``N×3`` world ``x, y, yaw`` poses
+        whose footprint updated the prototype, :attr:`travrs.OnlineAdapter.last_path`,
+        or None), as the command line's adaptation step makes them."""
         from .plots import colourize
 
         rr, rec = self.rr, self.rec
@@ -96,8 +106,8 @@ class RerunRecording:
             x, y, yaw = (float(v) for v in frame.pose)
             rec.log("world/robot", rr.Transform3D(translation=[x, y, 0.0],
                                                   rotation=rr.RotationAxisAngle(axis=[0, 0, 1], radians=yaw)))
-            self._path.append([x, y, 0.0])
-            self._poses.append([x, y, yaw])
+            if not self._path or math.hypot(x - self._path[-1][0], y - self._path[-1][1]) >= self.PATH_SPACING:
+                self._path.append([x, y, 0.0])
             rec.log("world/trajectory", rr.Points3D([[x, y, 0.0]], radii=0.03))
             if not self._extrinsic_logged:
                 T = np.asarray(T_base_camera, np.float64)
@@ -115,10 +125,10 @@ class RerunRecording:
         rec.log("score", rr.Image(score))
         if event is not None:
             u = event.update
-            if u is not None and posed and u.path_poses > 0:
+            if u is not None and posed and event.path is not None and len(event.path) > 0:
                 from . import _core
 
-                path = np.asarray(self._poses[-u.path_poses:], np.float64)
+                path = np.asarray(event.path, np.float64)
                 polys = _core.footprint_polygons(path, float(event.width), float(event.length))
                 strips = [np.c_[np.r_[p, p[:1]], np.zeros(len(p) + 1)] for p in polys]
                 rec.log("world/footprint", rr.LineStrips3D(strips, colors=[255, 60, 200], radii=0.01))

@@ -72,13 +72,16 @@ def make_tarts(backbone: Any, reference: np.ndarray, n_segments: int, compactnes
 @dataclass
 class AdaptationEvent:
     """An update of the prototype that was applied at this frame, with the
-    chosen past view's image and the footprint's mask in it."""
+    chosen past view's image and the footprint's mask in it, and the path
+    (world ``x, y, yaw`` poses, as thinned by the adapter) whose footprint
+    it is."""
 
     update: Any  # travrs.AdapterUpdate
     past_image: Optional[np.ndarray]
     footprint: Optional[np.ndarray]
     width: float = 0.5  # the robot's, metres
     length: float = 0.0
+    path: Optional[np.ndarray] = None
 
 
 class Adaptation:
@@ -109,13 +112,13 @@ class Adaptation:
         if applied:
             u = applied[-1]
             past, fp = None, None
+            path = ad.last_path
             node = next((n for n in ad.memory if n.index == u.node), None)
             if node is not None:
-                path = ad.last_path
                 fp, _ = _core.project_footprint(node.camera, node.T_world_camera, path, ad.width, ad.length,
                                                 sample_spacing=ad.sample_spacing)
                 past = self._images.get(int(node.index))
-            event = AdaptationEvent(u, past, fp, ad.width, ad.length)
+            event = AdaptationEvent(u, past, fp, ad.width, ad.length, path)
         if self.keep_images and ad.memory.next_index > next_node:  # this frame became a node
             self._images[next_node] = image
             alive = {n.index for n in ad.memory}
