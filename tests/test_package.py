@@ -97,3 +97,20 @@ def test_installed_wheel_is_manylinux2014():
         versions = _glibc_versions(ext)
         assert versions, f"no glibc symbol versions found in {ext}"
         assert max(versions) <= (2, 17), f"{ext.name} needs glibc {max(versions)}"
+
+
+@pytest.mark.skipif(not os.environ.get("TRAVRS_WHEEL"), reason="tests the built wheel (scripts/test.sh sets TRAVRS_WHEEL)")
+def test_the_wheel_carries_the_licence_texts():
+    """The wheel declares ``MIT OR Apache-2.0``; MIT's terms require the
+    notice to travel with every copy, so both texts are in the wheel's
+    metadata, as the repository has them."""
+    import zipfile
+
+    root = Path(__file__).resolve().parent.parent
+    with zipfile.ZipFile(os.environ["TRAVRS_WHEEL"]) as z:
+        names = z.namelist()
+        for lic in ("LICENSE-MIT", "LICENSE-APACHE"):
+            (name,) = [n for n in names if n.endswith(".dist-info/licenses/" + lic)]
+            assert z.read(name) == (root / lic).read_bytes()
+        meta = z.read(next(n for n in names if n.endswith(".dist-info/METADATA"))).decode()
+    assert "License: MIT OR Apache-2.0" in meta and "License-File: LICENSE-MIT" in meta
