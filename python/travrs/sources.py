@@ -1,4 +1,5 @@
-"""Frame sources for the command line: image files, folders, videos, ROS bags.
+"""Frame sources for the command line: image files, folders, videos, ROS bags,
+and live inputs (a camera device, a network stream).
 
 :func:`open_source` turns what a user names on the command line into a
 :class:`Source`, an iterable of :class:`SourceFrame` (RGB uint8 images with,
@@ -16,6 +17,8 @@ raised as ``InputError`` too.
 from __future__ import annotations
 
 import os
+import stat
+import sys
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,10 +30,15 @@ from ._messages import native_stderr_silenced, one_line
 from .io import IMAGE_SUFFIXES, UndecodableImageError, read_image
 
 __all__ = ["InputError", "SourceFrame", "Source", "open_source", "read_checked_image", "missing_input",
-           "VIDEO_SUFFIXES", "BAG_SUFFIXES"]
+           "VIDEO_SUFFIXES", "BAG_SUFFIXES", "STREAM_SCHEMES", "is_live_input"]
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv")
 BAG_SUFFIXES = (".bag", ".mcap", ".db3")
+#: URL schemes of network streams read as live inputs (by OpenCV's FFmpeg backend).
+STREAM_SCHEMES = ("rtsp", "rtsps", "rtmp", "http", "https", "udp", "tcp", "srt")
+#: A live input that delivers no frame for this long has ended (where
+#: OpenCV offers the timeouts: 4.6 and later).
+LIVE_TIMEOUT_S = 10.0
 
 PathLike = Union[str, Path]
 #: Label files of a labelled folder (``travrs.datasets``): ``NAME_gt.png`` / ``NAME_labels.png`` beside ``NAME.ext``.
@@ -65,7 +73,9 @@ class SourceFrame:
 
 
 class Source:
-    """An opened input. ``kind`` is ``"images"``, ``"video"`` or ``"rosbag"``;
+    """An opened input. ``kind`` is ``"images"``, ``"video"``, ``"rosbag"``
+    or ``"live"`` (a camera device or a network stream, read once, until it
+    ends or :meth:`stop` is called);
     ``count`` the number of frames when known (None otherwise); ``fps`` the
     video's frame rate (or None); ``T_base_camera`` the bag's extrinsic (or
     None); ``skipped`` the bag frames that had no pose; ``files`` the input
@@ -92,6 +102,15 @@ class Source:
         self.T_base_camera = T_base_camera
         self._frames = frames
         self._bag = bag
+        #: Why the frames ended before the input did (:meth:`stop`'s reason), or None.
+        self.stopped: Optional[str] = None
+
+    def stop(self, reason: str = "stopped") -> None:
+        """Ends the frames after the one being read: a live input has no end
+        of its own (the command line calls this on Ctrl-C). Safe to call from
+        a signal handler or another thread; ``reason`` goes to :attr:`stopped`."""
+        if self.stopped is None:
+            self.stopped = reason
 
     @property
     def has_poses(self) -> bool:
@@ -104,7 +123,18 @@ class Source:
         return list(getattr(self._bag, "skipped", []))
 
     def __iter__(self) -> Iterator[SourceFrame]:
-        return iter(self._frames())
+        it = iter(self._frames())
+        try:
+            while self.stopped is None:
+                try:
+                    f = next(it)
+                except StopIteration:
+                    return
+                yield f
+        finally:  # the reader's files or capture are released at once, also when stopped
+            close = getattr(it, "close", None)
+            if close is not None:
+                close()
 
     def __repr__(self) -> str:
         return f"Source({self.kind}: {self.description})"
@@ -259,6 +289,87 @@ def _video(p: Path, max_frames: Optional[int], min_size: Optional[Tuple[int, int
                   names=None if count is None else _frame_names(count))
 
 
+def is_live_input(name: str) -> bool:
+    """Whether ``name``, as typed on a command line, is a live input: a
+    network stream URL (``STREAM_SCHEMES``, e.g. ``rtsp://camera/stream``)
+    or a character device (a V4L2 camera, ``/dev/video0``)."""
+    scheme, sep, rest = str(name).partition("://")
+    if sep and rest and scheme.lower() in STREAM_SCHEMES:
+        return True
+    try:
+        return stat.S_ISCHR(os.stat(name).st_mode)
+    except (OSError, ValueError):
+        return False
+
+
+def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, int]] = None) -> Source:
+    """A camera device or network stream, opened once (a live input cannot
+    be rewound) and read until it ends, ``max_frames`` are read, or
+    :meth:`Source.stop` is called. Its first frame is read on opening, to
+    check it. A frame's stamp is the time it arrived, in seconds from the
+    first; ``fps`` is the rate the input announces (30 when it gives none),
+    used only for the overlay video."""
+    import time
+
+    import cv2
+
+    device = "://" not in name
+    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+    timeouts: List[int] = []
+    for prop in ("CAP_PROP_OPEN_TIMEOUT_MSEC", "CAP_PROP_READ_TIMEOUT_MSEC"):  # OpenCV >= 4.6
+        if hasattr(cv2, prop):
+            timeouts += [int(getattr(cv2, prop)), int(LIVE_TIMEOUT_S * 1000)]
+    api = int(getattr(cv2, "CAP_V4L2", 0)) if device and sys.platform.startswith("linux") else int(cv2.CAP_ANY)
+    with native_stderr_silenced():  # the backends' own complaints beside our one line
+        cap: Any = cv2.VideoCapture(name, api, timeouts) if timeouts else cv2.VideoCapture(name, api)
+        ok = cap.isOpened()
+        ok, first = cap.read() if ok else (False, None)
+    what = "camera device" if device else "stream"
+    if not ok or first is None:
+        cap.release()
+        raise InputError(f"{name}: OpenCV cannot open this {what} or read a frame from it")
+    t0 = time.monotonic()
+    try:
+        _check_size(Path(name), first.shape[1], first.shape[0], min_size)
+    except InputError:
+        cap.release()
+        raise
+    fps = float(cap.get(cv2.CAP_PROP_FPS))
+    fps = fps if 0 < fps < 1000 and np.isfinite(fps) else 30.0
+    warnings: List[str] = []
+    src: Source
+
+    def rgb(f: np.ndarray) -> np.ndarray:
+        if f.ndim == 2:
+            return np.ascontiguousarray(cv2.cvtColor(f, cv2.COLOR_GRAY2RGB))
+        return np.ascontiguousarray(cv2.cvtColor(f, cv2.COLOR_BGR2RGB))
+
+    def frames() -> Iterator[SourceFrame]:
+        nonlocal cap
+        if cap is None:
+            raise InputError(f"{name}: a live input is read once")
+        try:
+            f, t, i = first, t0, 0
+            while True:
+                yield SourceFrame(i, _frame_name(i), rgb(f), t - t0)
+                i += 1
+                if max_frames is not None and i >= max_frames:
+                    return
+                ok, f = cap.read()
+                t = time.monotonic()
+                if not ok or f is None:
+                    if src.stopped is None:
+                        warnings.append(f"{name}: the {what} ended after {i} frames (closed, unplugged, or no "
+                                        f"frame for {LIVE_TIMEOUT_S:g} s)")
+                    return
+        finally:
+            cap.release()
+            cap = None
+
+    src = Source("live", f"{what} {name} ({fps:g} fps announced)", None, frames, fps=fps, warnings=warnings)
+    return src
+
+
 def _frame_name(i: int) -> str:
     """The name of frame ``i`` of a video or bag (``SourceFrame.name``)."""
     return f"frame_{i:06d}"
@@ -402,24 +513,36 @@ def open_source(
     ``NAME_labels.png`` of a labelled folder; sub-folders are not searched), one video file
     (``VIDEO_SUFFIXES``, read by OpenCV) or one ROS bag (a ROS 1 ``.bag``
     file or a ROS 2 bag directory or ``.mcap`` / ``.db3`` file, read by
-    :mod:`travrs.rosbag`). For a bag, ``image_topic`` may be omitted when the
+    :mod:`travrs.rosbag`), or one live input (:func:`is_live_input`: a
+    network stream URL or a camera device such as ``/dev/video0``, read by
+    OpenCV until it ends or :meth:`Source.stop`). For a bag, ``image_topic`` may be omitted when the
     bag has a single image topic; with ``odom_topic`` the frames carry
     poses and cameras (``camera_info_topic``, or one ``camera``, a
     ``travrs.Camera``, for every frame; the extrinsic comes from
     ``/tf_static``). The bag options are refused for other inputs, and
     ``camera_info_topic``, ``camera`` and ``base_frame`` without
-    ``odom_topic``: they would be ignored. ``min_size = (W, H)``: image files and a video's first
-    frame smaller than this are refused (bag frames are checked as read).
+    ``odom_topic``: they would be ignored. ``min_size = (W, H)``: image files and a video's or live
+    input's first frame smaller than this are refused (bag frames are checked as read).
 
     Raises:
         InputError: anything about the input that makes it unusable; the
             message names the file, folder, video, bag or option.
     """
-    paths = [Path(p) for p in inputs]
-    if not paths:
-        raise InputError("INPUT: expected at least one image, folder, video or bag")
+    if not inputs:
+        raise InputError("INPUT: expected at least one image, folder, video, bag, camera or stream")
     if max_frames is not None and max_frames < 1:
         raise InputError(f"--max-frames: expected an integer >= 1, got {max_frames}")
+    bag_opts = [o for o, v in (("--image-topic", image_topic), ("--odom-topic", odom_topic),
+                               ("--camera-info-topic", camera_info_topic), ("--camera", camera),
+                               ("--base-frame", base_frame)) if v is not None]
+    live = [str(p) for p in inputs if is_live_input(str(p))]
+    if live:
+        if len(inputs) > 1:
+            raise InputError(f"{live[0]}: a camera or stream must be the only INPUT (got {len(inputs)} inputs)")
+        if bag_opts:
+            raise InputError(f"{bag_opts[0]}: applies to a ROS bag INPUT only, got {live[0]}")
+        return _live(live[0], max_frames, min_size)
+    paths = [Path(p) for p in inputs]
     first = paths[0]
     kinds = []
     for p in paths:
@@ -435,9 +558,6 @@ def open_source(
     if len(paths) > 1 and any(k != "image" for k in kinds):
         bad = next(p for p, k in zip(paths, kinds) if k != "image")
         raise InputError(f"{bad}: a folder, video or bag must be the only INPUT (got {len(paths)} inputs)")
-    bag_opts = [o for o, v in (("--image-topic", image_topic), ("--odom-topic", odom_topic),
-                               ("--camera-info-topic", camera_info_topic), ("--camera", camera),
-                               ("--base-frame", base_frame)) if v is not None]
     if kinds[0] != "rosbag" and bag_opts:
         raise InputError(f"{bag_opts[0]}: applies to a ROS bag INPUT only, got {first}")
     if kinds[0] == "rosbag":
@@ -460,7 +580,8 @@ def open_source(
             raise missing_input(p)
         if p.suffix.lower() not in IMAGE_SUFFIXES:
             raise InputError(
-                f"{p}: not an image, video or bag (image suffixes: {', '.join(IMAGE_SUFFIXES)}; "
-                f"videos: {', '.join(VIDEO_SUFFIXES)}; bags: .bag, .mcap, .db3 or a ROS 2 bag folder)"
+                f"{p}: not an image, video, bag, camera or stream (image suffixes: {', '.join(IMAGE_SUFFIXES)}; "
+                f"videos: {', '.join(VIDEO_SUFFIXES)}; bags: .bag, .mcap, .db3 or a ROS 2 bag folder; "
+                f"cameras: a device such as /dev/video0; streams: {', '.join(sc + '://' for sc in STREAM_SCHEMES)})"
             )
     return _images(paths[:max_frames] if max_frames else paths, min_size)

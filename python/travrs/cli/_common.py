@@ -95,6 +95,40 @@ def stop_signals_raise() -> Iterator[None]:
             signal.signal(sig, h if h is not None else signal.SIG_DFL)
 
 
+@contextlib.contextmanager
+def signals_end_input(end: Callable[[str], None]) -> Iterator[None]:
+    """While the block runs, the first Ctrl-C (SIGINT) or stop signal
+    (``STOP_SIGNALS``) calls ``end(name)`` (``"SIGINT"``, ...) instead of
+    interrupting: for a live input, which has no end of its own, it is the
+    end, after which the run finishes its outputs as for any input. The
+    handlers in force before are then put back, so that a second signal
+    interrupts the run as usual (Ctrl-C twice: nothing is finished). A
+    signal the process was started ignoring stays ignored; off the main
+    thread nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous: Dict[int, Any] = {}
+
+    def restore() -> None:
+        for sig, h in previous.items():
+            signal.signal(sig, h if h is not None else signal.SIG_DFL)  # None: set outside Python
+        previous.clear()
+
+    def handler(signum: int, frame: Any) -> None:
+        restore()
+        end(signal.Signals(signum).name)
+
+    try:
+        for sig in (signal.SIGINT,) + STOP_SIGNALS:
+            if signal.getsignal(sig) is signal.SIG_IGN:
+                continue
+            previous[sig] = signal.signal(sig, handler)
+        yield
+    finally:
+        restore()
+
+
 def stdout_failed(who: str, error: OSError) -> int:
     """The exit code, and the one line on stderr, when writing to stdout
     failed: a closed pipe stops the command quietly, as it stops Unix tools

@@ -1,9 +1,10 @@
 """``travrs segment``: masks, score maps, overlays and a timing log for
-images, a folder, a video or a ROS bag."""
+images, a folder, a video, a ROS bag, a camera or a stream."""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import sys
 import io as _io
@@ -14,7 +15,7 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy as np
 
 from ._common import (AtomicVideoWriter, BackgroundWriter, Console, UsageError, add_common_options, check_outputs,
-                      check_recording, open_recording, output_dir)
+                      check_recording, open_recording, output_dir, signals_end_input)
 from ._pipelines import Adaptation, check_camera, check_reference, make_backbone, make_tarts, reference_from_window
 
 GEN_STAGES = ("superpixels", "descriptors", "cues", "em", "paint", "post_filter")
@@ -24,14 +25,17 @@ TARTS_STAGES = ("slic", "alignment", "similarity", "threshold", "paint")
 def add_parser(sub: Any) -> None:
     p = sub.add_parser(
         "segment",
-        help="segment images, a folder, a video or a ROS bag",
-        description="Segments every frame of INPUT (image files, a folder of images, a video file, or a ROS 1/2 "
-        "bag) and writes, in --out: masks/NAME.png (255 = traversable), scores/NAME.npy (float32: the log "
+        help="segment images, a folder, a video, a ROS bag, a camera or a stream",
+        description="Segments every frame of INPUT (image files, a folder of images, a video file, a ROS 1/2 "
+        "bag, or a live input: a camera device such as /dev/video0 or a stream URL such as rtsp://host/path, read "
+        "until it ends, --max-frames, or Ctrl-C, which ends the input and lets the run finish its outputs; a "
+        "second Ctrl-C interrupts) and writes, in --out: masks/NAME.png (255 = traversable), scores/NAME.npy (float32: the log "
         "posterior ratio for the generative model, the normalised similarity for TARTS; what `travrs eval "
         "--roc` sweeps), maps/NAME.png (the posterior or similarity in colour), overlays/NAME.png for images or "
-        "overlay.mp4 for a video or bag, timings.csv (one line per frame) and run.json.",
+        "overlay.mp4 for a video, bag or live input, timings.csv (one line per frame) and run.json.",
     )
-    p.add_argument("inputs", nargs="+", metavar="INPUT", help="image files, one folder, one video or one bag")
+    p.add_argument("inputs", nargs="+", metavar="INPUT",
+                   help="image files, one folder, one video, one bag, or one camera or stream")
     p.add_argument("--method", required=True, choices=("generative", "tarts"), help="which method")
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default ./travrs-out)")
     g = p.add_argument_group("generative model")
@@ -204,7 +208,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
                       min_size=(16, 16) if tarts else (3, 8))
     reference = check_reference(args.reference) if tarts else None
     backbone = make_backbone(args.model) if tarts else None
-    video_out = src.kind in ("video", "rosbag") and not args.no_overlays
+    video_out = src.kind in ("video", "rosbag", "live") and not args.no_overlays
     # Every path the run will write, checked before it writes any: a folder
     # that is a file, a file name taken by a folder, a read-only folder, an
     # input the outputs would overwrite. (Figures: checked for every frame,
@@ -305,39 +309,43 @@ def run(args: argparse.Namespace, console: Console) -> int:
     n_frames = 0
     t_run = time.perf_counter()
     ok = False
+    # A live input ends at the first Ctrl-C (or stop signal): the run then
+    # finishes as at the end of any input.
+    ending = signals_end_input(src.stop) if src.kind == "live" else contextlib.nullcontext()
     try:
-        for fr in console.progress(src, total=src.count, desc="segment"):
-            if tarts and seg is None:
-                ref, about = reference, "--reference"
-                if ref is None:  # the first frame's own window: its errors are the frame's
-                    ref, ref_box = reference_from_window(fr.image)
-                    about = f"{fr.name} (the reference window of the first frame)"
-                seg = make_tarts(backbone, ref, args.n_segments, args.compactness, args.threshold, about=about)
-                if src.T_base_camera is not None and not args.no_adapt:
-                    adaptation = Adaptation(seg, src.T_base_camera, args.robot_width, args.robot_length,
-                                            keep_images=not args.no_overlays or rerun is not None)
-            t0 = time.perf_counter()
-            event = None
-            try:
-                if adaptation is not None and fr.pose is not None:
-                    r, event = adaptation.step(fr.image, fr.pose, camera=fr.camera, stamp=fr.stamp)
-                else:
-                    r = seg.segment(fr.image)
-            except (TypeError, ValueError) as e:
-                raise UsageError(f"{fr.name}: {e}") from None
-            t_seg = time.perf_counter() - t0
-            upd = ""
-            if adaptation is not None:
-                log = adaptation.adapter.updates
-                upd = "applied" if event is not None else ("skipped" if log and log[-1].step == adaptation.adapter.steps - 1 else "")
-            if n_frames == 0:  # once the first frame is segmented: a failure before leaves no folder
-                out.mkdir(parents=True, exist_ok=True)
-                for d in frame_dirs:
-                    d.mkdir(exist_ok=True)
-                # A bag's header stamps count from the Unix epoch; a video's from its start.
-                recorder = open_recording(rerun, "travrs segment", "epoch" if src.kind == "rosbag" else "relative")
-            writer.put((fr, r, event, t_seg, upd))
-            n_frames += 1
+        with ending:
+            for fr in console.progress(src, total=src.count, desc="segment"):
+                if tarts and seg is None:
+                    ref, about = reference, "--reference"
+                    if ref is None:  # the first frame's own window: its errors are the frame's
+                        ref, ref_box = reference_from_window(fr.image)
+                        about = f"{fr.name} (the reference window of the first frame)"
+                    seg = make_tarts(backbone, ref, args.n_segments, args.compactness, args.threshold, about=about)
+                    if src.T_base_camera is not None and not args.no_adapt:
+                        adaptation = Adaptation(seg, src.T_base_camera, args.robot_width, args.robot_length,
+                                                keep_images=not args.no_overlays or rerun is not None)
+                t0 = time.perf_counter()
+                event = None
+                try:
+                    if adaptation is not None and fr.pose is not None:
+                        r, event = adaptation.step(fr.image, fr.pose, camera=fr.camera, stamp=fr.stamp)
+                    else:
+                        r = seg.segment(fr.image)
+                except (TypeError, ValueError) as e:
+                    raise UsageError(f"{fr.name}: {e}") from None
+                t_seg = time.perf_counter() - t0
+                upd = ""
+                if adaptation is not None:
+                    log = adaptation.adapter.updates
+                    upd = "applied" if event is not None else ("skipped" if log and log[-1].step == adaptation.adapter.steps - 1 else "")
+                if n_frames == 0:  # once the first frame is segmented: a failure before leaves no folder
+                    out.mkdir(parents=True, exist_ok=True)
+                    for d in frame_dirs:
+                        d.mkdir(exist_ok=True)
+                    # A bag's header stamps count from the Unix epoch; a video's, or a live input's, from its start.
+                    recorder = open_recording(rerun, "travrs segment", "epoch" if src.kind == "rosbag" else "relative")
+                writer.put((fr, r, event, t_seg, upd))
+                n_frames += 1
         writer.close()
         ok = True
     finally:
@@ -372,6 +380,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
         "wall_s": time.perf_counter() - t_run,
         "skipped": [{"index": s.index, "stamp": s.stamp, "reason": s.reason} for s in src.skipped],
         "warnings": list(src.warnings),
+        # What ended a live input (SIGINT, SIGTERM, ...); None when the input ended by itself.
+        "ended_by": src.stopped,
         "options": {k: v for k, v in vars(args).items() if k not in ("func",) and not callable(v)},
     }
     if adaptation is not None:
@@ -393,5 +403,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
         console.print(f"  online adaptation: {u['applied']} of {u['due']} due updates applied")
     if src.skipped:
         console.print(f"  {len(src.skipped)} bag frames skipped (no pose): {src.skipped[0].reason}")
+    if src.stopped is not None:
+        console.print(f"  the live input was ended by {src.stopped} after {n_frames} frames")
     console.emit_json(summary)
     return 0

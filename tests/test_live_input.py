@@ -1,0 +1,224 @@
+"""Live inputs: a network stream or a camera device, read until it ends,
+``--max-frames`` or Ctrl-C (python/travrs/sources.py ``_live``,
+python/travrs/cli/_common.py ``signals_end_input``).
+
+The stream is an HTTP motion-JPEG stream (``multipart/x-mixed-replace``, what
+many IP cameras serve) from a server in this process; frame ``i`` of a
+connection is a uniform grey of level ``LEVEL_STEP * i``, so that the frames
+read can be told apart and checked for order. No camera device is there to
+test with: a device takes the same path through OpenCV's V4L2 backend, and
+``/dev/null`` checks its refusal.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+cv2 = pytest.importorskip("cv2")
+
+from travrs.cli._common import signals_end_input  # noqa: E402
+from travrs.sources import InputError, is_live_input, open_source  # noqa: E402
+
+LEVEL_STEP = 12
+
+
+def _frame_jpeg(i: int) -> bytes:
+    img = np.full((48, 64, 3), (LEVEL_STEP * i) % 252, np.uint8)
+    ok, enc = cv2.imencode(".jpg", img, [int(cv2.IMWRITE_JPEG_QUALITY), 95])
+    assert ok
+    return enc.tobytes()
+
+
+class _Stream:
+    """An MJPEG server on a free local port: ``frames`` frames per
+    connection (None: without end), ``interval`` seconds apart."""
+
+    def __init__(self, frames=None, interval=0.01):
+        stream = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def do_GET(self):
+                self.send_response(200)
+                self.send_header("Content-Type", "multipart/x-mixed-replace; boundary=frame")
+                self.end_headers()
+                i = 0
+                try:
+                    while (stream.frames is None or i < stream.frames) and not stream.closing:
+                        b = _frame_jpeg(i)
+                        self.wfile.write(b"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: %d\r\n\r\n"
+                                         % len(b) + b + b"\r\n")
+                        self.wfile.flush()
+                        i += 1
+                        time.sleep(stream.interval)
+                except (BrokenPipeError, ConnectionResetError):
+                    pass
+
+            def log_message(self, *args):
+                pass
+
+        self.frames, self.interval, self.closing = frames, interval, False
+        self.server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.server.daemon_threads = True
+        self.url = f"http://127.0.0.1:{self.server.server_address[1]}/"
+        self.thread = threading.Thread(target=self.server.serve_forever, daemon=True)
+        self.thread.start()
+
+    def close(self):
+        self.closing = True
+        self.server.shutdown()
+        self.server.server_close()
+
+
+@pytest.fixture
+def stream():
+    s = _Stream()
+    yield s
+    s.close()
+
+
+def _level(img: np.ndarray) -> float:
+    return float(img.mean())
+
+
+def test_live_inputs_are_urls_of_stream_schemes_or_character_devices(tmp_path):
+    for name in ("rtsp://camera.local/stream1", "RTSP://10.0.0.2:554/h264", "http://127.0.0.1:8080/video",
+                 "udp://@:5000", "srt://host:9000"):
+        assert is_live_input(name), name
+    (tmp_path / "a.mp4").write_bytes(b"")
+    for name in (str(tmp_path / "a.mp4"), "http://", "ftp://host/x", "rtsp:/host", str(tmp_path), "no/such/file"):
+        assert not is_live_input(name), name
+    if os.path.exists("/dev/null"):
+        assert is_live_input("/dev/null")  # a character device, as /dev/video0 is
+
+
+def test_a_stream_is_read_in_order_with_arrival_stamps(stream):
+    src = open_source([stream.url], max_frames=6)
+    assert src.kind == "live" and src.count is None and src.names is None and src.fps > 0
+    assert src.description.startswith(f"stream {stream.url}")
+    frames = list(src)
+    assert [f.index for f in frames] == list(range(6))
+    assert [f.name for f in frames] == [f"frame_{i:06d}" for i in range(6)]
+    for i, f in enumerate(frames):
+        assert f.image.shape == (48, 64, 3) and f.image.dtype == np.uint8 and f.image.flags.c_contiguous
+        assert abs(_level(f.image) - LEVEL_STEP * i) <= 3, (i, _level(f.image))
+    stamps = [f.stamp for f in frames]  # seconds from the first frame's arrival
+    assert stamps[0] == 0.0 and all(b >= a for a, b in zip(stamps, stamps[1:]))
+    assert src.warnings == [] and src.stopped is None
+    with pytest.raises(InputError, match="a live input is read once"):
+        list(src)
+
+
+def test_stop_ends_the_frames_after_the_current_one(stream):
+    src = open_source([stream.url])
+    got = []
+    for f in src:
+        got.append(f.index)
+        if f.index == 2:
+            src.stop("SIGINT")
+    assert got == [0, 1, 2] and src.stopped == "SIGINT" and src.warnings == []
+
+
+def test_a_stream_that_ends_says_so():
+    s = _Stream(frames=4)
+    try:
+        src = open_source([s.url])
+        frames = list(src)
+    finally:
+        s.close()
+    assert [round(_level(f.image) / LEVEL_STEP) for f in frames] == [0, 1, 2, 3]
+    (w,) = src.warnings
+    assert w.startswith(f"{s.url}: the stream ended after 4 frames")
+
+
+def test_inputs_that_cannot_be_opened_are_refused_at_once(stream):
+    with socket.socket() as sock:  # a port nobody listens on
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    with pytest.raises(InputError, match=rf"^http://127.0.0.1:{port}/: OpenCV cannot open this stream"):
+        open_source([f"http://127.0.0.1:{port}/"])
+    if os.path.exists("/dev/null"):
+        with pytest.raises(InputError, match="^/dev/null: OpenCV cannot open this camera device"):
+            open_source(["/dev/null"])
+    with pytest.raises(InputError, match="a camera or stream must be the only INPUT"):
+        open_source([stream.url, "a.png"])
+    with pytest.raises(InputError, match="--odom-topic: applies to a ROS bag INPUT only"):
+        open_source([stream.url], odom_topic="/odom")
+    with pytest.raises(InputError, match=r"too small for this method \(at least 80×60\)"):
+        open_source([stream.url], min_size=(80, 60))
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+def test_the_first_signal_ends_the_input_and_the_second_interrupts():
+    ended = []
+    with signals_end_input(ended.append):
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.01)  # the handler runs between bytecodes of the main thread
+        assert ended == ["SIGINT"]
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    previous = signal.signal(signal.SIGTERM, lambda *a: ended.append("previous SIGTERM handler"))
+    try:
+        with signals_end_input(ended.append):
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.01)
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.01)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert ended == ["SIGINT", "SIGTERM", "previous SIGTERM handler"]
+
+
+def _rows(csv: Path) -> int:
+    return max(0, len(csv.read_text().splitlines()) - 1)
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_ctrl_c_ends_a_live_run_which_finishes_its_outputs(stream, tmp_path, sig):
+    """A live input has no end: the first Ctrl-C (or SIGTERM, as a process
+    manager sends) ends it, and the run writes its video, timings and
+    summary as for a file, and exits 0."""
+    out = tmp_path / "o"
+    cmd = [sys.executable, "-c", "import sys; from travrs import cli; sys.exit(cli.main(sys.argv[1:]))", "segment", stream.url, "--method", "generative", "--out", str(out),
+           "--no-maps", "--no-scores", "--quiet"]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and p.poll() is None:  # until a few frames are done
+            parts = list(out.glob(".timings.csv.*")) if out.is_dir() else []
+            if parts and _rows(parts[0]) >= 5:
+                break
+            time.sleep(0.05)
+        assert p.poll() is None, p.communicate()
+        p.send_signal(getattr(signal, sig))
+        stdout, stderr = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+    assert p.returncode == 0, stderr
+    run = json.loads((out / "run.json").read_text())
+    n = run["frames"]
+    assert n >= 5 and run["ended_by"] == sig and run["warnings"] == []
+    assert _rows(out / "timings.csv") == n == len(list((out / "masks").iterdir()))
+    cap = cv2.VideoCapture(str(out / "overlay.mp4"))
+    count = 0
+    while cap.read()[0]:
+        count += 1
+    cap.release()
+    assert count == n
+    assert not [q for q in out.rglob("*") if ".part" in q.name]
