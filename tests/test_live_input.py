@@ -104,7 +104,7 @@ def test_live_inputs_are_urls_of_stream_schemes_or_character_devices(tmp_path):
 
 
 def test_a_stream_is_read_in_order_with_arrival_stamps(stream):
-    src = open_source([stream.url], max_frames=6)
+    src = open_source([stream.url], max_frames=6, every_frame=True)
     assert src.kind == "live" and src.count is None and src.names is None and src.fps > 0
     assert src.description.startswith(f"stream {stream.url}")
     frames = list(src)
@@ -115,9 +115,32 @@ def test_a_stream_is_read_in_order_with_arrival_stamps(stream):
         assert abs(_level(f.image) - LEVEL_STEP * i) <= 3, (i, _level(f.image))
     stamps = [f.stamp for f in frames]  # seconds from the first frame's arrival
     assert stamps[0] == 0.0 and all(b >= a for a, b in zip(stamps, stamps[1:]))
-    assert src.warnings == [] and src.stopped is None
+    assert src.warnings == [] and src.stopped is None and src.received == 6
     with pytest.raises(InputError, match="a live input is read once"):
         list(src)
+
+
+def test_by_default_each_frame_taken_is_the_newest():
+    """A taker slower than the input gets the newest frame each time; the
+    frames that came meanwhile are dropped, counted, and leave gaps in the
+    indices. Deterministic: the taker waits until the whole stream is in."""
+    s = _Stream(frames=8, interval=0.0)
+    try:
+        src = open_source([s.url])
+        it = iter(src)
+        first = next(it)
+        deadline = time.monotonic() + 30
+        while src.received < 8 and time.monotonic() < deadline:  # until the reader has them all
+            time.sleep(0.01)
+        rest = list(it)
+    finally:
+        s.close()
+    assert first.index == 0 and abs(_level(first.image)) <= 3
+    (last,) = rest  # only the newest is left: frame 7
+    assert last.index == 7 and last.name == "frame_000007" and abs(_level(last.image) - LEVEL_STEP * 7) <= 3
+    assert src.received == 8
+    (w,) = src.warnings
+    assert w.startswith(f"{s.url}: the stream ended after 8 frames")
 
 
 def test_stop_ends_the_frames_after_the_current_one(stream):
@@ -133,7 +156,7 @@ def test_stop_ends_the_frames_after_the_current_one(stream):
 def test_a_stream_that_ends_says_so():
     s = _Stream(frames=4)
     try:
-        src = open_source([s.url])
+        src = open_source([s.url], every_frame=True)
         frames = list(src)
     finally:
         s.close()
@@ -142,7 +165,7 @@ def test_a_stream_that_ends_says_so():
     assert w.startswith(f"{s.url}: the stream ended after 4 frames")
 
 
-def test_inputs_that_cannot_be_opened_are_refused_at_once(stream):
+def test_inputs_that_cannot_be_opened_are_refused_at_once(stream, tmp_path):
     with socket.socket() as sock:  # a port nobody listens on
         sock.bind(("127.0.0.1", 0))
         port = sock.getsockname()[1]
@@ -157,6 +180,9 @@ def test_inputs_that_cannot_be_opened_are_refused_at_once(stream):
         open_source([stream.url], odom_topic="/odom")
     with pytest.raises(InputError, match=r"too small for this method \(at least 80×60\)"):
         open_source([stream.url], min_size=(80, 60))
+    (tmp_path / "a.png").write_bytes(b"")
+    with pytest.raises(InputError, match="^--every-frame: applies to a live input"):
+        open_source([tmp_path / "a.png"], every_frame=True)
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
@@ -213,7 +239,7 @@ def test_ctrl_c_ends_a_live_run_which_finishes_its_outputs(stream, tmp_path, sig
     assert p.returncode == 0, stderr
     run = json.loads((out / "run.json").read_text())
     n = run["frames"]
-    assert n >= 5 and run["ended_by"] == sig and run["warnings"] == []
+    assert n >= 5 and run["ended_by"] == sig and run["warnings"] == [] and run["received"] >= n
     assert _rows(out / "timings.csv") == n == len(list((out / "masks").iterdir()))
     cap = cv2.VideoCapture(str(out / "overlay.mp4"))
     count = 0

@@ -19,10 +19,11 @@ from __future__ import annotations
 import os
 import stat
 import sys
+import threading
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterator, List, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Iterator, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -104,6 +105,9 @@ class Source:
         self._bag = bag
         #: Why the frames ended before the input did (:meth:`stop`'s reason), or None.
         self.stopped: Optional[str] = None
+        #: Frames read from a live input so far, those dropped for a newer
+        #: one included (None for other inputs).
+        self.received: Optional[int] = None
 
     def stop(self, reason: str = "stopped") -> None:
         """Ends the frames after the one being read: a live input has no end
@@ -302,13 +306,83 @@ def is_live_input(name: str) -> bool:
         return False
 
 
-def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, int]] = None) -> Source:
+class _NewestFrame:
+    """Reads a capture on a thread of its own as fast as it delivers,
+    keeping only the newest frame: whoever takes frames slower than they
+    come gets the newest each time, not one that waited in a buffer (a
+    network stream read slowly also backs up, or loses packets, at its
+    sender)."""
+
+    def __init__(self, cap: Any, first: np.ndarray, t0: float, counted: Callable[[int], None]) -> None:
+        self._cap = cap
+        self._counted = counted  # told the number received after each frame
+        self._cond = threading.Condition()
+        self._frame: Tuple[int, np.ndarray, float] = (0, first, t0)
+        self._taken = -1
+        #: Frames read from the input so far.
+        self.received = 1
+        self.ended = False
+        self._quit = False
+        self._error: Optional[BaseException] = None
+        self._thread = threading.Thread(target=self._run, name="travrs-live-reader", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        import time
+
+        try:
+            while not self._quit:
+                ok, f = self._cap.read()
+                t = time.monotonic()
+                with self._cond:
+                    if not ok or f is None:
+                        self.ended = True
+                    else:
+                        self._frame = (self.received, f, t)
+                        self.received += 1
+                        self._counted(self.received)
+                    self._cond.notify_all()
+                if self.ended:
+                    return
+        except BaseException as e:  # handed to the taker, who raises it
+            with self._cond:
+                self._error, self.ended = e, True
+                self._cond.notify_all()
+
+    def take(self, stopped: Callable[[], bool]) -> Optional[Tuple[int, np.ndarray, float]]:
+        """The newest frame ``(index, image, arrival time)`` not taken yet,
+        waiting for one; None once the input has ended (or ``stopped()``)
+        with nothing newer."""
+        with self._cond:
+            while self._frame[0] <= self._taken and not self.ended and not stopped():
+                self._cond.wait(0.05)  # in short waits, so that a signal handler's stop() is seen
+            if self._error is not None:
+                raise self._error
+            if self._frame[0] <= self._taken:
+                return None
+            self._taken = self._frame[0]
+            return self._frame
+
+    def close(self) -> None:
+        """Stops reading (after the read in progress) and joins the thread;
+        the capture is then the caller's to release."""
+        self._quit = True
+        self._thread.join()
+
+
+def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, int]] = None,
+          every_frame: bool = False) -> Source:
     """A camera device or network stream, opened once (a live input cannot
-    be rewound) and read until it ends, ``max_frames`` are read, or
+    be rewound) and read until it ends, ``max_frames`` are segmented, or
     :meth:`Source.stop` is called. Its first frame is read on opening, to
-    check it. A frame's stamp is the time it arrived, in seconds from the
-    first; ``fps`` is the rate the input announces (30 when it gives none),
-    used only for the overlay video."""
+    check it. By default the input is read on a thread of its own and each
+    frame taken is the newest one (frames that came meanwhile are dropped
+    and counted in ``Source.received``; a frame's index is its place among
+    those received, so the names show the gaps); ``every_frame`` reads and
+    yields every frame in turn instead, however far behind that falls. A
+    frame's stamp is the time it arrived, in seconds from the first; ``fps``
+    is the rate the input announces (30 when it gives none), used only for
+    the overlay video."""
     import time
 
     import cv2
@@ -344,29 +418,49 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
             return np.ascontiguousarray(cv2.cvtColor(f, cv2.COLOR_GRAY2RGB))
         return np.ascontiguousarray(cv2.cvtColor(f, cv2.COLOR_BGR2RGB))
 
+    def read_in_turn() -> Iterator[Tuple[int, np.ndarray, float]]:
+        yield 0, first, t0
+        i = 1
+        while True:
+            ok, f = cap.read()
+            if not ok or f is None:
+                return
+            src.received = i + 1
+            yield i, f, time.monotonic()
+            i += 1
+
     def frames() -> Iterator[SourceFrame]:
         nonlocal cap
         if cap is None:
             raise InputError(f"{name}: a live input is read once")
+        reader: Optional[_NewestFrame] = None
+        take: Callable[[], Optional[Tuple[int, np.ndarray, float]]]
+        if every_frame:
+            in_turn = read_in_turn()
+            take = lambda: next(in_turn, None)  # noqa: E731
+        else:
+            newest = reader = _NewestFrame(cap, first, t0, lambda n: setattr(src, "received", n))
+            take = lambda: newest.take(lambda: src.stopped is not None)  # noqa: E731
         try:
-            f, t, i = first, t0, 0
-            while True:
-                yield SourceFrame(i, _frame_name(i), rgb(f), t - t0)
-                i += 1
-                if max_frames is not None and i >= max_frames:
-                    return
-                ok, f = cap.read()
-                t = time.monotonic()
-                if not ok or f is None:
+            n = 0
+            while max_frames is None or n < max_frames:
+                item = take()
+                if item is None:
                     if src.stopped is None:
-                        warnings.append(f"{name}: the {what} ended after {i} frames (closed, unplugged, or no "
-                                        f"frame for {LIVE_TIMEOUT_S:g} s)")
+                        warnings.append(f"{name}: the {what} ended after {src.received} frames (closed, unplugged, "
+                                        f"or no frame for {LIVE_TIMEOUT_S:g} s)")
                     return
+                i, f, t = item
+                yield SourceFrame(i, _frame_name(i), rgb(f), t - t0)
+                n += 1
         finally:
+            if reader is not None:
+                reader.close()
             cap.release()
             cap = None
 
     src = Source("live", f"{what} {name} ({fps:g} fps announced)", None, frames, fps=fps, warnings=warnings)
+    src.received = 1
     return src
 
 
@@ -505,6 +599,7 @@ def open_source(
     base_frame: Optional[str] = None,
     max_frames: Optional[int] = None,
     min_size: Optional[Tuple[int, int]] = None,
+    every_frame: bool = False,
 ) -> Source:
     """Opens the frames named on a command line.
 
@@ -515,7 +610,8 @@ def open_source(
     file or a ROS 2 bag directory or ``.mcap`` / ``.db3`` file, read by
     :mod:`travrs.rosbag`), or one live input (:func:`is_live_input`: a
     network stream URL or a camera device such as ``/dev/video0``, read by
-    OpenCV until it ends or :meth:`Source.stop`). For a bag, ``image_topic`` may be omitted when the
+    OpenCV until it ends or :meth:`Source.stop`; the newest frame each
+    time, or with ``every_frame`` every frame in turn). For a bag, ``image_topic`` may be omitted when the
     bag has a single image topic; with ``odom_topic`` the frames carry
     poses and cameras (``camera_info_topic``, or one ``camera``, a
     ``travrs.Camera``, for every frame; the extrinsic comes from
@@ -541,7 +637,9 @@ def open_source(
             raise InputError(f"{live[0]}: a camera or stream must be the only INPUT (got {len(inputs)} inputs)")
         if bag_opts:
             raise InputError(f"{bag_opts[0]}: applies to a ROS bag INPUT only, got {live[0]}")
-        return _live(live[0], max_frames, min_size)
+        return _live(live[0], max_frames, min_size, every_frame)
+    if every_frame:
+        raise InputError(f"--every-frame: applies to a live input (a camera or stream) only, got {inputs[0]}")
     paths = [Path(p) for p in inputs]
     first = paths[0]
     kinds = []

@@ -72,6 +72,9 @@ def add_parser(sub: Any) -> None:
                    "(default: the odometry's child frame)")
     o = p.add_argument_group("outputs")
     o.add_argument("--max-frames", type=int, default=None, metavar="N", help="stop after N frames")
+    o.add_argument("--every-frame", action="store_true",
+                   help="a live input: segment every frame in turn, however far behind that falls (default: the "
+                   "newest frame each time, the ones that came meanwhile dropped and counted)")
     o.add_argument("--no-overlays", action="store_true", help="no overlay images or video")
     o.add_argument("--no-maps", action="store_true", help="no colour maps (maps/)")
     o.add_argument("--no-scores", action="store_true", help="no score arrays (scores/)")
@@ -203,7 +206,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
     camera = check_camera(args.camera)
     src = open_source(args.inputs, image_topic=args.image_topic, odom_topic=args.odom_topic,
                       camera_info_topic=args.camera_info_topic, camera=camera, base_frame=args.base_frame,
-                      max_frames=args.max_frames,
+                      max_frames=args.max_frames, every_frame=args.every_frame,
                       # TARTS needs one 16×16 patch; the safe window needs 3 columns and 8 rows
                       min_size=(16, 16) if tarts else (3, 8))
     reference = check_reference(args.reference) if tarts else None
@@ -241,22 +244,24 @@ def run(args: argparse.Namespace, console: Console) -> int:
     seg_times: List[float] = []
     files = 0
 
-    def write_outputs(item: Tuple[Any, Any, Any, float, str]) -> None:
-        """Everything a frame writes, on the writer thread (in frame order)."""
+    def write_outputs(item: Tuple[Any, Any, Any, float, str, int]) -> None:
+        """Everything a frame writes, on the writer thread (in frame order);
+        ``seq`` counts the frames segmented (a live input's indices have
+        gaps where frames were dropped)."""
         nonlocal video, timings, files
-        fr, r, event, t_seg, upd = item
+        fr, r, event, t_seg, upd, seq = item
         t1 = time.perf_counter()
         # A prototype update with its past view and footprint, to show.
         past_view = event is not None and event.past_image is not None and event.footprint is not None
         if tarts:
             score, stages = r.similarity, r.times
             cmap = colourize(r.similarity, 0.0, 1.0, "magma")
-            box = ref_box if (fr.index == 0 and ref_box is not None) else None
+            box = ref_box if (seq == 0 and ref_box is not None) else None
         else:
             score, stages = r.log_ratio, r.timings
             cmap = colourize(r.probability, 0.0, 1.0, "viridis")
             box = r.safe_window
-        figures = bool(args.figures) and fr.index % args.figures == 0
+        figures = bool(args.figures) and seq % args.figures == 0
         to = _frame_files(out, fr.name, args, tarts, video_out, figures)
         write_image(to["mask"], r.mask)
         files += 1
@@ -305,7 +310,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
         seg_times.append(t_seg)
 
     # Frame i's outputs are written while frame i + 1 is segmented.
-    writer: BackgroundWriter[Tuple[Any, Any, Any, float, str]] = BackgroundWriter(write_outputs)
+    writer: BackgroundWriter[Tuple[Any, Any, Any, float, str, int]] = BackgroundWriter(write_outputs)
     n_frames = 0
     t_run = time.perf_counter()
     ok = False
@@ -344,7 +349,7 @@ def run(args: argparse.Namespace, console: Console) -> int:
                         d.mkdir(exist_ok=True)
                     # A bag's header stamps count from the Unix epoch; a video's, or a live input's, from its start.
                     recorder = open_recording(rerun, "travrs segment", "epoch" if src.kind == "rosbag" else "relative")
-                writer.put((fr, r, event, t_seg, upd))
+                writer.put((fr, r, event, t_seg, upd, n_frames))
                 n_frames += 1
         writer.close()
         ok = True
@@ -382,6 +387,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
         "warnings": list(src.warnings),
         # What ended a live input (SIGINT, SIGTERM, ...); None when the input ended by itself.
         "ended_by": src.stopped,
+        # Frames a live input delivered, those dropped for a newer one included (None for other inputs).
+        "received": src.received,
         "options": {k: v for k, v in vars(args).items() if k not in ("func",) and not callable(v)},
     }
     if adaptation is not None:
@@ -403,7 +410,9 @@ def run(args: argparse.Namespace, console: Console) -> int:
         console.print(f"  online adaptation: {u['applied']} of {u['due']} due updates applied")
     if src.skipped:
         console.print(f"  {len(src.skipped)} bag frames skipped (no pose): {src.skipped[0].reason}")
-    if src.stopped is not None:
-        console.print(f"  the live input was ended by {src.stopped} after {n_frames} frames")
+    if src.received is not None:
+        console.print(f"  live input: {n_frames} of the {src.received} frames received segmented"
+                      + ("" if args.every_frame else " (the newest each time; --every-frame for all)")
+                      + (f"; ended by {src.stopped}" if src.stopped is not None else ""))
     console.emit_json(summary)
     return 0
