@@ -3,9 +3,9 @@
 python/travrs/cli/_common.py ``signals_end_input``).
 
 The stream is an HTTP motion-JPEG stream (``multipart/x-mixed-replace``, what
-many IP cameras serve) from a server in this process; frame ``i`` of a
-connection is a uniform grey of level ``LEVEL_STEP * i``, so that the frames
-read can be told apart and checked for order. No camera device is there to
+many IP cameras serve) from a server in this process (``stream_helpers``);
+frame ``i`` of a connection is a uniform grey of level ``LEVEL_STEP * i``, so
+that the frames read can be told apart and checked for order. No camera device is there to
 test with: a device takes the same path through OpenCV's V4L2 backend, and
 ``/dev/null`` checks its refusal.
 """
@@ -18,9 +18,7 @@ import signal
 import socket
 import subprocess
 import sys
-import threading
 import time
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
 import numpy as np
@@ -28,58 +26,9 @@ import pytest
 
 cv2 = pytest.importorskip("cv2")
 
+from stream_helpers import LEVEL_STEP, Stream as _Stream  # noqa: E402
 from travrs.cli._common import signals_end_input  # noqa: E402
 from travrs.sources import InputError, is_live_input, open_source  # noqa: E402
-
-LEVEL_STEP = 12
-
-
-def _frame_jpeg(i: int) -> bytes:
-    img = np.full((48, 64, 3), (LEVEL_STEP * i) % 252, np.uint8)
-    ok, enc = cv2.imencode(".jpg", img, [int(cv2.IMWRITE_JPEG_QUALITY), 95])
-    assert ok
-    return enc.tobytes()
-
-
-class _Stream:
-    """An MJPEG server on a free local port: ``frames`` frames per
-    connection (None: without end), ``interval`` seconds apart."""
-
-    def __init__(self, frames=None, interval=0.01):
-        stream = self
-
-        class Handler(BaseHTTPRequestHandler):
-            def do_GET(self):
-                self.send_response(200)
-                self.send_header("Content-Type", "multipart/x-mixed-replace; boundary=frame")
-                self.end_headers()
-                i = 0
-                try:
-                    while (stream.frames is None or i < stream.frames) and not stream.closing:
-                        b = _frame_jpeg(i)
-                        self.wfile.write(b"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: %d\r\n\r\n"
-                                         % len(b) + b + b"\r\n")
-                        self.wfile.flush()
-                        i += 1
-                        time.sleep(stream.interval)
-                except (BrokenPipeError, ConnectionResetError):
-                    pass
-
-            def log_message(self, *args):
-                pass
-
-        self.frames, self.interval, self.closing = frames, interval, False
-        self.server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-        self.server.daemon_threads = True
-        self.url = f"http://127.0.0.1:{self.server.server_address[1]}/"
-        self.thread = threading.Thread(target=self.server.serve_forever, daemon=True)
-        self.thread.start()
-
-    def close(self):
-        self.closing = True
-        self.server.shutdown()
-        self.server.server_close()
-
 
 @pytest.fixture
 def stream():

@@ -304,6 +304,29 @@ def open_recording(path: Optional[Path], application: str, clock: str = "relativ
     return RerunRecording(path, application=application, clock=clock)
 
 
+def open_server(address: Optional[str], title: str = "travrs") -> Any:
+    """The :class:`travrs.mjpeg.MjpegServer` of ``--serve [HOST:]PORT``
+    (None without the option), listening once this returns; ``HOST`` is
+    127.0.0.1 when not given.
+
+    Raises:
+        UsageError: the address is not ``[HOST:]PORT`` or cannot be listened on.
+    """
+    if address is None:
+        return None
+    from ..mjpeg import MjpegServer
+
+    host, sep, port = address.rpartition(":")
+    host = host if sep else "127.0.0.1"
+    if not port.isdigit() or not 0 <= int(port) <= 65535 or not host:
+        raise UsageError(f"--serve: expected [HOST:]PORT with PORT in [0, 65535], such as 8080 or 0.0.0.0:8080, "
+                         f"got {address!r}")
+    try:
+        return MjpegServer(host, int(port), title=title)
+    except OSError as e:
+        raise UsageError(f"--serve: cannot listen on {host}:{port} ({e.strerror or e})") from None
+
+
 def _check_folder(option: str, d: Path) -> None:
     """Raises a ``UsageError`` naming ``option`` unless ``d`` is, or can be
     made, a folder this process can write in: ``d`` itself, or else its

@@ -15,7 +15,7 @@ from typing import Any, Dict, List, Optional, Tuple
 import numpy as np
 
 from ._common import (AtomicVideoWriter, BackgroundWriter, Console, UsageError, add_common_options, check_outputs,
-                      check_recording, open_recording, output_dir, signals_end_input)
+                      check_recording, open_recording, open_server, output_dir, signals_end_input)
 from ._pipelines import Adaptation, check_camera, check_reference, make_backbone, make_tarts, reference_from_window
 
 GEN_STAGES = ("superpixels", "descriptors", "cues", "em", "paint", "post_filter")
@@ -82,6 +82,9 @@ def add_parser(sub: Any) -> None:
                    help="also write the method's figures for every EVERY-th frame to figures/: generative, the cue "
                    "histograms with the fitted mixture and the posterior; TARTS, the similarity with the threshold "
                    "on the score histogram (default 0: none)")
+    o.add_argument("--serve", default=None, metavar="[HOST:]PORT",
+                   help="also serve each frame's overlay live, as motion JPEG, at http://HOST:PORT/ for a browser "
+                   "(HOST 127.0.0.1 by default: this machine only; 0.0.0.0 for every network; PORT 0: any free port)")
     o.add_argument("--rerun", default=None, metavar="FILE.rrd",
                    help="also record frames, masks, scores, footprints and poses for the rerun viewer "
                    "(pip install travrs[rerun])")
@@ -160,6 +163,7 @@ def ineffective_options(args: argparse.Namespace) -> List[Tuple[Tuple[str, ...],
         (("robot_width", "robot_length"), tarts and not adapts,
          "has no effect without online adaptation, which needs --odom-topic and no --no-adapt (the robot's "
          "size is that of the footprint the adaptation projects)"),
+        (("serve",), args.no_overlays, "has no effect with --no-overlays (the overlays are what it serves)"),
         (("odom_topic",), not adapts and not args.rerun,
          f"has no effect with {without_poses} (odometry drives TARTS's online adaptation and places the "
          "frames in a --rerun recording)"),
@@ -276,6 +280,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
             ov = overlay(fr.image, r.mask, safe_window=box, caption=caption)
             if past_view:
                 ov = inset(ov, event.past_image, event.footprint)
+            if server is not None:
+                server.publish(ov)
             if video_out:
                 if video is None:
                     video = AtomicVideoWriter(run_files["video"], src.fps or 10.0, (ov.shape[1], ov.shape[0]))
@@ -317,6 +323,9 @@ def run(args: argparse.Namespace, console: Console) -> int:
     # A live input ends at the first Ctrl-C (or stop signal): the run then
     # finishes as at the end of any input.
     ending = signals_end_input(src.stop) if src.kind == "live" else contextlib.nullcontext()
+    server = open_server(args.serve, f"travrs segment: {src.description}, method {args.method}")
+    if server is not None:
+        console.print(f"  watch the overlays at {server.url}")
     try:
         with ending:
             for fr in console.progress(src, total=src.count, desc="segment"):
@@ -370,6 +379,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
             timings.close(ok)
         if recorder is not None:
             recorder.close(ok)
+        if server is not None:
+            server.close()
     if n_frames == 0:
         raise UsageError(f"INPUT: {src.description} gave no frame" +
                          (f" ({len(src.skipped)} bag frames without a pose)" if src.skipped else ""))
@@ -397,6 +408,8 @@ def run(args: argparse.Namespace, console: Console) -> int:
                               "reasons": sorted({u.reason for u in ad.updates if not u.applied})}
     if args.rerun:
         summary["rerun"] = args.rerun
+    if server is not None:
+        summary["served"] = {"url": server.url, "frames": server.published}
     write_json(run_files["run"], summary)
     files += 2
     console.print(f"{n_frames} frames, median {summary['median_segment_ms']:.1f} ms per frame "

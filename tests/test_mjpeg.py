@@ -1,0 +1,170 @@
+"""travrs.mjpeg: the overlays served live as motion JPEG, read back by
+OpenCV and urllib as a browser would (python/travrs/mjpeg.py, ``travrs
+segment --serve``)."""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+import urllib.error
+import urllib.request
+
+import numpy as np
+import pytest
+
+cv2 = pytest.importorskip("cv2")
+
+from stream_helpers import Stream  # noqa: E402
+from travrs.mjpeg import MjpegServer  # noqa: E402
+
+
+def _grey(level: int, shape=(40, 56)) -> np.ndarray:
+    img = np.zeros(shape + (3,), np.uint8)
+    img[..., 0] = level  # red only: a swap of red and blue would show
+    return img
+
+
+def _publish_until(server, done, levels):
+    """Publishes the frames of ``levels`` in turn, every 10 ms, until ``done`` is set."""
+    i = 0
+    while not done.is_set():
+        server.publish(_grey(levels[i % len(levels)]))
+        i += 1
+        time.sleep(0.01)
+
+
+def test_the_stream_shows_the_newest_frames_in_order():
+    levels = [40, 120, 200]
+    with MjpegServer() as server:
+        assert server.url == f"http://127.0.0.1:{server.port}/" and server.port > 0
+        done = threading.Event()
+        pub = threading.Thread(target=_publish_until, args=(server, done, levels), daemon=True)
+        pub.start()
+        try:
+            cap = cv2.VideoCapture(server.url + "stream.mjpg")
+            assert cap.isOpened()
+            got = []
+            for _ in range(12):
+                ok, bgr = cap.read()
+                assert ok
+                got.append(bgr)
+            cap.release()
+        finally:
+            done.set()
+            pub.join()
+    for bgr in got:
+        assert bgr.shape == (40, 56, 3)
+        r, g, b = (float(bgr[..., c].mean()) for c in (2, 1, 0))
+        assert g < 4 and b < 4  # the red channel came back as red
+        assert min(abs(r - v) for v in levels) <= 4
+    # The frames follow the published cycle 40 → 120 → 200 → 40 (a frame may be skipped, never replayed).
+    seq = [min(levels, key=lambda v: abs(v - float(bgr[..., 2].mean()))) for bgr in got]
+    assert all(b != a for a, b in zip(seq, seq[1:])), seq
+
+
+def test_the_page_the_single_frame_and_unknown_paths():
+    with MjpegServer(title="travrs <test>") as server:
+        page = urllib.request.urlopen(server.url, timeout=10).read().decode()
+        assert "<img src='/stream.mjpg'" in page and "travrs &lt;test&gt;" in page
+        with pytest.raises(urllib.error.HTTPError) as e:
+            urllib.request.urlopen(server.url + "frame.jpg", timeout=10)
+        assert e.value.code == 503  # nothing published yet
+        server.publish(_grey(90))  # nobody watches: kept, encoded when asked for
+        server.publish(_grey(170))
+        jpeg = urllib.request.urlopen(server.url + "frame.jpg", timeout=10).read()
+        bgr = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
+        assert abs(float(bgr[..., 2].mean()) - 170) <= 4
+        with pytest.raises(urllib.error.HTTPError) as e:
+            urllib.request.urlopen(server.url + "nope", timeout=10)
+        assert e.value.code == 404
+        assert server.published == 2
+
+
+def test_closing_ends_the_streams_and_frees_the_port():
+    server = MjpegServer()
+    server.publish(_grey(60))
+    resp = urllib.request.urlopen(server.url + "stream.mjpg", timeout=10)
+    assert resp.headers["Content-Type"].startswith("multipart/x-mixed-replace")
+    first = resp.read(200)
+    assert first.startswith(b"--travrs-frame\r\nContent-Type: image/jpeg")  # the frame kept is sent at once
+    port = server.port
+    server.close()
+    resp.read()  # returns: the stream has ended
+    MjpegServer(port=port).close()  # the port is free again
+
+
+def test_bad_arguments_are_refused():
+    with pytest.raises(ValueError, match=r"^port: expected an integer in \[0, 65535\]"):
+        MjpegServer(port=70000)
+    with pytest.raises(ValueError, match=r"^quality: expected an integer in \[1, 100\]"):
+        MjpegServer(quality=0)
+    with MjpegServer() as server:
+        with pytest.raises(ValueError, match="^rgb: expected a non-empty"):
+            server.publish(np.zeros((4, 4), np.float32))
+        with pytest.raises(OSError):  # the port is taken
+            MjpegServer(port=server.port)
+
+
+_CLI = "import sys; from travrs import cli; sys.exit(cli.main(sys.argv[1:]))"
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+def test_segment_serves_the_overlays_of_a_live_input(tmp_path):
+    """End to end: a live stream in, its overlays out, watched while the
+    run goes on; Ctrl-C then ends the run, which exits 0."""
+    stream = Stream()
+    out = tmp_path / "o"
+    p = subprocess.Popen([sys.executable, "-c", _CLI, "segment", stream.url, "--method", "generative", "--out",
+                          str(out), "--serve", "127.0.0.1:0", "--no-maps", "--no-scores"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        lines = []
+        url = None
+        deadline = time.monotonic() + 60
+        while url is None and time.monotonic() < deadline:
+            line = p.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            m = re.search(r"watch the overlays at (http://127\.0\.0\.1:\d+/)", line)
+            url = m.group(1) if m else None
+        assert url is not None, (lines, p.poll())
+        cap = cv2.VideoCapture(url + "stream.mjpg")
+        frames = [cap.read() for _ in range(3)]
+        cap.release()
+        p.send_signal(signal.SIGINT)
+        rest, stderr = p.communicate(timeout=60)
+    finally:
+        stream.close()
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+    assert p.returncode == 0, stderr
+    for ok, bgr in frames:  # the overlay: the 64×48 frame with the caption band
+        assert ok and bgr.shape[1] == 64 and bgr.shape[0] >= 48
+    run = json.loads((out / "run.json").read_text())
+    assert run["served"]["url"] == url and run["served"]["frames"] == run["frames"] >= 3
+    assert run["ended_by"] == "SIGINT"
+
+
+def test_segment_refuses_a_bad_or_taken_address(tmp_path):
+    img = tmp_path / "a.png"
+    cv2.imwrite(str(img), np.zeros((48, 64, 3), np.uint8))
+
+    def run(*opts):
+        return subprocess.run([sys.executable, "-c", _CLI, "segment", str(img), "--method", "generative",
+                               "--out", str(tmp_path / "o"), *opts], capture_output=True, text=True, timeout=120)
+
+    r = run("--serve", "nope")
+    assert r.returncode == 2 and "--serve: expected [HOST:]PORT" in r.stderr
+    with MjpegServer() as taken:
+        r = run("--serve", f"127.0.0.1:{taken.port}")
+    assert r.returncode == 2 and f"--serve: cannot listen on 127.0.0.1:{taken.port}" in r.stderr
+    r = run("--serve", "0", "--no-overlays")
+    assert r.returncode == 2 and "--serve: has no effect with --no-overlays" in r.stderr
+    assert not (tmp_path / "o").exists()
