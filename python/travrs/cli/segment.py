@@ -70,11 +70,12 @@ def add_parser(sub: Any) -> None:
                    "YAML (or FileStorage XML/JSON), or a Kalibr camera chain (FILE:cam1 picks one of several)")
     b.add_argument("--base-frame", default=None, help="the frame on the ground under the robot, with --odom-topic "
                    "(default: the odometry's child frame)")
+    v = p.add_argument_group("live inputs (a camera device or a stream)")
+    v.add_argument("--every-frame", action="store_true",
+                   help="segment every frame in turn, however far behind that falls (default: the newest frame "
+                   "each time, the ones that came meanwhile dropped and counted)")
     o = p.add_argument_group("outputs")
     o.add_argument("--max-frames", type=int, default=None, metavar="N", help="stop after N frames")
-    o.add_argument("--every-frame", action="store_true",
-                   help="a live input: segment every frame in turn, however far behind that falls (default: the "
-                   "newest frame each time, the ones that came meanwhile dropped and counted)")
     o.add_argument("--no-overlays", action="store_true", help="no overlay images or video")
     o.add_argument("--no-maps", action="store_true", help="no colour maps (maps/)")
     o.add_argument("--no-scores", action="store_true", help="no score arrays (scores/)")
