@@ -355,6 +355,33 @@ def test_cues_are_g_of_the_histograms(kind, rng):
     assert np.all(np.isfinite(x)) and np.all(x >= 0) and np.all(x <= 2 * np.log(1e6) + 1e-9)
 
 
+def test_cues_of_empty_histograms_are_g_of_the_uniform_histogram(rng):
+    """A histogram with no counted pixel is uniform (Table 1 note), and its cue
+    is G(uniform || window), not 0: a grey superpixel's hue, and a label with
+    no pixel at all. The cues are compared with G of histograms built here
+    from the per-pixel bins, with the window counted directly."""
+    img = smooth_image(rng)
+    h, w = img.shape[:2]
+    labels = (np.arange(w)[None, :] // 20 + 4 * (np.arange(h)[:, None] // 15)).astype(np.int32)
+    labels[5:15, 5:25] = 16  # exactly the grey patch: no pixel counts for hue
+    labels[labels == 7] = -1  # label 7 has no pixel
+    n = 17
+    bins = travrs.descriptor_bins(img)
+    ref = ref_histograms(bins, labels, n)
+    x, y, ww, hh = travrs.paper_safe_window(h, w)
+    win = ref_histograms({c: bins[c][y : y + hh, x : x + ww] for c in CUES}, np.zeros((hh, ww), np.int64), 1)
+    got = travrs.traversability_cues(img, labels)
+    assert got.shape == (n, 6)
+    assert np.all(bins["hue"][5:15, 5:25] == SKIP)
+    for j, cue in enumerate(CUES):
+        np.testing.assert_allclose(got[:, j], ref_g(ref[cue], win[cue][0]), rtol=1e-10, atol=1e-12, err_msg=cue)
+    # the empty ones are far from 0: the window's hue is not uniform
+    uniform_hue = ref_g(np.full(32, 1 / 32), win["hue"][0])
+    assert uniform_hue > 0.1
+    assert got[16, 0] == pytest.approx(uniform_hue, rel=1e-10)
+    assert np.all(got[7] == pytest.approx([ref_g(np.full(BINS[c], 1 / BINS[c]), win[c][0]) for c in CUES], rel=1e-10))
+
+
 # ----------------------------------------------------------------------------
 # Bad input
 # ----------------------------------------------------------------------------
