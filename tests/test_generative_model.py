@@ -202,6 +202,43 @@ def test_one_em_step_matches_reference(rng):
     assert r["iterations"] == 1
 
 
+def test_one_em_step_with_the_printed_eq8_matches_reference(rng):
+    """truncation="paper", max_iter=1: each rate is eq. 8 as printed, one step
+    from α₀ = 1/x̄ (eq. 7): x̄′ = 1/α₀ − g/(e^{α₀g} − 1), α = 1/x̄′; the
+    non-traversable class on the mirrored cue g − x (its α₂ > 0, eq. 6).
+    The E-step is the NumPy reference's, as in the test above."""
+    n, height = 80, 120
+    x = np.c_[rng.random(n) * 4.0, rng.random(n) ** 2 * 7.0]
+    w = rng.integers(100, 600, n).astype(float)
+    rows = rng.random(n) * 110
+    rates0 = np.array([[1.5, 0.5], [0.8, 0.3]])
+    g0 = np.array([4.5, 8.0])
+    r = travrs.fit_generative_model(
+        x, w, rows, height, rates=rates0, g_max=g0, lam=0.03, max_iter=1, tol=0.0, truncation="paper"
+    )
+    r1 = 1.0 / (1.0 + np.exp(-ref_log_ratio(x, rates0, g0, rows, height, 0.03)))
+    g = x.max(0)
+
+    def eq8(mean, g):
+        a0 = 1.0 / mean
+        return 1.0 / (1.0 / a0 - g / (np.exp(a0 * g) - 1.0))
+
+    for c in range(2):
+        m1 = np.sum(r1 * w * x[:, c]) / np.sum(r1 * w)
+        m2 = np.sum((1 - r1) * w * (g[c] - x[:, c])) / np.sum((1 - r1) * w)
+        # the step matters here: at least 2 % away from 1/x̄
+        assert eq8(m1, g[c]) > 1.02 / m1 and eq8(m2, g[c]) > 1.02 / m2
+        assert r["rates"][c][0] == pytest.approx(eq8(m1, g[c]), rel=1e-9)
+        assert r["rates"][c][1] == pytest.approx(eq8(m2, g[c]), rel=1e-9)
+    # by hand: x̄ = 2 on [0, 5] (α₀ = 0.5): x̄′ = 2 − 5/(e^2.5 − 1) = 1.5528726, α = 0.6439678
+    one = travrs.fit_generative_model(
+        np.array([[0.0], [2.0], [4.0], [5.0]]), np.ones(4), prior=[1 - 1e-12, 1 - 1e-12, 1 - 1e-12, 1e-12],
+        rates=[[0.0, 0.0]], g_max=[5.0], max_iter=1, truncation="paper",
+    )
+    assert one["rates"][0][0] == pytest.approx(1 / (2 - 5 / (np.exp(2.5) - 1)), rel=1e-6)
+    assert one["rates"][0][0] == pytest.approx(0.6439678, rel=1e-6)
+
+
 def test_obstacle_rate_constraint():
     """A non-traversable class whose mean lies below g/2: "increasing" gives
     the constrained maximum (uniform, α₂ = 0), "free" a negative α₂."""

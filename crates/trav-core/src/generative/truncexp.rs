@@ -271,6 +271,8 @@ mod tests {
         assert!((mle_decay(rho, true, true).u - 2.5).abs() < 1e-9);
         let p = paper_decay(rho).u;
         assert!(p > 1.0 / rho && 1.0 / rho > 2.5);
+        // By hand: ρ = 0.4, u₀ = 2.5, ρ′ = 0.4 − 1/(e^2.5 − 1) = 0.3105745, u = 1/ρ′.
+        assert!((paper_decay(0.4).u - 3.219_839_256_818_05).abs() < 1e-12, "{:?}", paper_decay(0.4));
         assert!(paper_decay(0.9).u > 0.0);
         assert!(paper_decay(0.0).at_bound);
     }
