@@ -239,6 +239,24 @@ def test_one_em_step_with_the_printed_eq8_matches_reference(rng):
     assert one["rates"][0][0] == pytest.approx(0.6439678, rel=1e-6)
 
 
+def test_convergence_is_relative_to_the_larger_of_rate_and_one_over_g():
+    """The stopping rule: no rate moves by more than tol relative to
+    max(|α|, 1/g). From uniform rates (α = 0) on g = 10 the first M-step's
+    change is therefore g·max|α_new|, not max|α_new|: converged iff tol is at
+    least that, with the new rates from the NumPy MLE reference."""
+    x = np.array([0.0, 0.5, 1.0, 2.0, 3.0, 6.0, 7.5, 9.0, 9.5, 10.0])[:, None]
+    prior = np.where(np.arange(10) < 5, 0.9, 0.1)
+    m1 = np.sum(prior * x[:, 0]) / prior.sum()
+    m2 = np.sum((1 - prior) * x[:, 0]) / (1 - prior).sum()
+    g = 10.0
+    change = g * max(abs(ref_mle_rate(m1, g)), abs(ref_mle_rate(m2, g, allow_negative=True)))
+    assert change > 1.5  # so that the two rules disagree below
+    for tol, converged in [(0.99 * change, False), (1.01 * change, True), (0.99 * change / g, False)]:
+        r = travrs.fit_generative_model(x, np.ones(10), prior=prior, rates=[[0.0, 0.0]], g_max=[g], max_iter=1, tol=tol)
+        assert r["iterations"] == 1
+        assert r["converged"] == converged, tol
+
+
 def test_obstacle_rate_constraint():
     """A non-traversable class whose mean lies below g/2: "increasing" gives
     the constrained maximum (uniform, α₂ = 0), "free" a negative α₂."""
