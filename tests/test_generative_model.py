@@ -257,6 +257,22 @@ def test_convergence_is_relative_to_the_larger_of_rate_and_one_over_g():
         assert r["converged"] == converged, tol
 
 
+def test_a_cue_above_g_max_is_read_as_g_max():
+    """g_max is the maximum over superpixels of positive weight; a superpixel
+    of weight 0 (a label without pixels) may lie above it and is read as g
+    (posterior docs): its log ratio is that of a cue at g, here the NumPy
+    eq. 1-2 reference with x clipped to g, and not an extrapolation."""
+    x = np.array([0.0, 0.5, 1.0, 3.0, 4.0, 5.0, 9.0])[:, None]
+    w = np.array([1.0, 1, 1, 1, 1, 1, 0])
+    prior = np.full(7, 0.5)
+    r = travrs.fit_generative_model(x, w, prior=prior, rates=[[1.0, 0.5]], g_max=[5.0], max_iter=1)
+    assert r["g_max"][0] == 5.0
+    (a1, a2), g = r["rates"][0], r["g_max"][0]
+    l1, l2 = ref_log_lik(np.minimum(x[:, 0], g), a1, a2, g)
+    np.testing.assert_allclose(r["log_ratio"], l1 - l2, rtol=1e-9, atol=1e-9)
+    assert r["log_ratio"][6] == pytest.approx(r["log_ratio"][5], rel=1e-12)
+
+
 def test_obstacle_rate_constraint():
     """A non-traversable class whose mean lies below g/2: "increasing" gives
     the constrained maximum (uniform, α₂ = 0), "free" a negative α₂."""
