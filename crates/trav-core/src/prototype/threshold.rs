@@ -250,6 +250,17 @@ mod tests {
         // valley t=1: (1-.3)(.8*.140625+.2*7.5625)=1.1375 ; t=2: (1-.05)(.85*.2215+.15*9)=1.4614
         assert_eq!(otsu_split(&[0.5, 0.3, 0.05, 0.15]), Some(1));
         assert_eq!(valley_split(&[0.5, 0.3, 0.05, 0.15]), Some(2));
+        // p = [.1, .3, .2, .4]: Ng, Otsu and the authors' code all disagree.
+        // t=0: w1=.1 m1=0,     w2=.9 m2=1.9/.9=2.1111
+        // t=1: w1=.4 m1=.75,   w2=.6 m2=2.6667
+        // t=2: w1=.6 m1=1.1667, w2=.4 m2=3
+        // Ng    (1-p_t)(w1 m1² + w2 m2²):  .9*4.0111=3.610; .7*4.4917=3.144; .8*4.4167=3.533 -> 0
+        // Otsu  w1 w2 (m1-m2)²:            .4011;           .8817;           .8067           -> 1
+        // code  (1-p_t) w1 w2 (m1-m2)²:    .3610;           .6172;           .6453           -> 2
+        let p = [0.1, 0.3, 0.2, 0.4];
+        assert_eq!(valley_split(&p), Some(0));
+        assert_eq!(otsu_split(&p), Some(1));
+        assert_eq!(code_valley_split(&p), Some(2));
     }
 
     #[test]
