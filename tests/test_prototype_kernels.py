@@ -147,6 +147,30 @@ def test_eta_changes_which_patches_count(rng):
     )
 
 
+def test_coverage_thresholds_at_their_boundary():
+    """The paper counts a patch covered by *more than* η of its area; the
+    authors' code at *at least* 0.999. Hand-worked on whole-pixel patches,
+    where the covered fractions are exact."""
+    # 2x2 grid of 4x4-pixel patches; label 1 covers patch (0, 1) fully and
+    # exactly half of patch (0, 0) (its columns 2 and 3).
+    lab = np.zeros((8, 8), np.int32)
+    lab[0:4, 2:8] = 1
+    feats = np.arange(4 * 3, dtype=np.float32).reshape(2, 2, 3)
+    np.testing.assert_array_equal(_core.superpixel_features(lab, feats, "coverage", 0.5)[1], feats[0, 1])
+    np.testing.assert_allclose(
+        _core.superpixel_features(lab, feats, "coverage", 0.49)[1], (feats[0, 0] + feats[0, 1]) / 2, rtol=1e-6
+    )
+    # 1x2 grid of 40x25-pixel patches (1000 px each); label 1 covers patch 0
+    # fully and 999 px (0.999) of patch 1: both count for the code's rule.
+    lab = np.zeros((40, 50), np.int32)
+    lab[:, :50] = 1
+    lab[0, 49] = 0
+    feats = np.array([[[1.0, 0.0], [0.0, 3.0]]], np.float32)
+    np.testing.assert_allclose(_core.superpixel_features(lab, feats, "code")[1], [0.5, 1.5], rtol=1e-6)
+    lab[1, 49] = 0  # 998 px: only patch 0
+    np.testing.assert_allclose(_core.superpixel_features(lab, feats, "code")[1], [1.0, 0.0], rtol=1e-6)
+
+
 def test_small_superpixel_takes_one_patch_nearest_centroid():
     # 2x2 grid of 4x4-pixel patches; label 1 = a 2x2 block straddling all four patches equally
     lab = np.zeros((8, 8), np.int32)
