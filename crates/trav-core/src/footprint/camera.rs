@@ -681,6 +681,31 @@ mod tests {
         assert!((x - 0.1).abs() < 1e-12 && (y + 0.05).abs() < 1e-12);
     }
 
+    /// The analytic Jacobian of the pinhole lens map (used by the undistortion
+    /// Newton and the valid field of view) against central differences of
+    /// the map itself, with every coefficient non-zero and strong tangential
+    /// terms: a wrong tangential entry still let Newton converge slowly, so
+    /// no round trip showed it.
+    #[test]
+    fn pinhole_jacobian_is_the_derivative_of_the_lens_map() {
+        let d = [-0.28, 0.09, 0.03, -0.04, -0.015, 0.02, -0.01, 0.005];
+        let cam = Camera::new(k(400.0, 320.0, 240.0), 640, 480, &d, LensModel::Pinhole).unwrap();
+        let h = 1e-6;
+        for &(x, y) in &[(0.1, 0.05), (-0.3, 0.2), (0.45, -0.35), (-0.05, -0.5), (0.6, 0.0)] {
+            let j = cam.pinhole_jacobian(x, y);
+            let (ax, ay) = cam.distort(x + h, y);
+            let (bx, by) = cam.distort(x - h, y);
+            let (cx, cy) = cam.distort(x, y + h);
+            let (dx, dy) = cam.distort(x, y - h);
+            let fd = [[(ax - bx) / (2.0 * h), (cx - dx) / (2.0 * h)], [(ay - by) / (2.0 * h), (cy - dy) / (2.0 * h)]];
+            for r in 0..2 {
+                for c in 0..2 {
+                    assert!((j[r][c] - fd[r][c]).abs() < 1e-7, "({x}, {y}) J[{r}][{c}] = {} against {}", j[r][c], fd[r][c]);
+                }
+            }
+        }
+    }
+
     #[test]
     fn round_trips_with_distortion() {
         let pin = Camera::new(k(400.0, 330.0, 235.0), 640, 480, &[-0.3, 0.1, 0.001, -0.002, -0.02], LensModel::Pinhole).unwrap();
