@@ -742,6 +742,16 @@ mod tests {
         // θ_d' = 1 − 0.9θ² vanishes at θ = 1/sqrt(0.9) rad.
         let c = Camera::new(k(300.0, 320.0, 240.0), 640, 480, &[-0.3, 0.0, 0.0, 0.0], LensModel::Fisheye).unwrap();
         assert!((c.max_angle() - 1.0 / 0.9f64.sqrt()).abs() < 1e-6);
+        // Each higher coefficient alone: θ_d′ = 1 + (2n+1)·k_n·θ^{2n} vanishes
+        // at θ = (−1 / ((2n+1) k_n))^{1/(2n)} (k2: 81°, k3: 80°, k4: 77°).
+        for (n, kn) in [(2, -0.05), (3, -0.02), (4, -0.01)] {
+            let mut d = [0.0; 4];
+            d[n - 1] = kn;
+            let c = Camera::new(k(300.0, 320.0, 240.0), 640, 480, &d, LensModel::Fisheye).unwrap();
+            let want = (-1.0 / ((2 * n + 1) as f64 * kn)).powf(1.0 / (2 * n) as f64);
+            assert!(want < MAX_ANGLE_DEG.to_radians());
+            assert!((c.max_angle() - want).abs() < 1e-6, "k{n}: {} against {want}", c.max_angle());
+        }
         let plain = Camera::new(k(300.0, 320.0, 240.0), 640, 480, &[], LensModel::Fisheye).unwrap();
         assert!((plain.max_angle() - MAX_ANGLE_DEG.to_radians()).abs() < 1e-9);
     }
