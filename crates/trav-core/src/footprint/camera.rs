@@ -706,6 +706,19 @@ mod tests {
         }
     }
 
+    /// The image is the half-open box of pixel edges `[−0.5, W − 0.5) × [−0.5,
+    /// H − 0.5)`: a point projecting exactly onto the right or bottom edge of
+    /// the last pixel is off the image, one on the left or top edge is on it.
+    #[test]
+    fn image_box_is_half_open() {
+        // f = 256, centre (319.5, 239.5): x = ±1.25 -> u = 639.5 / −0.5 exactly.
+        let c = Camera::new(k(256.0, 319.5, 239.5), 640, 480, &[], LensModel::Pinhole).unwrap();
+        assert_eq!(c.project([1.25, 0.0, 1.0]), Some([639.5, 239.5]));
+        assert!(!c.sees([1.25, 0.0, 1.0]) && !c.sees([0.0, 0.9375, 1.0])); // u = 639.5, v = 479.5
+        assert!(c.sees([-1.25, 0.0, 1.0]) && c.sees([0.0, -0.9375, 1.0])); // u = −0.5, v = −0.5
+        assert!(!c.in_image(-0.5 - 1e-9, 0.0) && c.in_image(639.5 - 1e-9, 479.5 - 1e-9));
+    }
+
     #[test]
     fn round_trips_with_distortion() {
         let pin = Camera::new(k(400.0, 330.0, 235.0), 640, 480, &[-0.3, 0.1, 0.001, -0.002, -0.02], LensModel::Pinhole).unwrap();
