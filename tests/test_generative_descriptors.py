@@ -209,6 +209,11 @@ def test_hue_bins_by_hand():
     dark = np.zeros((8, 6, 3), np.uint8)
     dark[..., 0] = 9  # saturated but V < 10: not counted
     assert (travrs.descriptor_bins(dark)["hue"] == SKIP).all()
+    # The rule is S >= 5 and V >= 10, both inclusive: V = 10 (S = 255) and
+    # S = round(255·5/255) = 5 count (red: bin 0); S = 4 does not.
+    edge = np.array([[[10, 0, 0], [255, 250, 250], [255, 251, 251], [9, 0, 0]]], np.uint8).repeat(8, axis=0)
+    assert travrs.descriptor_bins(edge)["saturation"][0].tolist() == [255 >> 3, 0, 0, 255 >> 3]
+    assert travrs.descriptor_bins(edge)["hue"][0].tolist() == [0, 0, SKIP, SKIP]
 
 
 def test_lbp_bits_by_hand():
