@@ -681,6 +681,44 @@ mod tests {
         assert!((x - 0.1).abs() < 1e-12 && (y + 0.05).abs() < 1e-12);
     }
 
+    /// The analytic Jacobian of the pinhole lens map (used by the undistortion
+    /// Newton and the valid field of view) against central differences of
+    /// the map itself, with every coefficient non-zero and strong tangential
+    /// terms: a wrong tangential entry still let Newton converge slowly, so
+    /// no round trip showed it.
+    #[test]
+    fn pinhole_jacobian_is_the_derivative_of_the_lens_map() {
+        let d = [-0.28, 0.09, 0.03, -0.04, -0.015, 0.02, -0.01, 0.005];
+        let cam = Camera::new(k(400.0, 320.0, 240.0), 640, 480, &d, LensModel::Pinhole).unwrap();
+        let h = 1e-6;
+        for &(x, y) in &[(0.1, 0.05), (-0.3, 0.2), (0.45, -0.35), (-0.05, -0.5), (0.6, 0.0)] {
+            let j = cam.pinhole_jacobian(x, y);
+            let (ax, ay) = cam.distort(x + h, y);
+            let (bx, by) = cam.distort(x - h, y);
+            let (cx, cy) = cam.distort(x, y + h);
+            let (dx, dy) = cam.distort(x, y - h);
+            let fd = [[(ax - bx) / (2.0 * h), (cx - dx) / (2.0 * h)], [(ay - by) / (2.0 * h), (cy - dy) / (2.0 * h)]];
+            for r in 0..2 {
+                for c in 0..2 {
+                    assert!((j[r][c] - fd[r][c]).abs() < 1e-7, "({x}, {y}) J[{r}][{c}] = {} against {}", j[r][c], fd[r][c]);
+                }
+            }
+        }
+    }
+
+    /// The image is the half-open box of pixel edges `[−0.5, W − 0.5) × [−0.5,
+    /// H − 0.5)`: a point projecting exactly onto the right or bottom edge of
+    /// the last pixel is off the image, one on the left or top edge is on it.
+    #[test]
+    fn image_box_is_half_open() {
+        // f = 256, centre (319.5, 239.5): x = ±1.25 -> u = 639.5 / −0.5 exactly.
+        let c = Camera::new(k(256.0, 319.5, 239.5), 640, 480, &[], LensModel::Pinhole).unwrap();
+        assert_eq!(c.project([1.25, 0.0, 1.0]), Some([639.5, 239.5]));
+        assert!(!c.sees([1.25, 0.0, 1.0]) && !c.sees([0.0, 0.9375, 1.0])); // u = 639.5, v = 479.5
+        assert!(c.sees([-1.25, 0.0, 1.0]) && c.sees([0.0, -0.9375, 1.0])); // u = −0.5, v = −0.5
+        assert!(!c.in_image(-0.5 - 1e-9, 0.0) && c.in_image(639.5 - 1e-9, 479.5 - 1e-9));
+    }
+
     #[test]
     fn round_trips_with_distortion() {
         let pin = Camera::new(k(400.0, 330.0, 235.0), 640, 480, &[-0.3, 0.1, 0.001, -0.002, -0.02], LensModel::Pinhole).unwrap();
@@ -717,6 +755,16 @@ mod tests {
         // θ_d' = 1 − 0.9θ² vanishes at θ = 1/sqrt(0.9) rad.
         let c = Camera::new(k(300.0, 320.0, 240.0), 640, 480, &[-0.3, 0.0, 0.0, 0.0], LensModel::Fisheye).unwrap();
         assert!((c.max_angle() - 1.0 / 0.9f64.sqrt()).abs() < 1e-6);
+        // Each higher coefficient alone: θ_d′ = 1 + (2n+1)·k_n·θ^{2n} vanishes
+        // at θ = (−1 / ((2n+1) k_n))^{1/(2n)} (k2: 81°, k3: 80°, k4: 77°).
+        for (n, kn) in [(2, -0.05), (3, -0.02), (4, -0.01)] {
+            let mut d = [0.0; 4];
+            d[n - 1] = kn;
+            let c = Camera::new(k(300.0, 320.0, 240.0), 640, 480, &d, LensModel::Fisheye).unwrap();
+            let want = (-1.0 / ((2 * n + 1) as f64 * kn)).powf(1.0 / (2 * n) as f64);
+            assert!(want < MAX_ANGLE_DEG.to_radians());
+            assert!((c.max_angle() - want).abs() < 1e-6, "k{n}: {} against {want}", c.max_angle());
+        }
         let plain = Camera::new(k(300.0, 320.0, 240.0), 640, 480, &[], LensModel::Fisheye).unwrap();
         assert!((plain.max_angle() - MAX_ANGLE_DEG.to_radians()).abs() < 1e-9);
     }
