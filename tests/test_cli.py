@@ -870,6 +870,49 @@ def test_background_writer_hands_the_first_error_to_the_caller():
         BackgroundWriter(print, depth=0)
 
 
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+def test_background_writer_waits_again_after_a_close_cut_short_and_abort_drops_the_rest():
+    """A close() cut short by Ctrl-C leaves the thread writing: the next
+    close() (or abort()) must wait for it again, not return at once (a
+    Thread.join() cut short marks the thread stopped in CPython 3.11 while
+    it runs on). abort() lets the item in hand finish and drops the rest."""
+    import os
+    import signal
+    import threading
+    import time
+
+    from travrs.cli._common import BackgroundWriter
+
+    seen = []
+    started, gate = threading.Event(), threading.Event()
+
+    def write(i):
+        if i == 0:
+            started.set()
+            gate.wait(30)
+        seen.append(i)
+
+    w = BackgroundWriter(write, depth=8)
+    for i in range(5):
+        w.put(i)
+    assert started.wait(30)
+
+    def when(cond, then):  # a hang guard only: cond is met at once in a working run
+        deadline = time.monotonic() + 30
+        while not cond() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        then()
+
+    threading.Thread(target=when, args=(lambda: w._stop_sent, lambda: os.kill(os.getpid(), signal.SIGINT))).start()
+    with pytest.raises(KeyboardInterrupt):
+        w.close()  # waits for item 0 at the gate: the SIGINT cuts it short
+    threading.Thread(target=when, args=(lambda: w._abort, gate.set)).start()
+    w.abort()  # item 0 finished, items 1-4 dropped; nothing runs any more
+    assert seen == [0]
+    w.close()  # done: returns
+
+
 # ----------------------------------------------------------------- eval: bad inputs found late, interrupted runs
 
 

@@ -18,6 +18,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -197,3 +198,81 @@ def test_ctrl_c_ends_a_live_run_which_finishes_its_outputs(stream, tmp_path, sig
     cap.release()
     assert count == n
     assert not [q for q in out.rglob("*") if ".part" in q.name]
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+def test_a_second_ctrl_c_while_the_run_finishes_leaves_nothing_written_after_it(stream, tmp_path, monkeypatch):
+    """Ctrl-C, then Ctrl-C again while the run is still writing the frames
+    it segmented: the command returns 130 only once its writer thread has
+    stopped, so that no file is written after it returned and no part file
+    (video, timings, mask) is left. In process, so that the second signal
+    lands at a known point: while the first frame's mask is being written."""
+    from travrs import cli
+    from travrs import io as tio
+    from travrs.cli import _common
+
+    out = tmp_path / "o"
+    closes = []
+    second_close = threading.Event()
+    real_init, real_close = _common.BackgroundWriter.__init__, _common.BackgroundWriter.close
+
+    def init(self, write, depth=4):
+        real_init(self, write, 1000)  # the first write waits below: the loop must not wait on it
+
+    def close(self):
+        closes.append(1)
+        if len(closes) == 2:  # the clean-up's, after the second Ctrl-C cut the first one short
+            second_close.set()
+        return real_close(self)
+
+    monkeypatch.setattr(_common.BackgroundWriter, "__init__", init)
+    monkeypatch.setattr(_common.BackgroundWriter, "close", close)
+    real_write_image = tio.write_image
+    writes = []
+
+    def write_image(path, img):
+        writes.append(path)
+        if len(writes) == 1:
+            os.kill(os.getpid(), signal.SIGINT)  # ends the input
+            deadline = time.monotonic() + 30
+            while not closes and time.monotonic() < deadline:  # the run is finishing its outputs
+                time.sleep(0.01)
+            os.kill(os.getpid(), signal.SIGINT)  # interrupts
+            second_close.wait(30)
+        return real_write_image(path, img)
+
+    monkeypatch.setattr(tio, "write_image", write_image)
+    rc = cli.main(["segment", stream.url, "--method", "generative", "--out", str(out), "--no-maps", "--no-scores",
+                   "--quiet"])
+    when_returned = {q: q.stat().st_mtime_ns for q in out.rglob("*") if q.is_file()}
+    deadline = time.monotonic() + 30  # (a writer thread still running would show here)
+    while any(t.name == "travrs-writer" for t in threading.enumerate()) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert rc == 130 and len(closes) >= 2
+    now = {q: q.stat().st_mtime_ns for q in out.rglob("*") if q.is_file()}
+    assert now == when_returned  # nothing written after the command returned
+    assert not [q for q in now if ".part" in q.name]
+    assert not (out / "timings.csv").exists() and not (out / "overlay.mp4").exists()
+    assert (out / "masks" / "frame_000000.png").is_file()  # the frames segmented are kept, each complete
+
+
+def test_a_ctrl_c_while_the_video_is_finished_still_deletes_the_other_part_files(stream, tmp_path, monkeypatch):
+    """Ctrl-C while the overlay video is being released (the last step of a
+    run that ended): the video is deleted, and so are the timings'
+    part file; the exit code is 130."""
+    from travrs import cli
+    from travrs.cli import _common
+
+    real_close = _common.AtomicVideoWriter.close
+
+    def close(self, ok=True):
+        real_close(self, False)
+        raise KeyboardInterrupt  # as a Ctrl-C in the middle of the release
+
+    monkeypatch.setattr(_common.AtomicVideoWriter, "close", close)
+    out = tmp_path / "o"
+    rc = cli.main(["segment", stream.url, "--method", "generative", "--out", str(out), "--no-maps", "--no-scores",
+                   "--max-frames", "3", "--quiet"])
+    assert rc == 130
+    files = [q.relative_to(out) for q in out.rglob("*") if q.is_file()]
+    assert len(files) == 3 and all(q.parent.name == "masks" and q.name.startswith("frame_") for q in files), files

@@ -471,19 +471,28 @@ class BackgroundWriter(Generic[T]):
         self._queue: "queue.Queue[Any]" = queue.Queue(maxsize=depth)
         self._error: Optional[BaseException] = None
         self._closed = False
+        self._stop_sent = False
+        self._abort = False
+        # Set when the thread has returned. Waited on rather than the thread
+        # joined: a join cut short by Ctrl-C marks the thread stopped though
+        # it runs on (CPython 3.11), and a second join then returns at once.
+        self._done = threading.Event()
         self._thread = threading.Thread(target=self._run, name="travrs-writer", daemon=True)
         self._thread.start()
 
     def _run(self) -> None:
-        while True:
-            item = self._queue.get()
-            if item is self._STOP:
-                return
-            if self._error is None:
-                try:
-                    self._write(item)
-                except BaseException as e:  # handed to the caller's thread
-                    self._error = e
+        try:
+            while True:
+                item = self._queue.get()
+                if item is self._STOP:
+                    return
+                if self._error is None and not self._abort:
+                    try:
+                        self._write(item)
+                    except BaseException as e:  # handed to the caller's thread
+                        self._error = e
+        finally:
+            self._done.set()
 
     def _raise(self) -> None:
         if self._error is not None:
@@ -496,11 +505,24 @@ class BackgroundWriter(Generic[T]):
         self._raise()
         self._queue.put(item)
 
+    def _stop(self) -> None:
+        self._closed = True
+        if not self._stop_sent:  # not sent yet, or its put was cut short
+            self._queue.put(self._STOP)
+            self._stop_sent = True
+
     def close(self) -> None:
         """Writes every queued item, stops the thread, and raises the
-        writer's exception if there was one. Safe to call twice."""
-        if not self._closed:
-            self._closed = True
-            self._queue.put(self._STOP)
-            self._thread.join()
+        writer's exception if there was one. Safe to call twice, and again
+        after a call cut short (Ctrl-C while it waited): it waits again."""
+        self._stop()
+        self._done.wait()
         self._raise()
+
+    def abort(self) -> None:
+        """Drops the items not yet begun and waits for the one being written,
+        so that nothing writes any more once this returns (the run's files
+        can then be closed); raises nothing of the writer's."""
+        self._abort = True
+        self._stop()
+        self._done.wait()

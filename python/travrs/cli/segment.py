@@ -372,16 +372,25 @@ def run(args: argparse.Namespace, console: Console) -> int:
                 writer.close()
             except BaseException:
                 pass
-        if video is not None:
-            video.close(ok)
-            if ok:
-                files += 1
-        if timings is not None:
-            timings.close(ok)
-        if recorder is not None:
-            recorder.close(ok)
+            # Cut short again (Ctrl-C twice): the frame in hand is finished,
+            # the rest dropped; nothing may write while the files are closed.
+            writer.abort()
+        # Each file is finished or deleted, whatever the one before raised (a
+        # second Ctrl-C while the video is released): once one fails, those
+        # after it are deleted too, and its error is raised after them.
+        closing_error: Optional[BaseException] = None
+        for closer in (video, timings, recorder):
+            if closer is not None:
+                try:
+                    closer.close(ok and closing_error is None)
+                except BaseException as e:
+                    closing_error = closing_error or e
         if server is not None:
             server.close()
+        if closing_error is not None and ok:
+            raise closing_error
+        if video is not None and ok:
+            files += 1
     if n_frames == 0:
         raise UsageError(f"INPUT: {src.description} gave no frame" +
                          (f" ({len(src.skipped)} bag frames without a pose)" if src.skipped else ""))
