@@ -276,3 +276,30 @@ def test_a_ctrl_c_while_the_video_is_finished_still_deletes_the_other_part_files
     assert rc == 130
     files = [q.relative_to(out) for q in out.rglob("*") if q.is_file()]
     assert len(files) == 3 and all(q.parent.name == "masks" and q.name.startswith("frame_") for q in files), files
+
+
+def test_a_live_input_not_read_after_all_is_released_by_close(stream):
+    src = open_source([stream.url])
+    assert stream.wait_connections(1)  # opened, its first frame read to check it
+    src.close()
+    assert stream.wait_connections(0)  # the capture let go of the stream
+    src.close()  # idempotent
+    with pytest.raises(InputError, match="a live input is read once"):
+        list(src)
+    with open_source([stream.url]) as src:
+        assert next(iter(src)).index == 0
+    assert stream.wait_connections(0)
+
+
+def test_a_run_refused_after_the_live_input_is_opened_releases_it(stream, tmp_path):
+    """The input is opened (and checked) first; a later check that refuses
+    the run (here --serve on a port in use) must not leave the camera or
+    stream held open by the process."""
+    from travrs import cli
+    from travrs.mjpeg import MjpegServer
+
+    with MjpegServer() as taken:
+        rc = cli.main(["segment", stream.url, "--method", "generative", "--out", str(tmp_path / "o"),
+                       "--serve", f"127.0.0.1:{taken.port}", "--quiet"])
+    assert rc == 2 and not (tmp_path / "o").exists()
+    assert stream.wait_connections(0), "the stream is still read by the process"

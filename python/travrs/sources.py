@@ -89,7 +89,8 @@ class Source:
     def __init__(self, kind: str, description: str, count: Optional[int], frames: Any, fps: Optional[float] = None,
                  T_base_camera: Optional[np.ndarray] = None, bag: Any = None,
                  warnings: Optional[List[str]] = None, files: Sequence[Path] = (),
-                 names: Optional[Sequence[str]] = None) -> None:
+                 names: Optional[Sequence[str]] = None, close: Optional[Callable[[], None]] = None) -> None:
+        self._close = close
         self.files: List[Path] = list(files)
         self.names: Optional[List[str]] = None if names is None else list(names)
         #: What reading the frames found wrong without stopping (a video
@@ -115,6 +116,24 @@ class Source:
         a signal handler or another thread; ``reason`` goes to :attr:`stopped`."""
         if self.stopped is None:
             self.stopped = reason
+
+    def close(self) -> None:
+        """Releases what the input holds open before it is read (a live
+        input's capture, opened by :func:`open_source` to check its first
+        frame), for a source that will not be read after all: the command
+        line's checks after opening refused something else. Reading the
+        frames to their end, or leaving a loop over them, releases it too.
+        Idempotent; nothing to do for the other inputs, which open their
+        files as they are read. Also a context manager."""
+        if self._close is not None:
+            close, self._close = self._close, None
+            close()
+
+    def __enter__(self) -> "Source":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
 
     @property
     def has_poses(self) -> bool:
@@ -429,10 +448,13 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
             yield i, f, time.monotonic()
             i += 1
 
+    reading = False
+
     def frames() -> Iterator[SourceFrame]:
-        nonlocal cap
+        nonlocal cap, reading
         if cap is None:
             raise InputError(f"{name}: a live input is read once")
+        reading = True
         reader: Optional[_NewestFrame] = None
         take: Callable[[], Optional[Tuple[int, np.ndarray, float]]]
         if every_frame:
@@ -459,7 +481,14 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
             cap.release()
             cap = None
 
-    src = Source("live", f"{what} {name} ({fps:g} fps announced)", None, frames, fps=fps, warnings=warnings)
+    def release_unread() -> None:  # Source.close: a capture whose frames are being read is released by frames()
+        nonlocal cap
+        if cap is not None and not reading:
+            cap.release()
+            cap = None
+
+    src = Source("live", f"{what} {name} ({fps:g} fps announced)", None, frames, fps=fps, warnings=warnings,
+                 close=release_unread)
     src.received = 1
     return src
 

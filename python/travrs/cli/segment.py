@@ -187,11 +187,6 @@ def method_options(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace, console: Console) -> int:
-    from .. import GenerativeSegmenter
-    from ..io import write_image
-    from .. import plots
-    from ..plots import colourize, inset, overlay
-    from ..report import CsvRowWriter, write_json
     from ..sources import open_source
 
     tarts = args.method == "tarts"
@@ -214,6 +209,18 @@ def run(args: argparse.Namespace, console: Console) -> int:
                       max_frames=args.max_frames, every_frame=args.every_frame,
                       # TARTS needs one 16×16 patch; the safe window needs 3 columns and 8 rows
                       min_size=(16, 16) if tarts else (3, 8))
+    with src:  # a live input's capture, opened to check it, is released also when a later check refuses the run
+        return _segment(args, console, src, camera, tarts, out)
+
+
+def _segment(args: argparse.Namespace, console: Console, src: Any, camera: Any, tarts: bool, out: Path) -> int:
+    """``run`` once the input is open."""
+    from .. import GenerativeSegmenter
+    from ..io import write_image
+    from .. import plots
+    from ..plots import colourize, inset, overlay
+    from ..report import CsvRowWriter, write_json
+
     reference = check_reference(args.reference) if tarts else None
     backbone = make_backbone(args.model) if tarts else None
     video_out = src.kind in ("video", "rosbag", "live") and not args.no_overlays
@@ -324,10 +331,11 @@ def run(args: argparse.Namespace, console: Console) -> int:
     # A live input ends at the first Ctrl-C (or stop signal): the run then
     # finishes as at the end of any input.
     ending = signals_end_input(src.stop) if src.kind == "live" else contextlib.nullcontext()
-    server = open_server(args.serve, f"travrs segment: {src.description}, method {args.method}")
-    if server is not None:
-        console.print(f"  watch the overlays at {server.url}")
+    server: Any = None
     try:
+        server = open_server(args.serve, f"travrs segment: {src.description}, method {args.method}")
+        if server is not None:
+            console.print(f"  watch the overlays at {server.url}")
         with ending:
             for fr in console.progress(src, total=src.count, desc="segment"):
                 if tarts and seg is None:
