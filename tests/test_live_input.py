@@ -303,3 +303,44 @@ def test_a_run_refused_after_the_live_input_is_opened_releases_it(stream, tmp_pa
                        "--serve", f"127.0.0.1:{taken.port}", "--quiet"])
     assert rc == 2 and not (tmp_path / "o").exists()
     assert stream.wait_connections(0), "the stream is still read by the process"
+
+
+def test_stopping_a_stalled_stream_does_not_wait_for_its_read_timeout(monkeypatch):
+    """The camera froze (the connection is open, no frame comes) and the
+    user presses Ctrl-C: the frames end at once, not when the read in
+    progress times out (LIVE_TIMEOUT_S, 10 s; here made longer than the
+    test's hang guard); the reader thread lets go of the capture itself
+    once its read returns."""
+    import threading
+
+    from travrs import sources
+
+    monkeypatch.setattr(sources, "LIVE_TIMEOUT_S", 600.0)
+    s = _Stream(frames=30)  # enough for FFmpeg to open it, then it stalls
+    unstall = threading.Event()
+    real = s.server.RequestHandlerClass._frames
+
+    def stalling(self):
+        real(self)
+        unstall.wait(60)  # open, silent
+
+    monkeypatch.setattr(s.server.RequestHandlerClass, "_frames", stalling)
+    try:
+        src = open_source([s.url])
+        it = iter(src)
+        next(it)
+        deadline = time.monotonic() + 30
+        while src.received < 30 and time.monotonic() < deadline:  # the reader is now in the stalled read
+            time.sleep(0.01)
+        rest = []
+        src.stop("SIGINT")
+        reader = threading.Thread(target=lambda: rest.extend(it), daemon=True)
+        reader.start()
+        reader.join(30)  # a hang guard: the frames end at once
+        ended = not reader.is_alive()
+    finally:
+        unstall.set()
+        assert s.wait_connections(0)  # released by the reader thread once its read returned
+        s.close()
+    assert ended, "the frames waited for the stalled read"
+    assert src.stopped == "SIGINT" and src.warnings == []

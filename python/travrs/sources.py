@@ -154,7 +154,7 @@ class Source:
                 except StopIteration:
                     return
                 yield f
-        finally:  # the reader's files or capture are released at once, also when stopped
+        finally:  # the reader's files or capture are released (a live input's: see _NewestFrame.close), also when stopped
             close = getattr(it, "close", None)
             if close is not None:
                 close()
@@ -342,6 +342,8 @@ class _NewestFrame:
         self.received = 1
         self.ended = False
         self._quit = False
+        self._done = False  # the thread has returned
+        self._thread_releases = False  # closed while a read was in progress: the thread releases the capture
         self._error: Optional[BaseException] = None
         self._thread = threading.Thread(target=self._run, name="travrs-live-reader", daemon=True)
         self._thread.start()
@@ -367,6 +369,13 @@ class _NewestFrame:
             with self._cond:
                 self._error, self.ended = e, True
                 self._cond.notify_all()
+        finally:
+            with self._cond:
+                self._done = True
+                release = self._thread_releases
+                self._cond.notify_all()
+            if release:
+                self._cap.release()
 
     def take(self, stopped: Callable[[], bool]) -> Optional[Tuple[int, np.ndarray, float]]:
         """The newest frame ``(index, image, arrival time)`` not taken yet,
@@ -382,11 +391,23 @@ class _NewestFrame:
             self._taken = self._frame[0]
             return self._frame
 
+    #: How long :meth:`close` waits for the read in progress (a frame
+    #: interval, normally) before leaving the capture to the thread.
+    CLOSE_WAIT_S = 1.0
+
     def close(self) -> None:
-        """Stops reading (after the read in progress) and joins the thread;
-        the capture is then the caller's to release."""
+        """Stops reading and releases the capture: at once when the read in
+        progress returns within ``CLOSE_WAIT_S``; otherwise (a stalled
+        stream: a read waits up to ``LIVE_TIMEOUT_S``) the thread releases
+        it when its read returns, and the run, stopped by Ctrl-C, does not
+        wait for that."""
         self._quit = True
-        self._thread.join()
+        with self._cond:
+            self._cond.wait_for(lambda: self._done, self.CLOSE_WAIT_S)
+            if not self._done:
+                self._thread_releases = True
+                return
+        self._cap.release()
 
 
 def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, int]] = None,
@@ -477,8 +498,9 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
                 n += 1
         finally:
             if reader is not None:
-                reader.close()
-            cap.release()
+                reader.close()  # releases the capture, or leaves it to its thread
+            else:
+                cap.release()
             cap = None
 
     def release_unread() -> None:  # Source.close: a capture whose frames are being read is released by frames()
