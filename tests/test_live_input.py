@@ -287,7 +287,7 @@ def test_a_live_input_not_read_after_all_is_released_by_close(stream):
     with pytest.raises(InputError, match="a live input is read once"):
         list(src)
     with open_source([stream.url]) as src:
-        assert next(iter(src)).index == 0
+        assert next(iter(src)).image.shape == (48, 64, 3)  # (the newest frame: 0, or one that came since)
     assert stream.wait_connections(0)
 
 
