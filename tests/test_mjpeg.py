@@ -168,3 +168,73 @@ def test_segment_refuses_a_bad_or_taken_address(tmp_path):
     r = run("--serve", "0", "--no-overlays")
     assert r.returncode == 2 and "--serve: has no effect with --no-overlays" in r.stderr
     assert not (tmp_path / "o").exists()
+
+
+def _handler_threads():
+    """The threads of HTTP servers handling a request now (this module's and any other's)."""
+    return {t for t in threading.enumerate() if "process_request_thread" in t.name}
+
+
+def _until(cond, timeout=30):
+    """Polls ``cond`` (a hang guard only); whether it came true."""
+    deadline = time.monotonic() + timeout
+    while not cond() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    return cond()
+
+
+def test_a_viewer_that_leaves_at_once_prints_nothing(capsys):
+    """A viewer that asks for a frame, or the stream, and resets the
+    connection before the answer is sent: no traceback on the run's stderr
+    (socketserver prints one for any exception a handler lets out)."""
+    import socket
+    import struct
+
+    frame = np.random.default_rng(0).integers(0, 256, (1500, 2000, 3), dtype=np.uint8)  # megabytes of JPEG
+    before = _handler_threads()
+    with MjpegServer() as server:
+        for path in ("/frame.jpg", "/stream.mjpg", "/"):
+            server.publish(frame)
+            c = socket.create_connection(("127.0.0.1", server.port))
+            c.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))  # close() resets
+            c.sendall(f"GET {path} HTTP/1.0\r\n\r\n".encode())
+            c.close()
+            assert _until(lambda: not (_handler_threads() - before))
+    assert capsys.readouterr().err == ""
+
+
+def test_closing_shuts_a_stream_whose_viewer_stopped_reading():
+    """A viewer that stopped reading (a frozen tab) leaves its thread in a
+    write; close() must end it too, not leave the thread and the
+    connection behind."""
+    import socket
+
+    frame = np.random.default_rng(1).integers(0, 256, (1000, 1000, 3), dtype=np.uint8)
+    before = _handler_threads()
+    server = MjpegServer()
+    c = socket.create_connection(("127.0.0.1", server.port))
+    try:
+        c.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        c.sendall(b"GET /stream.mjpg HTTP/1.0\r\n\r\n")  # and never reads
+        assert _until(lambda: server.clients == 1)
+        for _ in range(40):  # far more than the sockets' buffers hold: the server's thread now waits in a write
+            server.publish(frame)
+            time.sleep(0.01)
+        server.close()
+        assert _until(lambda: server.clients == 0), "the stream's thread still waits on its viewer"
+        assert _until(lambda: not (_handler_threads() - before))
+    finally:
+        c.close()
+        server.close()
+
+
+def test_head_requests_get_the_headers_of_a_get():
+    with MjpegServer() as server:
+        server.publish(_grey(90))
+        for path, kind in (("", "text/html"), ("frame.jpg", "image/jpeg"), ("stream.mjpg", "multipart/x-mixed-replace"),
+                           ("frame.jpg?t=1", "image/jpeg")):
+            r = urllib.request.urlopen(urllib.request.Request(server.url + path, method="HEAD"), timeout=10)
+            assert r.status == 200 and r.headers["Content-Type"].startswith(kind) and r.read() == b"", path
+        length = urllib.request.urlopen(urllib.request.Request(server.url + "frame.jpg", method="HEAD"), timeout=10)
+        assert int(length.headers["Content-Length"]) == len(urllib.request.urlopen(server.url + "frame.jpg",
+                                                                                    timeout=10).read())

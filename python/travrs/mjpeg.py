@@ -12,6 +12,10 @@ the standard library and OpenCV's JPEG encoder:
   publisher, nor makes the server queue frames for it);
 * ``/frame.jpg`` the newest frame alone (``curl -o now.jpg``).
 
+A viewer that takes nothing for ``WRITE_TIMEOUT_S`` (a frozen tab, a
+laptop gone from the network) is dropped; one that goes away is no error
+of the run (nothing is printed). ``HEAD`` gets the headers a ``GET`` would.
+
 ``travrs segment --serve [HOST:]PORT`` publishes each frame's overlay.
 Frames are encoded only while a client is connected, once per frame
 whatever the number of clients.
@@ -20,15 +24,19 @@ whatever the number of clients.
 from __future__ import annotations
 
 import html
+import socket
 import threading
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
-from typing import Any, Optional, Tuple
+from typing import Any, Optional, Set, Tuple
 
 import numpy as np
 
 __all__ = ["MjpegServer"]
 
 _BOUNDARY = b"travrs-frame"
+
+#: Seconds a viewer may take nothing (a write to it waits) before it is dropped.
+WRITE_TIMEOUT_S = 30.0
 
 
 class MjpegServer:
@@ -63,31 +71,66 @@ class MjpegServer:
         self._clients = 0
         self._closing = False
         self.published = 0
+
+        self._connections: Set[socket.socket] = set()  # the viewers' connections, shut by close()
         server = self
 
         class Handler(BaseHTTPRequestHandler):
-            def do_GET(self) -> None:
+            # A viewer that takes nothing for this long (a frozen tab, a
+            # laptop gone from the network) is dropped: its thread would
+            # otherwise wait in a write for ever.
+            timeout = WRITE_TIMEOUT_S
+
+            def setup(self) -> None:
+                super().setup()
+                with server._cond:
+                    server._connections.add(self.connection)
+                    closing = server._closing
+                if closing:  # accepted while closing: close() may have shut the others already
+                    self.close_connection = True
+                    self.connection.shutdown(socket.SHUT_RDWR)
+
+            def handle(self) -> None:
+                try:
+                    super().handle()
+                except OSError:  # the viewer went away, stopped reading, or close() shut it: not an error of the run
+                    self.close_connection = True
+
+            def finish(self) -> None:
+                with server._cond:
+                    server._connections.discard(self.connection)
+                try:
+                    super().finish()
+                except OSError:
+                    pass
+
+            def do_GET(self, head: bool = False) -> None:
                 path = self.path.split("?", 1)[0]
                 if path in ("/", "/index.html"):
-                    self._send(200, "text/html; charset=utf-8", server._page())
+                    self._send(200, "text/html; charset=utf-8", server._page(), head)
                 elif path == "/frame.jpg":
                     jpeg = server._newest()
                     if jpeg is None:
-                        self._send(503, "text/plain; charset=utf-8", b"no frame yet\n")
+                        self._send(503, "text/plain; charset=utf-8", b"no frame yet\n", head)
                     else:
-                        self._send(200, "image/jpeg", jpeg)
+                        self._send(200, "image/jpeg", jpeg, head)
                 elif path == "/stream.mjpg":
-                    server._stream(self)
+                    server._stream(self, head)
                 else:
-                    self._send(404, "text/plain; charset=utf-8", b"not found: try /, /stream.mjpg or /frame.jpg\n")
+                    self._send(404, "text/plain; charset=utf-8", b"not found: try /, /stream.mjpg or /frame.jpg\n",
+                               head)
 
-            def _send(self, code: int, kind: str, body: bytes) -> None:
+            def do_HEAD(self) -> None:  # curl -I, link checkers: the headers a GET would get
+                self.do_GET(head=True)
+
+            def _send(self, code: int, kind: str, body: bytes, head: bool = False) -> None:
                 self.send_response(code)
                 self.send_header("Content-Type", kind)
                 self.send_header("Content-Length", str(len(body)))
                 self.send_header("Cache-Control", "no-store")
                 self.end_headers()
-                self.wfile.write(body)
+                if not head:
+                    self.wfile.write(body)
 
             def log_message(self, *args: Any) -> None:  # no line per request on stderr
                 pass
@@ -131,13 +174,21 @@ class MjpegServer:
                 self._pending = a
 
     def close(self) -> None:
-        """Stops serving: streams end, the port is freed."""
+        """Stops serving: streams end, the port is freed, and the viewers'
+        connections are shut (also one whose viewer stopped reading)."""
         with self._cond:
             self._closing = True
             self._cond.notify_all()
         self._server.shutdown()
         self._server.server_close()
         self._thread.join()
+        with self._cond:
+            connections = list(self._connections)
+        for c in connections:  # a thread waiting in a write to a viewer that reads nothing returns
+            try:
+                c.shutdown(socket.SHUT_RDWR)
+            except OSError:  # closed meanwhile
+                pass
 
     def __enter__(self) -> "MjpegServer":
         return self
@@ -178,11 +229,13 @@ class MjpegServer:
                 return seen, None
             return self._serial, self._jpeg
 
-    def _stream(self, h: BaseHTTPRequestHandler) -> None:
+    def _stream(self, h: BaseHTTPRequestHandler, head: bool = False) -> None:
         h.send_response(200)
         h.send_header("Content-Type", f"multipart/x-mixed-replace; boundary={_BOUNDARY.decode()}")
         h.send_header("Cache-Control", "no-store")
         h.end_headers()
+        if head:
+            return
         with self._cond:
             self._clients += 1
         try:
@@ -195,9 +248,7 @@ class MjpegServer:
                 h.wfile.write(b"--" + _BOUNDARY + b"\r\nContent-Type: image/jpeg\r\nContent-Length: "
                               + str(len(jpeg)).encode() + b"\r\n\r\n" + jpeg + b"\r\n")
                 h.wfile.flush()
-        except (BrokenPipeError, ConnectionResetError):  # the viewer went away
-            pass
-        finally:
+        finally:  # (the viewer gone: Handler.handle)
             with self._cond:
                 self._clients -= 1
 
