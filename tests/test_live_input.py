@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -128,7 +129,7 @@ def test_inputs_that_cannot_be_opened_are_refused_at_once(stream, tmp_path):
         open_source([stream.url, "a.png"])
     with pytest.raises(InputError, match="--odom-topic: applies to a ROS bag INPUT only"):
         open_source([stream.url], odom_topic="/odom")
-    with pytest.raises(InputError, match=r"too small for this method \(at least 80×60\)"):
+    with pytest.raises(InputError, match=rf"^{re.escape(stream.url)}: 64×48 is too small for this method \(at least 80×60\)"):
         open_source([stream.url], min_size=(80, 60))
     (tmp_path / "a.png").write_bytes(b"")
     with pytest.raises(InputError, match="^--every-frame: applies to a live input"):

@@ -167,7 +167,7 @@ def _is_ros2_dir(p: Path) -> bool:
     return p.is_dir() and (p / "metadata.yaml").is_file()
 
 
-def _check_size(p: Path, w: int, h: int, min_size: Optional[Tuple[int, int]]) -> None:
+def _check_size(p: PathLike, w: int, h: int, min_size: Optional[Tuple[int, int]]) -> None:
     if min_size is not None and (w < min_size[0] or h < min_size[1]):
         raise InputError(f"{p}: {w}×{h} is too small for this method (at least {min_size[0]}×{min_size[1]})")
 
@@ -444,7 +444,7 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
         raise InputError(f"{name}: OpenCV cannot open this {what} or read a frame from it")
     t0 = time.monotonic()
     try:
-        _check_size(Path(name), first.shape[1], first.shape[0], min_size)
+        _check_size(name, first.shape[1], first.shape[0], min_size)  # not Path(name): it makes rtsp://h/x rtsp:/h/x
     except InputError:
         cap.release()
         raise
