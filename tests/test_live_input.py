@@ -345,3 +345,34 @@ def test_stopping_a_stalled_stream_does_not_wait_for_its_read_timeout(monkeypatc
         s.close()
     assert ended, "the frames waited for the stalled read"
     assert src.stopped == "SIGINT" and src.warnings == []
+
+
+@pytest.mark.parametrize("every_frame", [False, True])
+def test_a_stream_that_stalls_ends_with_one_warning_and_no_opencv_lines(monkeypatch, capfd, every_frame):
+    """No frame for LIVE_TIMEOUT_S (made 1 s here): the frames end with
+    travrs's warning, and OpenCV's own "[ WARN:...] Stream timeout
+    triggered" line stays off stderr."""
+    import threading
+
+    from travrs import sources
+
+    monkeypatch.setattr(sources, "LIVE_TIMEOUT_S", 1.0)
+    s = _Stream(frames=30)
+    unstall = threading.Event()
+    real = s.server.RequestHandlerClass._frames
+
+    def stalling(self):
+        real(self)
+        unstall.wait(60)
+
+    monkeypatch.setattr(s.server.RequestHandlerClass, "_frames", stalling)
+    try:
+        src = open_source([s.url], every_frame=every_frame)
+        frames = list(src)
+    finally:
+        unstall.set()
+        s.close()
+    assert frames and src.stopped is None
+    (w,) = src.warnings
+    assert "no frame for 1 s" in w
+    assert "WARN" not in capfd.readouterr().err

@@ -476,6 +476,12 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
         if cap is None:
             raise InputError(f"{name}: a live input is read once")
         reading = True
+        # OpenCV's own warnings while reading (a read timeout: "[ WARN:0@10.1] global cap_ffmpeg_impl.hpp:...
+        # Stream timeout triggered", V4L2's "select() timeout") would print beside the warning travrs gives.
+        log = getattr(getattr(cv2, "utils", None), "logging", None)
+        log_level = log.getLogLevel() if log is not None else None
+        if log is not None:
+            log.setLogLevel(min(log_level, log.LOG_LEVEL_ERROR))
         reader: Optional[_NewestFrame] = None
         take: Callable[[], Optional[Tuple[int, np.ndarray, float]]]
         if every_frame:
@@ -502,6 +508,8 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
             else:
                 cap.release()
             cap = None
+            if log is not None:
+                log.setLogLevel(log_level)
 
     def release_unread() -> None:  # Source.close: a capture whose frames are being read is released by frames()
         nonlocal cap
