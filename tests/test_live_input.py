@@ -376,3 +376,24 @@ def test_a_stream_that_stalls_ends_with_one_warning_and_no_opencv_lines(monkeypa
     (w,) = src.warnings
     assert "no frame for 1 s" in w
     assert "WARN" not in capfd.readouterr().err
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/null"), reason="needs a character device")
+def test_a_camera_device_is_opened_without_open_parameters(monkeypatch):
+    """OpenCV's V4L2 backend takes no open parameters: it applies them as
+    properties (cv::applyParametersFallback), V4L2's setProperty refuses the
+    timeouts, and the open fails, for every camera. So a device is opened
+    with none; the FFmpeg timeouts are for streams. (No camera here: the
+    call is recorded.)"""
+    calls = []
+    real = cv2.VideoCapture
+
+    def recording(*args):
+        calls.append(args)
+        return real()  # not opened
+
+    monkeypatch.setattr(cv2, "VideoCapture", recording)
+    with pytest.raises(InputError, match="cannot open this camera device"):
+        open_source(["/dev/null"])
+    ((name, api, *params),) = calls
+    assert name == "/dev/null" and params == []

@@ -37,8 +37,9 @@ VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpe
 BAG_SUFFIXES = (".bag", ".mcap", ".db3")
 #: URL schemes of network streams read as live inputs (by OpenCV's FFmpeg backend).
 STREAM_SCHEMES = ("rtsp", "rtsps", "rtmp", "http", "https", "udp", "tcp", "srt")
-#: A live input that delivers no frame for this long has ended (where
-#: OpenCV offers the timeouts: 4.6 and later).
+#: A live input that delivers no frame for this long has ended (a stream:
+#: where OpenCV offers the timeouts, 4.6 and later; a camera: V4L2's wait,
+#: ``OPENCV_VIDEOIO_V4L_SELECT_TIMEOUT``).
 LIVE_TIMEOUT_S = 10.0
 
 PathLike = Union[str, Path]
@@ -430,9 +431,15 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
     device = "://" not in name
     os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
     timeouts: List[int] = []
-    for prop in ("CAP_PROP_OPEN_TIMEOUT_MSEC", "CAP_PROP_READ_TIMEOUT_MSEC"):  # OpenCV >= 4.6
-        if hasattr(cv2, prop):
-            timeouts += [int(getattr(cv2, prop)), int(LIVE_TIMEOUT_S * 1000)]
+    if device:
+        # V4L2 takes no open parameters: OpenCV applies them as properties,
+        # which V4L2 refuses, and the open fails. Its wait for a frame is
+        # this variable's (seconds; read once, when V4L2 is first used).
+        os.environ.setdefault("OPENCV_VIDEOIO_V4L_SELECT_TIMEOUT", f"{LIVE_TIMEOUT_S:g}")
+    else:
+        for prop in ("CAP_PROP_OPEN_TIMEOUT_MSEC", "CAP_PROP_READ_TIMEOUT_MSEC"):  # FFmpeg, OpenCV >= 4.6
+            if hasattr(cv2, prop):
+                timeouts += [int(getattr(cv2, prop)), int(LIVE_TIMEOUT_S * 1000)]
     api = int(getattr(cv2, "CAP_V4L2", 0)) if device and sys.platform.startswith("linux") else int(cv2.CAP_ANY)
     with native_stderr_silenced():  # the backends' own complaints beside our one line
         cap: Any = cv2.VideoCapture(name, api, timeouts) if timeouts else cv2.VideoCapture(name, api)
