@@ -238,3 +238,38 @@ def test_head_requests_get_the_headers_of_a_get():
         length = urllib.request.urlopen(urllib.request.Request(server.url + "frame.jpg", method="HEAD"), timeout=10)
         assert int(length.headers["Content-Length"]) == len(urllib.request.urlopen(server.url + "frame.jpg",
                                                                                     timeout=10).read())
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+@pytest.mark.parametrize("quiet", ["--json", "--quiet"])
+def test_the_address_served_is_said_with_json_or_quiet_too(tmp_path, quiet):
+    """With --serve 0 the line `watch the overlays at URL` is the only way
+    to learn the port while the run goes on: with --json (stdout is the
+    summary's) or --quiet it goes to stderr."""
+    stream = Stream()
+    p = subprocess.Popen([sys.executable, "-c", _CLI, "segment", stream.url, "--method", "generative", "--out",
+                          str(tmp_path / "o"), "--serve", "0", "--no-maps", "--no-scores", quiet],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    guard = threading.Timer(60, p.send_signal, (signal.SIGINT,))  # a hang guard: ends the run if no line comes
+    guard.start()
+    try:
+        line = p.stderr.readline()
+        deadline = time.monotonic() + 60  # a hang guard: until a frame is done, so that Ctrl-C ends the input
+        while p.poll() is None and time.monotonic() < deadline:
+            parts = list((tmp_path / "o").glob(".timings.csv.*")) if (tmp_path / "o").is_dir() else []
+            if parts and len(parts[0].read_text().splitlines()) > 1:
+                break
+            time.sleep(0.05)
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=60)
+    finally:
+        guard.cancel()
+        stream.close()
+        if p.poll() is None:
+            p.kill()
+            p.communicate()
+    m = re.search(r"watch the overlays at (http://127\.0\.0\.1:\d+/)", line)
+    assert m, (line, err)
+    assert p.returncode == 0, err
+    if quiet == "--json":
+        assert json.loads(out)["served"]["url"] == m.group(1)

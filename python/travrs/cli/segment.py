@@ -335,7 +335,10 @@ def _segment(args: argparse.Namespace, console: Console, src: Any, camera: Any, 
     try:
         server = open_server(args.serve, f"travrs segment: {src.description}, method {args.method}")
         if server is not None:
-            console.print(f"  watch the overlays at {server.url}")
+            if console.quiet or console.json:  # stdout is kept quiet or for the JSON; the address is still needed
+                print(f"travrs segment: watch the overlays at {server.url}", file=sys.stderr, flush=True)
+            else:
+                console.print(f"  watch the overlays at {server.url}")
         with ending:
             for fr in console.progress(src, total=src.count, desc="segment"):
                 if tarts and seg is None:
