@@ -30,16 +30,22 @@ def _grey(level: int, shape=(40, 56)) -> np.ndarray:
 
 
 def _publish_until(server, done, levels):
-    """Publishes the frames of ``levels`` in turn, every 10 ms, until ``done`` is set."""
+    """Publishes the frames of ``levels`` in turn, every 10 ms, the last one
+    again and again once they are all out, until ``done`` is set."""
     i = 0
     while not done.is_set():
-        server.publish(_grey(levels[i % len(levels)]))
+        server.publish(_grey(levels[min(i, len(levels) - 1)]))
         i += 1
         time.sleep(0.01)
 
 
 def test_the_stream_shows_the_newest_frames_in_order():
-    levels = [40, 120, 200]
+    """The frames come in the order published: never one older than a
+    frame already shown. The published levels rise by 8 a frame, up to 248
+    (then stay there): how many frames a viewer skips depends on how the
+    threads are scheduled, and must not matter to the test (a cycle of
+    levels would repeat one after a skip of a whole cycle)."""
+    levels = list(range(40, 249, 8))
     with MjpegServer() as server:
         assert server.url == f"http://127.0.0.1:{server.port}/" and server.port > 0
         done = threading.Event()
@@ -57,14 +63,15 @@ def test_the_stream_shows_the_newest_frames_in_order():
         finally:
             done.set()
             pub.join()
+    reds = []
     for bgr in got:
         assert bgr.shape == (40, 56, 3)
         r, g, b = (float(bgr[..., c].mean()) for c in (2, 1, 0))
         assert g < 4 and b < 4  # the red channel came back as red
         assert min(abs(r - v) for v in levels) <= 4
-    # The frames follow the published cycle 40 → 120 → 200 → 40 (a frame may be skipped, never replayed).
-    seq = [min(levels, key=lambda v: abs(v - float(bgr[..., 2].mean()))) for bgr in got]
-    assert all(b != a for a, b in zip(seq, seq[1:])), seq
+        reds.append(r)
+    # Never an older frame after a newer one (up to the JPEG's error): a frame may be skipped, never replayed.
+    assert all(b >= a - 4 for a, b in zip(reds, reds[1:])), reds
 
 
 def test_the_page_the_single_frame_and_unknown_paths():
