@@ -74,7 +74,9 @@ def test_a_stream_is_read_in_order_with_arrival_stamps(stream):
 def test_by_default_each_frame_taken_is_the_newest():
     """A taker slower than the input gets the newest frame each time; the
     frames that came meanwhile are dropped, counted, and leave gaps in the
-    indices. Deterministic: the taker waits until the whole stream is in."""
+    indices. Deterministic: the taker waits until the whole stream is in.
+    (Which frame the first take gets depends on how soon the reader thread
+    runs: frame 0, read on opening, or one that came since.)"""
     s = _Stream(frames=8, interval=0.0)
     try:
         src = open_source([s.url])
@@ -86,22 +88,30 @@ def test_by_default_each_frame_taken_is_the_newest():
         rest = list(it)
     finally:
         s.close()
-    assert first.index == 0 and abs(_level(first.image)) <= 3
-    (last,) = rest  # only the newest is left: frame 7
-    assert last.index == 7 and last.name == "frame_000007" and abs(_level(last.image) - LEVEL_STEP * 7) <= 3
+    frames = [first] + rest
+    for f in frames:  # each the frame its index names
+        assert f.name == f"frame_{f.index:06d}" and abs(_level(f.image) - LEVEL_STEP * f.index) <= 3
+    assert frames[-1].index == 7  # the newest is left, and only it: the ones between were dropped
+    assert len(rest) <= 1 and (first.index == 7) == (not rest)
     assert src.received == 8
     (w,) = src.warnings
     assert w.startswith(f"{s.url}: the stream ended after 8 frames")
 
 
-def test_stop_ends_the_frames_after_the_current_one(stream):
-    src = open_source([stream.url])
+@pytest.mark.parametrize("every_frame", [False, True])
+def test_stop_ends_the_frames_after_the_current_one(stream, every_frame):
+    """Stopped at the third frame taken (by default the newest each time: its
+    index depends on how fast the taker is, and must not matter)."""
+    src = open_source([stream.url], every_frame=every_frame)
     got = []
     for f in src:
         got.append(f.index)
-        if f.index == 2:
+        if len(got) == 3:
             src.stop("SIGINT")
-    assert got == [0, 1, 2] and src.stopped == "SIGINT" and src.warnings == []
+        assert len(got) <= 3, got  # (a hang guard: the frames must end here)
+    assert len(got) == 3 and got == sorted(set(got)) and src.stopped == "SIGINT" and src.warnings == []
+    if every_frame:
+        assert got == [0, 1, 2]
 
 
 def test_a_stream_that_ends_says_so():
