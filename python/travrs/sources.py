@@ -372,11 +372,10 @@ class _NewestFrame:
                 self._cond.notify_all()
         finally:
             with self._cond:
+                if self._thread_releases:  # close() was called meanwhile
+                    self._cap.release()
                 self._done = True
-                release = self._thread_releases
                 self._cond.notify_all()
-            if release:
-                self._cap.release()
 
     def take(self, stopped: Callable[[], bool]) -> Optional[Tuple[int, np.ndarray, float]]:
         """The newest frame ``(index, image, arrival time)`` not taken yet,
@@ -402,11 +401,11 @@ class _NewestFrame:
         stream: a read waits up to ``LIVE_TIMEOUT_S``) the thread releases
         it when its read returns, and the run, stopped by Ctrl-C, does not
         wait for that."""
-        self._quit = True
         with self._cond:
-            self._cond.wait_for(lambda: self._done, self.CLOSE_WAIT_S)
-            if not self._done:
+            self._quit = True
+            if not self._done:  # the thread releases it (also if this wait is cut short by a second Ctrl-C)
                 self._thread_releases = True
+                self._cond.wait_for(lambda: self._done, self.CLOSE_WAIT_S)
                 return
         self._cap.release()
 
