@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -72,7 +74,9 @@ def test_a_stream_is_read_in_order_with_arrival_stamps(stream):
 def test_by_default_each_frame_taken_is_the_newest():
     """A taker slower than the input gets the newest frame each time; the
     frames that came meanwhile are dropped, counted, and leave gaps in the
-    indices. Deterministic: the taker waits until the whole stream is in."""
+    indices. Deterministic: the taker waits until the whole stream is in.
+    (Which frame the first take gets depends on how soon the reader thread
+    runs: frame 0, read on opening, or one that came since.)"""
     s = _Stream(frames=8, interval=0.0)
     try:
         src = open_source([s.url])
@@ -84,22 +88,30 @@ def test_by_default_each_frame_taken_is_the_newest():
         rest = list(it)
     finally:
         s.close()
-    assert first.index == 0 and abs(_level(first.image)) <= 3
-    (last,) = rest  # only the newest is left: frame 7
-    assert last.index == 7 and last.name == "frame_000007" and abs(_level(last.image) - LEVEL_STEP * 7) <= 3
+    frames = [first] + rest
+    for f in frames:  # each the frame its index names
+        assert f.name == f"frame_{f.index:06d}" and abs(_level(f.image) - LEVEL_STEP * f.index) <= 3
+    assert frames[-1].index == 7  # the newest is left, and only it: the ones between were dropped
+    assert len(rest) <= 1 and (first.index == 7) == (not rest)
     assert src.received == 8
     (w,) = src.warnings
     assert w.startswith(f"{s.url}: the stream ended after 8 frames")
 
 
-def test_stop_ends_the_frames_after_the_current_one(stream):
-    src = open_source([stream.url])
+@pytest.mark.parametrize("every_frame", [False, True])
+def test_stop_ends_the_frames_after_the_current_one(stream, every_frame):
+    """Stopped at the third frame taken (by default the newest each time: its
+    index depends on how fast the taker is, and must not matter)."""
+    src = open_source([stream.url], every_frame=every_frame)
     got = []
     for f in src:
         got.append(f.index)
-        if f.index == 2:
+        if len(got) == 3:
             src.stop("SIGINT")
-    assert got == [0, 1, 2] and src.stopped == "SIGINT" and src.warnings == []
+        assert len(got) <= 3, got  # (a hang guard: the frames must end here)
+    assert len(got) == 3 and got == sorted(set(got)) and src.stopped == "SIGINT" and src.warnings == []
+    if every_frame:
+        assert got == [0, 1, 2]
 
 
 def test_a_stream_that_ends_says_so():
@@ -127,7 +139,7 @@ def test_inputs_that_cannot_be_opened_are_refused_at_once(stream, tmp_path):
         open_source([stream.url, "a.png"])
     with pytest.raises(InputError, match="--odom-topic: applies to a ROS bag INPUT only"):
         open_source([stream.url], odom_topic="/odom")
-    with pytest.raises(InputError, match=r"too small for this method \(at least 80×60\)"):
+    with pytest.raises(InputError, match=rf"^{re.escape(stream.url)}: 64×48 is too small for this method \(at least 80×60\)"):
         open_source([stream.url], min_size=(80, 60))
     (tmp_path / "a.png").write_bytes(b"")
     with pytest.raises(InputError, match="^--every-frame: applies to a live input"):
@@ -197,3 +209,201 @@ def test_ctrl_c_ends_a_live_run_which_finishes_its_outputs(stream, tmp_path, sig
     cap.release()
     assert count == n
     assert not [q for q in out.rglob("*") if ".part" in q.name]
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+def test_a_second_ctrl_c_while_the_run_finishes_leaves_nothing_written_after_it(stream, tmp_path, monkeypatch):
+    """Ctrl-C, then Ctrl-C again while the run is still writing the frames
+    it segmented: the command returns 130 only once its writer thread has
+    stopped, so that no file is written after it returned and no part file
+    (video, timings, mask) is left. In process, so that the second signal
+    lands at a known point: while the first frame's mask is being written."""
+    from travrs import cli
+    from travrs import io as tio
+    from travrs.cli import _common
+
+    out = tmp_path / "o"
+    closes = []
+    second_close = threading.Event()
+    real_init, real_close = _common.BackgroundWriter.__init__, _common.BackgroundWriter.close
+
+    def init(self, write, depth=4):
+        real_init(self, write, 1000)  # the first write waits below: the loop must not wait on it
+
+    def close(self):
+        closes.append(1)
+        if len(closes) == 2:  # the clean-up's, after the second Ctrl-C cut the first one short
+            second_close.set()
+        return real_close(self)
+
+    monkeypatch.setattr(_common.BackgroundWriter, "__init__", init)
+    monkeypatch.setattr(_common.BackgroundWriter, "close", close)
+    real_write_image = tio.write_image
+    writes = []
+
+    def write_image(path, img):
+        writes.append(path)
+        if len(writes) == 1:
+            os.kill(os.getpid(), signal.SIGINT)  # ends the input
+            deadline = time.monotonic() + 30
+            while not closes and time.monotonic() < deadline:  # the run is finishing its outputs
+                time.sleep(0.01)
+            os.kill(os.getpid(), signal.SIGINT)  # interrupts
+            second_close.wait(30)
+        return real_write_image(path, img)
+
+    monkeypatch.setattr(tio, "write_image", write_image)
+    rc = cli.main(["segment", stream.url, "--method", "generative", "--out", str(out), "--no-maps", "--no-scores",
+                   "--quiet"])
+    when_returned = {q: q.stat().st_mtime_ns for q in out.rglob("*") if q.is_file()}
+    deadline = time.monotonic() + 30  # (a writer thread still running would show here)
+    while any(t.name == "travrs-writer" for t in threading.enumerate()) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert rc == 130 and len(closes) >= 2
+    now = {q: q.stat().st_mtime_ns for q in out.rglob("*") if q.is_file()}
+    assert now == when_returned  # nothing written after the command returned
+    assert not [q for q in now if ".part" in q.name]
+    assert not (out / "timings.csv").exists() and not (out / "overlay.mp4").exists()
+    assert (out / "masks" / "frame_000000.png").is_file()  # the frames segmented are kept, each complete
+
+
+def test_a_ctrl_c_while_the_video_is_finished_still_deletes_the_other_part_files(stream, tmp_path, monkeypatch):
+    """Ctrl-C while the overlay video is being released (the last step of a
+    run that ended): the video is deleted, and so are the timings'
+    part file; the exit code is 130."""
+    from travrs import cli
+    from travrs.cli import _common
+
+    real_close = _common.AtomicVideoWriter.close
+
+    def close(self, ok=True):
+        real_close(self, False)
+        raise KeyboardInterrupt  # as a Ctrl-C in the middle of the release
+
+    monkeypatch.setattr(_common.AtomicVideoWriter, "close", close)
+    out = tmp_path / "o"
+    rc = cli.main(["segment", stream.url, "--method", "generative", "--out", str(out), "--no-maps", "--no-scores",
+                   "--max-frames", "3", "--quiet"])
+    assert rc == 130
+    files = [q.relative_to(out) for q in out.rglob("*") if q.is_file()]
+    assert len(files) == 3 and all(q.parent.name == "masks" and q.name.startswith("frame_") for q in files), files
+
+
+def test_a_live_input_not_read_after_all_is_released_by_close(stream):
+    src = open_source([stream.url])
+    assert stream.wait_connections(1)  # opened, its first frame read to check it
+    src.close()
+    assert stream.wait_connections(0)  # the capture let go of the stream
+    src.close()  # idempotent
+    with pytest.raises(InputError, match="a live input is read once"):
+        list(src)
+    with open_source([stream.url]) as src:
+        assert next(iter(src)).image.shape == (48, 64, 3)  # (the newest frame: 0, or one that came since)
+    assert stream.wait_connections(0)
+
+
+def test_a_run_refused_after_the_live_input_is_opened_releases_it(stream, tmp_path):
+    """The input is opened (and checked) first; a later check that refuses
+    the run (here --serve on a port in use) must not leave the camera or
+    stream held open by the process."""
+    from travrs import cli
+    from travrs.mjpeg import MjpegServer
+
+    with MjpegServer() as taken:
+        rc = cli.main(["segment", stream.url, "--method", "generative", "--out", str(tmp_path / "o"),
+                       "--serve", f"127.0.0.1:{taken.port}", "--quiet"])
+    assert rc == 2 and not (tmp_path / "o").exists()
+    assert stream.wait_connections(0), "the stream is still read by the process"
+
+
+def test_stopping_a_stalled_stream_does_not_wait_for_its_read_timeout(monkeypatch):
+    """The camera froze (the connection is open, no frame comes) and the
+    user presses Ctrl-C: the frames end at once, not when the read in
+    progress times out (LIVE_TIMEOUT_S, 10 s; here made longer than the
+    test's hang guard); the reader thread lets go of the capture itself
+    once its read returns."""
+    import threading
+
+    from travrs import sources
+
+    monkeypatch.setattr(sources, "LIVE_TIMEOUT_S", 600.0)
+    s = _Stream(frames=30)  # enough for FFmpeg to open it, then it stalls
+    unstall = threading.Event()
+    real = s.server.RequestHandlerClass._frames
+
+    def stalling(self):
+        real(self)
+        unstall.wait(60)  # open, silent
+
+    monkeypatch.setattr(s.server.RequestHandlerClass, "_frames", stalling)
+    try:
+        src = open_source([s.url])
+        it = iter(src)
+        next(it)
+        deadline = time.monotonic() + 30
+        while src.received < 30 and time.monotonic() < deadline:  # the reader is now in the stalled read
+            time.sleep(0.01)
+        rest = []
+        src.stop("SIGINT")
+        reader = threading.Thread(target=lambda: rest.extend(it), daemon=True)
+        reader.start()
+        reader.join(30)  # a hang guard: the frames end at once
+        ended = not reader.is_alive()
+    finally:
+        unstall.set()
+        assert s.wait_connections(0)  # released by the reader thread once its read returned
+        s.close()
+    assert ended, "the frames waited for the stalled read"
+    assert src.stopped == "SIGINT" and src.warnings == []
+
+
+@pytest.mark.parametrize("every_frame", [False, True])
+def test_a_stream_that_stalls_ends_with_one_warning_and_no_opencv_lines(monkeypatch, capfd, every_frame):
+    """No frame for LIVE_TIMEOUT_S (made 1 s here): the frames end with
+    travrs's warning, and OpenCV's own "[ WARN:...] Stream timeout
+    triggered" line stays off stderr."""
+    import threading
+
+    from travrs import sources
+
+    monkeypatch.setattr(sources, "LIVE_TIMEOUT_S", 1.0)
+    s = _Stream(frames=30)
+    unstall = threading.Event()
+    real = s.server.RequestHandlerClass._frames
+
+    def stalling(self):
+        real(self)
+        unstall.wait(60)
+
+    monkeypatch.setattr(s.server.RequestHandlerClass, "_frames", stalling)
+    try:
+        src = open_source([s.url], every_frame=every_frame)
+        frames = list(src)
+    finally:
+        unstall.set()
+        s.close()
+    assert frames and src.stopped is None
+    (w,) = src.warnings
+    assert "no frame for 1 s" in w
+    assert "WARN" not in capfd.readouterr().err
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/null"), reason="needs a character device")
+def test_a_camera_device_is_opened_without_open_parameters(monkeypatch):
+    """OpenCV's V4L2 backend takes no open parameters: it applies them as
+    properties (cv::applyParametersFallback), V4L2's setProperty refuses the
+    timeouts, and the open fails, for every camera. So a device is opened
+    with none; the FFmpeg timeouts are for streams. (No camera here: the
+    call is recorded.)"""
+    calls = []
+    real = cv2.VideoCapture
+
+    def recording(*args):
+        calls.append(args)
+        return real()  # not opened
+
+    monkeypatch.setattr(cv2, "VideoCapture", recording)
+    with pytest.raises(InputError, match="cannot open this camera device"):
+        open_source(["/dev/null"])
+    ((name, api, *params),) = calls
+    assert name == "/dev/null" and params == []

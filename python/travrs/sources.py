@@ -37,8 +37,9 @@ VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpe
 BAG_SUFFIXES = (".bag", ".mcap", ".db3")
 #: URL schemes of network streams read as live inputs (by OpenCV's FFmpeg backend).
 STREAM_SCHEMES = ("rtsp", "rtsps", "rtmp", "http", "https", "udp", "tcp", "srt")
-#: A live input that delivers no frame for this long has ended (where
-#: OpenCV offers the timeouts: 4.6 and later).
+#: A live input that delivers no frame for this long has ended (a stream:
+#: where OpenCV offers the timeouts, 4.6 and later; a camera: V4L2's wait,
+#: ``OPENCV_VIDEOIO_V4L_SELECT_TIMEOUT``).
 LIVE_TIMEOUT_S = 10.0
 
 PathLike = Union[str, Path]
@@ -89,7 +90,8 @@ class Source:
     def __init__(self, kind: str, description: str, count: Optional[int], frames: Any, fps: Optional[float] = None,
                  T_base_camera: Optional[np.ndarray] = None, bag: Any = None,
                  warnings: Optional[List[str]] = None, files: Sequence[Path] = (),
-                 names: Optional[Sequence[str]] = None) -> None:
+                 names: Optional[Sequence[str]] = None, close: Optional[Callable[[], None]] = None) -> None:
+        self._close = close
         self.files: List[Path] = list(files)
         self.names: Optional[List[str]] = None if names is None else list(names)
         #: What reading the frames found wrong without stopping (a video
@@ -116,6 +118,24 @@ class Source:
         if self.stopped is None:
             self.stopped = reason
 
+    def close(self) -> None:
+        """Releases what the input holds open before it is read (a live
+        input's capture, opened by :func:`open_source` to check its first
+        frame), for a source that will not be read after all: the command
+        line's checks after opening refused something else. Reading the
+        frames to their end, or leaving a loop over them, releases it too.
+        Idempotent; nothing to do for the other inputs, which open their
+        files as they are read. Also a context manager."""
+        if self._close is not None:
+            close, self._close = self._close, None
+            close()
+
+    def __enter__(self) -> "Source":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
     @property
     def has_poses(self) -> bool:
         """Whether the frames carry poses and cameras (a bag with odometry)."""
@@ -135,7 +155,7 @@ class Source:
                 except StopIteration:
                     return
                 yield f
-        finally:  # the reader's files or capture are released at once, also when stopped
+        finally:  # the reader's files or capture are released (a live input's: see _NewestFrame.close), also when stopped
             close = getattr(it, "close", None)
             if close is not None:
                 close()
@@ -148,7 +168,7 @@ def _is_ros2_dir(p: Path) -> bool:
     return p.is_dir() and (p / "metadata.yaml").is_file()
 
 
-def _check_size(p: Path, w: int, h: int, min_size: Optional[Tuple[int, int]]) -> None:
+def _check_size(p: PathLike, w: int, h: int, min_size: Optional[Tuple[int, int]]) -> None:
     if min_size is not None and (w < min_size[0] or h < min_size[1]):
         raise InputError(f"{p}: {w}×{h} is too small for this method (at least {min_size[0]}×{min_size[1]})")
 
@@ -323,6 +343,8 @@ class _NewestFrame:
         self.received = 1
         self.ended = False
         self._quit = False
+        self._done = False  # the thread has returned
+        self._thread_releases = False  # closed while a read was in progress: the thread releases the capture
         self._error: Optional[BaseException] = None
         self._thread = threading.Thread(target=self._run, name="travrs-live-reader", daemon=True)
         self._thread.start()
@@ -348,6 +370,12 @@ class _NewestFrame:
             with self._cond:
                 self._error, self.ended = e, True
                 self._cond.notify_all()
+        finally:
+            with self._cond:
+                if self._thread_releases:  # close() was called meanwhile
+                    self._cap.release()
+                self._done = True
+                self._cond.notify_all()
 
     def take(self, stopped: Callable[[], bool]) -> Optional[Tuple[int, np.ndarray, float]]:
         """The newest frame ``(index, image, arrival time)`` not taken yet,
@@ -363,11 +391,23 @@ class _NewestFrame:
             self._taken = self._frame[0]
             return self._frame
 
+    #: How long :meth:`close` waits for the read in progress (a frame
+    #: interval, normally) before leaving the capture to the thread.
+    CLOSE_WAIT_S = 1.0
+
     def close(self) -> None:
-        """Stops reading (after the read in progress) and joins the thread;
-        the capture is then the caller's to release."""
-        self._quit = True
-        self._thread.join()
+        """Stops reading and releases the capture: at once when the read in
+        progress returns within ``CLOSE_WAIT_S``; otherwise (a stalled
+        stream: a read waits up to ``LIVE_TIMEOUT_S``) the thread releases
+        it when its read returns, and the run, stopped by Ctrl-C, does not
+        wait for that."""
+        with self._cond:
+            self._quit = True
+            if not self._done:  # the thread releases it (also if this wait is cut short by a second Ctrl-C)
+                self._thread_releases = True
+                self._cond.wait_for(lambda: self._done, self.CLOSE_WAIT_S)
+                return
+        self._cap.release()
 
 
 def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, int]] = None,
@@ -390,9 +430,15 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
     device = "://" not in name
     os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
     timeouts: List[int] = []
-    for prop in ("CAP_PROP_OPEN_TIMEOUT_MSEC", "CAP_PROP_READ_TIMEOUT_MSEC"):  # OpenCV >= 4.6
-        if hasattr(cv2, prop):
-            timeouts += [int(getattr(cv2, prop)), int(LIVE_TIMEOUT_S * 1000)]
+    if device:
+        # V4L2 takes no open parameters: OpenCV applies them as properties,
+        # which V4L2 refuses, and the open fails. Its wait for a frame is
+        # this variable's (seconds; read once, when V4L2 is first used).
+        os.environ.setdefault("OPENCV_VIDEOIO_V4L_SELECT_TIMEOUT", f"{LIVE_TIMEOUT_S:g}")
+    else:
+        for prop in ("CAP_PROP_OPEN_TIMEOUT_MSEC", "CAP_PROP_READ_TIMEOUT_MSEC"):  # FFmpeg, OpenCV >= 4.6
+            if hasattr(cv2, prop):
+                timeouts += [int(getattr(cv2, prop)), int(LIVE_TIMEOUT_S * 1000)]
     api = int(getattr(cv2, "CAP_V4L2", 0)) if device and sys.platform.startswith("linux") else int(cv2.CAP_ANY)
     with native_stderr_silenced():  # the backends' own complaints beside our one line
         cap: Any = cv2.VideoCapture(name, api, timeouts) if timeouts else cv2.VideoCapture(name, api)
@@ -404,7 +450,7 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
         raise InputError(f"{name}: OpenCV cannot open this {what} or read a frame from it")
     t0 = time.monotonic()
     try:
-        _check_size(Path(name), first.shape[1], first.shape[0], min_size)
+        _check_size(name, first.shape[1], first.shape[0], min_size)  # not Path(name): it makes rtsp://h/x rtsp:/h/x
     except InputError:
         cap.release()
         raise
@@ -429,10 +475,19 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
             yield i, f, time.monotonic()
             i += 1
 
+    reading = False
+
     def frames() -> Iterator[SourceFrame]:
-        nonlocal cap
+        nonlocal cap, reading
         if cap is None:
             raise InputError(f"{name}: a live input is read once")
+        reading = True
+        # OpenCV's own warnings while reading (a read timeout: "[ WARN:0@10.1] global cap_ffmpeg_impl.hpp:...
+        # Stream timeout triggered", V4L2's "select() timeout") would print beside the warning travrs gives.
+        log = getattr(getattr(cv2, "utils", None), "logging", None)
+        log_level = log.getLogLevel() if log is not None else None
+        if log is not None:
+            log.setLogLevel(min(log_level, log.LOG_LEVEL_ERROR))
         reader: Optional[_NewestFrame] = None
         take: Callable[[], Optional[Tuple[int, np.ndarray, float]]]
         if every_frame:
@@ -455,11 +510,21 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
                 n += 1
         finally:
             if reader is not None:
-                reader.close()
+                reader.close()  # releases the capture, or leaves it to its thread
+            else:
+                cap.release()
+            cap = None
+            if log is not None:
+                log.setLogLevel(log_level)
+
+    def release_unread() -> None:  # Source.close: a capture whose frames are being read is released by frames()
+        nonlocal cap
+        if cap is not None and not reading:
             cap.release()
             cap = None
 
-    src = Source("live", f"{what} {name} ({fps:g} fps announced)", None, frames, fps=fps, warnings=warnings)
+    src = Source("live", f"{what} {name} ({fps:g} fps announced)", None, frames, fps=fps, warnings=warnings,
+                 close=release_unread)
     src.received = 1
     return src
 
