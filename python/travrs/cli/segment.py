@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import math
+import socket
 import sys
 import io as _io
 import time
@@ -335,10 +336,13 @@ def _segment(args: argparse.Namespace, console: Console, src: Any, camera: Any, 
     try:
         server = open_server(args.serve, f"travrs segment: {src.description}, method {args.method}")
         if server is not None:
+            # Listening on every network: the address to type on another machine is this one's.
+            elsewhere = (f" (from another machine: http://{socket.gethostname()}:{server.port}/)"
+                         if server.host in ("0.0.0.0", "") else "")
             if console.quiet or console.json:  # stdout is kept quiet or for the JSON; the address is still needed
-                print(f"travrs segment: watch the overlays at {server.url}", file=sys.stderr, flush=True)
+                print(f"travrs segment: watch the overlays at {server.url}{elsewhere}", file=sys.stderr, flush=True)
             else:
-                console.print(f"  watch the overlays at {server.url}")
+                console.print(f"  watch the overlays at {server.url}{elsewhere}")
         with ending:
             for fr in console.progress(src, total=src.count, desc="segment"):
                 if tarts and seg is None:
