@@ -264,7 +264,9 @@ def test_a_second_ctrl_c_while_the_run_finishes_leaves_nothing_written_after_it(
     assert now == when_returned  # nothing written after the command returned
     assert not [q for q in now if ".part" in q.name]
     assert not (out / "timings.csv").exists() and not (out / "overlay.mp4").exists()
-    assert (out / "masks" / "frame_000000.png").is_file()  # the frames segmented are kept, each complete
+    # The frames segmented are kept, each complete; the first taken is the newest when it was taken,
+    # frame 0 or a later one (the reader thread may have had several by then).
+    assert writes and writes[0].parent == out / "masks" and writes[0].is_file()
 
 
 def test_a_ctrl_c_while_the_video_is_finished_still_deletes_the_other_part_files(stream, tmp_path, monkeypatch):
