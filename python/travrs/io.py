@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
-from typing import Any, Union
+from typing import Any, Callable, Optional, Union
 
 import numpy as np
 
@@ -193,16 +193,20 @@ class PartFile:
         self.tmp = Path(tmp)
         self.finished = False
 
-    def finish(self, ok: bool = True) -> Path:
+    def finish(self, ok: bool = True, closing: Optional[Callable[[], None]] = None) -> Path:
         """Renames :attr:`tmp` onto ``path`` (``ok``) or deletes it; when the
-        rename fails, deletes it too and raises. Only the first call acts;
-        returns ``path``."""
+        rename fails, deletes it too and raises. ``closing``, the writer's
+        own close (which flushes what it holds), is called first, also when
+        not ``ok``; if it raises, the file is deleted and its error goes on.
+        Only the first call acts; returns ``path``."""
         if not self.finished:
             self.finished = True
             try:
+                if closing is not None:
+                    closing()
                 if ok:
                     os.replace(self.tmp, self.path)
-            finally:  # gone once renamed; otherwise (not ok, or a failed rename) deleted
+            finally:  # gone once renamed; otherwise (not ok, a failed close or rename) deleted
                 self.tmp.unlink(missing_ok=True)
         return self.path
 

@@ -31,6 +31,8 @@ from typing import Any, Optional, Set, Tuple
 
 import numpy as np
 
+from . import _args
+
 __all__ = ["MjpegServer"]
 
 _BOUNDARY = b"travrs-frame"
@@ -54,15 +56,12 @@ class MjpegServer:
     Raises:
         OSError: the address cannot be listened on (the port is taken, the
             host is not this machine's).
-        ValueError: ``port`` or ``quality`` out of range.
+        ValueError: ``port`` or ``quality`` out of range. TypeError: not an integer.
     """
 
     def __init__(self, host: str = "127.0.0.1", port: int = 0, quality: int = 80, title: str = "travrs") -> None:
-        if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
-            raise ValueError(f"port: expected an integer in [0, 65535], got {port!r}")
-        if isinstance(quality, bool) or not isinstance(quality, int) or not 1 <= quality <= 100:
-            raise ValueError(f"quality: expected an integer in [1, 100], got {quality!r}")
-        self.quality = quality
+        port = _args.integer("port", port, 0, 65535)
+        self.quality = _args.integer("quality", quality, 1, 100)
         self.title = title
         self._cond = threading.Condition()
         self._jpeg: Optional[bytes] = None

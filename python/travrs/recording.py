@@ -81,7 +81,6 @@ class RerunRecording:
         self._path: List[List[float]] = []  # the robot's positions, PATH_SPACING apart
         self._extrinsic_logged = False
         self.frames = 0
-        self._closed = False
 
     def log_frame(self, frame: Any, result: Any, method: str, event: Any = None,
                   T_base_camera: Optional[np.ndarray] = None) -> None:
@@ -140,22 +139,18 @@ class RerunRecording:
 
     def close(self, ok: bool = True) -> Path:
         """Finishes the file and renames it into place (``ok``), or deletes
-        it (a run that failed); returns its path."""
-        if self._closed:
-            return self.path
-        self._closed = True
+        it (a run that failed, or a recording that cannot be finished);
+        returns its path."""
         rr, rec = self.rr, self.rec
-        written = False
-        try:
+
+        def finish_stream() -> None:
             if ok and len(self._path) > 1:
                 rec.log("world/path", rr.LineStrips3D([self._path], colors=[80, 160, 255], radii=0.02), static=True)
             if ok:
                 rec.flush()
             rec.disconnect()
-            written = True
-        finally:  # a recording that could not be finished is deleted, not renamed
-            self._part.finish(ok and written)
-        return self.path
+
+        return self._part.finish(ok, finish_stream)
 
     def __enter__(self) -> "RerunRecording":
         return self

@@ -124,7 +124,6 @@ class CsvRowWriter:
         self._csv = csv.writer(self._file, lineterminator="\n")
         self._csv.writerow(self.headers)
         self.rows = 0
-        self._closed = False
 
     def write(self, row: Sequence[Any]) -> None:
         """Appends one row (``ValueError`` unless it has one cell per header)."""
@@ -137,15 +136,7 @@ class CsvRowWriter:
 
     def close(self, ok: bool = True) -> Path:
         """Renames the file into place (``ok``) or deletes it; returns its path."""
-        if not self._closed:
-            self._closed = True
-            written = False
-            try:
-                self._file.close()
-                written = True
-            finally:  # a file that could not be closed (flushed) is deleted, not renamed
-                self._part.finish(ok and written)
-        return self.path
+        return self._part.finish(ok, self._file.close)  # a file that cannot be flushed is deleted
 
     def __enter__(self) -> "CsvRowWriter":
         return self

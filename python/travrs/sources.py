@@ -485,7 +485,7 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
         # OpenCV's own warnings while reading (a read timeout: "[ WARN:0@10.1] global cap_ffmpeg_impl.hpp:...
         # Stream timeout triggered", V4L2's "select() timeout") would print beside the warning travrs gives.
         log = getattr(getattr(cv2, "utils", None), "logging", None)
-        log_level = log.getLogLevel() if log is not None else None
+        log_level: int = log.getLogLevel() if log is not None else 0
         if log is not None:
             log.setLogLevel(min(log_level, log.LOG_LEVEL_ERROR))
         reader: Optional[_NewestFrame] = None

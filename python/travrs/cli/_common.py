@@ -433,14 +433,7 @@ class AtomicVideoWriter:
 
     def close(self, ok: bool = True) -> None:
         """Finishes the video and renames it into place (``ok``), or deletes it."""
-        if self._part.finished:
-            return
-        released = False
-        try:
-            self._w.release()
-            released = True
-        finally:
-            self._part.finish(ok and released)
+        self._part.finish(ok, self._w.release)
 
     def __enter__(self) -> "AtomicVideoWriter":
         return self
