@@ -23,6 +23,7 @@ import pytest
 
 import travrs
 from travrs import cli, io, synth
+from video_helpers import placed_frames, read_video, timing_stamps
 
 W, H = 128, 96
 
@@ -131,6 +132,17 @@ def test_demo_bad_options_exit_2_and_write_nothing(tmp_path, capsys, argv, needl
     assert not out.exists()
 
 
+def test_python_dash_m_travrs_is_the_command(tmp_path):
+    """``python -m travrs`` where the console script is not on PATH: the
+    same command, its usage errors naming ``travrs``."""
+    v = subprocess.run([sys.executable, "-m", "travrs", "--version"], capture_output=True, text=True, timeout=60)
+    assert v.returncode == 0 and v.stdout.strip() == travrs.__version__
+    bad = subprocess.run([sys.executable, "-m", "travrs", "segment", str(tmp_path / "missing.png"), "--method",
+                          "generative", "--out", str(tmp_path / "o")], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and bad.stderr.startswith("travrs segment: ") and "missing.png" in bad.stderr
+    assert not (tmp_path / "o").exists()
+
+
 def test_console_script(tmp_path):
     exe = shutil.which("travrs", path=os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")]))
     if exe is None:
@@ -209,12 +221,8 @@ def test_segment_video_writes_an_overlay_video(tmp_path, capsys, video):
     rc, _, err = run(["segment", video, "--method", "generative", "--temporal", "--out", out], capsys)
     assert rc == 0, err
     assert sorted(p.name for p in (out / "masks").iterdir()) == [f"frame_{i:06d}.png" for i in range(5)]
-    cap = cv2.VideoCapture(str(out / "overlay.mp4"))
-    n = 0
-    while cap.read()[0]:
-        n += 1
-    cap.release()
-    assert n == 5
+    n, fps = read_video(out / "overlay.mp4")
+    assert n == 5 and fps == pytest.approx(cv2.VideoCapture(str(video)).get(cv2.CAP_PROP_FPS))
     assert not (out / "overlays").exists()
     assert no_partial_files(out)
 
@@ -372,6 +380,25 @@ def bag(tmp_path_factory, frames):
     seq, fr = frames
     path = bh.write_bag(tmp_path_factory.mktemp("bag") / "run", fr, "ros1", T_base_camera=seq.T_base_camera)
     return path, bh
+
+
+def test_a_bags_overlay_video_runs_at_the_image_topics_rate_in_real_time(tmp_path, capsys, bag, frames):
+    """The bag's 24 images at 10 a second, over a bag that starts 0.5 s
+    earlier (/tf_static): the video's rate is the topic's mean rate over the
+    bag, 23 / 2.8 s, and each frame sits at its stamp's place, or right after
+    the frame before it where frames come faster than that."""
+    path, bh = bag
+    _, fr = frames
+    out = tmp_path / "b"
+    rc, _, err = run(["segment", path, "--method", "generative", "--image-topic", bh.IMAGE_TOPIC, "--out", out,
+                      "--no-maps", "--no-scores", "-q"], capsys)
+    assert rc == 0, err
+    count, fps = read_video(out / "overlay.mp4")
+    span = fr[-1].stamp - (fr[0].stamp - 0.5)
+    assert fps == pytest.approx((len(fr) - 1) / span, rel=1e-3)
+    stamps = timing_stamps(out / "timings.csv")
+    np.testing.assert_allclose(stamps, [f.stamp for f in fr], atol=1e-6)
+    assert count == placed_frames(stamps, fps) == len(fr)
 
 
 def test_segment_bag_with_odometry_adapts(tmp_path, capsys, bag, frames):

@@ -6,6 +6,7 @@ import os
 import stat
 import sys
 
+import cv2
 import numpy as np
 import pytest
 
@@ -284,4 +285,66 @@ def test_writers_that_cannot_finish_leave_no_part_file(tmp_path):
     w._file = _FailingClose()
     with pytest.raises(OSError, match="disk full"):
         w.close(True)
+    assert list(tmp_path.iterdir()) == []
+
+
+def _video_levels(path):
+    """The mean grey level of each frame of a video, in order."""
+    cap = cv2.VideoCapture(str(path))
+    levels = []
+    while True:
+        ok, f = cap.read()
+        if not ok:
+            break
+        levels.append(float(f.mean()))
+    fps = cap.get(cv2.CAP_PROP_FPS)
+    cap.release()
+    return levels, fps
+
+
+def _grey(level):
+    return np.full((16, 16, 3), level, np.uint8)
+
+
+def test_stamped_frames_are_placed_on_the_video_clock(tmp_path):
+    """At 10 fps, stamps 0, 0.1, 0.32, 0.41 belong at frames 0, 1, 3 and 4:
+    frame 1 is repeated once to fill frame 2's place (a frame the input
+    dropped), so that the video lasts as long as the frames took. A frame
+    early for its place (0.43, at 4.3 → 4, where frame 4 already is) is
+    written next, never dropped, and an unstamped frame follows it."""
+    video = AtomicVideoWriter(tmp_path / "v.avi", 10.0, (16, 16))
+    for level, stamp in [(0, 100.0), (60, 100.1), (120, 100.32), (180, 100.41), (240, 100.43), (30, None)]:
+        video.write(_grey(level), stamp)
+    assert (video.frames, video.repeats) == (7, 1)
+    video.close(True)
+    levels, fps = _video_levels(tmp_path / "v.avi")
+    assert fps == pytest.approx(10.0)
+    np.testing.assert_allclose(levels, [0, 60, 60, 120, 180, 240, 30], atol=4)
+
+
+def test_a_gap_longer_than_the_hold_is_cut_and_later_frames_keep_their_places(tmp_path, monkeypatch):
+    monkeypatch.setattr(AtomicVideoWriter, "MAX_HOLD_S", 0.5)
+    video = AtomicVideoWriter(tmp_path / "v.avi", 10.0, (16, 16))
+    # 100 s of silence after the first frame: 5 repeats (0.5 s), the rest cut;
+    # the frame 0.2 s after the second then lands 2 frames after it.
+    for level, stamp in [(0, 0.0), (100, 100.0), (200, 100.2)]:
+        video.write(_grey(level), stamp)
+    video.close(True)
+    levels, _ = _video_levels(tmp_path / "v.avi")
+    np.testing.assert_allclose(levels, [0] * 6 + [100, 100, 200], atol=4)
+
+
+def test_stamps_that_go_back_or_are_not_finite_write_the_frame_next(tmp_path):
+    video = AtomicVideoWriter(tmp_path / "v.avi", 10.0, (16, 16))
+    for level, stamp in [(0, 5.0), (100, 4.0), (200, float("nan")), (250, 5.25)]:
+        video.write(_grey(level), stamp)
+    # 5.25 s belongs at frame 2 or 3 (2.5 rounds to even); 3 frames are already there.
+    assert (video.frames, video.repeats) == (4, 0)
+    video.close(True)
+
+
+@pytest.mark.parametrize("fps", [0.0, -5.0, float("nan"), float("inf")])
+def test_the_video_writer_refuses_a_rate_that_is_not_positive_and_finite(tmp_path, fps):
+    with pytest.raises(ValueError, match="fps: expected a finite number > 0"):
+        AtomicVideoWriter(tmp_path / "v.avi", fps, (16, 16))
     assert list(tmp_path.iterdir()) == []

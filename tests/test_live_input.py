@@ -29,6 +29,7 @@ import pytest
 cv2 = pytest.importorskip("cv2")
 
 from stream_helpers import LEVEL_STEP, Stream as _Stream  # noqa: E402
+from video_helpers import placed_frames, read_video, timing_stamps  # noqa: E402
 from travrs.cli._common import signals_end_input  # noqa: E402
 from travrs.sources import InputError, is_live_input, open_source  # noqa: E402
 
@@ -202,13 +203,38 @@ def test_ctrl_c_ends_a_live_run_which_finishes_its_outputs(stream, tmp_path, sig
     n = run["frames"]
     assert n >= 5 and run["ended_by"] == sig and run["warnings"] == [] and run["received"] >= n
     assert _rows(out / "timings.csv") == n == len(list((out / "masks").iterdir()))
-    cap = cv2.VideoCapture(str(out / "overlay.mp4"))
-    count = 0
-    while cap.read()[0]:
-        count += 1
-    cap.release()
-    assert count == n
+    count, fps = read_video(out / "overlay.mp4")
+    # Every frame segmented, and repeats where the stream's frames came further apart than the video's.
+    assert count == placed_frames(timing_stamps(out / "timings.csv"), fps) >= n
+    assert run["video"] == {"path": str(out / "overlay.mp4"), "fps": fps, "frames": count, "repeats": count - n}
     assert not [q for q in out.rglob("*") if ".part" in q.name]
+
+
+def test_a_live_runs_overlay_video_plays_in_real_time():
+    """A camera slower than the rate it announces (10 frames a second
+    against 25; or a run that drops frames because segmenting is slower):
+    each frame is repeated until the next one came, so that the video lasts
+    as long as the run did instead of playing faster."""
+    s = _Stream(interval=0.1)
+    try:
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as d:
+            out = Path(d) / "o"
+            r = subprocess.run([sys.executable, "-m", "travrs", "segment", s.url, "--method", "generative",
+                                "--out", str(out), "--every-frame", "--max-frames", "8", "--no-maps", "--no-scores",
+                                "--json"], capture_output=True, text=True, timeout=120)
+            assert r.returncode == 0, r.stderr
+            stamps = timing_stamps(out / "timings.csv")
+            count, fps = read_video(out / "overlay.mp4")
+    finally:
+        s.close()
+    assert fps == pytest.approx(25.0) and len(stamps) == 8
+    # No frame comes early for its place, so the last one sits at its own time.
+    assert count == round((stamps[-1] - stamps[0]) * fps) + 1
+    # The frames after the first few (which FFmpeg reads in a burst while it
+    # probes the stream) came 0.1 s apart, 2.5 frames of video each.
+    assert stamps[-1] - stamps[0] > 0.3 and count > 8 + 4
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")

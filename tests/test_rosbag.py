@@ -414,3 +414,31 @@ def test_bag_sequence_checks_the_camera_and_the_extrinsic(tmp_path, seq, frames)
     T[:3, 3] = [0.1, 0.0, 0.5]
     bag = rosbag.BagSequence(path, bh.IMAGE_TOPIC, bh.ODOM_TOPIC, bh.INFO_TOPIC, T_base_camera=T)
     np.testing.assert_array_equal(bag.T_base_camera, T)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_summary_gives_the_topics_span_and_mean_rates(tmp_path, seq, frames, kind):
+    """Without /tf_static every topic spans the first to the last frame's
+    stamp (10 frames a second; odometry at twice that), so the mean rates are
+    the rates written; with it, recorded 0.5 s before the first frame, the
+    bag lasts longer and the image rate is that much lower (the lower bound
+    the docstring promises)."""
+    path = write(tmp_path, frames, seq, kind, with_tf=False)
+    s = rosbag.summary(path)
+    assert s.topics == rosbag.list_topics(path)
+    assert s.start_s == pytest.approx(frames[0].stamp, abs=1e-6)
+    assert s.end_s == pytest.approx(frames[-1].stamp, abs=1e-6)
+    assert s.rate(bh.IMAGE_TOPIC) == pytest.approx(10.0, rel=1e-6)
+    assert s.rate(bh.ODOM_TOPIC) == pytest.approx(20.0, rel=1e-6)
+    assert s.rate("/not/there") is None
+    (tmp_path / "tf").mkdir()
+    with_tf = rosbag.summary(write(tmp_path / "tf", frames, seq, kind))
+    assert with_tf.start_s == pytest.approx(frames[0].stamp - 0.5, abs=1e-6)
+    span = frames[-1].stamp - frames[0].stamp + 0.5
+    assert with_tf.rate(bh.IMAGE_TOPIC) == pytest.approx((len(frames) - 1) / span, rel=1e-6)
+    assert with_tf.rate("/tf_static") is None  # one message: no rate
+
+
+def test_a_bag_of_one_image_has_no_rate(tmp_path, seq, frames):
+    s = rosbag.summary(write(tmp_path, frames[:1], seq, "ros1", with_tf=False))
+    assert s.topics[bh.IMAGE_TOPIC][1] == 1 and s.rate(bh.IMAGE_TOPIC) is None

@@ -52,12 +52,14 @@ from .io import to_8bit
 __all__ = [
     "BagFrame",
     "BagSequence",
+    "BagSummary",
     "SkippedFrame",
     "IMAGE_ENCODINGS",
     "decode_image",
     "interpolate_pose",
     "list_topics",
     "read_frames",
+    "summary",
     "transform_matrix",
 ]
 
@@ -365,8 +367,32 @@ class SkippedFrame:
     reason: str
 
 
-def list_topics(path: PathLike) -> Dict[str, Tuple[str, int]]:
-    """The topics of a bag: ``{topic: (message type, message count)}``.
+@dataclass(frozen=True)
+class BagSummary:
+    """What a bag's index says, without reading a message: ``topics``
+    (``{topic: (message type, message count)}``) and the log times of its
+    earliest and latest messages, ``start_s`` and ``end_s`` (seconds)."""
+
+    topics: Dict[str, Tuple[str, int]]
+    start_s: float
+    end_s: float
+
+    def rate(self, topic: str) -> Optional[float]:
+        """The mean rate of ``topic`` in messages per second over the
+        bag's span, ``(count - 1) / (end_s - start_s)``; None for a topic
+        with fewer than two messages, or absent, or a bag of no duration.
+        (The bag's index gives no topic's own span, so when other topics
+        were recorded for longer this is below the topic's rate.)"""
+        count = self.topics.get(topic, ("", 0))[1]
+        span = self.end_s - self.start_s
+        if count < 2 or not span > 0:
+            return None
+        return (count - 1) / span
+
+
+def summary(path: PathLike) -> BagSummary:
+    """The topics and time span of a bag (:class:`BagSummary`), from its
+    index.
 
     Raises:
         FileNotFoundError: no such file or directory (or a ROS 2 directory
@@ -376,7 +402,27 @@ def list_topics(path: PathLike) -> Dict[str, Tuple[str, int]]:
     """
     _rosbags()
     with _open_bag(path) as reader:
-        return {t: (str(info.msgtype), int(info.msgcount)) for t, info in reader.topics.items()}
+        topics = {t: (str(info.msgtype), int(info.msgcount)) for t, info in reader.topics.items()}
+        try:
+            start, end = int(reader.start_time), int(reader.end_time)
+        except Exception:  # no message at all: rosbags has no time to give (min() of nothing, or a sentinel)
+            start = end = 0
+        if end < start or start < 0:
+            start = end = 0
+        return BagSummary(topics, start * 1e-9, end * 1e-9)
+
+
+def list_topics(path: PathLike) -> Dict[str, Tuple[str, int]]:
+    """The topics of a bag: ``{topic: (message type, message count)}``
+    (:func:`summary`'s ``topics``).
+
+    Raises:
+        FileNotFoundError: no such file or directory (or a ROS 2 directory
+            without ``metadata.yaml``).
+        ValueError: a file rosbags cannot read (empty, truncated, corrupt,
+            not a bag), naming it and keeping rosbags' reason.
+    """
+    return summary(path).topics
 
 
 @contextmanager

@@ -79,7 +79,9 @@ class Source:
     or ``"live"`` (a camera device or a network stream, read once, until it
     ends or :meth:`stop` is called);
     ``count`` the number of frames when known (None otherwise); ``fps`` the
-    video's frame rate (or None); ``T_base_camera`` the bag's extrinsic (or
+    video's frame rate, the rate a live input announces, or a bag's image
+    topic's mean rate (:meth:`travrs.rosbag.BagSummary.rate`), or None;
+    ``T_base_camera`` the bag's extrinsic (or
     None); ``skipped`` the bag frames that had no pose; ``files`` the input
     files read; ``names`` the frames' names (``SourceFrame.name``) as far as
     they are known before reading (a bag's cover every image message, of
@@ -585,13 +587,14 @@ def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_
     if not p.exists():
         raise missing_input(p, "no such file or bag directory")
     try:
-        topics = rosbag.list_topics(p)
+        bag_summary = rosbag.summary(p)
     except ImportError as e:
         raise InputError(str(e)) from None
-    except ValueError as e:  # list_topics's own "not a ROS bag that rosbags can read (...)", the path in it
+    except ValueError as e:  # summary's own "not a ROS bag that rosbags can read (...)", the path in it
         raise _input_error(p, e) from None
     except Exception as e:  # anything else rosbags raises for an unreadable bag
         raise InputError(f"{p}: not a ROS bag that rosbags can read ({type(e).__name__}: {one_line(e)})") from None
+    topics = bag_summary.topics
     if image_topic is None:
         images = [t for t, (m, _) in topics.items() if m in rosbag.IMAGE_TYPES]
         if len(images) != 1:
@@ -626,8 +629,8 @@ def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_
                 raise InputError(str(e)) from None
 
         n = count if max_frames is None else min(count, max_frames)
-        return Source("rosbag", f"bag {p.name}, {topic} (no odometry)", n, plain, files=_bag_files(p),
-                      names=_frame_names(n))
+        return Source("rosbag", f"bag {p.name}, {topic} (no odometry)", n, plain, fps=bag_summary.rate(topic),
+                      files=_bag_files(p), names=_frame_names(n))
     try:
         bag = rosbag.BagSequence(p, image_topic, odom_topic, camera_info_topic, camera=camera, base_frame=base_frame)
         if camera is not None:
@@ -649,7 +652,7 @@ def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_
 
     n = topics[image_topic][1]
     return Source("rosbag", f"bag {p.name}, {image_topic} with {odom_topic}", n if max_frames is None else min(n, max_frames),
-                  posed, T_base_camera=bag.T_base_camera, bag=bag, files=_bag_files(p),
+                  posed, fps=bag_summary.rate(image_topic), T_base_camera=bag.T_base_camera, bag=bag, files=_bag_files(p),
                   # named after their image message, of which those without a pose are skipped
                   names=_frame_names(n))
 

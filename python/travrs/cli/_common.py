@@ -403,33 +403,76 @@ def check_outputs(option: str, files: Iterable[Path], folders: Iterable[Path] = 
 class AtomicVideoWriter:
     """An OpenCV video written under a temporary name in its folder and
     renamed when closed without error (so an interrupted run leaves no
-    half-written video). MP4 (``mp4v``) for ``.mp4``, Motion-JPEG for ``.avi``."""
+    half-written video). MP4 (``mp4v``) for ``.mp4``, Motion-JPEG for ``.avi``.
+
+    Frames written with a ``stamp`` are placed on the video's clock, so that
+    it plays in real time however irregularly they came: see :meth:`write`.
+    """
+
+    #: A gap between two stamped frames is filled by repeating the earlier
+    #: frame for at most this many seconds; the rest of a longer gap (a
+    #: stream that stalled, a bag recorded in two sessions) is cut out.
+    MAX_HOLD_S = 10.0
 
     def __init__(self, path: Path, fps: float, size: Tuple[int, int]) -> None:
         import cv2
 
         self.path = Path(path)
+        if not (np.isfinite(fps) and fps > 0):
+            raise ValueError(f"fps: expected a finite number > 0, got {fps!r}")
+        self.fps = float(fps)
         self._part = PartFile(self.path, ".part" + self.path.suffix)
         try:  # a stop signal while OpenCV opens the file leaves no part behind either
             codec = "mp4v" if self.path.suffix.lower() == ".mp4" else "MJPG"
             fourcc = cv2.VideoWriter_fourcc(*codec)  # type: ignore[attr-defined]
             self.size = (int(size[0]), int(size[1]))
-            self._w = cv2.VideoWriter(str(self._part.tmp), fourcc, float(fps), self.size)
+            self._w = cv2.VideoWriter(str(self._part.tmp), fourcc, self.fps, self.size)
             if not self._w.isOpened():
                 raise RuntimeError(f"{self.path}: OpenCV cannot write this video format")
         except BaseException:
             self._part.finish(False)
             raise
+        #: Frames in the video, repeats included.
         self.frames = 0
+        #: Of those, repeats of an earlier frame that fill gaps between stamps.
+        self.repeats = 0
+        self._origin: Optional[float] = None  # the stamp of the video's first frame, moved on past cut gaps
+        self._last: Optional[np.ndarray] = None
 
-    def write(self, rgb: np.ndarray) -> None:
+    def write(self, rgb: np.ndarray, stamp: Optional[float] = None) -> None:
+        """Appends the frame ``rgb`` (resized to the video's size if need be).
+
+        With ``stamp`` (seconds, on any origin), the frame belongs at
+        ``round((stamp - first stamp) * fps)`` frames into the video: when
+        that is later than the next frame, the frame before it is repeated
+        until then, so that frames a live input dropped (or a bag's frames
+        skipped for want of a pose) keep the video in real time instead of
+        speeding it up. No frame is ever dropped: one that comes early (a
+        faster rate than ``fps``) is written next. Gaps are filled for at
+        most :attr:`MAX_HOLD_S` seconds. Without a stamp (or with a
+        non-finite one), the frame is simply written next.
+        """
         import cv2
 
         img = rgb
         if (img.shape[1], img.shape[0]) != self.size:
             img = cv2.resize(img, self.size, interpolation=cv2.INTER_AREA)
-        self._w.write(np.ascontiguousarray(img[:, :, ::-1]))
+        bgr = np.ascontiguousarray(img[:, :, ::-1])
+        if stamp is not None and np.isfinite(stamp):
+            if self._origin is None:
+                self._origin = float(stamp) - self.frames / self.fps
+            gap = int(round((float(stamp) - self._origin) * self.fps)) - self.frames
+            hold = max(0, min(gap, int(self.MAX_HOLD_S * self.fps)))
+            if gap > hold:  # cut the rest of a long gap: later frames keep their places after it
+                self._origin += (gap - hold) / self.fps
+            if self._last is not None:
+                for _ in range(hold):
+                    self._w.write(self._last)
+                self.frames += hold
+                self.repeats += hold
+        self._w.write(bgr)
         self.frames += 1
+        self._last = bgr
 
     def close(self, ok: bool = True) -> None:
         """Finishes the video and renames it into place (``ok``), or deletes it."""

@@ -94,6 +94,25 @@ def add_parser(sub: Any) -> None:
     p.set_defaults(func=run, command="segment")
 
 
+#: The overlay video's rate when the input gives none (image files have no
+#: video; a bag without two image messages), and the bounds put on an
+#: input's own rate (a bag's mean rate can be anything).
+DEFAULT_VIDEO_FPS = 10.0
+VIDEO_FPS_RANGE = (1.0, 120.0)
+
+
+def video_fps(fps: Optional[float]) -> float:
+    """The overlay video's frame rate for an input of rate ``fps``
+    (``Source.fps``): that rate within :data:`VIDEO_FPS_RANGE`, or
+    :data:`DEFAULT_VIDEO_FPS` when there is none. Frames are placed on the
+    video's clock by their stamps (``AtomicVideoWriter.write``), so the video
+    plays in real time at any rate at or above the input's."""
+    if fps is None or not np.isfinite(fps) or fps <= 0:
+        return DEFAULT_VIDEO_FPS
+    lo, hi = VIDEO_FPS_RANGE
+    return float(min(max(fps, lo), hi))
+
+
 def _save_npy(path: Path, a: np.ndarray) -> Path:
     from ..io import write_bytes_atomic
 
@@ -293,8 +312,8 @@ def _segment(args: argparse.Namespace, console: Console, src: Any, camera: Any, 
                 server.publish(ov)
             if video_out:
                 if video is None:
-                    video = AtomicVideoWriter(run_files["video"], src.fps or 10.0, (ov.shape[1], ov.shape[0]))
-                video.write(ov)
+                    video = AtomicVideoWriter(run_files["video"], video_fps(src.fps), (ov.shape[1], ov.shape[0]))
+                video.write(ov, fr.stamp)  # in real time: repeats fill a live input's dropped frames
             else:
                 write_image(to["overlay"], ov)
                 files += 1
@@ -435,6 +454,10 @@ def _segment(args: argparse.Namespace, console: Console, src: Any, camera: Any, 
         summary["rerun"] = args.rerun
     if server is not None:
         summary["served"] = {"url": server.url, "frames": server.published}
+    if video is not None:
+        # Its frames: one per frame segmented, and the repeats that keep it in real time.
+        summary["video"] = {"path": str(video.path), "fps": video.fps, "frames": video.frames,
+                            "repeats": video.repeats}
     write_json(run_files["run"], summary)
     files += 2
     console.print(f"{n_frames} frames, median {summary['median_segment_ms']:.1f} ms per frame "
