@@ -1157,6 +1157,70 @@ def test_a_damaged_png_gets_the_same_verdict_as_input_and_as_reference(tmp_path,
     assert not (tmp_path / "o").exists()
 
 
+def _bad_image_files(tmp_path: Path, image: np.ndarray) -> dict:
+    """One file of each kind the image check refuses, by what is wrong."""
+    files = {"junk": tmp_path / "junk.png", "truncated": tmp_path / "cut.png", "damaged": tmp_path / "damaged.png",
+             "small": tmp_path / "small.png", "folder": tmp_path / "dir.png", "missing": tmp_path / "gone.png"}
+    files["junk"].write_bytes(b"not an image at all")
+    io.write_image(files["truncated"], image)
+    files["truncated"].write_bytes(files["truncated"].read_bytes()[:-100])
+    _png_with_damaged_idat(files["damaged"], image)
+    io.write_image(files["small"], image[:4, :4])
+    files["folder"].mkdir()
+    return files
+
+
+@pytest.mark.parametrize("threads", [1, 3])
+def test_check_images_says_what_read_checked_image_says_of_the_first_bad_file(tmp_path, capfd, frames, threads):
+    """The check of a folder's images, decoded on threads: for each kind of
+    bad file, the error read_checked_image gives, for the first bad file in
+    the input's order whichever thread finishes first, and no decoder's
+    lines on stderr."""
+    from travrs.sources import InputError, check_images, read_checked_image
+
+    image = frames[1][0].image
+    good = [tmp_path / f"good{i}.png" for i in range(4)]
+    for g in good:
+        io.write_image(g, image)
+    bad = _bad_image_files(tmp_path, image)
+    capfd.readouterr()
+    for kind, b in bad.items():
+        with pytest.raises(InputError) as single:
+            read_checked_image(b, (8, 8))
+        with pytest.raises(InputError) as checked:
+            check_images(good[:2] + [b] + good[2:] + [bad["junk"] if kind != "junk" else bad["missing"]], (8, 8),
+                         threads=threads)
+        assert str(checked.value) == str(single.value), kind
+        assert str(checked.value).startswith(str(b)), kind
+    check_images(good, (8, 8), threads=threads)  # nothing to say
+    assert capfd.readouterr().err == ""
+
+
+def test_check_images_stops_at_the_first_bad_file(tmp_path, monkeypatch, frames):
+    """A bad first file ends the check without decoding the thousand after
+    it (only those the threads had already taken)."""
+    import time as _time
+
+    from travrs import sources
+
+    real = sources.read_image
+    decoded = []
+
+    def slow(p):
+        decoded.append(p)
+        if p.name != "bad.png":
+            _time.sleep(0.02)
+        return real(p)
+
+    monkeypatch.setattr(sources, "read_image", slow)
+    good = tmp_path / "good.png"
+    io.write_image(good, frames[1][0].image)
+    (tmp_path / "bad.png").write_bytes(b"junk")
+    with pytest.raises(sources.InputError, match="bad.png: not a readable image"):
+        sources.check_images([tmp_path / "bad.png"] + [good] * 1000, threads=2)
+    assert len(decoded) <= 5
+
+
 @pytest.mark.parametrize("method, option", [
     ("generative", ["--threshold", "otsu"]), ("generative", ["--robot-width", "0.7"]), ("generative", ["--no-adapt"]),
     ("generative", ["--n-segments", "200"]), ("tarts", ["--temporal"]), ("tarts", ["--superpixels", "slic"]),

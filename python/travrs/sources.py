@@ -30,7 +30,7 @@ import numpy as np
 from ._messages import native_stderr_silenced, one_line
 from .io import IMAGE_SUFFIXES, UndecodableImageError, read_image
 
-__all__ = ["InputError", "SourceFrame", "Source", "open_source", "read_checked_image", "missing_input",
+__all__ = ["InputError", "SourceFrame", "Source", "open_source", "read_checked_image", "check_images", "missing_input",
            "VIDEO_SUFFIXES", "BAG_SUFFIXES", "STREAM_SCHEMES", "is_live_input"]
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv")
@@ -212,15 +212,76 @@ def read_checked_image(p: Path, min_size: Optional[Tuple[int, int]] = None) -> n
     try:
         with native_stderr_silenced():  # a damaged file's decoder speaks for itself (libpng: "IDAT: ...")
             img = read_image(p)
-    except UndecodableImageError as e:
-        pil_error = _pil_verdict(p)
-        if pil_error is not None:
-            raise InputError(f"{p}: not a readable image ({type(pil_error).__name__}: {pil_error})") from None
-        raise _input_error(p, e) from None
-    except (OSError, ValueError) as e:  # cut short, a pixel type travrs does not take: read_image's words
-        raise _input_error(p, e) from None
+    except (OSError, ValueError) as e:
+        raise _unreadable_image(p, e) from None
     _check_size(p, img.shape[1], img.shape[0], min_size)
     return img
+
+
+#: Most threads that :func:`check_images` decodes on.
+MAX_CHECK_THREADS = 8
+
+
+def check_images(paths: Sequence[Path], min_size: Optional[Tuple[int, int]] = None,
+                 threads: Optional[int] = None) -> None:
+    """Checks every file of ``paths`` as :func:`read_checked_image` does,
+    without keeping the images, and raises the error of the first bad file
+    in their order.
+
+    The files are decoded ``threads`` at a time (default: one per core, at
+    most :data:`MAX_CHECK_THREADS`; OpenCV's decoders release the GIL), so
+    that a folder of thousands of images is checked in a fraction of the
+    time one decode after another took, before anything is written. The
+    decoders' own lines are kept off stderr for the whole check.
+
+    Raises:
+        InputError: as :func:`read_checked_image`, for the first bad file.
+    """
+    paths = list(paths)
+    if threads is None:
+        threads = min(os.cpu_count() or 1, MAX_CHECK_THREADS)
+    threads = max(1, min(int(threads), len(paths)))
+
+    def size(p: Path) -> Tuple[int, int]:
+        img = read_image(p)
+        return img.shape[1], img.shape[0]
+
+    if threads == 1:
+        for p in paths:
+            read_checked_image(p, min_size)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    # The decoders still running when a bad file stops the check (or Ctrl-C
+    # does) are waited for with stderr still silenced.
+    with native_stderr_silenced():
+        pool = ThreadPoolExecutor(threads, thread_name_prefix="travrs-check")
+        try:
+            # Taken in order by the threads: a bad file early on stops the
+            # check without decoding the rest.
+            futures = [pool.submit(size, p) for p in paths]
+            for p, f in zip(paths, futures):
+                if not p.is_file():
+                    raise missing_input(p)
+                try:
+                    w, h = f.result()
+                except (OSError, ValueError) as e:
+                    raise _unreadable_image(p, e) from None
+                _check_size(p, w, h, min_size)
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _unreadable_image(p: Path, e: Exception) -> InputError:
+    """``read_image``'s error ``e`` about ``p`` as the command line reports
+    it: when OpenCV cannot decode the file at all, PIL's verdict names what
+    it is; otherwise (cut short, a pixel type travrs does not take)
+    ``read_image``'s words, which say more."""
+    if isinstance(e, UndecodableImageError):
+        pil_error = _pil_verdict(p)
+        if pil_error is not None:
+            return InputError(f"{p}: not a readable image ({type(pil_error).__name__}: {pil_error})")
+    return _input_error(p, e)
 
 
 def _pil_verdict(p: Path) -> Optional[Exception]:
@@ -242,8 +303,7 @@ def _pil_verdict(p: Path) -> Optional[Exception]:
 
 
 def _images(paths: List[Path], min_size: Optional[Tuple[int, int]] = None) -> Source:
-    for p in paths:
-        read_checked_image(p, min_size)
+    check_images(paths, min_size)
 
     # Names must be unique for the outputs: a.png and a.jpg (or two folders' a.png) get the parent prefixed.
     stems = [p.stem for p in paths]
