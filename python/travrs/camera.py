@@ -98,9 +98,9 @@ class Camera(_core.Camera):
         K = _calib_numbers(doc, where, "camera_matrix", 9, 9)
         D = _calib_numbers(doc, where, "distortion_coefficients", 0, _MAX_DISTORTION)
         model = _calib_model(doc, where)
-        model, D = _lens_from_name(model, D, where)
+        model, dist = _lens_from_name(model, D, where)
         try:
-            return cls(np.asarray(K, dtype=float).reshape(3, 3), width, height, D, model)
+            return cls(np.asarray(K, dtype=float).reshape(3, 3), width, height, dist, model)
         except (ValueError, TypeError) as e:
             raise type(e)(f"{where}: {e}") from None
 
@@ -229,7 +229,7 @@ class Camera(_core.Camera):
         K = K.reshape(3, 3).copy()
         D = list(_info_seq(msg, ("d", "D")))
         name = _info_field(msg, ("distortion_model",))
-        model, D = _lens_from_name(str(name), D, "camera_info")
+        model, dist = _lens_from_name(str(name), D, "camera_info")
 
         roi = _info_field(msg, ("roi",), required=False)
         if roi is not None and (isinstance(roi, (str, bytes, int, float, list, tuple)) or
@@ -258,7 +258,7 @@ class Camera(_core.Camera):
             K[1, 2] = (K[1, 2] + 0.5) / by - 0.5
             width, height = width // bx, height // by
         try:
-            return cls(K, width, height, D, model)
+            return cls(K, width, height, dist, model)
         except (ValueError, TypeError) as e:
             raise type(e)(f"camera_info: {e}") from None
 
