@@ -101,34 +101,41 @@ def read_label_image(path: PathLike) -> np.ndarray:
     p = Path(path)
     if not p.is_file():
         raise FileNotFoundError(f"label file not found: {p}")
-    try:
-        from PIL import Image  # palette indices need PIL; OpenCV expands palettes to colour
-    except ImportError:  # pragma: no cover - PIL ships with matplotlib
-        Image = None
-    if Image is not None:
-        try:
-            with Image.open(p) as im:
-                mode = im.mode
-                im.load()  # decode here: NumPy < 1.23 turns an error in np.asarray(im) into a 0-d object array
-                arr = np.asarray(im)
-        except Exception as e:  # PIL's UnidentifiedImageError, truncation (OSError), DecompressionBombError
-            raise ValueError(f"{p}: not a readable label image ({type(e).__name__}: {one_line(e)})") from None
-        if mode in ("P", "L", "I", "I;16", "I;16B", "I;16L", "1"):
-            return arr.astype(np.int32)
-        if mode in ("LA", "PA"):
-            return arr[..., 0].astype(np.int32)
-        if mode in ("RGB", "RGBA") and arr.ndim == 3:
-            rgb = arr[..., :3]
-            if np.array_equal(rgb[..., 0], rgb[..., 1]) and np.array_equal(rgb[..., 0], rgb[..., 2]):
-                return rgb[..., 0].astype(np.int32)  # grey stored as colour
-            raise ValueError(f"{p}: a colour label image ({mode} with distinct channels); expected one value per "
-                             "pixel (palette or grey): map its colours to class indices first")
-        raise ValueError(f"{p}: pixels of mode {mode!r} are not labels; expected a palette or grey image")
+    labels = _read_label_image_with_pil(p)
+    if labels is not None:
+        return labels
     cv2 = _cv2()
     img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
     if img is None:
         raise UndecodableImageError(f"{p}: not an image file that OpenCV can decode")
     return img.astype(np.int32)
+
+
+def _read_label_image_with_pil(p: Path) -> Optional[np.ndarray]:
+    """:func:`read_label_image` by PIL (palette indices need PIL; OpenCV
+    expands palettes to colour); None when PIL is not installed."""
+    try:
+        from PIL import Image
+    except ImportError:  # pragma: no cover - PIL ships with matplotlib
+        return None
+    try:
+        with Image.open(p) as im:
+            mode = im.mode
+            im.load()  # decode here: NumPy < 1.23 turns an error in np.asarray(im) into a 0-d object array
+            arr = np.asarray(im)
+    except Exception as e:  # PIL's UnidentifiedImageError, truncation (OSError), DecompressionBombError
+        raise ValueError(f"{p}: not a readable label image ({type(e).__name__}: {one_line(e)})") from None
+    if mode in ("P", "L", "I", "I;16", "I;16B", "I;16L", "1"):
+        return arr.astype(np.int32)
+    if mode in ("LA", "PA"):
+        return arr[..., 0].astype(np.int32)
+    if mode in ("RGB", "RGBA") and arr.ndim == 3:
+        rgb = arr[..., :3]
+        if np.array_equal(rgb[..., 0], rgb[..., 1]) and np.array_equal(rgb[..., 0], rgb[..., 2]):
+            return rgb[..., 0].astype(np.int32)  # grey stored as colour
+        raise ValueError(f"{p}: a colour label image ({mode} with distinct channels); expected one value per "
+                         "pixel (palette or grey): map its colours to class indices first")
+    raise ValueError(f"{p}: pixels of mode {mode!r} are not labels; expected a palette or grey image")
 
 
 def _umask() -> int:
