@@ -113,6 +113,8 @@ class Adaptation:
             u = applied[-1]
             past, fp = None, None
             path = ad.last_path
+            if path is None:  # set by the update that logged `u`, in this step
+                raise RuntimeError("OnlineAdapter logged an applied update without its footprint path")
             node = next((n for n in ad.memory if n.index == u.node), None)
             if node is not None:
                 fp, _ = _core.project_footprint(node.camera, node.T_world_camera, path, ad.width, ad.length,
