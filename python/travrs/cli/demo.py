@@ -145,12 +145,13 @@ def _run(args: argparse.Namespace, console: Console, videos: List["AtomicVideoWr
             if recorder is not None:
                 recorder.log_frame(f, ra, "tarts", ev, T_base_camera=seq.T_base_camera)
             results = dict(zip(METHODS, (rg, rf, ra)))
+            scores = dict(zip(METHODS, (rg.log_ratio, rf.similarity, ra.similarity)))
             sub = (slice(None, None, ROC_STRIDE), slice(None, None, ROC_STRIDE))
             roc_p.append(f.mask[sub])
             roc_v.append(valid[sub])
             for m, r in results.items():
                 per_frame[m].append(metrics.binary_scores(r.mask, f.mask, valid))
-                roc_s[m].append((r.log_ratio if m == "generative" else r.similarity)[sub].astype(np.float32))
+                roc_s[m].append(scores[m][sub].astype(np.float32))
             if i == shows[len(shows) // 2]:
                 keep["frame"] = f
                 keep.update(results)
