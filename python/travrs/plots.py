@@ -63,7 +63,7 @@ def _rgb(image: np.ndarray, name: str = "image") -> np.ndarray:
     return a
 
 
-def _mask(mask: np.ndarray, shape: Tuple[int, int], name: str) -> np.ndarray:
+def _mask(mask: np.ndarray, shape: Tuple[int, ...], name: str) -> np.ndarray:
     m = np.asarray(mask, dtype=bool)
     if m.shape != shape:
         raise ValueError(f"{name}: expected shape {shape} (the image's), got {m.shape}")
