@@ -141,6 +141,15 @@ def tarts_stages(size: Tuple[int, int], repeat: int) -> Dict[str, Any]:
     return out
 
 
+def _ximgproc() -> Any:
+    """OpenCV's contrib module ``cv2.ximgproc``: ImportError without
+    OpenCV, AttributeError without the contrib modules (plain
+    opencv-python). Typed Any, as plain OpenCV's stubs have no ximgproc."""
+    import cv2
+
+    return getattr(cv2, "ximgproc")  # noqa: B009 - an attribute only some builds (and their stubs) have
+
+
 def _peers_slic(K: int, compactness: float) -> Dict[str, Optional[Callable[[np.ndarray], Any]]]:
     from . import slic
 
@@ -160,12 +169,13 @@ def _peers_slic(K: int, compactness: float) -> Dict[str, Optional[Callable[[np.n
     try:
         import cv2
 
-        cv2.ximgproc.createSuperpixelSLIC  # noqa: B018 - contrib present?
+        ximgproc = _ximgproc()
+        ximgproc.createSuperpixelSLIC  # noqa: B018 - contrib present?
 
         def cv_slic(im: np.ndarray) -> Any:
             region = max(4, int(round(np.sqrt(im.shape[0] * im.shape[1] / K))))
-            s = cv2.ximgproc.createSuperpixelSLIC(cv2.cvtColor(im, cv2.COLOR_RGB2LAB), cv2.ximgproc.SLIC,
-                                                  region, float(compactness))
+            s = ximgproc.createSuperpixelSLIC(cv2.cvtColor(im, cv2.COLOR_RGB2LAB), ximgproc.SLIC,
+                                              region, float(compactness))
             s.iterate(10)
             s.enforceLabelConnectivity()
             return s.getLabels()
@@ -188,9 +198,7 @@ def _peers_fh() -> Dict[str, Optional[Callable[[np.ndarray], Any]]]:
     except ImportError:
         peers["scikit-image felzenszwalb"] = None
     try:
-        import cv2
-
-        gs = cv2.ximgproc.segmentation.createGraphSegmentation(sigma=0.5, k=100, min_size=100)
+        gs = _ximgproc().segmentation.createGraphSegmentation(sigma=0.5, k=100, min_size=100)
         peers["OpenCV ximgproc graph segmentation"] = lambda im: gs.processImage(im)
     except (ImportError, AttributeError):
         peers["OpenCV ximgproc graph segmentation"] = None
