@@ -114,3 +114,23 @@ def test_the_wheel_carries_the_licence_texts():
             assert z.read(name) == (root / lic).read_bytes()
         meta = z.read(next(n for n in names if n.endswith(".dist-info/METADATA"))).decode()
     assert "License: MIT OR Apache-2.0" in meta and "License-File: LICENSE-MIT" in meta
+
+
+def test_the_package_type_checks():
+    """``mypy`` finds no error in the package's source, with the settings of
+    pyproject.toml (``[tool.mypy]``: the optional modules without types).
+    Runs on the source tree, python/travrs, from the repository root, also
+    where the tests run against an installed wheel."""
+    import importlib.util
+    import subprocess
+
+    if importlib.util.find_spec("mypy") is None:
+        pytest.skip("mypy is not installed (it is in the 'test' extra)")
+    root = Path(__file__).resolve().parent.parent
+    if not (root / "python" / "travrs" / "__init__.py").is_file() or not (root / "pyproject.toml").is_file():
+        pytest.skip(f"the source tree (python/travrs, pyproject.toml) is not at {root}")
+    r = subprocess.run(
+        [sys.executable, "-m", "mypy", "--config-file", "pyproject.toml", "python/travrs"],
+        cwd=root, capture_output=True, text=True, timeout=600,
+    )
+    assert r.returncode == 0 and "Success" in r.stdout, r.stdout + r.stderr
