@@ -348,3 +348,21 @@ def test_the_video_writer_refuses_a_rate_that_is_not_positive_and_finite(tmp_pat
     with pytest.raises(ValueError, match="fps: expected a finite number > 0"):
         AtomicVideoWriter(tmp_path / "v.avi", fps, (16, 16))
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_clock_that_steps_back_further_than_the_hold_starts_the_video_clock_anew(tmp_path):
+    """At 10 fps: two frames at 1000.0 and 1000.1 s, then the camera's clock
+    steps back 1000 s (a driver restarted, the system clock corrected) and
+    frames come at 0.0, 0.1, 0.3 and 0.4 s, the one at 0.2 s dropped. The
+    frame at 0.0 is written next (place 2), and the clock starts from it, as
+    it does after a forward gap longer than the hold: 0.1 s at place 3, the
+    dropped frame's place 4 filled by repeating it, 0.3 s at 5, 0.4 s at 6.
+    (Without that, every frame of the next 1000 s counted as early, and no
+    dropped frame was filled.)"""
+    video = AtomicVideoWriter(tmp_path / "v.avi", 10.0, (16, 16))
+    for level, stamp in [(0, 1000.0), (40, 1000.1), (80, 0.0), (120, 0.1), (160, 0.3), (200, 0.4)]:
+        video.write(_grey(level), stamp)
+    assert (video.frames, video.repeats) == (7, 1)
+    video.close(True)
+    levels, _ = _video_levels(tmp_path / "v.avi")
+    np.testing.assert_allclose(levels, [0, 40, 80, 120, 120, 160, 200], atol=4)

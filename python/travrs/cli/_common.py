@@ -449,8 +449,10 @@ class AtomicVideoWriter:
         skipped for want of a pose) keep the video in real time instead of
         speeding it up. No frame is ever dropped: one that comes early (a
         faster rate than ``fps``) is written next. Gaps are filled for at
-        most :attr:`MAX_HOLD_S` seconds. Without a stamp (or with a
-        non-finite one), the frame is simply written next.
+        most :attr:`MAX_HOLD_S` seconds; a stamp more than that before its
+        place (the clock stepped back) is written next and the video's clock
+        starts anew from it, so that later frames are placed again. Without a
+        stamp (or with a non-finite one), the frame is simply written next.
         """
         import cv2
 
@@ -462,7 +464,10 @@ class AtomicVideoWriter:
             if self._origin is None:
                 self._origin = float(stamp) - self.frames / self.fps
             gap = int(round((float(stamp) - self._origin) * self.fps)) - self.frames
-            hold = max(0, min(gap, int(self.MAX_HOLD_S * self.fps)))
+            most = int(self.MAX_HOLD_S * self.fps)
+            if gap < -most:  # the clock stepped back further than a hold: it starts anew at this frame
+                self._origin, gap = float(stamp) - self.frames / self.fps, 0
+            hold = max(0, min(gap, most))
             if gap > hold:  # cut the rest of a long gap: later frames keep their places after it
                 self._origin += (gap - hold) / self.fps
             if self._last is not None:
