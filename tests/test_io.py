@@ -366,3 +366,18 @@ def test_a_clock_that_steps_back_further_than_the_hold_starts_the_video_clock_an
     video.close(True)
     levels, _ = _video_levels(tmp_path / "v.avi")
     np.testing.assert_allclose(levels, [0, 40, 80, 120, 120, 160, 200], atol=4)
+
+
+def test_stamps_too_far_apart_for_a_frame_count_write_the_frame_next(tmp_path):
+    """Finite stamps whose distance in frames overflows a float (1e308 s
+    after 0 at 10 fps is 1e309 frames) are written next, the clock starting
+    anew at each of them: no OverflowError from the writer thread ending the
+    run. Back at 0.0 s (places 0-3 taken), 0.3 s belongs 3 places later, so
+    the frame at 0.0 fills the 2 between."""
+    video = AtomicVideoWriter(tmp_path / "v.avi", 10.0, (16, 16))
+    for level, stamp in [(0, 0.0), (100, 1e308), (200, -1e308), (250, 0.0), (150, 0.3)]:
+        video.write(_grey(level), stamp)
+    assert (video.frames, video.repeats) == (7, 2)
+    video.close(True)
+    levels, _ = _video_levels(tmp_path / "v.avi")
+    np.testing.assert_allclose(levels, [0, 100, 200, 250, 250, 250, 150], atol=4)

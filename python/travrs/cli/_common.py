@@ -463,10 +463,14 @@ class AtomicVideoWriter:
         if stamp is not None and np.isfinite(stamp):
             if self._origin is None:
                 self._origin = float(stamp) - self.frames / self.fps
-            gap = int(round((float(stamp) - self._origin) * self.fps)) - self.frames
+            place = (float(stamp) - self._origin) * self.fps
             most = int(self.MAX_HOLD_S * self.fps)
-            if gap < -most:  # the clock stepped back further than a hold: it starts anew at this frame
-                self._origin, gap = float(stamp) - self.frames / self.fps, 0
+            # The clock stepped back further than a hold (or jumped further
+            # than a float counts frames, either way): it starts anew here.
+            if not np.isfinite(place) or int(round(place)) - self.frames < -most:
+                self._origin = float(stamp) - self.frames / self.fps
+                place = float(self.frames)
+            gap = int(round(place)) - self.frames
             hold = max(0, min(gap, most))
             if gap > hold:  # cut the rest of a long gap: later frames keep their places after it
                 self._origin += (gap - hold) / self.fps
