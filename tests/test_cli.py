@@ -227,6 +227,44 @@ def test_segment_video_writes_an_overlay_video(tmp_path, capsys, video):
     assert no_partial_files(out)
 
 
+@pytest.mark.parametrize("rate", [240.0, 0.5])
+def test_a_videos_overlay_keeps_the_videos_own_rate(tmp_path, capsys, frames, rate):
+    """A high-speed video (240 fps) and a time-lapse (0.5 fps), 5 frames
+    each: the overlay video has the input's rate and one frame per frame,
+    so it lasts as long as the input (5/240 s, 10 s). Capped at 120 fps,
+    the 240 fps one played at half speed; raised to 1 fps, the time-lapse
+    had frames repeated."""
+    p = tmp_path / "in.avi"
+    vw = cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*"MJPG"), rate, (W, H))
+    for f in frames[1][:5]:
+        vw.write(np.ascontiguousarray(f.image[:, :, ::-1]))
+    vw.release()
+    out = tmp_path / "v"
+    rc, stdout, err = run(["segment", p, "--method", "generative", "--out", out, "--no-maps", "--no-scores",
+                           "--json"], capsys)
+    assert rc == 0, err
+    n, fps = read_video(out / "overlay.mp4")
+    assert (n, fps) == (5, pytest.approx(rate))
+    assert json.loads(stdout)["video"] == {"path": str(out / "overlay.mp4"), "fps": rate, "frames": 5,
+                                           "repeats": 0}
+
+
+def test_the_overlay_rate_of_each_kind_of_input():
+    """A video's own rate where the MPEG-4 writer takes it (at most 65535:
+    above, a container's time base rather than a frame rate, 120, the upper
+    bound); a live input's and a bag's within 1-120 fps, 10 for a bag
+    without one."""
+    from types import SimpleNamespace
+
+    from travrs.cli.segment import _overlay_fps
+
+    cases = [("video", 240.0, 240.0), ("video", 0.5, 0.5), ("video", 65535.0, 65535.0), ("video", 90000.0, 120.0),
+             ("live", 240.0, 120.0), ("live", 0.5, 1.0), ("rosbag", 8.2, 8.2), ("rosbag", 5000.0, 120.0),
+             ("rosbag", None, 10.0)]
+    for kind, rate, expected in cases:
+        assert _overlay_fps(SimpleNamespace(kind=kind, fps=rate)) == expected, (kind, rate)
+
+
 def test_an_interrupted_run_leaves_no_half_written_video(tmp_path, capsys, video, monkeypatch):
     calls = {"n": 0}
     real = travrs.GenerativeSegmenter.segment

@@ -95,8 +95,9 @@ def add_parser(sub: Any) -> None:
 
 
 #: The overlay video's rate when the input gives none (image files have no
-#: video; a bag without two image messages), and the bounds put on an
-#: input's own rate (a bag's mean rate can be anything).
+#: video; a bag without two image messages), and the bounds put on a
+#: live input's announced rate and a bag's mean rate (which can be
+#: anything); a video file keeps its own rate (``_overlay_fps``).
 DEFAULT_VIDEO_FPS = 10.0
 VIDEO_FPS_RANGE = (1.0, 120.0)
 
@@ -111,6 +112,22 @@ def video_fps(fps: Optional[float]) -> float:
         return DEFAULT_VIDEO_FPS
     lo, hi = VIDEO_FPS_RANGE
     return float(min(max(fps, lo), hi))
+
+
+#: The highest rate the overlay's MPEG-4 (``mp4v``) writer takes: its time
+#: base's denominator is 16 bits.
+MP4V_MAX_FPS = 65535.0
+
+
+def _overlay_fps(src: Any) -> float:
+    """The overlay video's rate for the source ``src``: a video file's own
+    (its frames are stamped index / fps, so at its rate the overlay is in
+    real time without a repeat; capped at 120 a 240 fps video played at half
+    speed) where the writer takes it, :func:`video_fps` of it otherwise and
+    of a live input's or a bag's rate."""
+    if src.kind == "video" and src.fps and 0 < src.fps <= MP4V_MAX_FPS:
+        return float(src.fps)
+    return video_fps(src.fps)
 
 
 def _save_npy(path: Path, a: np.ndarray) -> Path:
@@ -312,7 +329,7 @@ def _segment(args: argparse.Namespace, console: Console, src: Any, camera: Any, 
                 server.publish(ov)
             if video_out:
                 if video is None:
-                    video = AtomicVideoWriter(run_files["video"], video_fps(src.fps), (ov.shape[1], ov.shape[0]))
+                    video = AtomicVideoWriter(run_files["video"], _overlay_fps(src), (ov.shape[1], ov.shape[0]))
                 video.write(ov, fr.stamp)  # in real time: repeats fill a live input's dropped frames
             else:
                 write_image(to["overlay"], ov)
