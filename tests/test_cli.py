@@ -254,15 +254,14 @@ def test_the_overlay_rate_of_each_kind_of_input():
     above, a container's time base rather than a frame rate, 120, the upper
     bound); a live input's and a bag's within 1-120 fps, 10 for a bag
     without one."""
-    from types import SimpleNamespace
 
-    from travrs.cli.segment import _overlay_fps
+    from travrs.cli.segment import overlay_fps
 
     cases = [("video", 240.0, 240.0), ("video", 0.5, 0.5), ("video", 65535.0, 65535.0), ("video", 90000.0, 120.0),
              ("live", 240.0, 120.0), ("live", 0.5, 1.0), ("rosbag", 8.2, 8.2), ("rosbag", 5000.0, 120.0),
-             ("rosbag", None, 10.0)]
+             ("rosbag", None, 10.0), ("video", float("nan"), 10.0), ("live", 0.0, 10.0)]
     for kind, rate, expected in cases:
-        assert _overlay_fps(SimpleNamespace(kind=kind, fps=rate)) == expected, (kind, rate)
+        assert overlay_fps(kind, rate) == expected, (kind, rate)
 
 
 def test_an_interrupted_run_leaves_no_half_written_video(tmp_path, capsys, video, monkeypatch):
@@ -421,22 +420,22 @@ def bag(tmp_path_factory, frames):
 
 
 def test_a_bags_overlay_video_runs_at_the_image_topics_rate_in_real_time(tmp_path, capsys, bag, frames):
-    """The bag's 24 images at 10 a second, over a bag that starts 0.5 s
-    earlier (/tf_static): the video's rate is the topic's mean rate over the
-    bag, 23 / 2.8 s, and each frame sits at its stamp's place, or right after
-    the frame before it where frames come faster than that."""
+    """The bag's images at 10 a second, four of them missing (a camera that
+    dropped out for 0.5 s): the video runs at 10 fps, and the frame before
+    the gap is repeated for the missing ones, so that the 20 frames fill the
+    2.4 s the drive took."""
     path, bh = bag
-    _, fr = frames
+    seq, fr = frames
+    gap = bh.write_bag(tmp_path / "gap", fr[:12] + fr[16:], "ros1", T_base_camera=seq.T_base_camera)
     out = tmp_path / "b"
-    rc, _, err = run(["segment", path, "--method", "generative", "--image-topic", bh.IMAGE_TOPIC, "--out", out,
-                      "--no-maps", "--no-scores", "-q"], capsys)
+    rc, stdout, err = run(["segment", gap, "--method", "generative", "--image-topic", bh.IMAGE_TOPIC, "--out", out,
+                           "--no-maps", "--no-scores", "--json"], capsys)
     assert rc == 0, err
     count, fps = read_video(out / "overlay.mp4")
-    span = fr[-1].stamp - (fr[0].stamp - 0.5)
-    assert fps == pytest.approx((len(fr) - 1) / span, rel=1e-3)
-    stamps = timing_stamps(out / "timings.csv")
-    np.testing.assert_allclose(stamps, [f.stamp for f in fr], atol=1e-6)
-    assert count == placed_frames(stamps, fps) == len(fr)
+    assert fps == pytest.approx(10.0, rel=1e-3)
+    np.testing.assert_allclose(timing_stamps(out / "timings.csv"), [f.stamp for f in fr[:12] + fr[16:]], atol=1e-6)
+    assert count == len(fr) == 24
+    assert json.loads(stdout)["video"]["repeats"] == 4
 
 
 def test_segment_bag_with_odometry_adapts(tmp_path, capsys, bag, frames):
@@ -1257,6 +1256,53 @@ def test_check_images_stops_at_the_first_bad_file(tmp_path, monkeypatch, frames)
     with pytest.raises(sources.InputError, match="bad.png: not a readable image"):
         sources.check_images([tmp_path / "bad.png"] + [good] * 1000, threads=2)
     assert len(decoded) <= 5
+
+
+def test_an_image_removed_during_the_run_is_named_once(tmp_path, capsys, frames):
+    """A file deleted after the inputs were checked (another process
+    cleaning up) used to read "b.png: image file not found: b.png"."""
+    from travrs.sources import InputError, open_source
+
+    d = tmp_path / "in"
+    d.mkdir()
+    for n in ("a", "b"):
+        io.write_image(d / f"{n}.png", frames[1][0].image)
+    it = iter(open_source([d]))
+    next(it)
+    (d / "b.png").unlink()
+    with pytest.raises(InputError) as e:
+        next(it)
+    assert str(e.value) == f"{d / 'b.png'}: no such file (it was there when the run started)"
+
+
+def test_check_images_decodes_only_a_few_files_ahead(tmp_path, monkeypatch, frames):
+    """While the first file takes 0.3 s to decode, the other thread may run
+    ahead by at most twice the threads (4 files), not through the whole
+    folder: a folder of 100,000 images held 100,000 futures."""
+    import threading as _threading
+    import time as _time
+
+    from travrs import sources
+
+    real = sources.read_image
+    started = []
+    first_done = _threading.Event()
+    ahead_when_first_done = []
+
+    def decode(p):
+        started.append(p)
+        if len(started) == 1:
+            _time.sleep(0.3)
+            ahead_when_first_done.append(len(started))
+            first_done.set()
+        return real(p)
+
+    monkeypatch.setattr(sources, "read_image", decode)
+    good = tmp_path / "good.png"
+    io.write_image(good, frames[1][0].image[:16, :16])
+    sources.check_images([good] * 200, threads=2)
+    assert len(started) == 200
+    assert ahead_when_first_done[0] <= 4
 
 
 @pytest.mark.parametrize("method, option", [

@@ -210,6 +210,25 @@ def test_ctrl_c_ends_a_live_run_which_finishes_its_outputs(stream, tmp_path, sig
     assert not [q for q in out.rglob("*") if ".part" in q.name]
 
 
+def test_with_every_frame_the_overlay_video_has_each_frame_once(tmp_path):
+    """Read frame by frame, a frame's stamp is when it was read, which lags
+    its arrival once segmenting falls behind (here: a figure written per
+    frame): placed by those stamps, 0.8 s of stream made a 12 s video. So
+    the frames are written one after another at the announced rate."""
+    s = _Stream(interval=0.04)
+    try:
+        out = tmp_path / "o"
+        r = subprocess.run([sys.executable, "-m", "travrs", "segment", s.url, "--method", "generative",
+                            "--out", str(out), "--every-frame", "--max-frames", "6", "--figures", "1", "--no-maps",
+                            "--no-scores", "--json"], capture_output=True, text=True, timeout=120)
+    finally:
+        s.close()
+    assert r.returncode == 0, r.stderr
+    count, fps = read_video(out / "overlay.mp4")
+    assert (count, fps) == (6, pytest.approx(25.0))
+    assert json.loads(r.stdout)["video"]["repeats"] == 0
+
+
 def test_a_live_runs_overlay_video_plays_in_real_time():
     """A camera slower than the rate it announces (10 frames a second
     against 25; or a run that drops frames because segmenting is slower):
@@ -222,7 +241,7 @@ def test_a_live_runs_overlay_video_plays_in_real_time():
         with tempfile.TemporaryDirectory() as d:
             out = Path(d) / "o"
             r = subprocess.run([sys.executable, "-m", "travrs", "segment", s.url, "--method", "generative",
-                                "--out", str(out), "--every-frame", "--max-frames", "8", "--no-maps", "--no-scores",
+                                "--out", str(out), "--max-frames", "8", "--no-maps", "--no-scores",
                                 "--json"], capture_output=True, text=True, timeout=120)
             assert r.returncode == 0, r.stderr
             stamps = timing_stamps(out / "timings.csv")

@@ -417,28 +417,31 @@ def test_bag_sequence_checks_the_camera_and_the_extrinsic(tmp_path, seq, frames)
 
 
 @pytest.mark.parametrize("kind", KINDS)
-def test_summary_gives_the_topics_span_and_mean_rates(tmp_path, seq, frames, kind):
-    """Without /tf_static every topic spans the first to the last frame's
-    stamp (10 frames a second; odometry at twice that), so the mean rates are
-    the rates written; with it, recorded 0.5 s before the first frame, the
-    bag lasts longer and the image rate is that much lower (the lower bound
-    the docstring promises)."""
-    path = write(tmp_path, frames, seq, kind, with_tf=False)
-    s = rosbag.summary(path)
-    assert s.topics == rosbag.list_topics(path)
-    assert s.start_s == pytest.approx(frames[0].stamp, abs=1e-6)
-    assert s.end_s == pytest.approx(frames[-1].stamp, abs=1e-6)
-    assert s.rate(bh.IMAGE_TOPIC) == pytest.approx(10.0, rel=1e-6)
-    assert s.rate(bh.ODOM_TOPIC) == pytest.approx(20.0, rel=1e-6)
-    assert s.rate("/not/there") is None
-    (tmp_path / "tf").mkdir()
-    with_tf = rosbag.summary(write(tmp_path / "tf", frames, seq, kind))
-    assert with_tf.start_s == pytest.approx(frames[0].stamp - 0.5, abs=1e-6)
-    span = frames[-1].stamp - frames[0].stamp + 0.5
-    assert with_tf.rate(bh.IMAGE_TOPIC) == pytest.approx((len(frames) - 1) / span, rel=1e-6)
-    assert with_tf.rate("/tf_static") is None  # one message: no rate
+def test_topic_rate_is_one_over_the_median_interval_of_the_first_messages(tmp_path, seq, frames, kind):
+    """Images at 10 a second and odometry at 20 (as written); a single
+    /tf_static message and an absent topic have no rate. A camera that
+    dropped frames 3-5 keeps its rate: the median of 8 intervals of 0.1 s
+    and one of 0.4 s is 0.1 s."""
+    path = write(tmp_path, frames, seq, kind)
+    assert rosbag.topic_rate(path, bh.IMAGE_TOPIC) == pytest.approx(10.0, rel=1e-6)
+    assert rosbag.topic_rate(path, bh.ODOM_TOPIC) == pytest.approx(20.0, rel=1e-6)
+    assert rosbag.topic_rate(path, "/tf_static") is None
+    assert rosbag.topic_rate(path, "/not/there") is None
+    (tmp_path / "gap").mkdir()
+    gap = write(tmp_path / "gap", frames[:3] + frames[6:], seq, kind)
+    assert rosbag.topic_rate(gap, bh.IMAGE_TOPIC) == pytest.approx(10.0, rel=1e-6)
+    # Only the first messages are read: 3 of them span 0.2 s.
+    assert rosbag.topic_rate(path, bh.IMAGE_TOPIC, messages=3) == pytest.approx(10.0, rel=1e-6)
 
 
 def test_a_bag_of_one_image_has_no_rate(tmp_path, seq, frames):
-    s = rosbag.summary(write(tmp_path, frames[:1], seq, "ros1", with_tf=False))
-    assert s.topics[bh.IMAGE_TOPIC][1] == 1 and s.rate(bh.IMAGE_TOPIC) is None
+    path = write(tmp_path, frames[:1], seq, "ros1", with_tf=False)
+    assert rosbag.list_topics(path)[bh.IMAGE_TOPIC][1] == 1 and rosbag.topic_rate(path, bh.IMAGE_TOPIC) is None
+
+
+def test_messages_of_a_topic_not_in_the_bag_are_none(tmp_path, seq, frames):
+    # Given no connection, rosbags' reader yields every topic's messages.
+    path = write(tmp_path, frames[:2], seq, "ros1")
+    with rosbag._open_bag(path) as reader:
+        assert list(rosbag._messages(reader, path, ["/not/there"])) == []
+        assert len(list(rosbag._messages(reader, path, [bh.IMAGE_TOPIC]))) == 2

@@ -38,6 +38,7 @@ the bag's receive time):
 from __future__ import annotations
 
 import math
+import statistics
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,14 +53,13 @@ from .io import to_8bit
 __all__ = [
     "BagFrame",
     "BagSequence",
-    "BagSummary",
     "SkippedFrame",
     "IMAGE_ENCODINGS",
     "decode_image",
     "interpolate_pose",
     "list_topics",
     "read_frames",
-    "summary",
+    "topic_rate",
     "transform_matrix",
 ]
 
@@ -367,32 +367,8 @@ class SkippedFrame:
     reason: str
 
 
-@dataclass(frozen=True)
-class BagSummary:
-    """What a bag's index says, without reading a message: ``topics``
-    (``{topic: (message type, message count)}``) and the log times of its
-    earliest and latest messages, ``start_s`` and ``end_s`` (seconds)."""
-
-    topics: Dict[str, Tuple[str, int]]
-    start_s: float
-    end_s: float
-
-    def rate(self, topic: str) -> Optional[float]:
-        """The mean rate of ``topic`` in messages per second over the
-        bag's span, ``(count - 1) / (end_s - start_s)``; None for a topic
-        with fewer than two messages, or absent, or a bag of no duration.
-        (The bag's index gives no topic's own span, so when other topics
-        were recorded for longer this is below the topic's rate.)"""
-        count = self.topics.get(topic, ("", 0))[1]
-        span = self.end_s - self.start_s
-        if count < 2 or not span > 0:
-            return None
-        return (count - 1) / span
-
-
-def summary(path: PathLike) -> BagSummary:
-    """The topics and time span of a bag (:class:`BagSummary`), from its
-    index.
+def list_topics(path: PathLike) -> Dict[str, Tuple[str, int]]:
+    """The topics of a bag: ``{topic: (message type, message count)}``.
 
     Raises:
         FileNotFoundError: no such file or directory (or a ROS 2 directory
@@ -402,27 +378,43 @@ def summary(path: PathLike) -> BagSummary:
     """
     _rosbags()
     with _open_bag(path) as reader:
-        topics = {t: (str(info.msgtype), int(info.msgcount)) for t, info in reader.topics.items()}
-        try:
-            start, end = int(reader.start_time), int(reader.end_time)
-        except Exception:  # no message at all: rosbags has no time to give (min() of nothing, or a sentinel)
-            start = end = 0
-        if end < start or start < 0:
-            start = end = 0
-        return BagSummary(topics, start * 1e-9, end * 1e-9)
+        return {t: (str(info.msgtype), int(info.msgcount)) for t, info in reader.topics.items()}
 
 
-def list_topics(path: PathLike) -> Dict[str, Tuple[str, int]]:
-    """The topics of a bag: ``{topic: (message type, message count)}``
-    (:func:`summary`'s ``topics``).
+#: Messages whose log times :func:`topic_rate` reads.
+RATE_MESSAGES = 33
+
+
+def topic_rate(path: PathLike, topic: str, messages: int = RATE_MESSAGES) -> Optional[float]:
+    """The rate of ``topic`` in messages per second: one over the median
+    interval between the log times of its first ``messages`` messages
+    (their data is not deserialized). The median holds against a recorder's
+    start-up burst and a few dropped messages. None when the topic has
+    fewer than two messages there, or they share one log time.
 
     Raises:
-        FileNotFoundError: no such file or directory (or a ROS 2 directory
-            without ``metadata.yaml``).
-        ValueError: a file rosbags cannot read (empty, truncated, corrupt,
-            not a bag), naming it and keeping rosbags' reason.
+        FileNotFoundError, ValueError: as :func:`list_topics`.
     """
-    return summary(path).topics
+    messages = max(2, int(messages))
+    _rosbags()
+    with _open_bag(path) as reader:
+        times: List[int] = []
+        connections = [c for c in reader.connections if c.topic == topic]
+        if not connections:  # (none given, rosbags would read every topic)
+            return None
+        try:
+            for _, t_log, _ in reader.messages(connections=connections):
+                times.append(int(t_log))
+                if len(times) >= messages:
+                    break
+        except Exception as e:  # only rosbags' code runs here: a damaged chunk
+            raise _unreadable(_bag_paths(path)[0], e) from None
+    times.sort()
+    gaps = [b - a for a, b in zip(times, times[1:])]
+    if not gaps:
+        return None
+    median = float(statistics.median(gaps))
+    return 1e9 / median if median > 0 else None
 
 
 @contextmanager
@@ -448,7 +440,10 @@ def _open_bag(path: PathLike) -> Iterator[Any]:
 def _messages(reader: Any, path: Path, topics: Collection[str]) -> Iterator[Tuple[Any, int, Any]]:
     """``(connection, log time, message)`` of ``topics``, deserialized; a
     damaged message is a ``ValueError`` naming the bag."""
-    it = reader.messages(connections=[c for c in reader.connections if c.topic in topics])
+    connections = [c for c in reader.connections if c.topic in topics]
+    if not connections:  # none given, rosbags would read every topic's messages
+        return
+    it = reader.messages(connections=connections)
     while True:
         try:
             conn, t_log, raw = next(it)

@@ -16,6 +16,8 @@ raised as ``InputError`` too.
 
 from __future__ import annotations
 
+import collections
+import itertools
 import os
 import stat
 import sys
@@ -80,7 +82,13 @@ class Source:
     ends or :meth:`stop` is called);
     ``count`` the number of frames when known (None otherwise); ``fps`` the
     video's frame rate, the rate a live input announces, or a bag's image
-    topic's mean rate (:meth:`travrs.rosbag.BagSummary.rate`), or None;
+    topic's rate (:func:`travrs.rosbag.topic_rate`), or None; ``timed``
+    whether each frame's stamp is when it was taken or arrived (a video's
+    index / fps, a bag's header stamp, a live input's arrival when the
+    newest frame is taken), so that frames can be placed in real time by
+    their stamps: False for a live input read frame by frame
+    (``every_frame``), whose stamps are when each frame was read, later than
+    its arrival once segmenting falls behind;
     ``T_base_camera`` the bag's extrinsic (or
     None); ``skipped`` the bag frames that had no pose; ``files`` the input
     files read; ``names`` the frames' names (``SourceFrame.name``) as far as
@@ -92,8 +100,10 @@ class Source:
     def __init__(self, kind: str, description: str, count: Optional[int], frames: Any, fps: Optional[float] = None,
                  T_base_camera: Optional[np.ndarray] = None, bag: Any = None,
                  warnings: Optional[List[str]] = None, files: Sequence[Path] = (),
-                 names: Optional[Sequence[str]] = None, close: Optional[Callable[[], None]] = None) -> None:
+                 names: Optional[Sequence[str]] = None, close: Optional[Callable[[], None]] = None,
+                 timed: bool = True) -> None:
         self._close = close
+        self.timed = timed
         self.files: List[Path] = list(files)
         self.names: Optional[List[str]] = None if names is None else list(names)
         #: What reading the frames found wrong without stopping (a video
@@ -228,8 +238,10 @@ def check_images(paths: Sequence[Path], min_size: Optional[Tuple[int, int]] = No
     without keeping the images, and raises the error of the first bad file
     in their order.
 
-    The files are decoded ``threads`` at a time (default: one per core, at
-    most :data:`MAX_CHECK_THREADS`; OpenCV's decoders release the GIL), so
+    The files are decoded ``threads`` at a time (default: one per CPU this
+    process may use, at most :data:`MAX_CHECK_THREADS`; OpenCV's decoders
+    release the GIL), at most twice as many ahead of the file whose verdict
+    is awaited, so
     that a folder of thousands of images is checked in a fraction of the
     time one decode after another took, before anything is written. The
     decoders' own lines are kept off stderr for the whole check.
@@ -239,7 +251,7 @@ def check_images(paths: Sequence[Path], min_size: Optional[Tuple[int, int]] = No
     """
     paths = list(paths)
     if threads is None:
-        threads = min(os.cpu_count() or 1, MAX_CHECK_THREADS)
+        threads = min(_usable_cpus(), MAX_CHECK_THREADS)
     threads = max(1, min(int(threads), len(paths)))
 
     def size(p: Path) -> Tuple[int, int]:
@@ -257,10 +269,15 @@ def check_images(paths: Sequence[Path], min_size: Optional[Tuple[int, int]] = No
     with native_stderr_silenced():
         pool = ThreadPoolExecutor(threads, thread_name_prefix="travrs-check")
         try:
-            # Taken in order by the threads: a bad file early on stops the
-            # check without decoding the rest.
-            futures = [pool.submit(size, p) for p in paths]
-            for p, f in zip(paths, futures):
+            # A few files ahead of the one whose verdict is awaited, in order:
+            # a bad file early on stops the check without decoding the rest,
+            # and a folder of 100,000 files holds no 100,000 futures.
+            ahead: "collections.deque[Any]" = collections.deque()
+            todo = iter(paths)
+            for p in itertools.islice(todo, 2 * threads):
+                ahead.append((p, pool.submit(size, p)))
+            while ahead:
+                p, f = ahead.popleft()
                 if not p.is_file():
                     raise missing_input(p)
                 try:
@@ -268,8 +285,19 @@ def check_images(paths: Sequence[Path], min_size: Optional[Tuple[int, int]] = No
                 except (OSError, ValueError) as e:
                     raise _unreadable_image(p, e) from None
                 _check_size(p, w, h, min_size)
+                for q in itertools.islice(todo, 1):
+                    ahead.append((q, pool.submit(size, q)))
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _usable_cpus() -> int:
+    """The CPUs this process may run on (its affinity, where the system
+    says: a container or ``taskset`` limits it), else the machine's."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # not Linux
+        return os.cpu_count() or 1
 
 
 def _unreadable_image(p: Path, e: Exception) -> InputError:
@@ -320,6 +348,8 @@ def _images(paths: List[Path], min_size: Optional[Tuple[int, int]] = None) -> So
         for i, (p, n) in enumerate(zip(paths, names)):
             try:
                 img = read_image(p)
+            except FileNotFoundError:  # gone since the check
+                raise missing_input(p, "no such file (it was there when the run started)") from None
             except (OSError, ValueError) as e:
                 raise _input_error(p, e) from None
             yield SourceFrame(i, n, img)
@@ -482,9 +512,10 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
     and counted in ``Source.received``; a frame's index is its place among
     those received, so the names show the gaps); ``every_frame`` reads and
     yields every frame in turn instead, however far behind that falls. A
-    frame's stamp is the time it arrived, in seconds from the first; ``fps``
-    is the rate the input announces (30 when it gives none), used only for
-    the overlay video."""
+    frame's stamp is the time it arrived, in seconds from the first (with
+    ``every_frame``, the time it was read: its arrival only while segmenting
+    keeps up, hence ``Source.timed`` False); ``fps`` is the rate the input
+    announces (30 when it gives none), used only for the overlay video."""
     import time
 
     import cv2
@@ -586,7 +617,7 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
             cap = None
 
     src = Source("live", f"{what} {name} ({fps:g} fps announced)", None, frames, fps=fps, warnings=warnings,
-                 close=release_unread)
+                 close=release_unread, timed=not every_frame)
     src.received = 1
     return src
 
@@ -631,6 +662,17 @@ def _bag_message(p: Path, msg: str, camera_given: bool) -> str:
     return str(_input_error(p, ValueError(msg)))
 
 
+def _bag_rate(p: Path, topic: str) -> Optional[float]:
+    """The image topic's rate (:func:`travrs.rosbag.topic_rate`), for the
+    overlay video; a bag whose messages cannot be read is an input error."""
+    from . import rosbag
+
+    try:
+        return rosbag.topic_rate(p, topic)
+    except ValueError as e:  # "not a ROS bag that rosbags can read (...)", the path in it
+        raise _input_error(p, e) from None
+
+
 def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_info_topic: Optional[str],
          camera: Any, base_frame: Optional[str], max_frames: Optional[int]) -> Source:
     from . import rosbag
@@ -647,14 +689,13 @@ def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_
     if not p.exists():
         raise missing_input(p, "no such file or bag directory")
     try:
-        bag_summary = rosbag.summary(p)
+        topics = rosbag.list_topics(p)
     except ImportError as e:
         raise InputError(str(e)) from None
-    except ValueError as e:  # summary's own "not a ROS bag that rosbags can read (...)", the path in it
+    except ValueError as e:  # list_topics's own "not a ROS bag that rosbags can read (...)", the path in it
         raise _input_error(p, e) from None
     except Exception as e:  # anything else rosbags raises for an unreadable bag
         raise InputError(f"{p}: not a ROS bag that rosbags can read ({type(e).__name__}: {one_line(e)})") from None
-    topics = bag_summary.topics
     if image_topic is None:
         images = [t for t, (m, _) in topics.items() if m in rosbag.IMAGE_TYPES]
         if len(images) != 1:
@@ -689,7 +730,7 @@ def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_
                 raise InputError(str(e)) from None
 
         n = count if max_frames is None else min(count, max_frames)
-        return Source("rosbag", f"bag {p.name}, {topic} (no odometry)", n, plain, fps=bag_summary.rate(topic),
+        return Source("rosbag", f"bag {p.name}, {topic} (no odometry)", n, plain, fps=_bag_rate(p, topic),
                       files=_bag_files(p), names=_frame_names(n))
     try:
         bag = rosbag.BagSequence(p, image_topic, odom_topic, camera_info_topic, camera=camera, base_frame=base_frame)
@@ -712,7 +753,7 @@ def _bag(p: Path, image_topic: Optional[str], odom_topic: Optional[str], camera_
 
     n = topics[image_topic][1]
     return Source("rosbag", f"bag {p.name}, {image_topic} with {odom_topic}", n if max_frames is None else min(n, max_frames),
-                  posed, fps=bag_summary.rate(image_topic), T_base_camera=bag.T_base_camera, bag=bag, files=_bag_files(p),
+                  posed, fps=_bag_rate(p, image_topic), T_base_camera=bag.T_base_camera, bag=bag, files=_bag_files(p),
                   # named after their image message, of which those without a pose are skipped
                   names=_frame_names(n))
 

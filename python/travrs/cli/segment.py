@@ -94,40 +94,32 @@ def add_parser(sub: Any) -> None:
     p.set_defaults(func=run, command="segment")
 
 
-#: The overlay video's rate when the input gives none (image files have no
-#: video; a bag without two image messages), and the bounds put on a
-#: live input's announced rate and a bag's mean rate (which can be
-#: anything); a video file keeps its own rate (``_overlay_fps``).
+#: The overlay video's rate when the input gives none (a bag without two
+#: image messages), and the bounds put on a live input's announced rate and
+#: a bag's rate, which can be anything. A video file keeps its own rate up to
+#: MP4V_MAX_FPS, the most the MPEG-4 (``mp4v``) writer takes (its time
+#: base's denominator is 16 bits); above, the figure is a container's time
+#: base rather than a frame rate.
 DEFAULT_VIDEO_FPS = 10.0
 VIDEO_FPS_RANGE = (1.0, 120.0)
-
-
-def video_fps(fps: Optional[float]) -> float:
-    """The overlay video's frame rate for an input of rate ``fps``
-    (``Source.fps``): that rate within :data:`VIDEO_FPS_RANGE`, or
-    :data:`DEFAULT_VIDEO_FPS` when there is none. Frames are placed on the
-    video's clock by their stamps (``AtomicVideoWriter.write``), so the video
-    plays in real time at any rate at or above the input's."""
-    if fps is None or not np.isfinite(fps) or fps <= 0:
-        return DEFAULT_VIDEO_FPS
-    lo, hi = VIDEO_FPS_RANGE
-    return float(min(max(fps, lo), hi))
-
-
-#: The highest rate the overlay's MPEG-4 (``mp4v``) writer takes: its time
-#: base's denominator is 16 bits.
 MP4V_MAX_FPS = 65535.0
 
 
-def _overlay_fps(src: Any) -> float:
-    """The overlay video's rate for the source ``src``: a video file's own
-    (its frames are stamped index / fps, so at its rate the overlay is in
-    real time without a repeat; capped at 120 a 240 fps video played at half
-    speed) where the writer takes it, :func:`video_fps` of it otherwise and
-    of a live input's or a bag's rate."""
-    if src.kind == "video" and src.fps and 0 < src.fps <= MP4V_MAX_FPS:
-        return float(src.fps)
-    return video_fps(src.fps)
+def overlay_fps(kind: str, fps: Optional[float]) -> float:
+    """The overlay video's frame rate for an input of kind ``kind``
+    (``Source.kind``) and rate ``fps`` (``Source.fps``): a video file's own
+    rate (its frames are stamped index / fps, so at that rate the overlay
+    has one frame per frame and lasts as long as the input; a 240 fps video
+    capped at 120 played at half speed), else the rate within
+    :data:`VIDEO_FPS_RANGE`, or :data:`DEFAULT_VIDEO_FPS` without one.
+    Frames are placed by their stamps (``AtomicVideoWriter.write``), so the
+    video plays in real time at any rate at or above the input's."""
+    if fps is None or not np.isfinite(fps) or fps <= 0:
+        return DEFAULT_VIDEO_FPS
+    if kind == "video" and fps <= MP4V_MAX_FPS:
+        return float(fps)
+    lo, hi = VIDEO_FPS_RANGE
+    return float(min(max(fps, lo), hi))
 
 
 def _save_npy(path: Path, a: np.ndarray) -> Path:
@@ -329,8 +321,10 @@ def _segment(args: argparse.Namespace, console: Console, src: Any, camera: Any, 
                 server.publish(ov)
             if video_out:
                 if video is None:
-                    video = AtomicVideoWriter(run_files["video"], _overlay_fps(src), (ov.shape[1], ov.shape[0]))
-                video.write(ov, fr.stamp)  # in real time: repeats fill a live input's dropped frames
+                    video = AtomicVideoWriter(run_files["video"], overlay_fps(src.kind, src.fps),
+                                              (ov.shape[1], ov.shape[0]))
+                # In real time where the stamps allow: repeats fill a live input's dropped frames.
+                video.write(ov, fr.stamp if src.timed else None)
             else:
                 write_image(to["overlay"], ov)
                 files += 1
