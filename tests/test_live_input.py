@@ -454,3 +454,92 @@ def test_a_camera_device_is_opened_without_open_parameters(monkeypatch):
         open_source(["/dev/null"])
     ((name, api, *params),) = calls
     assert name == "/dev/null" and params == []
+
+
+GST_PIPELINE = ("videotestsrc num-buffers=12 pattern=ball ! video/x-raw,width=64,height=48,framerate=25/1 "
+                "! videoconvert ! appsink")
+
+
+def test_gstreamer_pipelines_are_live_inputs(tmp_path):
+    from travrs.sources import is_gstreamer_pipeline
+
+    for name in [GST_PIPELINE, "nvarguscamerasrc ! video/x-raw(memory:NVMM),width=1280,height=720 ! nvvidconv "
+                 "! video/x-raw,format=BGRx ! videoconvert ! appsink drop=true max-buffers=1", "v4l2src!appsink"]:
+        assert is_gstreamer_pipeline(name) and is_live_input(name), name
+    for name in ["videotestsrc ! autovideosink", "appsink", "rtsp://cam/stream", "frames/", "a!b.png"]:
+        assert not is_gstreamer_pipeline(name), name
+    odd = tmp_path / "x ! appsink"  # a file of that name is a file
+    odd.write_bytes(b"")
+    assert not is_gstreamer_pipeline(str(odd)) and not is_live_input(str(odd))
+
+
+def test_gstreamer_support_is_read_from_the_registry_or_the_build_information():
+    from types import SimpleNamespace
+
+    from travrs.sources import _has_gstreamer
+
+    def fake(has=None, build="  GStreamer:                   NO\n"):
+        registry = SimpleNamespace(hasBackend=lambda api: has == api) if has is not None else SimpleNamespace()
+        return SimpleNamespace(CAP_GSTREAMER=1800, videoio_registry=registry, getBuildInformation=lambda: build)
+
+    assert _has_gstreamer(fake(has=1800)) and not _has_gstreamer(fake(has=0))
+    assert _has_gstreamer(fake(build="Video I/O:\n    GStreamer:                   YES (1.22.0)\n"))
+    assert not _has_gstreamer(fake()) and not _has_gstreamer(fake(build="no such line"))
+
+
+def test_a_pipeline_without_gstreamer_in_opencv_is_refused_at_once(tmp_path):
+    from travrs.sources import _has_gstreamer
+
+    if _has_gstreamer(cv2):
+        pytest.skip("this OpenCV has GStreamer")
+    out = tmp_path / "o"
+    r = subprocess.run([sys.executable, "-m", "travrs", "segment", GST_PIPELINE, "--method", "generative",
+                        "--out", str(out)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    assert r.stderr == (f"travrs segment: {GST_PIPELINE}: a GStreamer pipeline, but this OpenCV ({cv2.__version__}) "
+                        "was built without GStreamer (the PyPI wheels are): use an OpenCV built with it (JetPack's "
+                        "or the distribution's python3-opencv), or a V4L2 device such as /dev/video0\n")
+    assert not out.exists()
+
+
+def _python_with_gstreamer():
+    """A Python on this machine whose OpenCV has GStreamer (the PyPI wheels'
+    has not; Debian's python3-opencv has), or None."""
+    import shutil
+
+    probe = "import cv2, numpy, yaml; raise SystemExit(0 if cv2.videoio_registry.hasBackend(cv2.CAP_GSTREAMER) else 1)"
+    for exe in ["/usr/bin/python3", shutil.which("python3")]:
+        if exe and os.path.realpath(exe) != os.path.realpath(sys.executable) and os.path.exists(exe):
+            try:
+                if subprocess.run([exe, "-c", probe], capture_output=True, timeout=60).returncode == 0:
+                    return exe
+            except (OSError, subprocess.TimeoutExpired):
+                pass
+    return None
+
+
+def test_a_gstreamer_pipeline_is_segmented_end_to_end(tmp_path):
+    """A real pipeline (videotestsrc, 12 frames) through an OpenCV built
+    with GStreamer, the travrs package under test on its path: every frame
+    segmented, the pipeline's end said once, the outputs complete."""
+    import travrs
+
+    exe = _python_with_gstreamer()
+    if exe is None:
+        pytest.skip("no Python on this machine has an OpenCV with GStreamer (apt install python3-opencv "
+                    "gstreamer1.0-plugins-base python3-yaml python3-matplotlib python3-tqdm)")
+    out = tmp_path / "o"
+    # The package alone on the path (a wheel's site-packages would bring its own OpenCV, without GStreamer).
+    only = tmp_path / "path"
+    only.mkdir()
+    (only / "travrs").symlink_to(Path(travrs.__file__).resolve().parent, target_is_directory=True)
+    r = subprocess.run([exe, "-m", "travrs", "segment", GST_PIPELINE, "--method", "generative", "--every-frame",
+                        "--out", str(out), "--no-maps", "--no-scores", "--json"], capture_output=True, text=True,
+                       timeout=120, env={**os.environ, "PYTHONPATH": str(only)})
+    assert r.returncode == 0, r.stderr
+    run = json.loads(r.stdout)
+    assert run["frames"] == run["received"] == 12 and run["input"].startswith("GStreamer pipeline videotestsrc")
+    assert run["warnings"] == [f"{GST_PIPELINE}: the GStreamer pipeline ended after 12 frames (closed, unplugged, "
+                               "or no frame for 10 s)"]
+    assert len(list((out / "masks").iterdir())) == 12
+    assert read_video(out / "overlay.mp4") == (12, pytest.approx(25.0))

@@ -33,7 +33,7 @@ from ._messages import native_stderr_silenced, one_line
 from .io import IMAGE_SUFFIXES, UndecodableImageError, read_image
 
 __all__ = ["InputError", "SourceFrame", "Source", "open_source", "read_checked_image", "check_images", "missing_input",
-           "VIDEO_SUFFIXES", "BAG_SUFFIXES", "STREAM_SCHEMES", "is_live_input"]
+           "VIDEO_SUFFIXES", "BAG_SUFFIXES", "STREAM_SCHEMES", "is_live_input", "is_gstreamer_pipeline"]
 
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv")
 BAG_SUFFIXES = (".bag", ".mcap", ".db3")
@@ -407,15 +407,42 @@ def _video(p: Path, max_frames: Optional[int], min_size: Optional[Tuple[int, int
 
 def is_live_input(name: str) -> bool:
     """Whether ``name``, as typed on a command line, is a live input: a
-    network stream URL (``STREAM_SCHEMES``, e.g. ``rtsp://camera/stream``)
-    or a character device (a V4L2 camera, ``/dev/video0``)."""
+    network stream URL (``STREAM_SCHEMES``, e.g. ``rtsp://camera/stream``),
+    a character device (a V4L2 camera, ``/dev/video0``) or a GStreamer
+    pipeline (:func:`is_gstreamer_pipeline`)."""
     scheme, sep, rest = str(name).partition("://")
     if sep and rest and scheme.lower() in STREAM_SCHEMES:
+        return True
+    if is_gstreamer_pipeline(name):
         return True
     try:
         return stat.S_ISCHR(os.stat(name).st_mode)
     except (OSError, ValueError):
         return False
+
+
+def is_gstreamer_pipeline(name: str) -> bool:
+    """Whether ``name`` is a GStreamer pipeline description, as OpenCV's
+    GStreamer backend opens it: elements joined by ``!`` and ending in an
+    ``appsink`` (a Jetson's CSI camera: ``nvarguscamerasrc ! … ! appsink``),
+    and not the name of an existing file."""
+    text = str(name)
+    if "!" not in text or os.path.lexists(text):
+        return False
+    last = text.rsplit("!", 1)[1].split()
+    return bool(last) and last[0] == "appsink"
+
+
+def _has_gstreamer(cv2: Any) -> bool:
+    """Whether this OpenCV can open GStreamer pipelines (the PyPI wheels
+    cannot; JetPack's and Debian's OpenCV can)."""
+    registry = getattr(cv2, "videoio_registry", None)
+    if registry is not None and hasattr(registry, "hasBackend"):
+        return bool(registry.hasBackend(cv2.CAP_GSTREAMER))
+    for line in cv2.getBuildInformation().splitlines():  # OpenCV without hasBackend
+        if line.strip().startswith("GStreamer:"):
+            return "YES" in line.split(":", 1)[1].upper()
+    return False
 
 
 class _NewestFrame:
@@ -504,7 +531,7 @@ class _NewestFrame:
 
 def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, int]] = None,
           every_frame: bool = False) -> Source:
-    """A camera device or network stream, opened once (a live input cannot
+    """A camera device, network stream or GStreamer pipeline, opened once (a live input cannot
     be rewound) and read until it ends, ``max_frames`` are segmented, or
     :meth:`Source.stop` is called. Its first frame is read on opening, to
     check it. By default the input is read on a thread of its own and each
@@ -520,10 +547,18 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
 
     import cv2
 
-    device = "://" not in name
+    pipeline = is_gstreamer_pipeline(name)
+    device = "://" not in name and not pipeline
     os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
     timeouts: List[int] = []
-    if device:
+    if pipeline:
+        if not _has_gstreamer(cv2):
+            raise InputError(f"{name}: a GStreamer pipeline, but this OpenCV ({cv2.__version__}) was built without "
+                             "GStreamer (the PyPI wheels are): use an OpenCV built with it (JetPack's or the "
+                             "distribution's python3-opencv), or a V4L2 device such as /dev/video0")
+        # No open parameters: a backend applies them as properties, and one it
+        # refuses fails the open (as V4L2 does).
+    elif device:
         # V4L2 takes no open parameters: OpenCV applies them as properties,
         # which V4L2 refuses, and the open fails. Its wait for a frame is
         # this variable's (seconds; read once, when V4L2 is first used).
@@ -532,12 +567,17 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
         for prop in ("CAP_PROP_OPEN_TIMEOUT_MSEC", "CAP_PROP_READ_TIMEOUT_MSEC"):  # FFmpeg, OpenCV >= 4.6
             if hasattr(cv2, prop):
                 timeouts += [int(getattr(cv2, prop)), int(LIVE_TIMEOUT_S * 1000)]
-    api = int(getattr(cv2, "CAP_V4L2", 0)) if device and sys.platform.startswith("linux") else int(cv2.CAP_ANY)
+    if pipeline:
+        api = int(cv2.CAP_GSTREAMER)
+    elif device and sys.platform.startswith("linux"):
+        api = int(getattr(cv2, "CAP_V4L2", 0))
+    else:
+        api = int(cv2.CAP_ANY)
     with native_stderr_silenced():  # the backends' own complaints beside our one line
         cap: Any = cv2.VideoCapture(name, api, timeouts) if timeouts else cv2.VideoCapture(name, api)
         ok = cap.isOpened()
         ok, first = cap.read() if ok else (False, None)
-    what = "camera device" if device else "stream"
+    what = "GStreamer pipeline" if pipeline else "camera device" if device else "stream"
     if not ok or first is None:
         cap.release()
         raise InputError(f"{name}: OpenCV cannot open this {what} or read a frame from it")
@@ -778,7 +818,8 @@ def open_source(
     (``VIDEO_SUFFIXES``, read by OpenCV) or one ROS bag (a ROS 1 ``.bag``
     file or a ROS 2 bag directory or ``.mcap`` / ``.db3`` file, read by
     :mod:`travrs.rosbag`), or one live input (:func:`is_live_input`: a
-    network stream URL or a camera device such as ``/dev/video0``, read by
+    network stream URL, a camera device such as ``/dev/video0`` or a
+    GStreamer pipeline ending in ``appsink``, read by
     OpenCV until it ends or :meth:`Source.stop`; the newest frame each
     time, or with ``every_frame`` every frame in turn). For a bag, ``image_topic`` may be omitted when the
     bag has a single image topic; with ``odom_topic`` the frames carry

@@ -28,7 +28,8 @@ def add_parser(sub: Any) -> None:
         "segment",
         help="segment images, a folder, a video, a ROS bag, a camera or a stream",
         description="Segments every frame of INPUT (image files, a folder of images, a video file, a ROS 1/2 "
-        "bag, or a live input: a camera device such as /dev/video0 or a stream URL such as rtsp://host/path, read "
+        "bag, or a live input: a camera device such as /dev/video0, a stream URL such as rtsp://host/path or a "
+        "GStreamer pipeline ending in appsink, read "
         "until it ends, --max-frames, or Ctrl-C, which ends the input and lets the run finish its outputs; a "
         "second Ctrl-C interrupts) and writes, in --out: masks/NAME.png (255 = traversable), scores/NAME.npy (float32: the log "
         "posterior ratio for the generative model, the normalised similarity for TARTS; what `travrs eval "
