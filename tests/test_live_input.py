@@ -509,7 +509,8 @@ def _python_with_gstreamer():
 
     probe = "import cv2, numpy, yaml; raise SystemExit(0 if cv2.videoio_registry.hasBackend(cv2.CAP_GSTREAMER) else 1)"
     for exe in ["/usr/bin/python3", shutil.which("python3")]:
-        if exe and os.path.realpath(exe) != os.path.realpath(sys.executable) and os.path.exists(exe):
+        # Run as itself, not as the tests' venv (whose OpenCV is PyPI's), even where that venv was made from it.
+        if exe and os.path.exists(exe):
             try:
                 if subprocess.run([exe, "-c", probe], capture_output=True, timeout=60).returncode == 0:
                     return exe
