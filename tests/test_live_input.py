@@ -544,3 +544,70 @@ def test_a_gstreamer_pipeline_is_segmented_end_to_end(tmp_path):
                                "or no frame for 10 s)"]
     assert len(list((out / "masks").iterdir())) == 12
     assert read_video(out / "overlay.mp4") == (12, pytest.approx(25.0))
+
+
+class _FakePipeline:
+    """A GStreamer pipeline as OpenCV's capture of it behaves, without
+    GStreamer: ``frames`` images (``make(i)``, default 64×48 BGR of level
+    10 i), the first read on opening; then ``end`` (``"stall"``: the read
+    blocks until ``unstall`` is set, as OpenCV 4.6's does, for it has no
+    read timeout for GStreamer; ``"eos"``: the read fails)."""
+
+    def __init__(self, monkeypatch, frames, end="stall", make=None, height=48):
+        from travrs import sources
+
+        self.frames, self.end, self.height = frames, end, height
+        self.make = make or (lambda i: np.full((48, 64, 3), 10 * i, np.uint8))
+        self.reads = 0
+        self.stalled = threading.Event()
+        self.unstall = threading.Event()
+        self.released = threading.Event()
+        monkeypatch.setattr(sources, "_has_gstreamer", lambda cv2: True)
+        monkeypatch.setattr(cv2, "VideoCapture", lambda *args: self)
+
+    def isOpened(self):
+        return True
+
+    def read(self):
+        self.reads += 1
+        if self.reads <= self.frames:
+            return True, self.make(self.reads - 1)
+        if self.end == "stall":
+            self.stalled.set()
+            self.unstall.wait(60)
+        return False, None
+
+    def get(self, prop):
+        return {cv2.CAP_PROP_FPS: 25.0, cv2.CAP_PROP_FRAME_WIDTH: 64.0, cv2.CAP_PROP_FRAME_HEIGHT: float(self.height)}.get(prop, 0.0)
+
+    def release(self):
+        self.released.set()
+
+
+FAKE_PIPELINE = "fakesrc ! video/x-raw,format=BGR ! appsink"
+
+
+@pytest.mark.parametrize("every_frame", [False, True])
+def test_a_pipeline_that_stalls_ends_at_the_first_stop(monkeypatch, every_frame):
+    """A GStreamer read has no timeout, so a stalled pipeline ends only when
+    stopped (Ctrl-C), also when read frame by frame: with --every-frame the
+    read used to block the main thread, where neither the first Ctrl-C nor
+    the second could reach it."""
+    cap = _FakePipeline(monkeypatch, frames=2)
+    src = open_source([FAKE_PIPELINE], every_frame=every_frame)
+    got = []
+    # Stopped once the read after the two frames stalls (as a Ctrl-C's handler calls stop).
+    threading.Thread(target=lambda: cap.stalled.wait(60) and src.stop("SIGINT"), daemon=True).start()
+    taker = threading.Thread(target=lambda: got.extend(f.index for f in src), daemon=True)
+    taker.start()
+    try:
+        taker.join(30)  # a hang guard: the frames end at once
+        ended = not taker.is_alive()
+    finally:
+        cap.unstall.set()
+    assert ended, "the frames waited for the stalled read"
+    # Frame by frame both frames (the stall comes only when a third is asked for); by default the
+    # newest each time, and the stop may come before frame 1 is taken.
+    assert got == [0, 1] if every_frame else got in ([0], [1], [0, 1])
+    assert src.stopped == "SIGINT" and src.warnings == [] and src.received == 2
+    assert cap.released.wait(30)  # by the reader, once its read returned

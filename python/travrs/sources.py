@@ -450,14 +450,20 @@ class _NewestFrame:
     keeping only the newest frame: whoever takes frames slower than they
     come gets the newest each time, not one that waited in a buffer (a
     network stream read slowly also backs up, or loses packets, at its
-    sender)."""
+    sender). ``in_turn``: every frame instead, each read when the one
+    before has been taken and the next is asked for (as reading in the
+    taker's thread would, but a read that stalls, which for a GStreamer
+    pipeline has no timeout, leaves the taker free to stop)."""
 
-    def __init__(self, cap: Any, first: np.ndarray, t0: float, counted: Callable[[int], None]) -> None:
+    def __init__(self, cap: Any, first: np.ndarray, t0: float, counted: Callable[[int], None],
+                 in_turn: bool = False) -> None:
         self._cap = cap
         self._counted = counted  # told the number received after each frame
         self._cond = threading.Condition()
         self._frame: Tuple[int, np.ndarray, float] = (0, first, t0)
         self._taken = -1
+        self._in_turn = in_turn
+        self._asked = False  # a take() waits for a frame newer than the one taken
         #: Frames read from the input so far.
         self.received = 1
         self.ended = False
@@ -473,6 +479,12 @@ class _NewestFrame:
 
         try:
             while not self._quit:
+                if self._in_turn:
+                    with self._cond:
+                        while not self._quit and not (self._asked and self._taken >= self._frame[0]):
+                            self._cond.wait()
+                        if self._quit:
+                            return
                 ok, f = self._cap.read()
                 t = time.monotonic()
                 with self._cond:
@@ -501,8 +513,13 @@ class _NewestFrame:
         waiting for one; None once the input has ended (or ``stopped()``)
         with nothing newer."""
         with self._cond:
-            while self._frame[0] <= self._taken and not self.ended and not stopped():
-                self._cond.wait(0.05)  # in short waits, so that a signal handler's stop() is seen
+            self._asked = True
+            self._cond.notify_all()
+            try:
+                while self._frame[0] <= self._taken and not self.ended and not stopped():
+                    self._cond.wait(0.05)  # in short waits, so that a signal handler's stop() is seen
+            finally:
+                self._asked = False
             if self._error is not None:
                 raise self._error
             if self._frame[0] <= self._taken:
@@ -522,6 +539,7 @@ class _NewestFrame:
         wait for that."""
         with self._cond:
             self._quit = True
+            self._cond.notify_all()  # a reader waiting to be asked for the next frame
             if not self._done:  # the thread releases it (also if this wait is cut short by a second Ctrl-C)
                 self._thread_releases = True
                 self._cond.wait_for(lambda: self._done, self.CLOSE_WAIT_S)
@@ -597,17 +615,6 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
             return np.ascontiguousarray(cv2.cvtColor(f, cv2.COLOR_GRAY2RGB))
         return np.ascontiguousarray(cv2.cvtColor(f, cv2.COLOR_BGR2RGB))
 
-    def read_in_turn() -> Iterator[Tuple[int, np.ndarray, float]]:
-        yield 0, first, t0
-        i = 1
-        while True:
-            ok, f = cap.read()
-            if not ok or f is None:
-                return
-            src.received = i + 1
-            yield i, f, time.monotonic()
-            i += 1
-
     reading = False
 
     def frames() -> Iterator[SourceFrame]:
@@ -621,18 +628,14 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
         log_level: int = log.getLogLevel() if log is not None else 0
         if log is not None:
             log.setLogLevel(min(log_level, log.LOG_LEVEL_ERROR))
-        reader: Optional[_NewestFrame] = None
-        take: Callable[[], Optional[Tuple[int, np.ndarray, float]]]
-        if every_frame:
-            in_turn = read_in_turn()
-            take = lambda: next(in_turn, None)  # noqa: E731
-        else:
-            newest = reader = _NewestFrame(cap, first, t0, lambda n: setattr(src, "received", n))
-            take = lambda: newest.take(lambda: src.stopped is not None)  # noqa: E731
+        # Read on a thread of its own also frame by frame (every_frame): a
+        # read that stalls (a GStreamer pipeline's has no timeout) would hold
+        # the main thread, where no Ctrl-C reaches Python.
+        reader = _NewestFrame(cap, first, t0, lambda n: setattr(src, "received", n), in_turn=every_frame)
         try:
             n = 0
             while max_frames is None or n < max_frames:
-                item = take()
+                item = reader.take(lambda: src.stopped is not None)
                 if item is None:
                     if src.stopped is None:
                         warnings.append(f"{name}: the {what} ended after {src.received} frames (closed, unplugged, "
@@ -642,10 +645,7 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
                 yield SourceFrame(i, _frame_name(i), rgb(f), t - t0)
                 n += 1
         finally:
-            if reader is not None:
-                reader.close()  # releases the capture, or leaves it to its thread
-            else:
-                cap.release()
+            reader.close()  # releases the capture, or leaves it to its thread
             cap = None
             if log is not None:
                 log.setLogLevel(log_level)
