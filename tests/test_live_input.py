@@ -611,3 +611,55 @@ def test_a_pipeline_that_stalls_ends_at_the_first_stop(monkeypatch, every_frame)
     assert got == [0, 1] if every_frame else got in ([0], [1], [0, 1])
     assert src.stopped == "SIGINT" and src.warnings == [] and src.received == 2
     assert cap.released.wait(30)  # by the reader, once its read returned
+
+
+@pytest.mark.parametrize("frame, what", [
+    # 64×48 I420 or NV12: the Y plane's 48 rows, then 24 of chroma, one channel
+    (np.zeros((72, 64), np.uint8), "a uint8 array of shape (72, 64) for 64×48 frames"),
+    (np.zeros((48, 64, 2), np.uint8), "a uint8 array of shape (48, 64, 2) for 64×48 frames"),  # YUY2, UYVY
+    (np.zeros((48, 64), np.uint16), "a uint16 array of shape (48, 64) for 64×48 frames"),  # GRAY16_LE
+], ids=["I420", "YUY2", "GRAY16_LE"])
+def test_a_pipeline_whose_frames_opencv_leaves_unconverted_is_refused_at_once(monkeypatch, frame, what):
+    """OpenCV's GStreamer backend hands over what the appsink gets when it is
+    not BGR or grey (OpenCV 4.6 with a pipeline ending in format=I420 !
+    appsink gives a 72×64 array for 64×48 frames): segmented as grey, a
+    planar YUV frame was a wrong image half as tall again; a packed one
+    failed at the first frame with OpenCV's own error."""
+    _FakePipeline(monkeypatch, frames=3, end="eos", make=lambda i: frame)
+    with pytest.raises(InputError) as e:
+        open_source([FAKE_PIPELINE])
+    assert str(e.value) == (f"{FAKE_PIPELINE}: OpenCV hands over its frames unconverted ({what}), not as 8-bit BGR, "
+                            "BGRx or grey: end the pipeline with `videoconvert ! video/x-raw,format=BGR ! appsink`")
+
+
+def test_a_pipelines_bgrx_and_grey_frames_are_read_as_rgb(monkeypatch):
+    bgrx = np.zeros((48, 64, 4), np.uint8)
+    bgrx[..., 0], bgrx[..., 1], bgrx[..., 2], bgrx[..., 3] = 10, 20, 30, 255  # B, G, R, x
+    grey = np.full((48, 64), 70, np.uint8)
+    _FakePipeline(monkeypatch, frames=2, end="eos", make=lambda i: [bgrx, grey][i])
+    a, b = list(open_source([FAKE_PIPELINE], every_frame=True))
+    assert a.image.shape == b.image.shape == (48, 64, 3)
+    assert a.image[0, 0].tolist() == [30, 20, 10] and b.image[0, 0].tolist() == [70, 70, 70]
+
+
+def test_a_real_pipeline_of_i420_frames_is_refused_at_once(tmp_path):
+    """Through OpenCV 4.6's GStreamer backend, 64×48 I420 frames come as a
+    72×64 array (see the test above); the refusal is one line, nothing
+    written."""
+    import travrs
+
+    exe = _python_with_gstreamer()
+    if exe is None:
+        pytest.skip("no Python on this machine has an OpenCV with GStreamer")
+    pipeline = "videotestsrc num-buffers=3 ! video/x-raw,format=I420,width=64,height=48 ! appsink"
+    only = tmp_path / "path"
+    only.mkdir()
+    (only / "travrs").symlink_to(Path(travrs.__file__).resolve().parent, target_is_directory=True)
+    out = tmp_path / "o"
+    r = subprocess.run([exe, "-m", "travrs", "segment", pipeline, "--method", "generative", "--out", str(out)],
+                       capture_output=True, text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(only)})
+    assert r.returncode == 2
+    assert r.stderr.endswith(f"travrs segment: {pipeline}: OpenCV hands over its frames unconverted (a uint8 array of "
+                             "shape (72, 64) for 64×48 frames), not as 8-bit BGR, BGRx or grey: end the pipeline with "
+                             "`videoconvert ! video/x-raw,format=BGR ! appsink`\n")
+    assert not out.exists()

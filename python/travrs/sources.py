@@ -600,7 +600,26 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
         cap.release()
         raise InputError(f"{name}: OpenCV cannot open this {what} or read a frame from it")
     t0 = time.monotonic()
+    # The frame size the pipeline negotiated: OpenCV hands over a planar YUV
+    # frame (I420, NV12) as one channel of 1.5 times its rows.
+    height = int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)) if pipeline else 0
+    width = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)) if pipeline else 0
+
+    def unconverted(f: np.ndarray, rows: int = 0) -> Optional[InputError]:
+        """Why ``f`` is not a frame OpenCV converted (8-bit BGR, BGRx or grey;
+        of ``rows`` rows where given), or None."""
+        if (f.dtype == np.uint8 and (f.ndim == 2 or (f.ndim == 3 and f.shape[2] in (3, 4)))
+                and not (rows > 0 and f.shape[0] != rows)):
+            return None
+        size = f" for {width}×{rows} frames" if rows > 0 and width > 0 else ""
+        advice = ": end the pipeline with `videoconvert ! video/x-raw,format=BGR ! appsink`" if pipeline else ""
+        return InputError(f"{name}: OpenCV hands over its frames unconverted (a {f.dtype} array of shape "
+                          f"{tuple(f.shape)}{size}), not as 8-bit BGR, BGRx or grey{advice}")
+
     try:
+        bad = unconverted(first, height)
+        if bad is not None:
+            raise bad
         _check_size(name, first.shape[1], first.shape[0], min_size)  # not Path(name): it makes rtsp://h/x rtsp:/h/x
     except InputError:
         cap.release()
@@ -611,6 +630,9 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
     src: Source
 
     def rgb(f: np.ndarray) -> np.ndarray:
+        bad = unconverted(f)  # (a pipeline renegotiated; its size may change)
+        if bad is not None:
+            raise bad
         if f.ndim == 2:
             return np.ascontiguousarray(cv2.cvtColor(f, cv2.COLOR_GRAY2RGB))
         return np.ascontiguousarray(cv2.cvtColor(f, cv2.COLOR_BGR2RGB))
