@@ -540,8 +540,8 @@ def test_a_gstreamer_pipeline_is_segmented_end_to_end(tmp_path):
     assert r.returncode == 0, r.stderr
     run = json.loads(r.stdout)
     assert run["frames"] == run["received"] == 12 and run["input"].startswith("GStreamer pipeline videotestsrc")
-    assert run["warnings"] == [f"{GST_PIPELINE}: the GStreamer pipeline ended after 12 frames (closed, unplugged, "
-                               "or no frame for 10 s)"]
+    assert run["warnings"] == [f"{GST_PIPELINE}: the GStreamer pipeline ended after 12 frames (the end of its "
+                               "stream, or an error)"]
     assert len(list((out / "masks").iterdir())) == 12
     assert read_video(out / "overlay.mp4") == (12, pytest.approx(25.0))
 
@@ -663,3 +663,15 @@ def test_a_real_pipeline_of_i420_frames_is_refused_at_once(tmp_path):
                              "shape (72, 64) for 64×48 frames), not as 8-bit BGR, BGRx or grey: end the pipeline with "
                              "`videoconvert ! video/x-raw,format=BGR ! appsink`\n")
     assert not out.exists()
+
+
+@pytest.mark.parametrize("every_frame", [False, True])
+def test_the_end_of_a_pipeline_is_not_said_to_be_a_timeout(monkeypatch, every_frame):
+    """A GStreamer read has no timeout (OpenCV 4.6): a pipeline ends at its
+    end of stream or an error, and the warning said "or no frame for 10 s"."""
+    _FakePipeline(monkeypatch, frames=3, end="eos")
+    src = open_source([FAKE_PIPELINE], every_frame=every_frame)
+    frames = list(src)
+    assert frames[-1].index == 2 and src.received == 3
+    assert src.warnings == [f"{FAKE_PIPELINE}: the GStreamer pipeline ended after 3 frames (the end of its stream, "
+                            "or an error)"]

@@ -660,8 +660,10 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
                 item = reader.take(lambda: src.stopped is not None)
                 if item is None:
                     if src.stopped is None:
-                        warnings.append(f"{name}: the {what} ended after {src.received} frames (closed, unplugged, "
-                                        f"or no frame for {LIVE_TIMEOUT_S:g} s)")
+                        # A GStreamer read waits for ever: a pipeline ends only at its end of stream or an error.
+                        why = ("the end of its stream, or an error" if pipeline else
+                               f"closed, unplugged, or no frame for {LIVE_TIMEOUT_S:g} s")
+                        warnings.append(f"{name}: the {what} ended after {src.received} frames ({why})")
                     return
                 i, f, t = item
                 yield SourceFrame(i, _frame_name(i), rgb(f), t - t0)
