@@ -675,3 +675,16 @@ def test_the_end_of_a_pipeline_is_not_said_to_be_a_timeout(monkeypatch, every_fr
     assert frames[-1].index == 2 and src.received == 3
     assert src.warnings == [f"{FAKE_PIPELINE}: the GStreamer pipeline ended after 3 frames (the end of its stream, "
                             "or an error)"]
+
+
+@pytest.mark.parametrize("name", ["videotestsrc ! autovideosink", "v4l2src ! video/x-raw,width=640 ! xvimagesink",
+                                  "filesrc location=drive.mp4 ! decodebin ! videoconvert ! autovideosink"])
+@pytest.mark.parametrize("every_frame", [False, True])
+def test_a_pipeline_that_does_not_end_in_appsink_is_named_as_such(name, every_frame):
+    """A gst-launch line copied as it is ends in a display sink: it was
+    refused as "no such file" (or, with --every-frame, as not a live
+    input), which says nothing of what is wrong with it."""
+    with pytest.raises(InputError) as e:
+        open_source([name], every_frame=every_frame)
+    assert str(e.value) == (f"{name}: no such file, and not a GStreamer pipeline travrs reads (its last element "
+                            "must be an appsink: … ! videoconvert ! appsink)")

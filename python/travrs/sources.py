@@ -872,6 +872,10 @@ def open_source(
         if bag_opts:
             raise InputError(f"{bag_opts[0]}: applies to a ROS bag INPUT only, got {live[0]}")
         return _live(live[0], max_frames, min_size, every_frame)
+    for name in map(str, inputs):
+        if "!" in name and not os.path.lexists(name):  # a gst-launch line ending in a display sink, most likely
+            raise InputError(f"{name}: no such file, and not a GStreamer pipeline travrs reads (its last element "
+                             "must be an appsink: … ! videoconvert ! appsink)")
     if every_frame:
         raise InputError(f"--every-frame: applies to a live input (a camera or stream) only, got {inputs[0]}")
     paths = [Path(p) for p in inputs]
