@@ -688,3 +688,34 @@ def test_a_pipeline_that_does_not_end_in_appsink_is_named_as_such(name, every_fr
         open_source([name], every_frame=every_frame)
     assert str(e.value) == (f"{name}: no such file, and not a GStreamer pipeline travrs reads (its last element "
                             "must be an appsink: … ! videoconvert ! appsink)")
+
+
+@pytest.mark.parametrize("sink, named", [("appsink name=frames", "frames"), ("appsink sync=false name='cam'", "cam")])
+def test_a_pipeline_whose_appsink_opencv_cannot_find_says_why(monkeypatch, sink, named):
+    """OpenCV's GStreamer backend takes the element whose name contains
+    "appsink" (or "opencvsink") for its sink: one named otherwise is not
+    found, and the open fails (OpenCV 4.6: `... ! appsink name=x` does not
+    open, `... ! appsink name=appsink_x` does), which the generic "cannot
+    open this GStreamer pipeline" left to guess."""
+    from travrs import sources
+
+    monkeypatch.setattr(sources, "_has_gstreamer", lambda cv2: True)
+    monkeypatch.setattr(cv2, "VideoCapture", lambda *args: _Unopened())
+    name = f"videotestsrc ! videoconvert ! {sink}"
+    with pytest.raises(InputError) as e:
+        open_source([name])
+    assert str(e.value) == (f"{name}: OpenCV cannot open this GStreamer pipeline or read a frame from it (it finds "
+                            f"the appsink by a name containing \"appsink\", and this one is named {named}: leave "
+                            "the name out)")
+    for fine in ["videotestsrc ! appsink", "videotestsrc ! appsink name=appsink_cam"]:
+        with pytest.raises(InputError) as e:
+            open_source([fine])
+        assert str(e.value) == f"{fine}: OpenCV cannot open this GStreamer pipeline or read a frame from it"
+
+
+class _Unopened:
+    def isOpened(self):
+        return False
+
+    def release(self):
+        pass

@@ -433,6 +433,17 @@ def is_gstreamer_pipeline(name: str) -> bool:
     return bool(last) and last[0] == "appsink"
 
 
+def _appsink_name(pipeline: str) -> Optional[str]:
+    """The ``name=`` given to a pipeline's last element, its appsink, or
+    None. OpenCV's GStreamer backend takes for its sink the element whose
+    name contains ``appsink`` or ``opencvsink`` (an unnamed one is
+    ``appsink0``), so one named otherwise is not found and the open fails."""
+    for token in pipeline.rsplit("!", 1)[-1].split()[1:]:
+        if token.startswith("name="):
+            return token[len("name="):].strip("\"'")
+    return None
+
+
 def _has_gstreamer(cv2: Any) -> bool:
     """Whether this OpenCV can open GStreamer pipelines (the PyPI wheels
     cannot; JetPack's and Debian's OpenCV can)."""
@@ -598,7 +609,12 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
     what = "GStreamer pipeline" if pipeline else "camera device" if device else "stream"
     if not ok or first is None:
         cap.release()
-        raise InputError(f"{name}: OpenCV cannot open this {what} or read a frame from it")
+        why = ""
+        sink = _appsink_name(name) if pipeline else None
+        if sink is not None and "appsink" not in sink and "opencvsink" not in sink:
+            why = (f" (it finds the appsink by a name containing \"appsink\", and this one is named {sink}: leave the "
+                   "name out)")
+        raise InputError(f"{name}: OpenCV cannot open this {what} or read a frame from it{why}")
     t0 = time.monotonic()
     # The frame size the pipeline negotiated: OpenCV hands over a planar YUV
     # frame (I420, NV12) as one channel of 1.5 times its rows.
