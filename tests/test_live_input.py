@@ -540,7 +540,182 @@ def test_a_gstreamer_pipeline_is_segmented_end_to_end(tmp_path):
     assert r.returncode == 0, r.stderr
     run = json.loads(r.stdout)
     assert run["frames"] == run["received"] == 12 and run["input"].startswith("GStreamer pipeline videotestsrc")
-    assert run["warnings"] == [f"{GST_PIPELINE}: the GStreamer pipeline ended after 12 frames (closed, unplugged, "
-                               "or no frame for 10 s)"]
+    assert run["warnings"] == [f"{GST_PIPELINE}: the GStreamer pipeline ended after 12 frames (the end of its "
+                               "stream, or an error)"]
     assert len(list((out / "masks").iterdir())) == 12
     assert read_video(out / "overlay.mp4") == (12, pytest.approx(25.0))
+
+
+class _FakePipeline:
+    """A GStreamer pipeline as OpenCV's capture of it behaves, without
+    GStreamer: ``frames`` images (``make(i)``, default 64×48 BGR of level
+    10 i), the first read on opening; then ``end`` (``"stall"``: the read
+    blocks until ``unstall`` is set, as OpenCV 4.6's does, for it has no
+    read timeout for GStreamer; ``"eos"``: the read fails)."""
+
+    def __init__(self, monkeypatch, frames, end="stall", make=None, height=48):
+        from travrs import sources
+
+        self.frames, self.end, self.height = frames, end, height
+        self.make = make or (lambda i: np.full((48, 64, 3), 10 * i, np.uint8))
+        self.reads = 0
+        self.stalled = threading.Event()
+        self.unstall = threading.Event()
+        self.released = threading.Event()
+        monkeypatch.setattr(sources, "_has_gstreamer", lambda cv2: True)
+        monkeypatch.setattr(cv2, "VideoCapture", lambda *args: self)
+
+    def isOpened(self):
+        return True
+
+    def read(self):
+        self.reads += 1
+        if self.reads <= self.frames:
+            return True, self.make(self.reads - 1)
+        if self.end == "stall":
+            self.stalled.set()
+            self.unstall.wait(60)
+        return False, None
+
+    def get(self, prop):
+        return {cv2.CAP_PROP_FPS: 25.0, cv2.CAP_PROP_FRAME_WIDTH: 64.0, cv2.CAP_PROP_FRAME_HEIGHT: float(self.height)}.get(prop, 0.0)
+
+    def release(self):
+        self.released.set()
+
+
+FAKE_PIPELINE = "fakesrc ! video/x-raw,format=BGR ! appsink"
+
+
+@pytest.mark.parametrize("every_frame", [False, True])
+def test_a_pipeline_that_stalls_ends_at_the_first_stop(monkeypatch, every_frame):
+    """A GStreamer read has no timeout, so a stalled pipeline ends only when
+    stopped (Ctrl-C), also when read frame by frame: with --every-frame the
+    read used to block the main thread, where neither the first Ctrl-C nor
+    the second could reach it."""
+    cap = _FakePipeline(monkeypatch, frames=2)
+    src = open_source([FAKE_PIPELINE], every_frame=every_frame)
+    got = []
+    # Stopped once the read after the two frames stalls (as a Ctrl-C's handler calls stop).
+    threading.Thread(target=lambda: cap.stalled.wait(60) and src.stop("SIGINT"), daemon=True).start()
+    taker = threading.Thread(target=lambda: got.extend(f.index for f in src), daemon=True)
+    taker.start()
+    try:
+        taker.join(30)  # a hang guard: the frames end at once
+        ended = not taker.is_alive()
+    finally:
+        cap.unstall.set()
+    assert ended, "the frames waited for the stalled read"
+    # Frame by frame both frames (the stall comes only when a third is asked for); by default the
+    # newest each time, and the stop may come before frame 1 is taken.
+    assert got == [0, 1] if every_frame else got in ([0], [1], [0, 1])
+    assert src.stopped == "SIGINT" and src.warnings == [] and src.received == 2
+    assert cap.released.wait(30)  # by the reader, once its read returned
+
+
+@pytest.mark.parametrize("frame, what", [
+    # 64×48 I420 or NV12: the Y plane's 48 rows, then 24 of chroma, one channel
+    (np.zeros((72, 64), np.uint8), "a uint8 array of shape (72, 64) for 64×48 frames"),
+    (np.zeros((48, 64, 2), np.uint8), "a uint8 array of shape (48, 64, 2) for 64×48 frames"),  # YUY2, UYVY
+    (np.zeros((48, 64), np.uint16), "a uint16 array of shape (48, 64) for 64×48 frames"),  # GRAY16_LE
+], ids=["I420", "YUY2", "GRAY16_LE"])
+def test_a_pipeline_whose_frames_opencv_leaves_unconverted_is_refused_at_once(monkeypatch, frame, what):
+    """OpenCV's GStreamer backend hands over what the appsink gets when it is
+    not BGR or grey (OpenCV 4.6 with a pipeline ending in format=I420 !
+    appsink gives a 72×64 array for 64×48 frames): segmented as grey, a
+    planar YUV frame was a wrong image half as tall again; a packed one
+    failed at the first frame with OpenCV's own error."""
+    _FakePipeline(monkeypatch, frames=3, end="eos", make=lambda i: frame)
+    with pytest.raises(InputError) as e:
+        open_source([FAKE_PIPELINE])
+    assert str(e.value) == (f"{FAKE_PIPELINE}: OpenCV hands over its frames unconverted ({what}), not as 8-bit BGR, "
+                            "BGRx or grey: end the pipeline with `videoconvert ! video/x-raw,format=BGR ! appsink`")
+
+
+def test_a_pipelines_bgrx_and_grey_frames_are_read_as_rgb(monkeypatch):
+    bgrx = np.zeros((48, 64, 4), np.uint8)
+    bgrx[..., 0], bgrx[..., 1], bgrx[..., 2], bgrx[..., 3] = 10, 20, 30, 255  # B, G, R, x
+    grey = np.full((48, 64), 70, np.uint8)
+    _FakePipeline(monkeypatch, frames=2, end="eos", make=lambda i: [bgrx, grey][i])
+    a, b = list(open_source([FAKE_PIPELINE], every_frame=True))
+    assert a.image.shape == b.image.shape == (48, 64, 3)
+    assert a.image[0, 0].tolist() == [30, 20, 10] and b.image[0, 0].tolist() == [70, 70, 70]
+
+
+def test_a_real_pipeline_of_i420_frames_is_refused_at_once(tmp_path):
+    """Through OpenCV 4.6's GStreamer backend, 64×48 I420 frames come as a
+    72×64 array (see the test above); the refusal is one line, nothing
+    written."""
+    import travrs
+
+    exe = _python_with_gstreamer()
+    if exe is None:
+        pytest.skip("no Python on this machine has an OpenCV with GStreamer")
+    pipeline = "videotestsrc num-buffers=3 ! video/x-raw,format=I420,width=64,height=48 ! appsink"
+    only = tmp_path / "path"
+    only.mkdir()
+    (only / "travrs").symlink_to(Path(travrs.__file__).resolve().parent, target_is_directory=True)
+    out = tmp_path / "o"
+    r = subprocess.run([exe, "-m", "travrs", "segment", pipeline, "--method", "generative", "--out", str(out)],
+                       capture_output=True, text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(only)})
+    assert r.returncode == 2
+    assert r.stderr.endswith(f"travrs segment: {pipeline}: OpenCV hands over its frames unconverted (a uint8 array of "
+                             "shape (72, 64) for 64×48 frames), not as 8-bit BGR, BGRx or grey: end the pipeline with "
+                             "`videoconvert ! video/x-raw,format=BGR ! appsink`\n")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("every_frame", [False, True])
+def test_the_end_of_a_pipeline_is_not_said_to_be_a_timeout(monkeypatch, every_frame):
+    """A GStreamer read has no timeout (OpenCV 4.6): a pipeline ends at its
+    end of stream or an error, and the warning said "or no frame for 10 s"."""
+    _FakePipeline(monkeypatch, frames=3, end="eos")
+    src = open_source([FAKE_PIPELINE], every_frame=every_frame)
+    frames = list(src)
+    assert frames[-1].index == 2 and src.received == 3
+    assert src.warnings == [f"{FAKE_PIPELINE}: the GStreamer pipeline ended after 3 frames (the end of its stream, "
+                            "or an error)"]
+
+
+@pytest.mark.parametrize("name", ["videotestsrc ! autovideosink", "v4l2src ! video/x-raw,width=640 ! xvimagesink",
+                                  "filesrc location=drive.mp4 ! decodebin ! videoconvert ! autovideosink"])
+@pytest.mark.parametrize("every_frame", [False, True])
+def test_a_pipeline_that_does_not_end_in_appsink_is_named_as_such(name, every_frame):
+    """A gst-launch line copied as it is ends in a display sink: it was
+    refused as "no such file" (or, with --every-frame, as not a live
+    input), which says nothing of what is wrong with it."""
+    with pytest.raises(InputError) as e:
+        open_source([name], every_frame=every_frame)
+    assert str(e.value) == (f"{name}: no such file, and not a GStreamer pipeline travrs reads (its last element "
+                            "must be an appsink: … ! videoconvert ! appsink)")
+
+
+@pytest.mark.parametrize("sink, named", [("appsink name=frames", "frames"), ("appsink sync=false name='cam'", "cam")])
+def test_a_pipeline_whose_appsink_opencv_cannot_find_says_why(monkeypatch, sink, named):
+    """OpenCV's GStreamer backend takes the element whose name contains
+    "appsink" (or "opencvsink") for its sink: one named otherwise is not
+    found, and the open fails (OpenCV 4.6: `... ! appsink name=x` does not
+    open, `... ! appsink name=appsink_x` does), which the generic "cannot
+    open this GStreamer pipeline" left to guess."""
+    from travrs import sources
+
+    monkeypatch.setattr(sources, "_has_gstreamer", lambda cv2: True)
+    monkeypatch.setattr(cv2, "VideoCapture", lambda *args: _Unopened())
+    name = f"videotestsrc ! videoconvert ! {sink}"
+    with pytest.raises(InputError) as e:
+        open_source([name])
+    assert str(e.value) == (f"{name}: OpenCV cannot open this GStreamer pipeline or read a frame from it (it finds "
+                            f"the appsink by a name containing \"appsink\", and this one is named {named}: leave "
+                            "the name out)")
+    for fine in ["videotestsrc ! appsink", "videotestsrc ! appsink name=appsink_cam"]:
+        with pytest.raises(InputError) as e:
+            open_source([fine])
+        assert str(e.value) == f"{fine}: OpenCV cannot open this GStreamer pipeline or read a frame from it"
+
+
+class _Unopened:
+    def isOpened(self):
+        return False
+
+    def release(self):
+        pass

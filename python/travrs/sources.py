@@ -433,6 +433,17 @@ def is_gstreamer_pipeline(name: str) -> bool:
     return bool(last) and last[0] == "appsink"
 
 
+def _appsink_name(pipeline: str) -> Optional[str]:
+    """The ``name=`` given to a pipeline's last element, its appsink, or
+    None. OpenCV's GStreamer backend takes for its sink the element whose
+    name contains ``appsink`` or ``opencvsink`` (an unnamed one is
+    ``appsink0``), so one named otherwise is not found and the open fails."""
+    for token in pipeline.rsplit("!", 1)[-1].split()[1:]:
+        if token.startswith("name="):
+            return token[len("name="):].strip("\"'")
+    return None
+
+
 def _has_gstreamer(cv2: Any) -> bool:
     """Whether this OpenCV can open GStreamer pipelines (the PyPI wheels
     cannot; JetPack's and Debian's OpenCV can)."""
@@ -450,14 +461,20 @@ class _NewestFrame:
     keeping only the newest frame: whoever takes frames slower than they
     come gets the newest each time, not one that waited in a buffer (a
     network stream read slowly also backs up, or loses packets, at its
-    sender)."""
+    sender). ``in_turn``: every frame instead, each read when the one
+    before has been taken and the next is asked for (as reading in the
+    taker's thread would, but a read that stalls, which for a GStreamer
+    pipeline has no timeout, leaves the taker free to stop)."""
 
-    def __init__(self, cap: Any, first: np.ndarray, t0: float, counted: Callable[[int], None]) -> None:
+    def __init__(self, cap: Any, first: np.ndarray, t0: float, counted: Callable[[int], None],
+                 in_turn: bool = False) -> None:
         self._cap = cap
         self._counted = counted  # told the number received after each frame
         self._cond = threading.Condition()
         self._frame: Tuple[int, np.ndarray, float] = (0, first, t0)
         self._taken = -1
+        self._in_turn = in_turn
+        self._asked = False  # a take() waits for a frame newer than the one taken
         #: Frames read from the input so far.
         self.received = 1
         self.ended = False
@@ -473,6 +490,12 @@ class _NewestFrame:
 
         try:
             while not self._quit:
+                if self._in_turn:
+                    with self._cond:
+                        while not self._quit and not (self._asked and self._taken >= self._frame[0]):
+                            self._cond.wait()
+                        if self._quit:
+                            return
                 ok, f = self._cap.read()
                 t = time.monotonic()
                 with self._cond:
@@ -501,8 +524,13 @@ class _NewestFrame:
         waiting for one; None once the input has ended (or ``stopped()``)
         with nothing newer."""
         with self._cond:
-            while self._frame[0] <= self._taken and not self.ended and not stopped():
-                self._cond.wait(0.05)  # in short waits, so that a signal handler's stop() is seen
+            self._asked = True
+            self._cond.notify_all()
+            try:
+                while self._frame[0] <= self._taken and not self.ended and not stopped():
+                    self._cond.wait(0.05)  # in short waits, so that a signal handler's stop() is seen
+            finally:
+                self._asked = False
             if self._error is not None:
                 raise self._error
             if self._frame[0] <= self._taken:
@@ -522,6 +550,7 @@ class _NewestFrame:
         wait for that."""
         with self._cond:
             self._quit = True
+            self._cond.notify_all()  # a reader waiting to be asked for the next frame
             if not self._done:  # the thread releases it (also if this wait is cut short by a second Ctrl-C)
                 self._thread_releases = True
                 self._cond.wait_for(lambda: self._done, self.CLOSE_WAIT_S)
@@ -580,9 +609,33 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
     what = "GStreamer pipeline" if pipeline else "camera device" if device else "stream"
     if not ok or first is None:
         cap.release()
-        raise InputError(f"{name}: OpenCV cannot open this {what} or read a frame from it")
+        why = ""
+        sink = _appsink_name(name) if pipeline else None
+        if sink is not None and "appsink" not in sink and "opencvsink" not in sink:
+            why = (f" (it finds the appsink by a name containing \"appsink\", and this one is named {sink}: leave the "
+                   "name out)")
+        raise InputError(f"{name}: OpenCV cannot open this {what} or read a frame from it{why}")
     t0 = time.monotonic()
+    # The frame size the pipeline negotiated: OpenCV hands over a planar YUV
+    # frame (I420, NV12) as one channel of 1.5 times its rows.
+    height = int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)) if pipeline else 0
+    width = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)) if pipeline else 0
+
+    def unconverted(f: np.ndarray, rows: int = 0) -> Optional[InputError]:
+        """Why ``f`` is not a frame OpenCV converted (8-bit BGR, BGRx or grey;
+        of ``rows`` rows where given), or None."""
+        if (f.dtype == np.uint8 and (f.ndim == 2 or (f.ndim == 3 and f.shape[2] in (3, 4)))
+                and not (rows > 0 and f.shape[0] != rows)):
+            return None
+        size = f" for {width}×{rows} frames" if rows > 0 and width > 0 else ""
+        advice = ": end the pipeline with `videoconvert ! video/x-raw,format=BGR ! appsink`" if pipeline else ""
+        return InputError(f"{name}: OpenCV hands over its frames unconverted (a {f.dtype} array of shape "
+                          f"{tuple(f.shape)}{size}), not as 8-bit BGR, BGRx or grey{advice}")
+
     try:
+        bad = unconverted(first, height)
+        if bad is not None:
+            raise bad
         _check_size(name, first.shape[1], first.shape[0], min_size)  # not Path(name): it makes rtsp://h/x rtsp:/h/x
     except InputError:
         cap.release()
@@ -593,20 +646,12 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
     src: Source
 
     def rgb(f: np.ndarray) -> np.ndarray:
+        bad = unconverted(f)  # (a pipeline renegotiated; its size may change)
+        if bad is not None:
+            raise bad
         if f.ndim == 2:
             return np.ascontiguousarray(cv2.cvtColor(f, cv2.COLOR_GRAY2RGB))
         return np.ascontiguousarray(cv2.cvtColor(f, cv2.COLOR_BGR2RGB))
-
-    def read_in_turn() -> Iterator[Tuple[int, np.ndarray, float]]:
-        yield 0, first, t0
-        i = 1
-        while True:
-            ok, f = cap.read()
-            if not ok or f is None:
-                return
-            src.received = i + 1
-            yield i, f, time.monotonic()
-            i += 1
 
     reading = False
 
@@ -621,31 +666,26 @@ def _live(name: str, max_frames: Optional[int], min_size: Optional[Tuple[int, in
         log_level: int = log.getLogLevel() if log is not None else 0
         if log is not None:
             log.setLogLevel(min(log_level, log.LOG_LEVEL_ERROR))
-        reader: Optional[_NewestFrame] = None
-        take: Callable[[], Optional[Tuple[int, np.ndarray, float]]]
-        if every_frame:
-            in_turn = read_in_turn()
-            take = lambda: next(in_turn, None)  # noqa: E731
-        else:
-            newest = reader = _NewestFrame(cap, first, t0, lambda n: setattr(src, "received", n))
-            take = lambda: newest.take(lambda: src.stopped is not None)  # noqa: E731
+        # Read on a thread of its own also frame by frame (every_frame): a
+        # read that stalls (a GStreamer pipeline's has no timeout) would hold
+        # the main thread, where no Ctrl-C reaches Python.
+        reader = _NewestFrame(cap, first, t0, lambda n: setattr(src, "received", n), in_turn=every_frame)
         try:
             n = 0
             while max_frames is None or n < max_frames:
-                item = take()
+                item = reader.take(lambda: src.stopped is not None)
                 if item is None:
                     if src.stopped is None:
-                        warnings.append(f"{name}: the {what} ended after {src.received} frames (closed, unplugged, "
-                                        f"or no frame for {LIVE_TIMEOUT_S:g} s)")
+                        # A GStreamer read waits for ever: a pipeline ends only at its end of stream or an error.
+                        why = ("the end of its stream, or an error" if pipeline else
+                               f"closed, unplugged, or no frame for {LIVE_TIMEOUT_S:g} s")
+                        warnings.append(f"{name}: the {what} ended after {src.received} frames ({why})")
                     return
                 i, f, t = item
                 yield SourceFrame(i, _frame_name(i), rgb(f), t - t0)
                 n += 1
         finally:
-            if reader is not None:
-                reader.close()  # releases the capture, or leaves it to its thread
-            else:
-                cap.release()
+            reader.close()  # releases the capture, or leaves it to its thread
             cap = None
             if log is not None:
                 log.setLogLevel(log_level)
@@ -848,6 +888,10 @@ def open_source(
         if bag_opts:
             raise InputError(f"{bag_opts[0]}: applies to a ROS bag INPUT only, got {live[0]}")
         return _live(live[0], max_frames, min_size, every_frame)
+    for name in map(str, inputs):
+        if "!" in name and not os.path.lexists(name):  # a gst-launch line ending in a display sink, most likely
+            raise InputError(f"{name}: no such file, and not a GStreamer pipeline travrs reads (its last element "
+                             "must be an appsink: … ! videoconvert ! appsink)")
     if every_frame:
         raise InputError(f"--every-frame: applies to a live input (a camera or stream) only, got {inputs[0]}")
     paths = [Path(p) for p in inputs]
