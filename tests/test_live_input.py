@@ -210,6 +210,31 @@ def test_ctrl_c_ends_a_live_run_which_finishes_its_outputs(stream, tmp_path, sig
     assert not [q for q in out.rglob("*") if ".part" in q.name]
 
 
+@pytest.mark.parametrize("every_frame", [False, True])
+def test_only_arrival_stamps_place_the_overlay_frames(stream, tmp_path, monkeypatch, every_frame):
+    """The newest frame's stamp is its arrival, and places it in the video;
+    read frame by frame, a stamp is when the frame was read, and is not
+    passed on (whatever the timing, unlike the run below)."""
+    from travrs import cli
+    from travrs.cli import _common
+
+    given = []
+    real = _common.AtomicVideoWriter.write
+
+    def write(self, rgb, stamp=None):
+        given.append(stamp)
+        return real(self, rgb, stamp)
+
+    monkeypatch.setattr(_common.AtomicVideoWriter, "write", write)
+    rc = cli.main(["segment", stream.url, "--method", "generative", "--out", str(tmp_path / "o"), "--no-maps",
+                   "--no-scores", "--max-frames", "4", "--quiet"] + (["--every-frame"] if every_frame else []))
+    assert rc == 0 and len(given) == 4
+    if every_frame:
+        assert given == [None] * 4
+    else:
+        assert given[0] == 0.0 and all(isinstance(t, float) for t in given) and given == sorted(given)
+
+
 def test_with_every_frame_the_overlay_video_has_each_frame_once(tmp_path):
     """Read frame by frame, a frame's stamp is when it was read, which lags
     its arrival once segmenting falls behind (here: a figure written per
