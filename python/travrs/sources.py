@@ -78,8 +78,8 @@ class SourceFrame:
 
 class Source:
     """An opened input. ``kind`` is ``"images"``, ``"video"``, ``"rosbag"``
-    or ``"live"`` (a camera device or a network stream, read once, until it
-    ends or :meth:`stop` is called);
+    or ``"live"`` (a camera device, a network stream or a GStreamer
+    pipeline, read once, until it ends or :meth:`stop` is called);
     ``count`` the number of frames when known (None otherwise); ``fps`` the
     video's frame rate, the rate a live input announces, or a bag's image
     topic's rate (:func:`travrs.rosbag.topic_rate`), or None; ``timed``
@@ -241,10 +241,10 @@ def check_images(paths: Sequence[Path], min_size: Optional[Tuple[int, int]] = No
     The files are decoded ``threads`` at a time (default: one per CPU this
     process may use, at most :data:`MAX_CHECK_THREADS`; OpenCV's decoders
     release the GIL), at most twice as many ahead of the file whose verdict
-    is awaited, so
-    that a folder of thousands of images is checked in a fraction of the
-    time one decode after another took, before anything is written. The
-    decoders' own lines are kept off stderr for the whole check.
+    is awaited, so that a folder of thousands of images is checked in a
+    fraction of the time one decode after another took, before anything is
+    written. The decoders' own lines are kept off stderr for the whole
+    check.
 
     Raises:
         InputError: as :func:`read_checked_image`, for the first bad file.
