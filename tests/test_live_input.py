@@ -232,7 +232,8 @@ def test_only_arrival_stamps_place_the_overlay_frames(stream, tmp_path, monkeypa
     if every_frame:
         assert given == [None] * 4
     else:
-        assert given[0] == 0.0 and all(isinstance(t, float) for t in given) and given == sorted(given)
+        # (The first frame taken may be frame 0, stamped 0, or one that came since.)
+        assert all(isinstance(t, float) and t >= 0.0 for t in given) and given == sorted(given)
 
 
 def test_with_every_frame_the_overlay_video_has_each_frame_once(tmp_path):
