@@ -275,8 +275,11 @@ def test_a_live_runs_overlay_video_plays_in_real_time():
     finally:
         s.close()
     assert fps == pytest.approx(25.0) and len(stamps) == 8
-    # No frame comes early for its place, so the last one sits at its own time.
-    assert count == round((stamps[-1] - stamps[0]) * fps) + 1
+    # The video lasts at least as long as the run, the frames placed as the
+    # reference places them (exactly as long, unless two frames of FFmpeg's
+    # start-up burst were taken within one frame time: then the later one is
+    # early, written next, never dropped).
+    assert count == placed_frames(stamps, fps) >= round((stamps[-1] - stamps[0]) * fps) + 1
     # The frames after the first few (which FFmpeg reads in a burst while it
     # probes the stream) came 0.1 s apart, 2.5 frames of video each.
     assert stamps[-1] - stamps[0] > 0.3 and count > 8 + 4
