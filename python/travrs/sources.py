@@ -426,11 +426,18 @@ def is_gstreamer_pipeline(name: str) -> bool:
     GStreamer backend opens it: elements joined by ``!`` and ending in an
     ``appsink`` (a Jetson's CSI camera: ``nvarguscamerasrc ! … ! appsink``),
     and not the name of an existing file."""
+    last = _last_element(name)
+    return last is not None and last[:1] == ["appsink"]
+
+
+def _last_element(name: str) -> Optional[List[str]]:
+    """The words of the last element of ``name`` read as a pipeline
+    (elements joined by ``!``), or None when it is not one: no ``!``, or
+    the name of an existing file."""
     text = str(name)
     if "!" not in text or os.path.lexists(text):
-        return False
-    last = text.rsplit("!", 1)[1].split()
-    return bool(last) and last[0] == "appsink"
+        return None
+    return text.rsplit("!", 1)[1].split()
 
 
 def _appsink_name(pipeline: str) -> Optional[str]:
@@ -438,7 +445,7 @@ def _appsink_name(pipeline: str) -> Optional[str]:
     None. OpenCV's GStreamer backend takes for its sink the element whose
     name contains ``appsink`` or ``opencvsink`` (an unnamed one is
     ``appsink0``), so one named otherwise is not found and the open fails."""
-    for token in pipeline.rsplit("!", 1)[-1].split()[1:]:
+    for token in (_last_element(pipeline) or [])[1:]:
         if token.startswith("name="):
             return token[len("name="):].strip("\"'")
     return None
@@ -889,7 +896,7 @@ def open_source(
             raise InputError(f"{bag_opts[0]}: applies to a ROS bag INPUT only, got {live[0]}")
         return _live(live[0], max_frames, min_size, every_frame)
     for name in map(str, inputs):
-        if "!" in name and not os.path.lexists(name):  # a gst-launch line ending in a display sink, most likely
+        if _last_element(name) is not None:  # a gst-launch line ending in a display sink, most likely
             raise InputError(f"{name}: no such file, and not a GStreamer pipeline travrs reads (its last element "
                              "must be an appsink: … ! videoconvert ! appsink)")
     if every_frame:
